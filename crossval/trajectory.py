@@ -1,0 +1,66 @@
+"""The one trajectory type every model in crossval returns (Lagrangian and engines alike)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Trajectory:
+    """A sampled trajectory in paper coordinates.
+
+    Attributes:
+        source: who produced it: "lagrangian", "pinocchio", "mujoco", "pybullet", ...
+        scenario: scenario name (or "custom").
+        t: (N,) sample times, s (or normalized time).
+        q: (N, 9) paper coordinates [phi, theta, psi, x, y, a1..a4] (rad, length).
+        qd: (N, 9) their time derivatives.
+        energy: (N,) total mechanical energy K + U.
+        work: (N,) applied motor work W(t) = integral_0^t tau . a_dot dt (damping not included).
+        constraint_residual: (N,) |A(q) qd| (no-slip residual, speed units).
+        normal_force: (N,) normal ground force on the robot (force units); NaN where unknown.
+        height: (N,) height of the shell centre above the ground (R for rolling models).
+        settings: the settings that produced it (integrator, tolerances, timestep, ...).
+        meta: provenance (versions, seed, wall time, ...).
+    """
+
+    source: str
+    scenario: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    energy: np.ndarray
+    work: np.ndarray
+    constraint_residual: np.ndarray
+    normal_force: np.ndarray
+    height: np.ndarray
+    settings: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.t)
+        for name in ("q", "qd"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (n, 9):
+                raise ValueError(f"Trajectory.{name}: shape {arr.shape}, expected ({n}, 9)")
+            setattr(self, name, arr)
+        for name in ("energy", "work", "constraint_residual", "normal_force", "height"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (n,):
+                raise ValueError(f"Trajectory.{name}: shape {arr.shape}, expected ({n},)")
+            setattr(self, name, arr)
+        self.t = np.asarray(self.t, dtype=float)
+
+    @property
+    def lift_off_time(self) -> float | None:
+        """First sample time with a negative normal force (the robot would hop), or None."""
+        idx = np.flatnonzero(self.normal_force < 0.0)
+        return float(self.t[idx[0]]) if idx.size else None
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) linearly interpolated at time t (for comparing different time grids)."""
+        q = np.array([np.interp(t, self.t, self.q[:, k]) for k in range(9)])
+        qd = np.array([np.interp(t, self.t, self.qd[:, k]) for k in range(9)])
+        return q, qd
