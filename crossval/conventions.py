@@ -253,6 +253,28 @@ def paper_velocity_jacobian(q: np.ndarray) -> np.ndarray:
     return T
 
 
+def paper_velocity_jacobian_dot(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """dT/dt (10x9) along qd, for the bias map b_paper = T^T (M_free Tdot qd + b_free).
+
+    Only the E_B block varies:  d/dt E_B = [[c_psi s_th psd + s_psi c_th thd, -s_psi psd, 0],
+                                           [-s_psi s_th psd + c_psi c_th thd, -c_psi psd, 0],
+                                           [-s_th thd,                          0,         0]]
+    """
+    q, qd = _split(q, qd)
+    th, ps = q[1], q[2]
+    thd, psd = qd[1], qd[2]
+    cp, sp, ct, st = math.cos(ps), math.sin(ps), math.cos(th), math.sin(th)
+    Td = np.zeros((10, 9))
+    Td[3:6, 0:3] = np.array(
+        [
+            [cp * st * psd + sp * ct * thd, -sp * psd, 0.0],
+            [-sp * st * psd + cp * ct * thd, -cp * psd, 0.0],
+            [-st * thd, 0.0, 0.0],
+        ]
+    )
+    return Td
+
+
 def unwrap_to(angle: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Shift each angle by a multiple of 2 pi to lie within pi of reference (elementwise)."""
     angle = np.asarray(angle, dtype=float)

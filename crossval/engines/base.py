@@ -1,0 +1,129 @@
+"""The small interface every engine adapter provides, and what the model files must agree on.
+
+All quantities are in the paper's coordinates q = [phi, theta, psi, x, y, a1..a4] (see
+:mod:`crossval.conventions`); engine specifics (quaternion order, velocity frames, loading flags)
+stay inside the adapters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .. import models
+from ..errors import ModelError
+from ..params import RobotParams, bob_positions, motor_axes
+
+
+@dataclass(frozen=True)
+class ModelFacts:
+    """Static facts of a loaded model with the shell at the origin (W = B) and given pendulum angles.
+
+    Attributes:
+        total_mass: M + 4 m (mass).
+        com: (3,) centre of mass, body frame, relative to the shell centre (length).
+        inertia: (3, 3) inertia of the whole robot about the shell centre, body frame.
+        joint_axes: (4, 3) unit pendulum axes, body frame.
+        bob_positions: (4, 3) bob centres, body frame (length).
+    """
+
+    total_mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    joint_axes: np.ndarray
+    bob_positions: np.ndarray
+
+    def max_abs_difference(self, other: "ModelFacts") -> dict[str, float]:
+        """Largest absolute difference per quantity."""
+        return {
+            "total_mass": abs(self.total_mass - other.total_mass),
+            "com": float(np.max(np.abs(self.com - other.com))),
+            "inertia": float(np.max(np.abs(self.inertia - other.inertia))),
+            "joint_axes": float(np.max(np.abs(self.joint_axes - other.joint_axes))),
+            "bob_positions": float(np.max(np.abs(self.bob_positions - other.bob_positions))),
+        }
+
+
+def expected_facts(params: RobotParams, alpha: np.ndarray) -> ModelFacts:
+    """The facts as they follow from the parameters alone (no engine involved).
+
+    inertia = I_s 1 + sum_i [ m (|p_i|^2 1 - p_i p_i^T) + I_b 1 ]   (parallel-axis theorem)
+    """
+    p = bob_positions(params, alpha)
+    total = params.total_mass
+    inertia = params.I_s * np.eye(3)
+    for pi in p:
+        inertia += params.m * (pi @ pi * np.eye(3) - np.outer(pi, pi)) + params.bob_inertia * np.eye(3)
+    return ModelFacts(
+        total_mass=total,
+        com=params.m * p.sum(axis=0) / total,
+        inertia=inertia,
+        joint_axes=motor_axes(),
+        bob_positions=p,
+    )
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What an engine adapter can do, so callers never have to guess."""
+
+    mass_matrix: bool = True
+    bias: bool = True
+    exact_rolling: bool = False  #: the rolling constraint is exact (not soft contact)
+    contact: bool = False  #: simulates a unilateral ground contact
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+@runtime_checkable
+class Engine(Protocol):
+    """An engine adapter. Shapes: q, qd (9,), alpha (4,); M (9, 9); bias, gravity (9,)."""
+
+    name: str
+    params: RobotParams
+    capabilities: Capabilities
+
+    def facts(self, alpha: np.ndarray) -> ModelFacts: ...
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray: ...
+
+    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+
+    def versions(self) -> dict[str, str]: ...
+
+
+def validated_model_file(path: Path) -> Path:
+    """Check a model file before an engine sees it: present, well-formed, physically valid.
+
+    Raises ModelError with a one-line message naming the file and the first problem found.
+    """
+    problems = models.lint(path)
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ModelError(problems[0] + more)
+    return Path(path)
+
+
+def engine_load_error(path: Path, engine: str, exc: BaseException) -> ModelError:
+    """A ModelError for an engine that refused a file, with the engine's first message line."""
+    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    return ModelError(f"{path}: {engine} could not load the model: {first}")
+
+
+def as_vector(x, n: int, name: str) -> np.ndarray:
+    """x as a finite float vector of length n; ParameterError naming the argument otherwise."""
+    from ..errors import ParameterError
+
+    try:
+        arr = np.asarray(x, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: {x!r} is not a numeric vector") from None
+    if arr.shape != (n,):
+        raise ParameterError(f"{name}: expected {n} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name}: contains NaN or infinity")
+    return arr

@@ -1,0 +1,196 @@
+"""PyBullet adapter: M(q), bias and gravity on the paper-coordinate URDF; contact rolling.
+
+Each adapter owns its own physics client in DIRECT mode (no GUI, no shared global state).
+
+Engine defaults that change physics, and what this adapter does about them:
+
+* ``setPhysicsEngineParameter(enableFileCaching=0)``: a regenerated URDF at the same path is
+  otherwise served stale from PyBullet's cache;
+* ``flags=URDF_USE_INERTIA_FROM_FILE``: otherwise inertia is recomputed from collision shapes
+  (a bob without collision would get ~1e-7);
+* every joint starts with a velocity motor that locks it: disabled with
+  ``setJointMotorControlArray(VELOCITY_CONTROL, forces=0)``;
+* default ``linearDamping`` and ``angularDamping`` 0.04 on every link: zeroed with
+  ``changeDynamics``; joint damping 0 (URDF); ``maxJointVelocity`` (default 100) raised to 1e6;
+* gravity set from params.g along -z.
+
+Conventions: ``calculateMassMatrix`` on a floating base returns (6 + n) x (6 + n) in the order
+[base angular (base frame), base linear (base frame), joints]; the base frame is the base link's
+inertial frame (our shell's inertial frame is its link frame). ``getBaseVelocity`` is world-frame
+(linear and angular). Quaternions are (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import models
+from ..conventions import quat_wxyz_to_matrix, xyzw_to_wxyz
+from ..errors import EngineNotAvailable
+from ..params import PAPER, RobotParams
+from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+
+try:
+    import pybullet
+except ImportError as exc:  # pragma: no cover
+    raise EngineNotAvailable(f"pybullet cannot be imported ({exc}); pip install pybullet") from None
+
+NAME = "pybullet"
+MAX_JOINT_VELOCITY = 1e6
+
+
+def connect() -> int:
+    """A new DIRECT client with file caching off."""
+    cid = pybullet.connect(pybullet.DIRECT)
+    pybullet.setPhysicsEngineParameter(enableFileCaching=0, physicsClientId=cid)
+    return cid
+
+
+def load_urdf(cid: int, path, *, fixed_base: bool, base_position=(0.0, 0.0, 0.0)) -> int:
+    """Load a linted URDF with our flags; switch off motors and default damping."""
+    path = validated_model_file(path)
+    try:
+        body = pybullet.loadURDF(str(path), list(base_position), useFixedBase=fixed_base,
+                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+    except pybullet.error as exc:
+        raise engine_load_error(path, NAME, exc) from None
+    n = pybullet.getNumJoints(body, physicsClientId=cid)
+    pybullet.setJointMotorControlArray(body, list(range(n)), pybullet.VELOCITY_CONTROL,
+                                       forces=[0.0] * n, physicsClientId=cid)
+    for link in range(-1, n):
+        pybullet.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0,
+                                jointDamping=0.0, physicsClientId=cid)
+        if link >= 0:
+            pybullet.changeDynamics(body, link, maxJointVelocity=MAX_JOINT_VELOCITY,
+                                    physicsClientId=cid)
+    return body
+
+
+def joint_index(cid: int, body: int) -> dict[str, int]:
+    """Joint name -> PyBullet joint index."""
+    n = pybullet.getNumJoints(body, physicsClientId=cid)
+    return {pybullet.getJointInfo(body, j, physicsClientId=cid)[1].decode(): j for j in range(n)}
+
+
+def quat_xyzw_to_matrix(quat) -> np.ndarray:
+    """Rotation matrix of a PyBullet (x, y, z, w) quaternion, in double precision
+    (pybullet.getMatrixFromQuaternion rounds to single precision, ~1e-7)."""
+    return quat_wxyz_to_matrix(xyzw_to_wxyz(quat))
+
+
+class PybulletEngine:
+    """PyBullet on the committed URDFs. Shapes: q, qd (9,) paper coordinates."""
+
+    name = NAME
+    capabilities = Capabilities(mass_matrix=True, bias=True, exact_rolling=False, contact=True,
+                                notes=("impulse-based contact, first order in dt",))
+
+    def __init__(self, params: RobotParams = PAPER, *, paper_urdf=None, floating_urdf=None):
+        self.params = params
+        self.paper_path = paper_urdf or models.model_path("urdf", params, "paper_coords")
+        self.floating_path = floating_urdf or models.model_path("urdf", params, "floating")
+        self.cid = connect()
+        try:
+            pybullet.setGravity(0.0, 0.0, -params.g, physicsClientId=self.cid)
+            self.paper_body = load_urdf(self.cid, self.paper_path, fixed_base=True)
+            idx = joint_index(self.cid, self.paper_body)
+            names = list(models.PAPER_COORDINATE_JOINTS)
+            missing = [n for n in names if n not in idx]
+            if missing or len(idx) != 9:
+                from ..errors import ModelError
+
+                raise ModelError(f"{self.paper_path}: expected the 9 joints {names}, missing {missing}")
+            self._order = [idx[n] for n in names]  # paper coordinate k is joint self._order[k]
+            self.floating_body = load_urdf(self.cid, self.floating_path, fixed_base=False)
+            fidx = joint_index(self.cid, self.floating_body)
+            self._pend = [fidx[n] for n in models.PENDULUM_JOINTS]
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        if getattr(self, "cid", None) is not None and pybullet.isConnected(self.cid):
+            pybullet.disconnect(self.cid)
+        self.cid = None
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def _to_joint_order(self, vec: np.ndarray) -> list[float]:
+        out = np.zeros(9)
+        out[self._order] = vec
+        return out.tolist()
+
+    # -- Engine protocol ----------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) (9, 9) in paper coordinates (fixed-base paper-coordinate URDF)."""
+        qj = self._to_joint_order(as_vector(q, 9, "q"))
+        M = np.array(pybullet.calculateMassMatrix(self.paper_body, qj, physicsClientId=self.cid))
+        return M[np.ix_(self._order, self._order)]
+
+    def _inverse_dynamics(self, q, qd) -> np.ndarray:
+        tau = pybullet.calculateInverseDynamics(
+            self.paper_body, self._to_joint_order(q), self._to_joint_order(qd), [0.0] * 9,
+            physicsClientId=self.cid)
+        return np.asarray(tau)[self._order]
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """V + G (9,): inverse dynamics at zero acceleration."""
+        return self._inverse_dynamics(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G (9,): inverse dynamics at zero velocity and acceleration."""
+        return self._inverse_dynamics(as_vector(q, 9, "q"), np.zeros(9))
+
+    def shell_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(W_p, W_R_B) of the shell link on the paper-coordinate model at paper q."""
+        q = as_vector(q, 9, "q")
+        for k, j in enumerate(self._order):
+            pybullet.resetJointState(self.paper_body, j, float(q[k]), 0.0, physicsClientId=self.cid)
+        shell = self._order[2]  # the root_psi joint's child link is the shell
+        s = pybullet.getLinkState(self.paper_body, shell, computeForwardKinematics=1,
+                                  physicsClientId=self.cid)
+        return np.array(s[0]), quat_xyzw_to_matrix(s[1])
+
+    def floating_mass_matrix_raw(self, alpha: np.ndarray) -> np.ndarray:
+        """PyBullet's own floating-base M (10, 10), [base ang, base lin (base frame), joints],
+        at the floating body's current base pose."""
+        alpha = as_vector(alpha, 4, "alpha")
+        M = np.array(pybullet.calculateMassMatrix(self.floating_body, alpha.tolist(),
+                                                  physicsClientId=self.cid))
+        return M
+
+    def facts(self, alpha: np.ndarray) -> ModelFacts:
+        """Model facts with the base at the origin (identity orientation) and angles alpha."""
+        alpha = as_vector(alpha, 4, "alpha")
+        cid, body = self.cid, self.floating_body
+        pybullet.resetBasePositionAndOrientation(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+                                                 physicsClientId=cid)
+        for j, a in zip(self._pend, alpha):
+            pybullet.resetJointState(body, j, float(a), 0.0, physicsClientId=cid)
+        masses = [pybullet.getDynamicsInfo(body, link, physicsClientId=cid)[0]
+                  for link in [-1] + self._pend]
+        states = [pybullet.getLinkState(body, j, computeForwardKinematics=1, physicsClientId=cid)
+                  for j in self._pend]
+        bobs = np.array([s[0] for s in states])
+        axes = []
+        for j, s in zip(self._pend, states):
+            axis_local = np.array(pybullet.getJointInfo(body, j, physicsClientId=cid)[13])
+            # s[5], the URDF link frame's orientation, comes back in single precision (measured
+            # 5e-8 off); s[1], the inertial frame's, is double, and our bobs' inertial frames have
+            # rpy = 0, so it is the link frame.
+            axes.append(quat_xyzw_to_matrix(s[1]) @ axis_local)
+        total = float(sum(masses))
+        base_com = np.array(pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
+        com = (masses[0] * base_com + sum(mj * b for mj, b in zip(masses[1:], bobs))) / total
+        M = self.floating_mass_matrix_raw(alpha)
+        return ModelFacts(total_mass=total, com=com, inertia=M[0:3, 0:3].copy(),
+                          joint_axes=np.array(axes), bob_positions=bobs)
+
+    def versions(self) -> dict[str, str]:
+        import importlib.metadata
+
+        return {"pybullet": importlib.metadata.version("pybullet")}
