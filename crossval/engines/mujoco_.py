@@ -120,6 +120,7 @@ class MujocoEngine:
     # -- Engine protocol ----------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9) in paper coordinates: T^T M_mj T."""
+        q = as_vector(q, 9, "q")
         T = paper_velocity_jacobian(q)
         return T.T @ self.floating_mass_matrix(q) @ T
 

@@ -1,0 +1,48 @@
+"""Shared fixtures: seeded randomness and session-scoped engines (loaded once per preset)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from crossval.engines import ENGINE_NAMES, get_engine
+from crossval.params import PRESETS
+
+#: Seed of every random draw in the tests; override with CROSSVAL_SEED=... to explore.
+SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(SEED)
+
+
+_ENGINES: dict = {}
+
+
+def engine_for(name: str, preset: str = "paper"):
+    """A cached adapter (engines are expensive to load and stateless between calls)."""
+    key = (name, preset)
+    if key not in _ENGINES:
+        _ENGINES[key] = get_engine(name, PRESETS[preset])
+    return _ENGINES[key]
+
+
+@pytest.fixture(params=ENGINE_NAMES)
+def engine_name(request) -> str:
+    return request.param
+
+
+@pytest.fixture(params=sorted(PRESETS))
+def preset(request) -> str:
+    return request.param
+
+
+def random_paper_q(rng: np.random.Generator, theta_margin: float = 0.2) -> np.ndarray:
+    """A paper configuration with theta in [margin, pi - margin] (away from gimbal lock)."""
+    return np.concatenate([
+        rng.uniform(-np.pi, np.pi, 1), rng.uniform(theta_margin, np.pi - theta_margin, 1),
+        rng.uniform(-np.pi, np.pi, 1), rng.uniform(-2.0, 2.0, 2), rng.uniform(-np.pi, np.pi, 4),
+    ])

@@ -1,0 +1,93 @@
+"""The committed model files: fresh, lint-clean, full precision, and the same robot in every engine."""
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from crossval import modelcheck, models
+from crossval.engines.base import expected_facts
+from crossval.params import PRESETS
+from crossval.tolerances import bound
+from tests.conftest import SEED, engine_for
+
+N_ANGLE_SETS = 50
+
+
+def test_committed_models_are_fresh():
+    out = subprocess.run([sys.executable, "-m", "crossval.cli", "models", "build", "--check"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "fresh" in out.stdout
+
+
+def test_build_check_detects_a_stale_file(tmp_path, monkeypatch):
+    monkeypatch.setattr(models, "MODELS_DIR", tmp_path)
+    assert len(models.build(check=True)) == len(models.generate_all())  # all missing
+    models.build()
+    assert models.build(check=True) == []
+    victim = models.model_path("mjcf", "paper")
+    victim.write_text(victim.read_text().replace('mass="0.25"', 'mass="0.250001"', 1))
+    assert models.build(check=True) == [victim]
+
+
+@pytest.mark.parametrize("path", sorted(models.generate_all()), ids=lambda p: p.name)
+def test_lint_clean(path):
+    assert models.lint(path) == []
+
+
+@pytest.mark.parametrize("preset_name", sorted(PRESETS))
+def test_numbers_written_at_full_precision(preset_name):
+    params = PRESETS[preset_name]
+    root = ET.parse(models.model_path("mjcf", params)).getroot()
+    bob = root.find(".//body[@name='bob_1']/inertial")
+    assert float(bob.get("pos").split()[0]) == params.r_p  # exact double equality
+    assert float(bob.get("mass")) == params.m
+    shell = root.find(".//body[@name='shell']/inertial")
+    assert float(shell.get("diaginertia").split()[0]) == params.I_s
+    urdf = ET.parse(models.model_path("urdf", params)).getroot()
+    j2 = urdf.find(".//joint[@name='pendulum_2']/origin")
+    x, _, z = (float(v) for v in j2.get("xyz").split())
+    assert np.hypot(x, z) == pytest.approx(params.r_m, rel=1e-15)
+
+
+def test_parity_with_params(engine_name, preset):
+    """Mass, CoM, inertia, axes, bob positions at 50 seeded angle sets: <= 1e-12 vs params."""
+    engine = engine_for(engine_name, preset)
+    params = PRESETS[preset]
+    rng = np.random.default_rng(SEED)
+    tol = bound("model_parity", engine_name)
+    for k in range(N_ANGLE_SETS):
+        alpha = rng.uniform(-np.pi, np.pi, 4)
+        errors = engine.facts(alpha).max_abs_difference(expected_facts(params, alpha))
+        for quantity, err in errors.items():
+            assert err <= tol, f"{quantity} mismatch ({engine_name}, {preset}, set {k}): {err:.1e} > {tol:g}"
+
+
+def test_parity_check_catches_a_wrong_model(tmp_path):
+    """The parity check is not vacuous: a bob mass off by 1e-9 is caught."""
+    from crossval.engines.pinocchio_ import PinocchioEngine
+
+    params = PRESETS["paper"]
+    wrong = tmp_path / "wrong.urdf"
+    wrong.write_text(models.urdf_text(params.replace(m=0.25 + 1e-9)))
+    paper_coords = tmp_path / "wrong_pc.urdf"
+    paper_coords.write_text(models.urdf_text(params, "paper_coords"))
+    engine = PinocchioEngine(params, floating_urdf=wrong, paper_urdf=paper_coords)
+    errors = engine.facts(np.zeros(4)).max_abs_difference(expected_facts(params, np.zeros(4)))
+    assert errors["total_mass"] > bound("model_parity")
+
+
+def test_mujoco_steps_one_second_without_warnings(preset):
+    assert modelcheck.mujoco_step_warnings(PRESETS[preset], seconds=1.0) == {}
+
+
+def test_models_check_command_passes():
+    out = subprocess.run([sys.executable, "-m", "crossval.cli", "models", "check", "-n", "5"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "result: PASS" in out.stdout
+    for engine in ("pinocchio", "mujoco", "pybullet"):
+        assert f"/ {engine}]" in out.stdout
