@@ -1,0 +1,503 @@
+"""The hand-derived Lagrangian of the paper (Eq. 15-34), evaluated from generated code.
+
+Everything is in paper coordinates (see :mod:`crossval.conventions`)::
+
+    q  = [phi, theta, psi, x, y, a1, a2, a3, a4]     rad and length units
+    qd = d/dt q                                       (9,) each
+
+Equations of motion (Eq. 17, 28-29)::
+
+    M(q) qdd + V(q, qd) + G(q) = A(q)^T lambda + F(qd, tau),      A(q) qd = 0
+
+with F = [0, 0, 0, -b_roll xd, -b_roll yd, tau_i - b_motor a_i_dot] (Eq. 30). Two variants of
+the kinetic energy (see :mod:`crossval.symbolic.derivation`): ``"corrected"`` (point-mass bobs
+plus the tiny isotropic bob inertia ``params.bob_inertia`` the model files use) and
+``"paper_literal"`` (Eq. 20-24 as printed, with the double-counted rotational term).
+
+The numeric terms come from ``crossval/_generated/`` (math only; importing this module does not
+import sympy). Potential energy is measured from the plane through the shell centre (Eq. 25:
+U_s = 0): ``U = sum_i m g (z_i - R)``.
+
+Gimbal lock. M is singular at theta = 0 or pi (phi and psi become the same rotation).
+:func:`mass_matrix` and :func:`accelerations` raise :class:`SingularConfiguration` when
+``|sin theta| < conventions.GIMBAL_LOCK_SIN`` (1e-6). :func:`simulate` is stricter: it refuses to
+start, and stops with SingularConfiguration (a terminal ``solve_ivp`` event), when
+``|sin theta| < SIMULATE_MIN_SIN`` (1e-3), where cond(M) ~ 1/sin^2(theta) ~ 1e6 and the step
+size collapses; the message names the time and theta.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Callable, Sequence, Union
+
+import numpy as np
+import scipy
+from scipy.integrate import solve_ivp
+
+from ._generated import lagrangian_corrected as _gen_corrected
+from ._generated import lagrangian_paper_literal as _gen_paper_literal
+from .conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
+from .errors import CrossvalError, ParameterError, SingularConfiguration
+from .params import PAPER, RobotParams
+from .scenarios import Scenario, get_scenario
+from .trajectory import Trajectory
+
+#: Kinetic-energy variants.
+VARIANTS = ("corrected", "paper_literal")
+#: Ways to solve the constrained system for qdd.
+METHODS = ("kkt", "elimination")
+#: Integrators accepted by :func:`simulate`.
+INTEGRATORS = ("DOP853", "rk4")
+#: :func:`simulate` stops (SingularConfiguration) when |sin theta| falls below this.
+SIMULATE_MIN_SIN = 1e-3
+
+_GENERATED = {"corrected": _gen_corrected, "paper_literal": _gen_paper_literal}
+
+TauLike = Union[Sequence[float], np.ndarray, Callable[[float, np.ndarray, np.ndarray], np.ndarray]]
+
+
+# -- argument checking --------------------------------------------------------------------------
+def _gen(variant: str):
+    try:
+        return _GENERATED[variant]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            f"variant: unknown variant {variant!r}; known variants: {', '.join(VARIANTS)}"
+        ) from None
+
+
+@lru_cache(maxsize=64)
+def _ptuple_cached(params: RobotParams) -> tuple:
+    return (float(params.R), float(params.M), float(params.I_s), float(params.m),
+            float(params.bob_inertia), float(params.r_m), float(params.r_p), float(params.g))
+
+
+def _ptuple(params: RobotParams) -> tuple:
+    if not isinstance(params, RobotParams):
+        raise ParameterError(f"params: expected a crossval.params.RobotParams, got {params!r}")
+    return _ptuple_cached(params)
+
+
+def _vec(value, n: int, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected {n} numbers, got {value!r}") from None
+    if arr.shape != (n,):
+        raise ParameterError(f"{name}: expected shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name}: contains NaN or inf: {arr.tolist()}")
+    return arr
+
+
+def _q(q, name: str = "q", *, guard: bool = False) -> np.ndarray:
+    arr = _vec(q, 9, name)
+    if guard:
+        check_not_gimbal_locked(float(arr[1]), where=name)
+    return arr
+
+
+# -- terms -------------------------------------------------------------------------------------
+def mass_matrix(q, params: RobotParams = PAPER, variant: str = "corrected") -> np.ndarray:
+    """Mass matrix M(q) (9, 9), Eq. 18: M_kj = d(dK/dqd_k)/dqd_j.
+
+    Raises SingularConfiguration at gimbal lock (|sin theta| < GIMBAL_LOCK_SIN).
+    """
+    gen = _gen(variant)
+    q = _q(q, guard=True)
+    return np.array(gen.mass_matrix(q.tolist(), _ptuple(params))).reshape(9, 9)
+
+
+def coriolis(q, qd, params: RobotParams = PAPER, variant: str = "corrected") -> np.ndarray:
+    """Coriolis and centripetal vector V(q, qd) = Mdot qd - dK/dq (9,), Eq. 18."""
+    gen = _gen(variant)
+    q, qd = _q(q), _vec(qd, 9, "qd")
+    return np.array(gen.dynamics(q.tolist(), qd.tolist(), _ptuple(params))[1])
+
+
+def gravity(q, params: RobotParams = PAPER) -> np.ndarray:
+    """Gravity vector G(q) = dU/dq (9,), Eq. 18 (the same for both variants)."""
+    return np.array(_gen_corrected.gravity(_q(q).tolist(), _ptuple(params)))
+
+
+def constraint_matrix(q, params: RobotParams = PAPER) -> np.ndarray:
+    """A(q) (2, 9) of the rolling constraint A qd = 0, rows a_1, a_2 of Eq. 28-30."""
+    A, _ = _gen_corrected.constraint(_q(q).tolist(), [0.0] * 9, _ptuple(params))
+    return np.array(A).reshape(2, 9)
+
+
+def constraint_drift(q, qd, params: RobotParams = PAPER) -> np.ndarray:
+    """Adot qd = [qd^T (da_j/dq) qd]_j (2,), Eq. 33: d/dt(A qd) = A qdd + Adot qd."""
+    _, Adq = _gen_corrected.constraint(_q(q).tolist(), _vec(qd, 9, "qd").tolist(),
+                                       _ptuple(params))
+    return np.array(Adq)
+
+
+def kinetic_energy(q, qd, params: RobotParams = PAPER, variant: str = "corrected") -> float:
+    """Kinetic energy K (Eq. 24 in the variant's form; equals 1/2 qd^T M qd)."""
+    gen = _gen(variant)
+    return float(gen.energy(_q(q).tolist(), _vec(qd, 9, "qd").tolist(), _ptuple(params))[0])
+
+
+def potential_energy(q, params: RobotParams = PAPER) -> float:
+    """Potential energy U = sum_i m g (z_i - R) (Eq. 26-27; heights from the centre's plane)."""
+    return float(_gen_corrected.energy(_q(q).tolist(), [0.0] * 9, _ptuple(params))[1])
+
+
+def energy(q, qd, params: RobotParams = PAPER, variant: str = "corrected") -> float:
+    """Total mechanical energy K + U."""
+    gen = _gen(variant)
+    K, U = gen.energy(_q(q).tolist(), _vec(qd, 9, "qd").tolist(), _ptuple(params))
+    return float(K + U)
+
+
+def generalized_forces(qd, tau, params: RobotParams = PAPER) -> np.ndarray:
+    """F (9,) of Eq. 30: [0, 0, 0, -b_roll xd, -b_roll yd, tau_i - b_motor a_i_dot]."""
+    qd = _vec(qd, 9, "qd")
+    tau = _vec(tau, 4, "tau")
+    F = np.zeros(9)
+    F[3:5] = -params.b_roll * qd[3:5]
+    F[5:] = tau - params.b_motor * qd[5:]
+    return F
+
+
+def contact_normal_force(q, qd, qdd, params: RobotParams = PAPER) -> float:
+    """Normal ground force N = (M + 4 m) g + (M + 4 m) z_com_dd (force units).
+
+    The vertical CoM acceleration is exact: ``(M + 4m) z_com_dd = sum_i m z_i_dd`` with
+    ``z_i_dd = dz_i/dq . qdd + qd^T (d^2 z_i/dq^2) qd`` (generated). N < 0 means the bilateral
+    model pulls the sphere onto the ground: a real robot would lose contact.
+    """
+    q, qd, qdd = _q(q), _vec(qd, 9, "qd"), _vec(qdd, 9, "qdd")
+    P = _ptuple(params)
+    Jz, hz = _gen_corrected.contact(q.tolist(), qd.tolist(), P)
+    return float(params.total_mass * params.g + np.dot(Jz, qdd) + hz)
+
+
+# -- constrained accelerations -----------------------------------------------------------------
+def _solve(M, V, G, A, Adq, F, method: str):
+    """qdd, lambda from the terms (flat tuples from the generated code)."""
+    M = np.reshape(M, (9, 9))
+    A = np.reshape(A, (2, 9))
+    r = F - V - G
+    if method == "kkt":
+        K = np.zeros((11, 11))
+        K[:9, :9] = M
+        K[:9, 9:] = -A.T
+        K[9:, :9] = A
+        b = np.empty(11)
+        b[:9] = r
+        b[9:] = np.negative(Adq)
+        sol = np.linalg.solve(K, b)
+        return sol[:9], sol[9:]
+    # Eq. 31-34: the x and y rows (A[:, 3:5] = I) give lambda; substitute into the other seven
+    # rows and append the differentiated constraints.
+    rows = [0, 1, 2, 5, 6, 7, 8]
+    B = M - np.outer(A[0], M[3]) - np.outer(A[1], M[4])
+    c = r - A[0] * r[3] - A[1] * r[4]
+    S = np.vstack([B[rows], A])
+    rhs = np.concatenate([c[rows], np.negative(Adq)])
+    qdd = np.linalg.solve(S, rhs)
+    lam = M[3:5] @ qdd - r[3:5]
+    return qdd, lam
+
+
+def accelerations(
+    q,
+    qd,
+    tau=(0.0, 0.0, 0.0, 0.0),
+    params: RobotParams = PAPER,
+    variant: str = "corrected",
+    method: str = "kkt",
+    *,
+    return_multipliers: bool = False,
+):
+    """Constrained accelerations qdd (9,) (and, optionally, the multipliers lambda (2,)).
+
+    Args:
+        q, qd: (9,) paper coordinates and rates.
+        tau: (4,) motor torques on a1..a4.
+        method: ``"kkt"``: solve [[M, -A^T], [A, 0]] [qdd; lambda] = [F - V - G; -Adot qd];
+            ``"elimination"``: the paper's Eq. 31-34 (multipliers from the x, y rows).
+    Raises SingularConfiguration at gimbal lock or when the linear system is singular.
+    """
+    gen = _gen(variant)
+    if method not in METHODS:
+        raise ParameterError(f"method: unknown method {method!r}; known: {', '.join(METHODS)}")
+    q, qd = _q(q, guard=True), _vec(qd, 9, "qd")
+    F = generalized_forces(qd, tau, params)
+    M, V, G, A, Adq = gen.dynamics(q.tolist(), qd.tolist(), _ptuple(params))
+    try:
+        qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, method)
+    except np.linalg.LinAlgError:
+        raise SingularConfiguration(
+            f"accelerations: singular system at theta = {q[1]:.6g} rad"
+        ) from None
+    return (qdd, lam) if return_multipliers else qdd
+
+
+# -- simulation --------------------------------------------------------------------------------
+@dataclass
+class _Problem:
+    gen: object
+    P: tuple
+    params: RobotParams
+    method: str
+    tau_const: np.ndarray | None
+    tau_fn: Callable | None
+
+    def tau(self, t, q, qd) -> np.ndarray:
+        if self.tau_const is not None:
+            return self.tau_const
+        return np.asarray(self.tau_fn(t, q, qd), dtype=float).reshape(4)
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        q, qd = y[:9], y[9:18]
+        tau = self.tau(t, q, qd)
+        M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
+        F = np.zeros(9)
+        F[5:] = tau
+        p = self.params
+        if p.b_roll or p.b_motor:
+            F[3:5] -= p.b_roll * qd[3:5]
+            F[5:] -= p.b_motor * qd[5:]
+        try:
+            qdd, _ = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, self.method)
+        except np.linalg.LinAlgError:
+            raise SingularConfiguration(
+                f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
+            ) from None
+        if not np.all(np.isfinite(qdd)):
+            raise SingularConfiguration(
+                f"simulate: non-finite acceleration at t = {t:.6g}, theta = {q[1]:.6g} rad"
+            )
+        dy = np.empty(19)
+        dy[:9] = qd
+        dy[9:18] = qdd
+        dy[18] = float(np.dot(tau, qd[5:]))
+        return dy
+
+
+def _resolve_initial(initial, t_end, tau):
+    """(name, q0, qd0, tau, t_end) from a scenario name / Scenario / (q0, qd0) pair."""
+    if isinstance(initial, (str, Scenario)):
+        sc = get_scenario(initial)
+        return (sc.name, sc.q0.copy(), sc.qd0.copy(), sc.tau.copy() if tau is None else tau,
+                sc.t_end if t_end is None else t_end)
+    try:
+        q0, qd0 = initial
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"initial: expected a scenario name, a Scenario or a (q0, qd0) pair, got {initial!r}"
+        ) from None
+    if t_end is None:
+        raise ParameterError("t_end: required when initial is a (q0, qd0) pair")
+    return ("custom", _vec(q0, 9, "q0"), _vec(qd0, 9, "qd0"),
+            np.zeros(4) if tau is None else tau, t_end)
+
+
+def _project_velocity(gen, q, qd, P):
+    """M-orthogonal projection of qd onto A(q) qd = 0 (the velocity after a constraint impulse)."""
+    M = np.reshape(gen.mass_matrix(q.tolist(), P), (9, 9))
+    A = np.reshape(gen.constraint(q.tolist(), qd.tolist(), P)[0], (2, 9))
+    MiAT = np.linalg.solve(M, A.T)
+    return qd - MiAT @ np.linalg.solve(A @ MiAT, A @ qd)
+
+
+def _rk4(fun, y0, t_end, dt):
+    n = max(1, int(round(t_end / dt)))
+    h = t_end / n
+    ts = np.linspace(0.0, t_end, n + 1)
+    ys = np.empty((n + 1, y0.size))
+    ys[0] = y = y0.copy()
+    for k in range(n):
+        t = ts[k]
+        k1 = fun(t, y)
+        k2 = fun(t + h / 2, y + h / 2 * k1)
+        k3 = fun(t + h / 2, y + h / 2 * k2)
+        k4 = fun(t + h, y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        ys[k + 1] = y
+        if abs(math.sin(y[1])) < SIMULATE_MIN_SIN:
+            raise SingularConfiguration(
+                f"simulate: gimbal lock at t = {ts[k + 1]:.6g}, theta = {y[1]:.6g} rad "
+                f"(|sin theta| < {SIMULATE_MIN_SIN:g})"
+            )
+    return ts, ys, 4 * n
+
+
+def simulate(
+    initial,
+    t_end: float | None = None,
+    tau: TauLike | None = None,
+    params: RobotParams = PAPER,
+    variant: str = "corrected",
+    *,
+    method: str = "kkt",
+    integrator: str = "DOP853",
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    dt: float | None = None,
+    n_samples: int = 501,
+    t_eval=None,
+    project_velocity: bool = True,
+) -> Trajectory:
+    """Integrate the constrained equations of motion; returns a Trajectory (source "lagrangian").
+
+    Args:
+        initial: a scenario name, a :class:`crossval.scenarios.Scenario`, or a ``(q0, qd0)``
+            pair of (9,) arrays.
+        t_end: horizon (s); defaults to the scenario's.
+        tau: constant (4,) torques, or a callable ``(t, q, qd) -> (4,)``; defaults to the
+            scenario's torque (zero for a pair).
+        params, variant: robot parameters and kinetic-energy variant.
+        method: acceleration solve, ``"kkt"`` or ``"elimination"`` (Eq. 31-34).
+        integrator: ``"DOP853"`` (scipy solve_ivp, adaptive, rtol/atol) or ``"rk4"`` (classical
+            fixed-step Runge-Kutta with step ``dt``; samples at every step, n_samples/t_eval
+            are ignored; for convergence-order studies).
+        n_samples: number of equally spaced samples on [0, t_end] (DOP853), unless t_eval.
+        project_velocity: project qd0 onto A(q0) qd = 0 (M-orthogonally, i.e. as an impulsive
+            constraint force would) when it violates the constraint by more than 1e-12 (relative);
+            with False such a qd0 raises ParameterError.
+
+    The state is (q, qd, W) with the applied work W(t) = int tau . a_dot dt as an extra ODE
+    state. The velocity constraint is kept by the index-1 formulation (A qdd = -Adot qd) without
+    Baumgarte stabilization; its residual |A qd| is returned per sample.
+
+    Raises:
+        ParameterError: bad shapes, NaN, t_end <= 0, unknown variant/method/scenario, ...
+        SingularConfiguration: theta0 or theta(t) with |sin theta| < SIMULATE_MIN_SIN.
+    """
+    gen = _gen(variant)
+    if method not in METHODS:
+        raise ParameterError(f"method: unknown method {method!r}; known: {', '.join(METHODS)}")
+    if integrator not in INTEGRATORS:
+        raise ParameterError(
+            f"integrator: unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}"
+        )
+    P = _ptuple(params)
+    name, q0, qd0, tau, t_end = _resolve_initial(initial, t_end, tau)
+    q0, qd0 = _vec(q0, 9, "q0"), _vec(qd0, 9, "qd0")
+    if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.floating)) or not (
+        math.isfinite(t_end) and t_end > 0
+    ):
+        raise ParameterError(f"t_end: {t_end!r} must be a finite number > 0")
+    t_end = float(t_end)
+    for label, val in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ParameterError(f"{label}: {val!r} must be a finite number > 0")
+    if integrator == "rk4" and not (dt is not None and math.isfinite(dt) and 0 < dt <= t_end):
+        raise ParameterError(f"dt: {dt!r} must be in (0, t_end] for integrator 'rk4'")
+    if abs(math.sin(q0[1])) < SIMULATE_MIN_SIN:
+        raise SingularConfiguration(
+            f"q0: theta = {q0[1]:.6g} rad is within |sin theta| < {SIMULATE_MIN_SIN:g} of "
+            "gimbal lock of the z-x-z Euler angles"
+        )
+    if callable(tau):
+        tau_const, tau_fn = None, tau
+        test = np.asarray(tau(0.0, q0.copy(), qd0.copy()), dtype=float)
+        if test.shape != (4,) or not np.all(np.isfinite(test)):
+            raise ParameterError(f"tau: callable must return 4 finite numbers, got {test!r}")
+    else:
+        tau_const, tau_fn = _vec(tau, 4, "tau"), None
+    if t_eval is not None:
+        t_eval = np.asarray(t_eval, dtype=float)
+        if t_eval.ndim != 1 or t_eval.size < 1 or not np.all(np.isfinite(t_eval)) or np.any(
+            np.diff(t_eval) <= 0) or t_eval[0] < 0 or t_eval[-1] > t_end:
+            raise ParameterError("t_eval: must be a strictly increasing 1-D array in [0, t_end]")
+    else:
+        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
+                or n_samples < 2:
+            raise ParameterError(f"n_samples: {n_samples!r} must be an integer >= 2")
+        t_eval = np.linspace(0.0, t_end, int(n_samples))
+
+    # initial velocity on the constraint manifold
+    A0 = np.reshape(gen.constraint(q0.tolist(), qd0.tolist(), P)[0], (2, 9))
+    res0 = float(np.linalg.norm(A0 @ qd0))
+    projected = False
+    if res0 > 1e-12 * (1.0 + float(np.linalg.norm(qd0))):
+        if not project_velocity:
+            raise ParameterError(
+                f"qd0: violates the rolling constraint, |A(q0) qd0| = {res0:.3e} "
+                "(pass project_velocity=True to project it)"
+            )
+        qd0 = _project_velocity(gen, q0, qd0, P)
+        projected = True
+
+    prob = _Problem(gen, P, params, method, tau_const, tau_fn)
+    y0 = np.concatenate([q0, qd0, [0.0]])
+    wall0 = time.perf_counter()
+    if integrator == "DOP853":
+        def gimbal(t, y):
+            return abs(math.sin(y[1])) - SIMULATE_MIN_SIN
+
+        gimbal.terminal = True
+        gimbal.direction = -1
+        sol = solve_ivp(prob.rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol,
+                        t_eval=t_eval, events=gimbal)
+        if sol.status == 1 and sol.t_events[0].size:
+            te = float(sol.t_events[0][0])
+            th = float(sol.y_events[0][0][1])
+            raise SingularConfiguration(
+                f"simulate: gimbal lock at t = {te:.6g}, theta = {th:.6g} rad "
+                f"(|sin theta| < {SIMULATE_MIN_SIN:g}; z-x-z Euler angles)"
+            )
+        if sol.status != 0:
+            raise CrossvalError(f"simulate: integration failed ({sol.message})")
+        ts, ys, nfev = sol.t, sol.y.T, int(sol.nfev)
+    else:
+        ts, ys, nfev = _rk4(prob.rhs, y0, t_end, float(dt))
+    wall = time.perf_counter() - wall0
+
+    n = ts.size
+    q, qd, W = ys[:, :9], ys[:, 9:18], ys[:, 18]
+    E = np.empty(n)
+    res = np.empty(n)
+    N = np.empty(n)
+    for k in range(n):
+        ql, qdl = q[k].tolist(), qd[k].tolist()
+        Kk, Uk = gen.energy(ql, qdl, P)
+        E[k] = Kk + Uk
+        A, _ = gen.constraint(ql, qdl, P)
+        res[k] = float(np.linalg.norm(np.reshape(A, (2, 9)) @ qd[k]))
+        qdd = prob.rhs(float(ts[k]), ys[k])[9:18]
+        Jz, hz = gen.contact(ql, qdl, P)
+        N[k] = params.total_mass * params.g + float(np.dot(Jz, qdd)) + hz
+    return Trajectory(
+        source="lagrangian",
+        scenario=name,
+        t=ts,
+        q=q,
+        qd=qd,
+        energy=E,
+        work=W,
+        constraint_residual=res,
+        normal_force=N,
+        height=np.full(n, params.R),
+        settings={
+            "integrator": integrator,
+            "rtol": rtol if integrator == "DOP853" else None,
+            "atol": atol if integrator == "DOP853" else None,
+            "dt": (t_end / max(1, int(round(t_end / dt)))) if integrator == "rk4" else None,
+            "method": method,
+            "variant": variant,
+            "params": params.as_dict(),
+            "tau": tau_const.tolist() if tau_const is not None else "callable",
+            "simulate_min_sin": SIMULATE_MIN_SIN,
+            "gimbal_lock_sin": GIMBAL_LOCK_SIN,
+        },
+        meta={
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "python": platform.python_version(),
+            "wall_time_s": wall,
+            "nfev": nfev,
+            "initial_constraint_residual": res0,
+            "initial_velocity_projected": projected,
+        },
+    )

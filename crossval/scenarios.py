@@ -1,0 +1,160 @@
+"""Named initial conditions and inputs: the paper's three examples (Sect. 4) and variants.
+
+All in paper coordinates ``q = [phi, theta, psi, x, y, a1, a2, a3, a4]`` and meant for the
+paper's normalized robot (:data:`crossval.params.PAPER`: M = 1, m = 0.25, R = 1, no damping,
+g = 9.81).
+
+The initial pose. The paper prints ``q = [0, 0, -2 pi, 2 pi, 0, 0, 0, 0, 0]`` for its free
+response (Eq. 35). As a pose it would be gimbal lock (theta = 0) and "an initial rolling
+velocity towards positive x" would be missing, so it can only be the velocity ``qd0``
+(psi_dot = -2 pi, x_dot = 2 pi). The rolling constraint ``xd = R W_w_y`` with
+``W_w_y = thd s_phi - psd c_phi s_th`` then holds only if ``c_phi s_th = 1``, i.e. theta0 = pi/2
+and phi0 = 0; we take psi0 = 0 and all pendulum angles 0:
+``q0 = [0, pi/2, 0, 0, 0, 0, 0, 0, 0]`` (motor axis 1 = body z points along world -y). The
+torque examples (Fig. 5, 6) start "at rest"; we use the same pose.
+
+Measured with :func:`crossval.lagrangian.simulate` (g = 9.81, rtol 1e-10): see each scenario's
+description for the first time the normal ground force would become negative (the bilateral
+Lagrangian model keeps the sphere on the ground; a real robot would hop).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+
+PI = math.pi
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named initial state and constant motor torque.
+
+    Attributes:
+        name: identifier.
+        q0: (9,) initial paper coordinates [phi, theta, psi, x, y, a1..a4], rad and R units.
+        qd0: (9,) initial rates; satisfies the rolling constraint A(q0) qd0 = 0 for R = 1.
+        tau: (4,) constant motor torques on a1..a4 (torque units).
+        t_end: horizon (s).
+        description: what happens, with measured figures.
+        paper_ref: where in the paper it comes from ("" if not from the paper).
+        contact_safe: True when the normal force stays positive over [0, t_end] (g = 9.81,
+            paper robot), so that rigid-contact engines can reproduce it without lift-off.
+    """
+
+    name: str
+    q0: np.ndarray
+    qd0: np.ndarray
+    tau: np.ndarray
+    t_end: float
+    description: str
+    paper_ref: str = ""
+    contact_safe: bool = False
+
+    def __post_init__(self) -> None:
+        for field, n in (("q0", 9), ("qd0", 9), ("tau", 4)):
+            arr = np.array(getattr(self, field), dtype=float)
+            if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+                raise ParameterError(
+                    f"Scenario {self.name!r}.{field}: expected {n} finite numbers, got {arr!r}"
+                )
+            arr.setflags(write=False)
+            object.__setattr__(self, field, arr)
+        if not (math.isfinite(self.t_end) and self.t_end > 0):
+            raise ParameterError(f"Scenario {self.name!r}.t_end: {self.t_end!r} must be > 0")
+
+
+#: The inferred initial pose of all paper examples (module docstring).
+PAPER_POSE = np.array([0.0, PI / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+_REST = np.zeros(9)
+
+
+def _free_velocity(rate: float) -> np.ndarray:
+    """Rolling toward +x at speed ``rate`` R/s from PAPER_POSE: psi_dot = -rate, x_dot = rate."""
+    return np.array([0.0, 0.0, -rate, rate, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(
+            "paper_free",
+            PAPER_POSE,
+            _free_velocity(2 * PI),
+            np.zeros(4),
+            3.0,
+            "Free response (Fig. 4): rolling toward +x at 2 pi R/s, no torque. Rolls toward +x "
+            "and drifts toward +y with wobble; the free pendulums' angles change while they "
+            "hang. Normal force first negative at t = 0.43 s (g = 9.81): the bilateral model "
+            "is mathematically valid for 3 s, physically only up to the lift-off.",
+            "Sect. 4.1, Fig. 4, Eq. 35 (read as the velocity)",
+            False,
+        ),
+        Scenario(
+            "paper_single",
+            PAPER_POSE,
+            _REST,
+            np.array([-1.0, 0.0, 0.0, 0.0]),
+            5.0,
+            "Single-pendulum torque (Fig. 5): tau1 = -1 from rest. Rolls toward -x and +y.",
+            "Sect. 4.2, Fig. 5, Eq. 36",
+            False,
+        ),
+        Scenario(
+            "paper_double",
+            PAPER_POSE,
+            _REST,
+            np.array([0.0, 0.0, -1.0, -1.0]),
+            5.0,
+            "Double-pendulum torque (Fig. 6): tau3 = tau4 = -1 from rest.",
+            "Sect. 4.3, Fig. 6, Eq. 37",
+            False,
+        ),
+        Scenario(
+            "free_slow",
+            PAPER_POSE,
+            _free_velocity(PI / 2),
+            np.zeros(4),
+            5.0,
+            "Free response at a quarter of the paper's speed (pi/2 R/s), no torque.",
+            "variant of Sect. 4.1",
+            True,
+        ),
+        Scenario(
+            "single_half",
+            PAPER_POSE,
+            _REST,
+            np.array([-0.5, 0.0, 0.0, 0.0]),
+            5.0,
+            "Half the paper's single torque: tau1 = -0.5 from rest.",
+            "variant of Sect. 4.2",
+            True,
+        ),
+        Scenario(
+            "double_half",
+            PAPER_POSE,
+            _REST,
+            np.array([0.0, 0.0, -0.5, -0.5]),
+            5.0,
+            "Half the paper's double torque: tau3 = tau4 = -0.5 from rest.",
+            "variant of Sect. 4.3",
+            True,
+        ),
+    )
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario called ``name``; raises ParameterError naming an unknown name."""
+    if isinstance(name, Scenario):
+        return name
+    try:
+        return SCENARIOS[name]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            f"scenario: unknown scenario {name!r}; known scenarios: {', '.join(SCENARIOS)}"
+        ) from None
