@@ -127,3 +127,56 @@ def as_vector(x, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ParameterError(f"{name}: contains NaN or infinity")
     return arr
+
+
+def resolve_run(initial, t_end=None, tau=None):
+    """(name, q0, qd0, tau, t_end) from a scenario name / Scenario / (q0, qd0) pair.
+
+    ``tau`` overrides the scenario's torque: a constant (4,) or a callable (t, q, qd) -> (4,)
+    in paper coordinates. ParameterError names the bad argument.
+    """
+    from ..errors import ParameterError
+    from ..scenarios import Scenario, get_scenario
+
+    if isinstance(initial, (str, Scenario)):
+        sc = get_scenario(initial) if isinstance(initial, str) else initial
+        name, q0, qd0 = sc.name, sc.q0, sc.qd0
+        tau = sc.tau if tau is None else tau
+        t_end = sc.t_end if t_end is None else t_end
+    else:
+        try:
+            q0, qd0 = initial
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"initial: expected a scenario name, a Scenario or a (q0, qd0) pair, got {initial!r}"
+            ) from None
+        name = "custom"
+        tau = np.zeros(4) if tau is None else tau
+        if t_end is None:
+            raise ParameterError("t_end: required when initial is a (q0, qd0) pair")
+    q0, qd0 = as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0")
+    if not callable(tau):
+        tau = as_vector(tau, 4, "tau")
+    if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.floating)) or not (
+            np.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end: {t_end!r} must be a finite number > 0")
+    return name, q0, qd0, tau, float(t_end)
+
+
+def sample_grid(t_end: float, n_samples: int, dt: float) -> tuple[np.ndarray, int, float]:
+    """Sample times linspace(0, t_end, n_samples), steps per sample, and the step actually used
+    (dt shrunk so that a whole number of steps falls between samples)."""
+    from ..errors import ParameterError
+
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
+        raise ParameterError(f"n_samples: {n_samples!r} must be an integer >= 2")
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
+    spacing = t_end / (n_samples - 1)
+    steps = max(1, int(np.ceil(spacing / dt - 1e-9)))
+    return np.linspace(0.0, t_end, n_samples), steps, spacing / steps
+
+
+def tau_function(tau):
+    """(callable (t, q, qd) -> (4,) or None, constant (4,) or None)."""
+    return (tau, None) if callable(tau) else (None, np.asarray(tau, dtype=float))

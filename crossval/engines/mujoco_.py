@@ -22,7 +22,14 @@ from __future__ import annotations
 import numpy as np
 
 from .. import models
-from ..conventions import paper_to_floating, paper_velocity_jacobian, paper_velocity_jacobian_dot
+from ..conventions import (
+    floating_to_paper,
+    paper_to_floating,
+    paper_velocity_jacobian,
+    paper_velocity_jacobian_dot,
+    quat_wxyz_to_matrix,
+    unwrap_to,
+)
 from ..errors import EngineNotAvailable
 from ..params import PAPER, RobotParams
 from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
@@ -164,6 +171,124 @@ class MujocoEngine:
 
     def versions(self) -> dict[str, str]:
         return {"mujoco": mujoco.__version__}
+
+    # -- contact simulation ---------------------------------------------------------------------
+    def paper_state(self, *, where: str = "") -> tuple[np.ndarray, np.ndarray]:
+        """Paper (q, qd) of the current data (the centre's height and vertical speed dropped)."""
+        d = self.data
+        W_p = d.qpos[self._free_q:self._free_q + 3]
+        W_R_B = quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7])
+        return floating_to_paper(W_p, W_R_B, d.qvel[self._free_v:self._free_v + 3],
+                                 d.qvel[self._free_v + 3:self._free_v + 6], d.qpos[self._pend_qadr],
+                                 d.qvel[self._pend_vadr], where=where)
+
+    def normal_force(self) -> float:
+        """Sum of the normal forces of the shell-floor contacts (force units)."""
+        m, d = self.model, self.data
+        total = 0.0
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            mujoco.mj_contactForce(m, d, i, f6)
+            total += f6[0]
+        return total
+
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float | None = None,
+                 n_samples: int = 501, integrator: str | None = None, impratio: float | None = None,
+                 solref: tuple[float, float] | None = None):
+        """Soft-contact rolling on the ground plane; returns a Trajectory (source "mujoco").
+
+        The initial state puts the centre at height R (the shell touching the floor), with the
+        paper's (q0, qd0) mapped through the free joint. Motors apply the scenario's torques
+        (ctrl = tau, gear 1). Settings default to the MJCF's (see crossval.models); ``dt``,
+        ``integrator`` ("RK4", "Euler", "implicit", "implicitfast"), ``impratio`` and ``solref``
+        override them for this run. Energy is data.energy (potential + kinetic); applied work is
+        tau . (a(t) - a(0)) for constant torques (exact) and the trapezoid rule otherwise.
+        """
+        import time as _time
+
+        from ..errors import ParameterError
+        from ..trajectory import Trajectory
+        from .base import resolve_run, sample_grid, tau_function
+
+        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
+        m = self.model
+        saved = (m.opt.timestep, m.opt.integrator, m.opt.impratio, m.geom_solref.copy())
+        try:
+            if dt is not None:
+                m.opt.timestep = dt
+            if integrator is not None:
+                try:
+                    m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+                except AttributeError:
+                    raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
+            if impratio is not None:
+                m.opt.impratio = impratio
+            if solref is not None:
+                m.geom_solref[:] = np.asarray(solref, dtype=float)
+            ts, steps, h = sample_grid(t_end, n_samples, m.opt.timestep)
+            m.opt.timestep = h
+            return self._run(name, q0, qd0, tau, ts, steps, _time, Trajectory, tau_function)
+        finally:
+            m.opt.timestep, m.opt.integrator, m.opt.impratio = saved[:3]
+            m.geom_solref[:] = saved[3]
+
+    def _run(self, name, q0, qd0, tau, ts, steps, _time, Trajectory, tau_function):
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.set_state(q0, qd0)
+        mujoco.mj_forward(m, d)
+        tau_fn, tau_const = tau_function(tau)
+        N = len(ts)
+        Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
+        energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
+        a0 = d.qpos[self._pend_qadr].copy()
+        W = 0.0
+        R = self.params.R
+        start = _time.perf_counter()
+        for k in range(N):
+            t = ts[k]
+            where = f"mujoco t = {t:.6g} s"
+            mujoco.mj_forward(m, d)
+            q, qd = self.paper_state(where=where)
+            if k:
+                q[:3] = unwrap_to(q[:3], Q[k - 1, :3])
+            Q[k], QD[k] = q, qd
+            energy[k] = d.energy[0] + d.energy[1]
+            work[k] = float(tau_const @ (q[5:] - a0)) if tau_fn is None else W
+            W_w = quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7]) @ d.qvel[self._free_v + 3:self._free_v + 6]
+            resid[k] = float(np.hypot(qd[3] - R * W_w[1], qd[4] + R * W_w[0]))
+            normal[k] = self.normal_force()
+            height[k] = d.qpos[self._free_q + 2]
+            if k == N - 1:
+                break
+            for _ in range(steps):
+                if tau_fn is not None:
+                    qn, qdn = self.paper_state(where=where)
+                    tq = np.asarray(tau_fn(d.time, qn, qdn), dtype=float)
+                    p0 = float(tq @ d.qvel[self._pend_vadr])
+                else:
+                    tq = tau_const
+                d.ctrl[:] = tq
+                mujoco.mj_step(m, d)
+                if tau_fn is not None:
+                    W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
+            if not np.all(np.isfinite(d.qpos)):
+                from ..errors import CrossvalError
+
+                raise CrossvalError(f"mujoco: state became non-finite at t = {d.time:.6g} s")
+        wall = _time.perf_counter() - start
+        warnings = warning_counts(d)
+        integrators = {int(v): k[6:] for k, v in mujoco.mjtIntegrator.__members__.items()}
+        return Trajectory(
+            source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
+            constraint_residual=resid, normal_force=normal, height=height,
+            settings={"dt": float(m.opt.timestep), "integrator": integrators[int(m.opt.integrator)],
+                      "cone": "elliptic" if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
+                      "impratio": float(m.opt.impratio), "solref": m.geom_solref[0].tolist(),
+                      "solimp": m.geom_solimp[0].tolist(), "condim": int(m.geom_condim[0])},
+            meta={**self.versions(), "wall_time_s": wall, "warnings": warnings,
+                  "steps": steps * (N - 1)},
+        )
 
 
 def _fullm_takes_qm() -> bool:

@@ -28,6 +28,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the pack
     raise EngineNotAvailable(f"pinocchio cannot be imported ({exc}); pip install pin") from None
 
 NAME = "pinocchio"
+_EZ_SKEW = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # [e_z]x
 
 
 def _load(path, root=None):
@@ -142,3 +143,166 @@ class PinocchioEngine:
 
     def versions(self) -> dict[str, str]:
         return {"pinocchio": pin.__version__}
+
+    # -- exact rolling: the nonholonomic reference ----------------------------------------------
+    def rolling_accelerations(self, q: np.ndarray, v: np.ndarray, tau_gen: np.ndarray):
+        """Free-flyer accelerations under the rolling constraint, by a KKT solve.
+
+        Constraint: the shell's material point at the contact, c = centre - R e_z, has zero
+        velocity: W_v + W_omega x (-R e_z) = 0 (two no-slip rows, one normal row). With
+        Pinocchio's v = [B_v, B_omega, a_d]:  J v = 0,  J = [W_R_B, R [e_z]x W_R_B, 0_{3x4}].
+        Drift (the contact point moves over the shell, so this is not the material point's
+        acceleration): d/dt (J v) = J a + gamma with gamma = W_omega x W_v (the centre's classical
+        acceleration minus J a). KKT:
+
+            [[M, -J^T], [J, 0]] [a; lambda] = [tau_gen - b; -gamma]
+
+        lambda (3,) is the ground force on the robot at the contact, world frame.
+        Returns (a (10,), lambda (3,), M (10, 10)).
+        """
+        model, data = self.fmodel, self.fdata
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        b = pin.nonLinearEffects(model, data, q, v)
+        W_R_B = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        W_v = W_R_B @ v[:3]
+        W_w = W_R_B @ v[3:6]
+        J = np.zeros((3, model.nv))
+        J[:, :3] = W_R_B
+        J[:, 3:6] = self.params.R * _EZ_SKEW @ W_R_B
+        gamma = np.cross(W_w, W_v)
+        n = model.nv
+        K = np.zeros((n + 3, n + 3))
+        K[:n, :n] = M
+        K[:n, n:] = -J.T
+        K[n:, :n] = J
+        sol = np.linalg.solve(K, np.concatenate([tau_gen - b, -gamma]))
+        return sol[:n], sol[n:], M, J
+
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float = 1e-3, n_samples: int = 501,
+                 project: bool = True):
+        """Exact rolling without slipping (bilateral contact), 4th-order Lie-group integration.
+
+        Integrator: Runge-Kutta-Munthe-Kaas with the classical RK4 tableau on the free-flyer
+        configuration manifold: stage configurations q_i = integrate(q0, u_i), stage increments
+        K_i = dIntegrate_dv(q0, u_i)^-1 v_i (the dexp^-1 correction that makes it 4th order;
+        stage positions by plain ``pin.integrate`` of the stage velocity give only 2nd order).
+        After each step, with ``project``: the centre's height is reset to R and the velocity is
+        projected M-orthogonally onto J v = 0 (removes round-off drift of the constraints).
+
+        Args:
+            initial: scenario name, Scenario, or (q0, qd0) in paper coordinates.
+            t_end: horizon (s), default the scenario's. tau: override torques (constant (4,) or
+            callable (t, q, qd) in paper coordinates). dt: step (shrunk to fit the sample grid).
+            n_samples: samples on linspace(0, t_end, n_samples).
+
+        Returns a Trajectory (source "pinocchio") in paper coordinates, with the normal force
+        from the constraint multiplier (lambda_z) and energy K + U (U = sum m g z, world).
+        Raises SingularConfiguration if the state passes gimbal lock of the paper's Euler
+        angles (the integration itself is singularity free; only the output map is not).
+        """
+        import time as _time
+
+        from ..conventions import floating_to_paper, unwrap_to, xyzw_to_wxyz, quat_wxyz_to_matrix
+        from ..trajectory import Trajectory
+        from .base import resolve_run, sample_grid, tau_function
+
+        name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
+        ts, steps, h = sample_grid(t_end, n_samples, dt)
+        tau_fn, tau_const = tau_function(tau)
+        model, params = self.fmodel, self.params
+        pv = self._pend_idx_v
+        q, v = self.floating_state(q0p, qd0p)
+        v = self._project(q, v)
+
+        def paper_of(qq, vv, t, prev=None):
+            W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+            qp, qdp = floating_to_paper(qq[:3], W_R_B, W_R_B @ vv[:3], vv[3:6],
+                                        qq[self._pend_idx_q], vv[pv], where=f"pinocchio t = {t:.6g} s")
+            if prev is not None:
+                qp[:3] = unwrap_to(qp[:3], prev[:3])
+            return qp, qdp
+
+        def tau_gen_of(t, qq, vv, qp=None, qdp=None):
+            tg = np.zeros(model.nv)
+            if tau_fn is not None:
+                if qp is None:
+                    qp, qdp = paper_of(qq, vv, t)
+                tq = np.asarray(tau_fn(t, qp, qdp), dtype=float)
+            else:
+                tq = tau_const
+            tg[pv] = tq - params.b_motor * vv[pv]
+            if params.b_roll:
+                W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+                F = -params.b_roll * (W_R_B @ vv[:3])
+                F[2] = 0.0
+                tg[:3] += W_R_B.T @ F
+            return tg, tq
+
+        def f(t, qq, vv):
+            tg, tq = tau_gen_of(t, qq, vv)
+            a, lam, M, J = self.rolling_accelerations(qq, vv, tg)
+            return a, float(tq @ vv[pv]), lam, M, J
+
+        N = len(ts)
+        Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
+        energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
+        W = 0.0
+        start = _time.perf_counter()
+        for k in range(N):
+            t = ts[k]
+            a, _, lam, M, J = f(t, q, v)
+            prev = Q[k - 1] if k else None
+            Q[k], QD[k] = paper_of(q, v, t, prev)
+            energy[k] = 0.5 * v @ M @ v + pin.computePotentialEnergy(model, self.fdata, q)
+            work[k] = W
+            resid[k] = float(np.linalg.norm((J @ v)[:2]))
+            normal[k] = lam[2]
+            height[k] = q[2]
+            if k == N - 1:
+                break
+            for _ in range(steps):
+                q, v, dW = self._rkmk4_step(f, t, q, v, h)
+                W += dW
+                t += h
+                if project:
+                    q[2] = params.R
+                    v = self._project(q, v)
+        wall = _time.perf_counter() - start
+        return Trajectory(
+            source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
+            constraint_residual=resid, normal_force=normal, height=height,
+            settings={"integrator": "RKMK4 (Lie group, classical RK4 tableau)", "dt": h,
+                      "project": project, "constraint": "bilateral rolling, 3 rows, KKT"},
+            meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
+        )
+
+    def _project(self, q, v):
+        """M-orthogonal projection of v onto J(q) v = 0."""
+        _, _, M, J = self.rolling_accelerations(q, v, np.zeros(self.fmodel.nv))
+        MiJT = np.linalg.solve(M, J.T)
+        return v - MiJT @ np.linalg.solve(J @ MiJT, J @ v)
+
+    def _rkmk4_step(self, f, t, q0, v0, h):
+        """One RKMK4 step; returns (q, v, work increment)."""
+        model = self.fmodel
+        ks, As, Ps = [], [], []
+        u = np.zeros(model.nv)
+        for stage, (c, weight_prev) in enumerate(((0.0, 0.0), (0.5, 0.5), (0.5, 0.5), (1.0, 1.0))):
+            if stage == 0:
+                qs, vs = q0, v0
+                K = v0
+            else:
+                u = weight_prev * h * ks[-1]
+                qs = pin.integrate(model, q0, u)
+                vs = v0 + weight_prev * h * As[-1]
+                Jd = pin.dIntegrate(model, q0, u, pin.ArgumentPosition.ARG1)
+                K = np.linalg.solve(Jd, vs)
+            a, p, _, _, _ = f(t + c * h, qs, vs)
+            ks.append(K)
+            As.append(a)
+            Ps.append(p)
+        u = h / 6.0 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+        v = v0 + h / 6.0 * (As[0] + 2 * As[1] + 2 * As[2] + As[3])
+        dW = h / 6.0 * (Ps[0] + 2 * Ps[1] + 2 * Ps[2] + Ps[3])
+        return pin.integrate(model, q0, u), v, dW

@@ -25,7 +25,14 @@ from __future__ import annotations
 import numpy as np
 
 from .. import models
-from ..conventions import quat_wxyz_to_matrix, xyzw_to_wxyz
+from ..conventions import (
+    floating_to_paper,
+    paper_to_floating,
+    quat_wxyz_to_matrix,
+    unwrap_to,
+    wxyz_to_xyzw,
+    xyzw_to_wxyz,
+)
 from ..errors import EngineNotAvailable
 from ..params import PAPER, RobotParams
 from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
@@ -37,6 +44,10 @@ except ImportError as exc:  # pragma: no cover
 
 NAME = "pybullet"
 MAX_JOINT_VELOCITY = 1e6
+DEFAULT_DT = 1e-4
+LATERAL_FRICTION = 1.0
+#: Relative height above R at which the shell counts as off the ground.
+LIFT_OFF_HEIGHT = 1e-5
 
 
 def connect() -> int:
@@ -101,6 +112,11 @@ class PybulletEngine:
 
                 raise ModelError(f"{self.paper_path}: expected the 9 joints {names}, missing {missing}")
             self._order = [idx[n] for n in names]  # paper coordinate k is joint self._order[k]
+            # The paper-coordinate copy only answers M, bias and kinematics queries: it must never
+            # touch the floating robot or the ground in the same world.
+            for link in range(-1, pybullet.getNumJoints(self.paper_body, physicsClientId=self.cid)):
+                pybullet.setCollisionFilterGroupMask(self.paper_body, link, 0, 0,
+                                                     physicsClientId=self.cid)
             self.floating_body = load_urdf(self.cid, self.floating_path, fixed_base=False)
             fidx = joint_index(self.cid, self.floating_body)
             self._pend = [fidx[n] for n in models.PENDULUM_JOINTS]
@@ -189,6 +205,130 @@ class PybulletEngine:
         M = self.floating_mass_matrix_raw(alpha)
         return ModelFacts(total_mass=total, com=com, inertia=M[0:3, 0:3].copy(),
                           joint_axes=np.array(axes), bob_positions=bobs)
+
+    # -- contact simulation ---------------------------------------------------------------------
+    def _ensure_ground(self) -> int:
+        """A static plane z = 0 with lateral friction, no rolling/spinning friction, no bounce."""
+        if getattr(self, "_plane", None) is None:
+            cid = self.cid
+            shape = pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=cid)
+            self._plane = pybullet.createMultiBody(0.0, shape, physicsClientId=cid)
+            for body, link in ((self._plane, -1), (self.floating_body, -1)):
+                pybullet.changeDynamics(body, link, lateralFriction=LATERAL_FRICTION,
+                                        rollingFriction=0.0, spinningFriction=0.0, restitution=0.0,
+                                        physicsClientId=cid)
+        return self._plane
+
+    def set_state(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Write paper (q, qd) into the floating body (centre at height R)."""
+        f = paper_to_floating(q, qd, self.params.R)
+        cid, body = self.cid, self.floating_body
+        pybullet.resetBasePositionAndOrientation(body, f["W_p"].tolist(),
+                                                 wxyz_to_xyzw(f["quat_wxyz"]).tolist(),
+                                                 physicsClientId=cid)
+        pybullet.resetBaseVelocity(body, f["W_v"].tolist(), f["W_omega"].tolist(),
+                                   physicsClientId=cid)
+        for j, a, ad in zip(self._pend, f["alpha"], f["alpha_d"]):
+            pybullet.resetJointState(body, j, float(a), float(ad), physicsClientId=cid)
+
+    def floating_state(self):
+        """(W_p, W_R_B, W_v, W_omega, alpha, alpha_d) of the floating body."""
+        cid, body = self.cid, self.floating_body
+        pos, orn = pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)
+        lin, ang = pybullet.getBaseVelocity(body, physicsClientId=cid)
+        js = pybullet.getJointStates(body, self._pend, physicsClientId=cid)
+        return (np.array(pos), quat_xyzw_to_matrix(orn), np.array(lin), np.array(ang),
+                np.array([j[0] for j in js]), np.array([j[1] for j in js]))
+
+    def energy(self) -> float:
+        """K + U of the floating body: K = 1/2 nu^T M nu with nu = [B_omega, B_v, a_d] (PyBullet's
+        mass-matrix order, base frame) and U = sum of m g z over the links."""
+        cid, body = self.cid, self.floating_body
+        W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+        M = np.array(pybullet.calculateMassMatrix(body, alpha.tolist(), physicsClientId=cid))
+        nu = np.concatenate([W_R_B.T @ W_w, W_R_B.T @ W_v, alpha_d])
+        z = [W_p[2]] + [pybullet.getLinkState(body, j, computeForwardKinematics=1,
+                                              physicsClientId=cid)[0][2] for j in self._pend]
+        masses = [self.params.M] + [self.params.m] * 4
+        return 0.5 * nu @ M @ nu + self.params.g * float(np.dot(masses, z))
+
+    def normal_force(self, height: float) -> float:
+        """Sum of contact normal forces; 0 once the shell is above the ground by more than the
+        lift-off threshold (getContactPoints keeps reporting stale contacts after lift-off)."""
+        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):
+            return 0.0
+        pts = pybullet.getContactPoints(self.floating_body, self._plane, physicsClientId=self.cid)
+        return float(sum(p[9] for p in pts))
+
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float = DEFAULT_DT,
+                 n_samples: int = 501, solver_iterations: int = 50):
+        """Impulse-based contact rolling on a ground plane; returns a Trajectory ("pybullet").
+
+        Torques by TORQUE_CONTROL before every step. Energy by :meth:`energy`; applied work as in
+        the MuJoCo adapter (exact for constant torques). Contact rolling error is first order in dt.
+        """
+        import time as _time
+
+        from ..trajectory import Trajectory
+        from .base import resolve_run, sample_grid, tau_function
+
+        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
+        ts, steps, h = sample_grid(t_end, n_samples, dt)
+        cid, body = self.cid, self.floating_body
+        plane = self._ensure_ground()
+        pybullet.setTimeStep(h, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(numSolverIterations=solver_iterations, physicsClientId=cid)
+        self.set_state(q0, qd0)
+        tau_fn, tau_const = tau_function(tau)
+        R = self.params.R
+        N = len(ts)
+        Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
+        energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
+        a0 = q0[5:].copy()
+        W = 0.0
+        start = _time.perf_counter()
+        t = 0.0
+        for k in range(N):
+            where = f"pybullet t = {ts[k]:.6g} s"
+            W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+            q, qd = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d, where=where)
+            if k:
+                q[:3] = unwrap_to(q[:3], Q[k - 1, :3])
+            Q[k], QD[k] = q, qd
+            energy[k] = self.energy()
+            work[k] = float(tau_const @ (q[5:] - a0)) if tau_fn is None else W
+            resid[k] = float(np.hypot(qd[3] - R * W_w[1], qd[4] + R * W_w[0]))
+            height[k] = W_p[2]
+            # contact forces exist only after a step (before it they are the last run's)
+            normal[k] = self.normal_force(W_p[2]) if k else np.nan
+            if k == N - 1:
+                break
+            for _ in range(steps):
+                if tau_fn is not None:
+                    W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+                    qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
+                                                where=where)
+                    tq = np.asarray(tau_fn(t, qn, qdn), dtype=float)
+                    p0 = float(tq @ alpha_d)
+                else:
+                    tq = tau_const
+                pybullet.setJointMotorControlArray(body, self._pend, pybullet.TORQUE_CONTROL,
+                                                   forces=tq.tolist(), physicsClientId=cid)
+                pybullet.stepSimulation(physicsClientId=cid)
+                t += h
+                if tau_fn is not None:
+                    ad = np.array([j[1] for j in pybullet.getJointStates(body, self._pend, physicsClientId=cid)])
+                    W += 0.5 * h * (p0 + float(tq @ ad))
+        wall = _time.perf_counter() - start
+        del plane
+        return Trajectory(
+            source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
+            constraint_residual=resid, normal_force=normal, height=height,
+            settings={"dt": h, "solver_iterations": solver_iterations,
+                      "lateral_friction": LATERAL_FRICTION, "rolling_friction": 0.0,
+                      "spinning_friction": 0.0, "restitution": 0.0},
+            meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
+        )
 
     def versions(self) -> dict[str, str]:
         import importlib.metadata
