@@ -12,12 +12,14 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Tolerance:
-    """A bound on one quantity for one engine ("*" = any), with why it is that size."""
+    """A bound on one quantity for one engine ("*" = any) and case ("*" = any; "free" or
+    "torque" for trajectories), with why it is that size."""
 
     quantity: str
     engine: str
     bound: float
     reason: str
+    case: str = "*"
 
 
 _ENTRIES = [
@@ -36,19 +38,73 @@ _ENTRIES = [
     Tolerance("bias", "*", 1e-12,
               "exact: V + G relative to |V + G| + |G| scale; measured ~1e-15"),
     Tolerance("gravity", "*", 1e-12, "exact: G relative; measured ~1e-15"),
+    Tolerance("paper_literal_disagreement", "*", 1e-3,
+              "a DISAGREEMENT demanded: the Eq. 22-24 variant must differ from every engine's M by "
+              "more than this (relative Frobenius, smallest over the configurations)"),
+    Tolerance("trajectory_state", "pinocchio", 1e-7,
+              "same physics in other coordinates (quaternion free-flyer + KKT vs Euler angles + "
+              "elimination): RKMK4 at dt 1e-3 (error ~ dt^4) vs DOP853 at rtol 1e-10; measured "
+              "<= 4.5e-9 over 5 s (paper preset, all scenarios up to lift-off)"),
+    Tolerance("contact_path", "mujoco", 1e-5,
+              "soft contact, elliptic cone, impratio 100, RK4 at dt 1e-4, friction 10: measured "
+              "<= 5.4e-7 over 5 s (single_half); the pyramidal default is off by 1e-1"),
+    Tolerance("orientation", "mujoco", 1e-5,
+              "geodesic angle, same settings as contact_path; measured <= 1.3e-6"),
+    Tolerance("contact_path", "pybullet", 1e-2,
+              "impulse-based contact, first order in dt: at dt 1e-4, free rolling, measured "
+              "<= 5.0e-3 over 5 s (free_slow)", case="free"),
+    Tolerance("contact_path", "pybullet", 1e-1,
+              "first order in dt: at dt 1e-4 with motor torques, measured <= 3.7e-2 over 5 s "
+              "(single_half)", case="torque"),
+    Tolerance("orientation", "pybullet", 2e-2,
+              "geodesic angle at dt 1e-4, free rolling: measured <= 6.8e-3", case="free"),
+    Tolerance("orientation", "pybullet", 1e-1,
+              "geodesic angle at dt 1e-4 with torques: measured <= 4.7e-2", case="torque"),
+    Tolerance("slip", "mujoco", 1e-6,
+              "soft friction: the contact point creeps; measured <= 3.9e-8 (speed, R/s)"),
+    Tolerance("slip", "pybullet", 1e-3,
+              "impulse friction at dt 1e-4: measured <= 3.3e-4 (single_half)"),
+    Tolerance("penetration", "mujoco", 1e-6,
+              "solref 5e-4 s, solimp 0.999: measured <= 8.2e-9 R"),
+    Tolerance("penetration", "pybullet", 1e-4,
+              "Bullet keeps a contact slop: the shell rests 1.0e-5 R deep (measured)"),
+    Tolerance("energy_drift", "lagrangian", 1e-9,
+              "DOP853 at rtol 1e-10, no damping: |E - E0 - W| / ((M + 4m) g R + max|W|) measured "
+              "<= 1.5e-10 (the paper's MATLAB run: 3.2 %)"),
+    Tolerance("energy_drift", "pinocchio", 1e-8,
+              "RKMK4 at dt 1e-3 with velocity projection: measured <= 6.5e-11"),
+    Tolerance("energy_drift", "mujoco", 1e-6,
+              "soft contact dissipates a little; RK4 at dt 1e-4: measured <= 2.0e-8"),
+    Tolerance("energy_drift", "pybullet", 2e-3,
+              "first-order stepping with impulse contact at dt 1e-4: measured <= 6.1e-4 "
+              "(paper_free up to lift-off)"),
+    Tolerance("constraint_residual", "lagrangian", 1e-9,
+              "the index-1 formulation keeps A qd = 0 to the integrator's tolerance (rtol 1e-10); "
+              "measured <= 5.4e-10 (R/s)"),
+    Tolerance("lift_off_time", "pinocchio", 1.1e-2,
+              "first sample with N < 0; N agrees with the Lagrangian's to 1e-6, so the same sample "
+              "unless N is within that of 0 there: at most one sample spacing (0.01 s); measured 0"),
+    Tolerance("lift_off_time", "mujoco", 3e-2,
+              "height rising 1e-5 R above R: separation grows ~ t^3 once N crosses 0, so it shows "
+              "~0.01 s late (measured 0.012 s), plus one sample spacing"),
+    Tolerance("lift_off_time", "pybullet", 3e-2,
+              "as MuJoCo, from PyBullet's 1e-5 R resting penetration; measured 0.020 s"),
 ]
 
-TOLERANCES: dict[tuple[str, str], Tolerance] = {(t.quantity, t.engine): t for t in _ENTRIES}
+TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
+    (t.quantity, t.engine, t.case): t for t in _ENTRIES}
 
 
-def tolerance(quantity: str, engine: str = "*") -> Tolerance:
-    """The entry for (quantity, engine), falling back to (quantity, "*"); KeyError if none."""
-    for key in ((quantity, engine), (quantity, "*")):
+def tolerance(quantity: str, engine: str = "*", case: str = "*") -> Tolerance:
+    """The most specific entry for (quantity, engine, case): exact, then any case, then any
+    engine; KeyError if none."""
+    for key in ((quantity, engine, case), (quantity, engine, "*"), (quantity, "*", case),
+                (quantity, "*", "*")):
         if key in TOLERANCES:
             return TOLERANCES[key]
-    raise KeyError(f"no tolerance for quantity {quantity!r}, engine {engine!r}")
+    raise KeyError(f"no tolerance for quantity {quantity!r}, engine {engine!r}, case {case!r}")
 
 
-def bound(quantity: str, engine: str = "*") -> float:
-    """Shorthand for ``tolerance(quantity, engine).bound``."""
-    return tolerance(quantity, engine).bound
+def bound(quantity: str, engine: str = "*", case: str = "*") -> float:
+    """Shorthand for ``tolerance(quantity, engine, case).bound``."""
+    return tolerance(quantity, engine, case).bound

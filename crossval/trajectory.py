@@ -22,6 +22,9 @@ class Trajectory:
         constraint_residual: (N,) |A(q) qd| (no-slip residual, speed units).
         normal_force: (N,) normal ground force on the robot (force units); NaN where unknown.
         height: (N,) height of the shell centre above the ground (R for rolling models).
+        tangential_force: (N, 2) horizontal ground force on the robot (world x, y; force
+            units); NaN where unknown. |tangential| / normal is the friction coefficient that
+            rolling without slipping needs.
         settings: the settings that produced it (integrator, tolerances, timestep, ...).
         meta: provenance (versions, seed, wall time, ...).
     """
@@ -38,9 +41,16 @@ class Trajectory:
     height: np.ndarray
     settings: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    tangential_force: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t)
+        if self.tangential_force is None:
+            self.tangential_force = np.full((n, 2), np.nan)
+        self.tangential_force = np.asarray(self.tangential_force, dtype=float)
+        if self.tangential_force.shape != (n, 2):
+            raise ValueError(f"Trajectory.tangential_force: shape {self.tangential_force.shape}, "
+                             f"expected ({n}, 2)")
         for name in ("q", "qd"):
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (n, 9):
@@ -58,6 +68,14 @@ class Trajectory:
         """First sample time with a negative normal force (the robot would hop), or None."""
         idx = np.flatnonzero(self.normal_force < 0.0)
         return float(self.t[idx[0]]) if idx.size else None
+
+    @property
+    def friction_ratio(self) -> np.ndarray:
+        """(N,) |tangential force| / normal force: the friction coefficient no-slip rolling
+        needs (inf where the normal force is <= 0, NaN where unknown)."""
+        ft = np.hypot(self.tangential_force[:, 0], self.tangential_force[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.normal_force > 0, ft / self.normal_force, np.inf)
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, qd) linearly interpolated at time t (for comparing different time grids)."""

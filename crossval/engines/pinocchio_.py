@@ -48,6 +48,9 @@ class PinocchioEngine:
     capabilities = Capabilities(mass_matrix=True, bias=True, exact_rolling=True, contact=False,
                                 notes=("rolling as a bilateral velocity constraint (KKT)",))
 
+    #: The rolling contact is at centre + CONTACT_OFFSET * R e_z (the lowest point: -1).
+    CONTACT_OFFSET = -1.0
+
     def __init__(self, params: RobotParams = PAPER, *, paper_urdf=None, floating_urdf=None):
         self.params = params
         self.paper_path = paper_urdf or models.model_path("urdf", params, "paper_coords")
@@ -169,7 +172,8 @@ class PinocchioEngine:
         W_w = W_R_B @ v[3:6]
         J = np.zeros((3, model.nv))
         J[:, :3] = W_R_B
-        J[:, 3:6] = self.params.R * _EZ_SKEW @ W_R_B
+        # v_c = W_v + W_omega x r_c with r_c = CONTACT_OFFSET R e_z: -[r_c]x W_R_B B_omega
+        J[:, 3:6] = -self.CONTACT_OFFSET * self.params.R * _EZ_SKEW @ W_R_B
         gamma = np.cross(W_w, W_v)
         n = model.nv
         K = np.zeros((n + 3, n + 3))
@@ -247,6 +251,7 @@ class PinocchioEngine:
         N = len(ts)
         Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
         energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
+        tangential = np.zeros((N, 2))
         W = 0.0
         start = _time.perf_counter()
         for k in range(N):
@@ -258,6 +263,7 @@ class PinocchioEngine:
             work[k] = W
             resid[k] = float(np.linalg.norm((J @ v)[:2]))
             normal[k] = lam[2]
+            tangential[k] = lam[:2]
             height[k] = q[2]
             if k == N - 1:
                 break
@@ -272,6 +278,7 @@ class PinocchioEngine:
         return Trajectory(
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
             constraint_residual=resid, normal_force=normal, height=height,
+            tangential_force=tangential,
             settings={"integrator": "RKMK4 (Lie group, classical RK4 tableau)", "dt": h,
                       "project": project, "constraint": "bilateral rolling, 3 rows, KKT"},
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import models
+from ..metrics import LIFT_OFF_HEIGHT
 from ..conventions import (
     floating_to_paper,
     paper_to_floating,
@@ -45,9 +46,7 @@ except ImportError as exc:  # pragma: no cover
 NAME = "pybullet"
 MAX_JOINT_VELOCITY = 1e6
 DEFAULT_DT = 1e-4
-LATERAL_FRICTION = 1.0
-#: Relative height above R at which the shell counts as off the ground.
-LIFT_OFF_HEIGHT = 1e-5
+LATERAL_FRICTION = models.CONTACT_FRICTION
 
 
 def connect() -> int:
@@ -255,7 +254,7 @@ class PybulletEngine:
     def normal_force(self, height: float) -> float:
         """Sum of contact normal forces; 0 once the shell is above the ground by more than the
         lift-off threshold (getContactPoints keeps reporting stale contacts after lift-off)."""
-        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):
+        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):  # from crossval.metrics
             return 0.0
         pts = pybullet.getContactPoints(self.floating_body, self._plane, physicsClientId=self.cid)
         return float(sum(p[9] for p in pts))

@@ -9,11 +9,11 @@
     <geom contype="0" conaffinity="0" density="0" />
   </default>
   <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" contype="1" conaffinity="1" condim="3" friction="1.0 0 0" solref="0.0005 1.0" solimp="0.999 0.999 0.001 0.5 2.0" />
+    <geom name="floor" type="plane" size="0 0 1" contype="1" conaffinity="1" condim="3" friction="10.0 0 0" solref="0.0005 1.0" solimp="0.999 0.999 0.001 0.5 2.0" />
     <body name="shell" pos="0 0 0.165">
       <freejoint name="root" />
       <inertial pos="0 0 0" mass="2.6" diaginertia="0.028314000000000002 0.028314000000000002 0.028314000000000002" />
-      <geom name="shell" type="sphere" size="0.165" contype="1" conaffinity="1" condim="3" friction="1.0 0 0" solref="0.0005 1.0" solimp="0.999 0.999 0.001 0.5 2.0" rgba="0.6 0.7 0.9 0.3" />
+      <geom name="shell" type="sphere" size="0.165" contype="1" conaffinity="1" condim="3" friction="10.0 0 0" solref="0.0005 1.0" solimp="0.999 0.999 0.001 0.5 2.0" rgba="0.6 0.7 0.9 0.3" />
       <body name="bob_1" pos="0 0 0.09526279441628827" quat="1.0 0 0 0">
         <joint name="pendulum_1" type="hinge" axis="0 0 1" limited="false" />
         <inertial pos="0.1 0 0" mass="0.4" diaginertia="1e-12 1e-12 1e-12" />

@@ -1,0 +1,84 @@
+"""Cross-validation: Pinocchio, MuJoCo and PyBullet against the hand-derived Lagrangian.
+
+Every check reads its bound from crossval/tolerances.py; a failure reads like
+"contact_path mismatch (pybullet, single_half, 0-5 s): 1.2e-01 > 1e-01".
+"""
+
+import functools
+
+import pytest
+
+from crossval import compare, mutations
+from crossval.engines import ENGINE_NAMES
+from crossval.params import PRESETS
+from crossval.scenarios import SCENARIOS
+from tests.conftest import SEED, engine_for
+
+QUANTITIES = {
+    "lagrangian": ("energy_drift", "constraint_residual"),
+    "pinocchio": ("trajectory_state", "energy_drift", "lift_off_time"),
+    "mujoco": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
+    "pybullet": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
+}
+
+
+@functools.lru_cache(maxsize=None)
+def scenario_results(scenario: str):
+    """All checks of one scenario on the three engines (run once per test session)."""
+    engines = {name: engine_for(name) for name in ENGINE_NAMES}
+    results, _ = compare.scenario_checks(scenario, engines)
+    return results
+
+
+@pytest.mark.parametrize("engine_name_", ENGINE_NAMES)
+def test_matrices_against_lagrangian(engine_name_, preset):
+    """M, V + G, G at 200 seeded configurations: <= 1e-12 relative."""
+    results = compare.check_matrices(engine_for(engine_name_, preset), PRESETS[preset], n=200, seed=SEED)
+    assert len(results) == 3
+    for r in results:
+        assert r.passed, r.message
+
+
+@pytest.mark.parametrize("engine_name_", ENGINE_NAMES)
+def test_paper_literal_variant_disagrees(engine_name_):
+    """The paper's Eq. 22-24 (rotational term on top of the point mass) is not what any engine
+    computes: its M differs from every engine's by far more than round-off."""
+    (r,) = compare.check_matrices(engine_for(engine_name_), n=50, seed=SEED, variant="paper_literal")
+    assert r.expect_above and r.passed, r.message
+    # and the corrected variant agrees, so the disagreement is the variant's, not the engine's
+    (m, *_) = compare.check_matrices(engine_for(engine_name_), n=50, seed=SEED)
+    assert m.passed and m.value < 1e-6 * r.value
+
+
+CASES = [pytest.param(sc, eng, qty, id=f"{sc}-{eng}-{qty}")
+         for sc in SCENARIOS for eng, qtys in QUANTITIES.items() for qty in qtys]
+
+
+@pytest.mark.parametrize("scenario, engine, quantity", CASES)
+def test_scenario(scenario, engine, quantity):
+    matches = [r for r in scenario_results(scenario) if r.engine == engine and r.quantity == quantity]
+    assert len(matches) == 1, f"expected one {quantity} check for {engine} in {scenario}"
+    assert matches[0].passed, matches[0].message
+
+
+def test_paper_free_loses_contact_near_0_43_s():
+    """Known measurement reproduced: with g = 9.81 the free response needs a negative normal
+    force from t = 0.43 s; every model sees the lift-off there."""
+    times = {r.engine: r.details["t"] for r in scenario_results("paper_free") if r.quantity == "lift_off_time"}
+    ref = next(r.details["t_reference"] for r in scenario_results("paper_free") if r.quantity == "lift_off_time")
+    assert 0.42 <= ref <= 0.44
+    assert set(times) == set(ENGINE_NAMES) and all(t is not None for t in times.values())
+
+
+def test_contact_safe_scenarios_stay_on_the_ground():
+    for name, sc in SCENARIOS.items():
+        ref = next(r for r in scenario_results(name) if r.quantity == "lift_off_time")
+        assert (ref.details["t_reference"] is None) == sc.contact_safe, name
+
+
+@pytest.mark.parametrize("name", list(mutations.MUTATIONS))
+def test_mutation_is_caught(name):
+    result = mutations.run_mutation(name)
+    assert result.caught, f"mutation {name!r} ({result.description}) passed all {result.checks_run} checks"
+    quantities = {"mass_matrix", "bias", "gravity", "trajectory_state", "contact_path", "energy_drift"}
+    assert any(msg.split()[0] in quantities and "mismatch" in msg for msg in result.failing), result.failing
