@@ -97,12 +97,15 @@ def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: i
     """
     name = engine.name
     worst = {"mass_matrix": (0.0, -1), "bias": (0.0, -1), "gravity": (0.0, -1)}
+    entrywise = np.zeros((9, 9))  # worst |M_e - M_L| per entry, for the report's heat map
     for k, (q, qd) in enumerate(random_configurations(n, seed)):
         M_L = lagrangian.mass_matrix(q, params, variant)
+        M_e = engine.mass_matrix(q)
+        entrywise = np.maximum(entrywise, np.abs(M_e - M_L))
         G_L = lagrangian.gravity(q, params)
         b_L = lagrangian.coriolis(q, qd, params, variant) + G_L
         errs = {
-            "mass_matrix": metrics.matrix_distance(engine.mass_matrix(q), M_L)["rel_fro"],
+            "mass_matrix": metrics.matrix_distance(M_e, M_L)["rel_fro"],
             "bias": float(np.linalg.norm(engine.bias(q, qd) - b_L) / (np.linalg.norm(b_L) + np.linalg.norm(G_L))),
             "gravity": float(np.linalg.norm(engine.gravity(q) - G_L) / max(np.linalg.norm(G_L), 1e-300)),
         }
@@ -116,8 +119,9 @@ def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: i
     if variant == "paper_literal":
         err, k = worst["mass_matrix"]
         return [_result("matrices", "paper_literal_disagreement", name, where + f", min at config {k}",
-                        err, expect_above=True)]
-    return [_result("matrices", key, name, where + f", worst config {k}", err)
+                        err, expect_above=True, details={"entrywise_max_abs": entrywise.tolist()})]
+    return [_result("matrices", key, name, where + f", worst config {k}", err,
+                    details={"entrywise_max_abs": entrywise.tolist()} if key == "mass_matrix" else {})
             for key, (err, k) in worst.items()]
 
 

@@ -22,8 +22,9 @@ Gimbal lock. M is singular at theta = 0 or pi (phi and psi become the same rotat
 :func:`mass_matrix` and :func:`accelerations` raise :class:`SingularConfiguration` when
 ``|sin theta| < conventions.GIMBAL_LOCK_SIN`` (1e-6). :func:`simulate` is stricter: it refuses to
 start, and stops with SingularConfiguration (a terminal ``solve_ivp`` event), when
-``|sin theta| < SIMULATE_MIN_SIN`` (1e-3), where cond(M) ~ 1/sin^2(theta) ~ 1e6 and the step
-size collapses; the message names the time and theta.
+``|sin theta| < SIMULATE_MIN_SIN`` (1e-3), where cond(M) ~ 6/sin^2(theta) ~ 6e6 (measured on
+the paper robot; 6e10 at 1e-5) and accuracy in phi, psi degrades accordingly; the message names
+the time and theta.
 """
 
 from __future__ import annotations
@@ -38,13 +39,14 @@ from typing import Callable, Sequence, Union
 import numpy as np
 import scipy
 from scipy.integrate import solve_ivp
+from scipy.linalg.lapack import dgesv as _dgesv
 
 from ._generated import lagrangian_corrected as _gen_corrected
 from ._generated import lagrangian_paper_literal as _gen_paper_literal
 from .conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
 from .errors import CrossvalError, ParameterError, SingularConfiguration
 from .params import PAPER, RobotParams
-from .scenarios import Scenario, get_scenario
+from .scenarios import Scenario, get_scenario  # noqa: F401 (re-exported)
 from .trajectory import Trajectory
 
 #: Kinetic-energy variants.
@@ -58,7 +60,8 @@ SIMULATE_MIN_SIN = 1e-3
 
 _GENERATED = {"corrected": _gen_corrected, "paper_literal": _gen_paper_literal}
 
-TauLike = Union[Sequence[float], np.ndarray, Callable[[float, np.ndarray, np.ndarray], np.ndarray]]
+TauLike = Union[Sequence[float], np.ndarray,
+                Callable[[float, np.ndarray, np.ndarray], np.ndarray]]
 
 
 # -- argument checking --------------------------------------------------------------------------
@@ -224,6 +227,8 @@ def accelerations(
         tau: (4,) motor torques on a1..a4.
         method: ``"kkt"``: solve [[M, -A^T], [A, 0]] [qdd; lambda] = [F - V - G; -Adot qd];
             ``"elimination"``: the paper's Eq. 31-34 (multipliers from the x, y rows).
+        return_multipliers: also return lambda (2,): the horizontal ground (friction) force on
+            the robot in world x, y (A has unit entries on x, y), force units.
     Raises SingularConfiguration at gimbal lock or when the linear system is singular.
     """
     gen = _gen(variant)
@@ -231,13 +236,23 @@ def accelerations(
         raise ParameterError(f"method: unknown method {method!r}; known: {', '.join(METHODS)}")
     q, qd = _q(q, guard=True), _vec(qd, 9, "qd")
     F = generalized_forces(qd, tau, params)
-    M, V, G, A, Adq = gen.dynamics(q.tolist(), qd.tolist(), _ptuple(params))
-    try:
-        qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, method)
-    except np.linalg.LinAlgError:
-        raise SingularConfiguration(
-            f"accelerations: singular system at theta = {q[1]:.6g} rad"
-        ) from None
+    if method == "kkt":
+        K, b0 = gen.kkt(q.tolist(), qd.tolist(), _ptuple(params))
+        b = np.array(b0)
+        b[:9] += F
+        _, _, sol, info = _dgesv(np.array(K).reshape(11, 11), b, overwrite_a=1, overwrite_b=1)
+        if info != 0:
+            raise SingularConfiguration(
+                f"accelerations: singular system at theta = {q[1]:.6g} rad")
+        qdd, lam = sol[:9], sol[9:]
+    else:
+        M, V, G, A, Adq = gen.dynamics(q.tolist(), qd.tolist(), _ptuple(params))
+        try:
+            qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, method)
+        except np.linalg.LinAlgError:
+            raise SingularConfiguration(
+                f"accelerations: singular system at theta = {q[1]:.6g} rad"
+            ) from None
     return (qdd, lam) if return_multipliers else qdd
 
 
@@ -256,29 +271,44 @@ class _Problem:
             return self.tau_const
         return np.asarray(self.tau_fn(t, q, qd), dtype=float).reshape(4)
 
-    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        q, qd = y[:9], y[9:18]
-        tau = self.tau(t, q, qd)
-        M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
-        F = np.zeros(9)
-        F[5:] = tau
-        p = self.params
-        if p.b_roll or p.b_motor:
-            F[3:5] -= p.b_roll * qd[3:5]
-            F[5:] -= p.b_motor * qd[5:]
-        try:
-            qdd, _ = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, self.method)
-        except np.linalg.LinAlgError:
-            raise SingularConfiguration(
-                f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
-            ) from None
+    def qdd(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
+        """(qdd (9,), lambda (2,)) at one state (the ODE hot path)."""
+        if self.method == "kkt":
+            K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
+            b = np.array(b0)
+            b[5:9] += tau
+            p = self.params
+            if p.b_roll or p.b_motor:
+                b[3:5] -= p.b_roll * qd[3:5]
+                b[5:9] -= p.b_motor * qd[5:]
+            _, _, sol, info = _dgesv(np.array(K).reshape(11, 11), b, overwrite_a=1,
+                                     overwrite_b=1)
+            if info != 0:
+                raise SingularConfiguration(
+                    f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
+                )
+            qdd, lam = sol[:9], sol[9:]
+        else:
+            M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
+            F = generalized_forces(qd, tau, self.params)
+            try:
+                qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, self.method)
+            except np.linalg.LinAlgError:
+                raise SingularConfiguration(
+                    f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
+                ) from None
         if not np.all(np.isfinite(qdd)):
             raise SingularConfiguration(
                 f"simulate: non-finite acceleration at t = {t:.6g}, theta = {q[1]:.6g} rad"
             )
+        return qdd, lam
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        q, qd = y[:9], y[9:18]
+        tau = self.tau(t, q, qd)
         dy = np.empty(19)
         dy[:9] = qd
-        dy[9:18] = qdd
+        dy[9:18] = self.qdd(t, q, qd, tau)[0]
         dy[18] = float(np.dot(tau, qd[5:]))
         return dy
 
@@ -366,7 +396,9 @@ def simulate(
             with False such a qd0 raises ParameterError.
 
     The state is (q, qd, W) with the applied work W(t) = int tau . a_dot dt as an extra ODE
-    state. The velocity constraint is kept by the index-1 formulation (A qdd = -Adot qd) without
+    state. The horizontal ground force (``tangential_force``) is the multiplier lambda: the
+    constraint rows have a unit entry on x and y, so A^T lambda puts lambda_1, lambda_2 on x, y.
+    The velocity constraint is kept by the index-1 formulation (A qdd = -Adot qd) without
     Baumgarte stabilization; its residual |A qd| is returned per sample.
 
     Raises:
@@ -459,13 +491,14 @@ def simulate(
     E = np.empty(n)
     res = np.empty(n)
     N = np.empty(n)
+    Ft = np.empty((n, 2))
     for k in range(n):
         ql, qdl = q[k].tolist(), qd[k].tolist()
         Kk, Uk = gen.energy(ql, qdl, P)
         E[k] = Kk + Uk
         A, _ = gen.constraint(ql, qdl, P)
         res[k] = float(np.linalg.norm(np.reshape(A, (2, 9)) @ qd[k]))
-        qdd = prob.rhs(float(ts[k]), ys[k])[9:18]
+        qdd, Ft[k] = prob.qdd(float(ts[k]), q[k], qd[k], prob.tau(float(ts[k]), q[k], qd[k]))
         Jz, hz = gen.contact(ql, qdl, P)
         N[k] = params.total_mass * params.g + float(np.dot(Jz, qdd)) + hz
     return Trajectory(
@@ -479,6 +512,7 @@ def simulate(
         constraint_residual=res,
         normal_force=N,
         height=np.full(n, params.R),
+        tangential_force=Ft,
         settings={
             "integrator": integrator,
             "rtol": rtol if integrator == "DOP853" else None,

@@ -73,7 +73,7 @@ MUJOCO_SOLREF = (5e-4, 1.0)
 MUJOCO_SOLIMP = (0.999, 0.999, 0.001, 0.5, 2.0)
 #: Sliding friction coefficient of the contact engines (MuJoCo geoms, PyBullet lateral friction).
 #: The paper's model rolls without slipping whatever the force; the exact reference needs a
-#: friction coefficient |F_t| / N of up to 2.6 in the contact-safe scenarios (single_half), so
+#: friction coefficient |F_t| / N of up to 2.6 in the contact-safe scenarios (single_reduced), so
 #: mu = 1 slips there. mu = 10 keeps the contact engines on the ideal no-slip assumption.
 CONTACT_FRICTION = 10.0
 MUJOCO_FRICTION = CONTACT_FRICTION

@@ -13,9 +13,23 @@ and phi0 = 0; we take psi0 = 0 and all pendulum angles 0:
 ``q0 = [0, pi/2, 0, 0, 0, 0, 0, 0, 0]`` (motor axis 1 = body z points along world -y). The
 torque examples (Fig. 5, 6) start "at rest"; we use the same pose.
 
-Measured with :func:`crossval.lagrangian.simulate` (g = 9.81, rtol 1e-10): see each scenario's
-description for the first time the normal ground force would become negative (the bilateral
-Lagrangian model keeps the sphere on the ground; a real robot would hop).
+Unilateral contact. The Lagrangian model is bilateral (the sphere cannot leave the ground), so
+it stays mathematically valid when the normal force N it needs becomes negative; a real robot
+would hop there. Measured with :func:`crossval.lagrangian.simulate` (paper robot, g = 9.81,
+rtol 1e-10, 0.5-1 ms samples), first time with N < 0:
+
+============== ============ ===========================================================
+scenario       lift-off     note
+============== ============ ===========================================================
+paper_free     t = 0.431 s  reproduces the known "loses contact near t = 0.43 s"
+paper_single   t = 1.405 s  valid physically for the first 1.4 s of the paper's 5 s
+paper_double   never        min N = 12.4 over 5 s
+free_slow      never        min N = 13.0
+single_reduced    never        min N = 5.3 with tau1 = -0.4 (at -0.5: lift-off at 2.91 s)
+double_half    never        min N = 12.8
+============== ============ ===========================================================
+
+``contact_safe`` records this (tests/test_scenarios.py re-measures it).
 """
 
 from __future__ import annotations
@@ -87,10 +101,12 @@ SCENARIOS: dict[str, Scenario] = {
             _free_velocity(2 * PI),
             np.zeros(4),
             3.0,
-            "Free response (Fig. 4): rolling toward +x at 2 pi R/s, no torque. Rolls toward +x "
-            "and drifts toward +y with wobble; the free pendulums' angles change while they "
-            "hang. Normal force first negative at t = 0.43 s (g = 9.81): the bilateral model "
-            "is mathematically valid for 3 s, physically only up to the lift-off.",
+            "Free response (Fig. 4): rolling toward +x at 2 pi R/s, no torque. Measured: rolls "
+            "toward +x (x(3) = 14.6 R) drifting to y(3) = 0.92 R, wobbling (theta between 0.71 "
+            "and 3.12 rad); |a_i| grow to 4-20 rad. The pendulums start co-rotating with the "
+            "shell (Eq. 35 gives a_dot = 0), so they do spin in the world. Normal force first "
+            "negative at t = 0.431 s (g = 9.81): the bilateral model is mathematically valid "
+            "for 3 s, physically only up to the lift-off.",
             "Sect. 4.1, Fig. 4, Eq. 35 (read as the velocity)",
             False,
         ),
@@ -100,7 +116,9 @@ SCENARIOS: dict[str, Scenario] = {
             _REST,
             np.array([-1.0, 0.0, 0.0, 0.0]),
             5.0,
-            "Single-pendulum torque (Fig. 5): tau1 = -1 from rest. Rolls toward -x and +y.",
+            "Single-pendulum torque (Fig. 5): tau1 = -1 from rest. Measured: starts toward -x "
+            "and +y (xdd(0) = -0.54, ydd(0) = +1.56), x < 0 until t = 0.23 s, then wanders "
+            "(x(5) = +2.5, y(5) = +1.2). Normal force first negative at t = 1.405 s (g = 9.81).",
             "Sect. 4.2, Fig. 5, Eq. 36",
             False,
         ),
@@ -110,9 +128,13 @@ SCENARIOS: dict[str, Scenario] = {
             _REST,
             np.array([0.0, 0.0, -1.0, -1.0]),
             5.0,
-            "Double-pendulum torque (Fig. 6): tau3 = tau4 = -1 from rest.",
+            "Double-pendulum torque (Fig. 6): tau3 = tau4 = -1 from rest. Measured: toward +y "
+            "(y(5) = 8.74 R) with x wandering within |x| < 0.4 R: not a straight line, because "
+            "equal torques on a3, a4 are not mirror symmetric (the mirror that swaps pendulums 3 "
+            "and 4 maps tau3 to -tau4; at this pose its plane is horizontal besides). Stays in "
+            "contact for 5 s (min N = 12.4, g = 9.81); theta comes within 3.6e-3 rad of pi.",
             "Sect. 4.3, Fig. 6, Eq. 37",
-            False,
+            True,
         ),
         Scenario(
             "free_slow",
@@ -120,17 +142,20 @@ SCENARIOS: dict[str, Scenario] = {
             _free_velocity(PI / 2),
             np.zeros(4),
             5.0,
-            "Free response at a quarter of the paper's speed (pi/2 R/s), no torque.",
+            "Free response at a quarter of the paper's speed (pi/2 R/s), no torque. Stays in "
+            "contact for 5 s (min N = 13.0, g = 9.81).",
             "variant of Sect. 4.1",
             True,
         ),
         Scenario(
-            "single_half",
+            "single_reduced",
             PAPER_POSE,
             _REST,
-            np.array([-0.5, 0.0, 0.0, 0.0]),
+            np.array([-0.4, 0.0, 0.0, 0.0]),
             5.0,
-            "Half the paper's single torque: tau1 = -0.5 from rest.",
+            "Reduced single torque: tau1 = -0.4 from rest. Not -0.5, the value first proposed: at "
+            "-0.5 the normal force becomes negative at t = 2.91 s (-0.45: at 4.50 s); at -0.4 it "
+            "stays positive for 5 s (min N = 5.3, g = 9.81).",
             "variant of Sect. 4.2",
             True,
         ),
@@ -140,7 +165,8 @@ SCENARIOS: dict[str, Scenario] = {
             _REST,
             np.array([0.0, 0.0, -0.5, -0.5]),
             5.0,
-            "Half the paper's double torque: tau3 = tau4 = -0.5 from rest.",
+            "Half the paper's double torque: tau3 = tau4 = -0.5 from rest. Stays in contact "
+            "for 5 s (min N = 12.8, g = 9.81).",
             "variant of Sect. 4.3",
             True,
         ),

@@ -47,7 +47,7 @@ _ENTRIES = [
               "<= 4.5e-9 over 5 s (paper preset, all scenarios up to lift-off)"),
     Tolerance("contact_path", "mujoco", 1e-5,
               "soft contact, elliptic cone, impratio 100, RK4 at dt 1e-4, friction 10: measured "
-              "<= 5.4e-7 over 5 s (single_half); the pyramidal default is off by 1e-1"),
+              "<= 5.4e-7 over 5 s (single_reduced); the pyramidal default is off by 1e-1"),
     Tolerance("orientation", "mujoco", 1e-5,
               "geodesic angle, same settings as contact_path; measured <= 1.3e-6"),
     Tolerance("contact_path", "pybullet", 1e-2,
@@ -55,7 +55,7 @@ _ENTRIES = [
               "<= 5.0e-3 over 5 s (free_slow)", case="free"),
     Tolerance("contact_path", "pybullet", 1e-1,
               "first order in dt: at dt 1e-4 with motor torques, measured <= 3.7e-2 over 5 s "
-              "(single_half)", case="torque"),
+              "(single_reduced)", case="torque"),
     Tolerance("orientation", "pybullet", 2e-2,
               "geodesic angle at dt 1e-4, free rolling: measured <= 6.8e-3", case="free"),
     Tolerance("orientation", "pybullet", 1e-1,
@@ -63,7 +63,7 @@ _ENTRIES = [
     Tolerance("slip", "mujoco", 1e-6,
               "soft friction: the contact point creeps; measured <= 3.9e-8 (speed, R/s)"),
     Tolerance("slip", "pybullet", 1e-3,
-              "impulse friction at dt 1e-4: measured <= 3.3e-4 (single_half)"),
+              "impulse friction at dt 1e-4: measured <= 3.3e-4 (single_reduced)"),
     Tolerance("penetration", "mujoco", 1e-6,
               "solref 5e-4 s, solimp 0.999: measured <= 8.2e-9 R"),
     Tolerance("penetration", "pybullet", 1e-4,

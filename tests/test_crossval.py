@@ -1,7 +1,7 @@
 """Cross-validation: Pinocchio, MuJoCo and PyBullet against the hand-derived Lagrangian.
 
 Every check reads its bound from crossval/tolerances.py; a failure reads like
-"contact_path mismatch (pybullet, single_half, 0-5 s): 1.2e-01 > 1e-01".
+"contact_path mismatch (pybullet, single_reduced, 0-5 s): 1.2e-01 > 1e-01".
 """
 
 import functools
