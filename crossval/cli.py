@@ -2,6 +2,8 @@
 
     crossval models build [--check]     write (or check) the committed model files
     crossval models check [-n N]        engine parity with the parameters, lint, freshness
+    crossval run [--quick] [--jobs N]   the whole validation and its HTML report
+    crossval table [--json]             the paper's Table 1, computed
 
 Errors the user can cause print one line ``crossval: <message>`` and exit with status 2.
 """
@@ -42,6 +44,57 @@ def _models_check(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from . import run as run_module
+    from .report import write_outputs
+
+    options = run_module.RunOptions(
+        engines=tuple(args.engines) if args.engines else run_module.ENGINE_NAMES,
+        scenarios=tuple(args.scenarios) if args.scenarios else tuple(run_module.SCENARIOS),
+        preset=args.preset, jobs=args.jobs, quick=args.quick, seed=args.seed,
+    )
+    options.validate()
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        from .errors import ParameterError
+
+        raise ParameterError(f"--out: {out} exists and is not a folder")
+    bar = _ProgressBar(sys.stderr)
+    results = run_module.run_validation(options, progress=bar)
+    bar.close()
+    json_path, html_path = write_outputs(results, out)
+    areas = results["summary"]["areas"]
+    print("; ".join(f"{a}: {v['passed']} passed, {v['failed']} failed" for a, v in areas.items()))
+    total = results["summary"]["total"]
+    print(f"wrote {html_path} and {json_path} in {results['timings_s']['total']:.1f} s")
+    print(f"{total['passed']} passed, {total['failed']} failed")
+    return 0 if results["summary"]["ok"] else 1
+
+
+class _ProgressBar:
+    """A one-line progress bar on a terminal; plain lines elsewhere (CI logs)."""
+
+    def __init__(self, stream, width: int = 28):
+        self.stream, self.width = stream, width
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        filled = int(self.width * done / max(total, 1))
+        line = f"[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {label}"
+        if self.tty:
+            self.stream.write("\r" + line.ljust(78)[:78])
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="crossval", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -55,6 +108,21 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=20161)
     c.add_argument("--preset", action="append", help="preset to check (repeatable; default all)")
     c.set_defaults(func=_models_check)
+    r = sub.add_parser("run", help="the whole validation; writes reports/index.html and results.json")
+    r.add_argument("--engines", nargs="+", metavar="NAME", help="subset of pinocchio mujoco pybullet")
+    r.add_argument("--scenarios", nargs="+", metavar="NAME", help="subset of the named scenarios")
+    r.add_argument("--preset", default="paper", help="robot preset (default paper)")
+    r.add_argument("--out", default="reports", help="output folder (default reports/)")
+    r.add_argument("--jobs", type=int, default=1, help="scenarios in N parallel processes")
+    r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
+    r.add_argument("--seed", type=int, default=20161)
+    r.set_defaults(func=_run)
+    try:
+        from . import table1
+
+        table1.add_cli(sub)
+    except ImportError:  # pragma: no cover
+        pass
     return parser
 
 

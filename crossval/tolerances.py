@@ -89,6 +89,29 @@ _ENTRIES = [
               "~0.01 s late (measured 0.012 s), plus one sample spacing"),
     Tolerance("lift_off_time", "pybullet", 3e-2,
               "as MuJoCo, from PyBullet's 1e-5 R resting penetration; measured 0.020 s"),
+    Tolerance("lint_problems", "*", 0, "a count: any physically invalid inertia or missing inertial fails"),
+    Tolerance("stale_model_files", "*", 0,
+              "a count: a committed model file must be exactly what the generator writes"),
+    Tolerance("mujoco_warnings", "*", 0, "a count: MuJoCo warnings are failures (1 s at rest)"),
+    Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail"),
+    # Table 1 (crossval/table1.py)
+
+    Tolerance("table1_engine_crosscheck", "*", 1e-12,
+              "exact: the four-pendulum column's CoM (/R), inertia (/4 m R^2) and e^2 through "
+              "Pinocchio and MuJoCo vs the geometry; measured <= 1.0e-15"),
+    Tolerance("table1_support_closed_form", "*", 1e-9,
+              "closed-form support function vs seeded multi-start optimiser over the actuators "
+              "(L-BFGS-B / SLSQP, converged to ~1e-13); measured <= 1e-12, 1e-9 catches any wrong "
+              "term (errors of order 1e-2 and up)"),
+    Tolerance("table1_engine_geometry", "*", 1e-12,
+              "exact: moving-mass CoM and inertia from Pinocchio/MuJoCo facts (static mass and bob "
+              "self-inertia removed) vs table1's geometry, same doubles; measured ~1e-16"),
+    Tolerance("table1_sampling_bound", "*", 1e-12,
+              "exact ordering: a sampled eccentricity can never lie outside the optimised "
+              "[min, max]; 1e-12 allows the rounding of eigvalsh"),
+    Tolerance("table1_isotropic", "*", 1e-7,
+              "optimised minimum eccentricity where an isotropic configuration exists: e = "
+              "sqrt(1 - r^2) amplifies eigvalsh rounding ~1e-16 to ~1e-8"),
 ]
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {

@@ -46,3 +46,17 @@ def random_paper_q(rng: np.random.Generator, theta_margin: float = 0.2) -> np.nd
         rng.uniform(-np.pi, np.pi, 1), rng.uniform(theta_margin, np.pi - theta_margin, 1),
         rng.uniform(-np.pi, np.pi, 1), rng.uniform(-2.0, 2.0, 2), rng.uniform(-np.pi, np.pi, 4),
     ])
+
+
+@pytest.fixture(scope="session")
+def quick_report(tmp_path_factory):
+    """One real quick run (every engine, two scenarios, 1-s horizons) written to a temp folder:
+    (results dict, folder)."""
+    from crossval.report import write_outputs
+    from crossval.run import RunOptions, run_validation
+
+    out = tmp_path_factory.mktemp("report")
+    results = run_validation(RunOptions(scenarios=("paper_free", "double_half"), quick=True,
+                                        animation_scenario="double_half"))
+    write_outputs(results, out)
+    return results, out

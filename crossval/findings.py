@@ -1,0 +1,186 @@
+"""Findings: where the paper is not reproduced or is wrong, each with its evidence.
+
+Every figure quoted here is read from the run's results (or computed here from the Lagrangian),
+never typed in by hand; the texts say what the figures mean.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import lagrangian
+from .params import PAPER
+from .scenarios import PAPER_POSE, SCENARIOS
+
+#: The paper's reported energy error of its MATLAB simulation (Sect. 4.2).
+PAPER_ENERGY_ERROR = 0.032
+
+
+def _checks(results, **match):
+    return [c for c in results["checks"] if all(c.get(k) == v for k, v in match.items())]
+
+
+def _eq22_24(results) -> dict:
+    lit = results["matrices"]["paper_literal_min_rel"]
+    corr = {c["engine"]: c["value"] for c in _checks(results, quantity="mass_matrix")}
+    q = PAPER_POSE.copy()
+    q[5:] = [0.3, 1.1, -0.7, 2.0]
+    M_c = lagrangian.mass_matrix(q, PAPER, "corrected")
+    M_l = lagrangian.mass_matrix(q, PAPER, "paper_literal")
+    d = np.diag(M_l) / np.diag(M_c)
+    return {
+        "id": "eq22_24_double_counting",
+        "title": "Eq. 22-24 count the pendulum bobs' motion twice",
+        "verdict": "paper wrong",
+        "evidence": (
+            "The corrected Lagrangian (point-mass bobs, K = 1/2 m |v|^2) agrees with every engine's "
+            "M(q) to " + ", ".join(f"{e} {v:.1e}" for e, v in corr.items()) + " (relative Frobenius, "
+            "worst configuration). The literal Eq. 22-24 (adding the parallel-axis rotational term) "
+            "differs from every engine by at least " + ", ".join(f"{e} {v:.1%}" for e, v in lit.items())
+            + f". At a typical pose the pendulum diagonal entries are {d[5]:.2f}x to {d[5:].max():.2f}x "
+            "too large: the rotational term about the motor adds m (r_p^2 + ...) on top of the "
+            "translational energy that already contains it."),
+        "figures": {"paper_literal_min_rel": lit, "corrected_max_rel": corr,
+                    "pendulum_diagonal_ratio": d[5:].tolist()},
+    }
+
+
+def _eq35(results) -> dict:
+    sc = SCENARIOS["paper_free"]
+    res = {}
+    for label, theta in (("theta0 = pi/2", math.pi / 2), ("theta0 = pi/4", math.pi / 4),
+                         ("theta0 = 1 rad", 1.0)):
+        q0 = sc.q0.copy()
+        q0[1] = theta
+        res[label] = float(np.linalg.norm(lagrangian.constraint_matrix(q0, PAPER) @ sc.qd0))
+    return {
+        "id": "eq35_initial_state",
+        "title": "Eq. 35 prints the initial velocity, and the pose must be inferred",
+        "verdict": "paper ambiguous",
+        "evidence": (
+            "Eq. 35's vector [0, 0, -2pi, 2pi, 0, 0, 0, 0, 0] read as q would put theta = 0, "
+            "gimbal lock of the z-x-z angles; read as qd it is a roll toward +x. It satisfies the "
+            "rolling constraint |A(q0) qd0| = 0 only with theta0 = pi/2: residual "
+            + ", ".join(f"{k}: {v:.3g}" for k, v in res.items())
+            + ". All paper scenarios start at q0 = [0, pi/2, 0, 0, 0, 0, 0, 0, 0]."),
+        "figures": {"constraint_residual": res},
+    }
+
+
+def _contact(results) -> dict:
+    rows = {}
+    for name, out in results["scenarios"].items():
+        t_ref = next((c["details"].get("t_reference") for c in results["checks"]
+                      if c["quantity"] == "lift_off_time" and c["where"] == name), None)
+        engines = {c["engine"]: c["details"].get("t") for c in results["checks"]
+                   if c["quantity"] == "lift_off_time" and c["where"] == name}
+        rows[name] = {"horizon_s": out["t_end"], "reference_lift_off_s": t_ref, "engines": engines,
+                      "friction_ratio_max": out.get("friction_ratio_max")}
+    lost = {k: v["reference_lift_off_s"] for k, v in rows.items() if v["reference_lift_off_s"] is not None}
+    return {
+        "id": "contact_loss",
+        "title": "The paper's free and single-torque examples leave the ground",
+        "verdict": "paper not reproduced as a rolling motion",
+        "evidence": (
+            "The model keeps the sphere on the ground by construction (bilateral constraint). "
+            "Its normal force N = weight + mass x vertical CoM acceleration becomes negative at "
+            + ", ".join(f"{k}: t = {v:.3g} s" for k, v in lost.items())
+            + " (g = 9.81): a real robot hops there, and MuJoCo and PyBullet leave the ground at "
+            "the times listed. Scenarios without a lift-off stay valid over their whole horizon; "
+            "the others are compared up to the lift-off only."),
+        "figures": rows,
+    }
+
+
+def _friction(results) -> dict:
+    from .models import CONTACT_FRICTION
+
+    rows = {name: out.get("friction_ratio_max") for name, out in results["scenarios"].items()}
+    over_one = [k for k, v in rows.items() if v is not None and v > 1.0]
+    return {
+        "id": "friction_required",
+        "title": "Rolling without slipping needs a friction coefficient the paper does not state",
+        "verdict": "assumption made explicit",
+        "evidence": (
+            "The largest friction ratio |F_t| / N the exact rolling solution needs while N exceeds "
+            "10 % of the weight, per scenario: "
+            + ", ".join(f"{k}: {v:.2f}" for k, v in rows.items() if v is not None)
+            + ". With a friction coefficient of 1 a real robot (and the contact engines) would slip in "
+            + (", ".join(over_one) if over_one else "none of them")
+            + f"; the suite runs the contact engines with mu = {CONTACT_FRICTION:g} to stay on the "
+            "paper's no-slip assumption."),
+        "figures": rows,
+    }
+
+
+def _energy(results) -> dict:
+    drift = {c["where"]: c["value"] for c in _checks(results, quantity="energy_drift", engine="lagrangian")}
+    worst = max(drift.values()) if drift else float("nan")
+    return {
+        "id": "energy_error",
+        "title": "Energy is conserved to 1e-10, not 3.2 %",
+        "verdict": "paper's numerical error not reproduced (ours is far smaller)",
+        "evidence": (
+            f"The paper reports {PAPER_ENERGY_ERROR:.1%} error in total energy minus applied work. "
+            f"The derived Lagrangian at rtol 1e-10 keeps |E - E0 - W| below {worst:.1e} of "
+            "(M + 4m) g R + max|W| in every scenario: the 3.2 % is the paper's integration error, "
+            "not a property of the model."),
+        "figures": drift,
+    }
+
+
+def _qualitative(results) -> dict:
+    out = {}
+    for name in ("paper_single", "paper_double", "paper_free"):
+        s = results["scenarios"].get(name, {}).get("series", {}).get("lagrangian")
+        if not s:
+            continue
+        q = np.array(s["q"])
+        out[name] = {"x_end": float(q[-1, 3]), "y_end": float(q[-1, 4]),
+                     "theta_min": float(np.min(q[:, 1])), "theta_max": float(np.max(q[:, 1])),
+                     "max_abs_x": float(np.max(np.abs(q[:, 3]))),
+                     "x_first_sample": float(q[1, 3]), "y_first_sample": float(q[1, 4])}
+    dbl = out.get("paper_double")
+    text = []
+    if dbl:
+        text.append(f"paper_double (tau3 = tau4 = -1) heads toward +y (y = {dbl['y_end']:.2f} R at the end) "
+                    f"but x wanders up to {dbl['max_abs_x']:.2f} R: not the straight line the paper "
+                    "claims by symmetry (equal torques on a3, a4 are not mirror symmetric).")
+    sgl = out.get("paper_single")
+    if sgl:
+        text.append(f"paper_single (tau1 = -1) starts toward -x and +y as stated (first sample x = "
+                    f"{sgl['x_first_sample']:.2e}, y = {sgl['y_first_sample']:.2e}).")
+    fr = out.get("paper_free")
+    if fr:
+        text.append(f"paper_free rolls toward +x (x = {fr['x_end']:.2f} R, y = {fr['y_end']:.2f} R at the "
+                    f"end) and wobbles: theta swings between {fr['theta_min']:.2f} and "
+                    f"{fr['theta_max']:.2f} rad (pi/2 at the start).")
+    return {"id": "qualitative_claims", "title": "The paper's qualitative claims, tested",
+            "verdict": "mostly reproduced; the double-pendulum straight line is not",
+            "evidence": " ".join(text), "figures": out}
+
+
+def _table1(results) -> dict | None:
+    table = results.get("table1")
+    if not table:
+        return None
+    from .table1 import cells
+
+    bad = [c for c in cells(table) if c["verdict"] != "reproduced"]
+    n = len(cells(table))
+    return {"id": "table1", "title": "Table 1 cells not reproduced",
+            "verdict": f"{len(bad)} of {n} cells not reproduced",
+            "evidence": " ".join(f"{c['design']} / {c['cell']}: paper {c['paper']}, computed "
+                                 f"{c['computed']}: {c['reason']}." for c in bad) or "Every cell reproduced.",
+            "figures": {"not_reproduced": bad}}
+
+
+def collect(results: dict) -> list[dict]:
+    out = [_eq22_24(results), _eq35(results), _contact(results), _friction(results),
+           _energy(results), _qualitative(results)]
+    t1 = _table1(results)
+    if t1:
+        out.append(t1)
+    return out

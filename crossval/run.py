@@ -1,0 +1,356 @@
+"""`crossval run`: the whole validation, as data (no printing, no files; see cli.py, report/).
+
+Areas, each a list of :class:`crossval.compare.CheckResult`:
+
+* ``models``: engine parity with the parameters, lint, freshness, MuJoCo warnings;
+* ``matrices``: M, V + G, G of each engine against the Lagrangian; the paper_literal variant's
+  disagreement (the Eq. 22-24 erratum);
+* ``trajectory`` / ``energy`` / ``contact``: every scenario on every engine against the
+  Lagrangian reference (scenarios run in parallel processes with ``jobs`` > 1);
+* ``mutations``: planted bugs that the checks must catch;
+* ``table1``: the comparison table's engine cross-check (its verdicts are findings, not checks).
+
+The result is a JSON-serialisable dict whose layout is described by ``report/schema.json``
+(``SCHEMA_VERSION``).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import datetime as _dt
+import hashlib
+import importlib.metadata
+import math
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import __version__, compare, metrics, modelcheck, models, mutations
+from .compare import CheckResult
+from .conventions import euler_zxz_to_matrix
+from .engines import ENGINE_NAMES
+from .errors import ParameterError
+from .params import bob_positions, get_preset
+from .scenarios import SCENARIOS, get_scenario
+from .tolerances import TOLERANCES, tolerance
+
+SCHEMA_VERSION = "1.0"
+#: Samples kept per trajectory in results.json (for the figures).
+PLOT_SAMPLES = 201
+
+
+@dataclass
+class RunOptions:
+    """What to run. ``quick`` caps scenario horizons at 1 s and uses 20 configurations."""
+
+    engines: tuple[str, ...] = ENGINE_NAMES
+    scenarios: tuple[str, ...] = tuple(SCENARIOS)
+    preset: str = "paper"
+    jobs: int = 1
+    quick: bool = False
+    seed: int = compare.DEFAULT_SEED
+    n_configs: int = 200
+    mutations: bool = True
+    animation_scenario: str = "double_half"
+
+    def validate(self) -> None:
+        get_preset(self.preset)
+        for e in self.engines:
+            if e not in ENGINE_NAMES:
+                raise ParameterError(f"--engines: unknown engine {e!r}; known: {', '.join(ENGINE_NAMES)}")
+        for s in self.scenarios:
+            get_scenario(s)
+        if not self.engines:
+            raise ParameterError("--engines: at least one engine is needed")
+        if not self.scenarios:
+            raise ParameterError("--scenarios: at least one scenario is needed")
+        if not isinstance(self.jobs, int) or self.jobs < 1:
+            raise ParameterError(f"--jobs: {self.jobs!r} must be an integer >= 1")
+
+
+Progress = Callable[[str, int, int], None]
+
+
+def _noop(label: str, done: int, total: int) -> None:  # pragma: no cover - trivial
+    pass
+
+
+# -- helpers ---------------------------------------------------------------------------------------
+def versions() -> dict[str, str]:
+    out = {"crossval": __version__, "python": platform.python_version()}
+    for pkg in ("pin", "mujoco", "pybullet", "numpy", "scipy", "sympy", "jinja2", "matplotlib"):
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            out[pkg] = "absent"
+    return out
+
+
+def model_hashes(preset: str) -> dict[str, str]:
+    out = {}
+    for path in sorted(models.generate_all()):
+        if path.exists() and (preset == "paper") == ("_prototype" not in path.name):
+            out[str(path.relative_to(models.MODELS_DIR.parent))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return out
+
+
+def _count_result(area, quantity, engine, where, value, details=None) -> CheckResult:
+    tol = tolerance(quantity, engine)
+    return CheckResult(area=area, quantity=quantity, engine=engine, where=where, value=float(value),
+                       bound=tol.bound, reason=tol.reason, details=details or {})
+
+
+def _downsample(n: int) -> np.ndarray:
+    return np.unique(np.linspace(0, n - 1, min(n, PLOT_SAMPLES)).round().astype(int))
+
+
+def series(traj, ref, params) -> dict:
+    """Plot data of one trajectory (downsampled), errors against the reference."""
+    idx = _downsample(len(traj.t))
+    err = metrics.error_vs_time(traj, ref)
+    return {
+        "t": traj.t[idx].tolist(),
+        "q": traj.q[idx].tolist(),
+        "energy_minus_e0": (traj.energy - traj.energy[0])[idx].tolist(),
+        "work": traj.work[idx].tolist(),
+        "path_error": err[idx].tolist(),
+        "normal_force": [None if not math.isfinite(v) else v for v in traj.normal_force[idx]],
+        "slip": traj.constraint_residual[idx].tolist(),
+        "height_minus_r": (traj.height - params.R)[idx].tolist(),
+        "lift_off_time": metrics.lift_off_time(traj, params),
+        "settings": traj.settings,
+        "wall_time_s": traj.meta.get("wall_time_s"),
+    }
+
+
+def animation_frames(traj, params, n: int = 240) -> dict:
+    """World positions of the centre and the four bobs along a trajectory (for the canvas)."""
+    idx = np.unique(np.linspace(0, len(traj.t) - 1, min(n, len(traj.t))).round().astype(int))
+    centre, bobs = [], []
+    for k in idx:
+        q = traj.q[k]
+        c = np.array([q[3], q[4], params.R])
+        W = euler_zxz_to_matrix(*q[:3])
+        centre.append(c.tolist())
+        bobs.append((c + bob_positions(params, q[5:]) @ W.T).tolist())
+    return {"scenario": traj.scenario, "source": traj.source, "t": traj.t[idx].tolist(),
+            "centre": centre, "bobs": bobs, "R": params.R}
+
+
+# -- scenario worker (runs in a subprocess with jobs > 1) -------------------------------------------
+_WORKER_ENGINES: dict = {}
+
+
+def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool,
+                  animate: bool) -> dict:
+    from .engines import get_engine
+
+    params = get_preset(preset)
+    loaded = {}
+    for name in engines:
+        key = (name, preset)
+        if key not in _WORKER_ENGINES:
+            _WORKER_ENGINES[key] = get_engine(name, params)
+        loaded[name] = _WORKER_ENGINES[key]
+    sc = get_scenario(scenario)
+    n_samples = 501
+    if quick and sc.t_end > 1.0:
+        sc = dataclasses.replace(sc, t_end=1.0)
+        n_samples = 101
+    start = time.perf_counter()
+    results, trajs = compare.scenario_checks(sc, loaded, params, n_samples=n_samples)
+    ref = trajs["lagrangian"]
+    out = {
+        "scenario": scenario,
+        "results": [r.as_dict() for r in results],
+        "series": {name: series(tr, ref, params) for name, tr in trajs.items()},
+        "wall_time_s": time.perf_counter() - start,
+        "t_end": sc.t_end,
+    }
+    exact = trajs.get("pinocchio")
+    if exact is not None:
+        ok = exact.normal_force > compare.MIN_NORMAL_FRACTION * params.total_mass * params.g
+        ratio = exact.friction_ratio[ok]
+        out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
+    if animate:
+        out["animation"] = animation_frames(ref, params)
+    return out
+
+
+def _result_from_dict(d: dict) -> CheckResult:
+    keep = {f.name for f in dataclasses.fields(CheckResult)}
+    return CheckResult(**{k: v for k, v in d.items() if k in keep})
+
+
+# -- the run ---------------------------------------------------------------------------------------
+def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
+    """Run every area; returns the results dict (see report/schema.json)."""
+    options.validate()
+    params = get_preset(options.preset)
+    n_configs = 20 if options.quick else options.n_configs
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+    checks: list[CheckResult] = []
+    steps = 2 + len(options.scenarios) + int(options.mutations) + 1
+    done = 0
+
+    def tick(label: str) -> None:
+        nonlocal done
+        done += 1
+        progress(label, done, steps)
+
+    # models
+    t0 = time.perf_counter()
+    progress("models check", done, steps)
+    mc = modelcheck.run(presets=[params], n_samples=10 if options.quick else 50, seed=options.seed,
+                        engines=options.engines)
+    for p in mc.parity:
+        checks.append(_count_result("models", "model_parity", p.engine, f"{p.preset}, {mc.n_samples} angle sets",
+                                    p.max_error, {"worst": p.worst}))
+    checks.append(_count_result("models", "lint_problems", "*", "all model files",
+                                sum(len(v) for v in mc.lint.values()), {"problems": mc.lint}))
+    checks.append(_count_result("models", "stale_model_files", "*", "models/", len(mc.stale),
+                                {"stale": mc.stale}))
+    for preset, w in mc.mujoco_warnings.items():
+        checks.append(_count_result("models", "mujoco_warnings", "mujoco", f"{preset}, 1 s at rest",
+                                    sum(w.values()), {"warnings": w}))
+    timings["models"] = time.perf_counter() - t0
+    tick("models check")
+
+    # matrices
+    t0 = time.perf_counter()
+    from .engines import get_engine
+
+    heatmaps = {}
+    literal = {}
+    for name in options.engines:
+        eng = get_engine(name, params)
+        res = compare.check_matrices(eng, params, n=n_configs, seed=options.seed)
+        heatmaps[name] = res[0].details["entrywise_max_abs"]
+        checks += res
+        lit = compare.check_matrices(eng, params, n=n_configs, seed=options.seed, variant="paper_literal")
+        literal[name] = lit[0].value
+        checks += lit
+        if hasattr(eng, "close"):
+            eng.close()
+    timings["matrices"] = time.perf_counter() - t0
+    tick("M, V, G against the Lagrangian")
+
+    # scenarios
+    t0 = time.perf_counter()
+    scen_out = {}
+    args = [(s, tuple(options.engines), options.preset, options.quick, s == options.animation_scenario)
+            for s in options.scenarios]
+    if options.jobs > 1 and len(args) > 1:
+        with cf.ProcessPoolExecutor(max_workers=options.jobs) as pool:
+            futures = {pool.submit(_scenario_job, *a): a[0] for a in args}
+            for fut in cf.as_completed(futures):
+                out = fut.result()
+                scen_out[out["scenario"]] = out
+                tick(f"scenario {out['scenario']}")
+    else:
+        for a in args:
+            progress(f"scenario {a[0]}", done, steps)
+            out = _scenario_job(*a)
+            scen_out[out["scenario"]] = out
+            tick(f"scenario {a[0]}")
+    scen_out = {s: scen_out[s] for s in options.scenarios}
+    for out in scen_out.values():
+        checks += [_result_from_dict(d) for d in out["results"]]
+    timings["scenarios"] = time.perf_counter() - t0
+
+    # mutations
+    mutation_rows = []
+    if options.mutations:
+        t0 = time.perf_counter()
+        progress("mutations", done, steps)
+        score, mres = mutations.mutation_score(params, n=20)
+        mutation_rows = [dataclasses.asdict(r) for r in mres]
+        checks.append(_count_result("mutations", "mutations_missed", "*",
+                                    f"{len(mres)} planted bugs", sum(not r.caught for r in mres),
+                                    {"score": score}))
+        timings["mutations"] = time.perf_counter() - t0
+        tick("mutations")
+
+    # table 1
+    t0 = time.perf_counter()
+    progress("table 1", done, steps)
+    table = _table1(options, checks)
+    timings["table1"] = time.perf_counter() - t0
+    tick("table 1")
+
+    timings["total"] = time.perf_counter() - started
+    results = {
+        "schema_version": SCHEMA_VERSION,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "options": dataclasses.asdict(options),
+        "versions": versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()},
+        "params": params.as_dict(),
+        "model_hashes": model_hashes(options.preset),
+        "engine_settings": engine_settings(),
+        "tolerances": [dataclasses.asdict(t) for t in TOLERANCES.values()],
+        "checks": [c.as_dict() for c in checks],
+        "summary": summarize(checks),
+        "matrices": {"entrywise_max_abs": heatmaps, "paper_literal_min_rel": literal,
+                     "n_configs": n_configs},
+        "scenarios": {s: {k: v for k, v in out.items() if k not in ("results",)}
+                      for s, out in scen_out.items()},
+        "mutations": mutation_rows,
+        "table1": table,
+        "timings_s": timings,
+    }
+    results["findings"] = findings(results)
+    return results
+
+
+def _table1(options: RunOptions, checks: list[CheckResult]):
+    """Table 1 with its engine cross-check; skipped with --quick (its optimisations take ~20 s
+    whatever the sample count; ``crossval table`` computes it alone)."""
+    if options.quick:
+        return None
+    from . import table1
+
+    result = table1.compute_table(get_preset(options.preset), seed=options.seed)
+    for item in table1.engine_checks(result):
+        checks.append(_count_result("table1", "table1_engine_crosscheck", item["engine"],
+                                    item["where"], item["value"]))
+    return result
+
+
+def engine_settings() -> dict:
+    return {
+        "mujoco": {**{k: v for k, v in models.MUJOCO_OPTIONS.items()}, "solref": list(models.MUJOCO_SOLREF),
+                   "solimp": list(models.MUJOCO_SOLIMP), "friction": models.CONTACT_FRICTION,
+                   "condim": 3, "inertiafromgeom": False},
+        "pybullet": {"dt": 1e-4, "lateral_friction": models.CONTACT_FRICTION, "rolling_friction": 0.0,
+                     "spinning_friction": 0.0, "linear_damping": 0.0, "angular_damping": 0.0,
+                     "joint_motors": "disabled", "URDF_USE_INERTIA_FROM_FILE": True},
+        "pinocchio": {"integrator": "RKMK4", "dt": 1e-3, "constraint": "bilateral rolling (KKT)"},
+        "lagrangian": {"integrator": "DOP853", "rtol": 1e-10, "atol": 1e-12},
+    }
+
+
+def summarize(checks: list[CheckResult]) -> dict:
+    """Per area: passed, failed, near; and overall."""
+    areas: dict[str, dict[str, int]] = {}
+    for c in checks:
+        a = areas.setdefault(c.area, {"passed": 0, "failed": 0, "near": 0})
+        a["passed" if c.passed else "failed"] += 1
+        a["near"] += c.severity == "near"
+    total = {"passed": sum(a["passed"] for a in areas.values()),
+             "failed": sum(a["failed"] for a in areas.values()),
+             "near": sum(a["near"] for a in areas.values())}
+    return {"areas": areas, "total": total, "ok": total["failed"] == 0}
+
+
+def findings(results: dict) -> list[dict]:
+    """Where the paper is not reproduced or is wrong, each with its evidence (from results)."""
+    from . import findings as findings_module
+
+    return findings_module.collect(results)

@@ -1,0 +1,56 @@
+"""A real browser opens the report from disk: no console errors, every figure has a size, the
+animation advances when played. Needs Debian's chromium (installed by .ci/run); in CI a missing
+browser fails, elsewhere it skips with the reason."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--hide-scrollbars"]
+
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    if os.environ.get("CI"):
+        pytest.fail("chromium is not installed; .ci/run installs the Debian package 'chromium'")
+    pytest.skip("chromium not installed (apt-get install chromium): browser test not run")
+
+
+def _run(browser, tmp_path, *args):
+    cmd = [browser, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+def test_report_renders_in_chromium(quick_report, tmp_path):
+    browser = _chromium()
+    _, folder = quick_report
+    url = (folder / "index.html").as_uri()
+    out = _run(browser, tmp_path, "--virtual-time-budget=5000", "--dump-dom", url + "#selftest")
+    assert out.returncode == 0, out.stderr[-2000:]
+    m = re.search(r'<pre id="selftest">(.*?)</pre>', out.stdout, flags=re.S)
+    assert m, "the page's self-test did not run (JavaScript error before it?)"
+    st = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">"))
+    assert st["errors"] == [], st["errors"]
+    assert set(st["sections"]) == {"summary", "robot", "matrices", "scenarios", "table1", "findings",
+                                   "mutations", "animation", "provenance"}
+    kinds = {f["what"] for f in st["figures"]}
+    assert {"heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
+    assert all(f["w"] > 0 and f["h"] > 0 for f in st["figures"]), [f for f in st["figures"] if not f["w"] * f["h"]]
+    assert st["frame_after"] > st["frame_before"], "the animation did not advance when played"
+    # screenshot as a test artifact under reports/
+    shot = ROOT / "reports" / "browser-screenshot.png"
+    shot.parent.mkdir(exist_ok=True)
+    out = _run(browser, tmp_path, "--window-size=1200,2400", "--virtual-time-budget=3000",
+               f"--screenshot={shot}", url)
+    assert out.returncode == 0 and shot.stat().st_size > 20_000

@@ -1,0 +1,171 @@
+"""`crossval run`: both files, valid JSON, every section, HTML numbers equal the JSON's, exit
+status, and output safety (a failed or interrupted run keeps the previous report)."""
+
+import dataclasses
+import json
+from html.parser import HTMLParser
+from importlib import resources
+
+import jsonschema
+import pytest
+
+from crossval import cli, compare, tolerances
+from crossval.report import builder
+
+SECTIONS = {"summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
+            "animation", "provenance"}
+
+
+class _Tables(HTMLParser):
+    """Collects section ids and the rows of tables by id."""
+
+    def __init__(self):
+        super().__init__()
+        self.sections, self.tables, self._table, self._row, self._cell = set(), {}, None, None, None
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section" and "data-section" in attrs:
+            self.sections.add(attrs["id"])
+        if tag == "table" and "id" in attrs:
+            self._table = attrs["id"]
+            self.tables[self._table] = []
+        if tag == "tr" and self._table:
+            self._row = []
+        if tag in ("td", "th") and self._row is not None:
+            self._cell = ""
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell += data
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append(self._cell.strip())
+            self._cell = None
+        if tag == "tr" and self._row is not None and self._table:
+            self.tables[self._table].append(self._row)
+            self._row = None
+        if tag == "table":
+            self._table = None
+
+
+def _parse(folder):
+    p = _Tables()
+    p.feed((folder / "index.html").read_text())
+    return p
+
+
+def test_run_writes_both_files_and_the_json_validates(quick_report):
+    results, folder = quick_report
+    assert (folder / "index.html").stat().st_size > 10_000
+    data = json.loads((folder / "results.json").read_text())
+    schema = json.loads((resources.files("crossval.report") / "schema.json").read_text())
+    jsonschema.validate(data, schema)
+    assert data["schema_version"] == "1.0" and data["options"]["seed"] == 20161
+    assert set(data["versions"]) >= {"pin", "mujoco", "pybullet", "numpy"}
+
+
+def test_every_section_present(quick_report):
+    _, folder = quick_report
+    assert _parse(folder).sections == SECTIONS
+
+
+def test_html_numbers_equal_the_json(quick_report):
+    _, folder = quick_report
+    data = json.loads((folder / "results.json").read_text())
+    rows = _parse(folder).tables["checks"][1:]
+    html = sorted((r[2], r[3], r[4], r[5]) for r in rows)
+    expected = sorted((c["quantity"], c["engine"], c["where"],
+                       builder._fmt(c["value"] if not isinstance(c["value"], str) else float(c["value"])))
+                      for c in data["checks"])
+    assert html == expected
+    areas = {r[0]: (int(r[1]), int(r[2])) for r in _parse(folder).tables["summary-areas"][1:]}
+    assert areas == {a: (v["passed"], v["failed"]) for a, v in data["summary"]["areas"].items()}
+    mut = _parse(folder).tables["mutation-table"][1:]
+    assert [m[0] for m in mut] == [m["name"] for m in data["mutations"]]
+
+
+def test_quick_run_passes_and_catches_every_mutation(quick_report):
+    results, _ = quick_report
+    assert results["summary"]["ok"], [c["message"] for c in results["checks"] if not c["passed"]]
+    assert all(m["caught"] for m in results["mutations"])
+    assert {f["id"] for f in results["findings"]} >= {"eq22_24_double_counting", "eq35_initial_state",
+                                                      "contact_loss", "friction_required", "energy_error"}
+
+
+def _cli_run(tmp_path, *extra):
+    return cli.main(["run", "--quick", "--engines", "pinocchio", "--scenarios", "free_slow",
+                     "--out", str(tmp_path), *extra])
+
+
+def test_failed_check_gives_nonzero_exit(tmp_path, monkeypatch):
+    key = ("mass_matrix", "*", "*")
+    monkeypatch.setitem(tolerances.TOLERANCES, key,
+                        dataclasses.replace(tolerances.TOLERANCES[key], bound=1e-30))
+    assert _cli_run(tmp_path) == 1
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert not data["summary"]["ok"]
+    assert any(c["quantity"] == "mass_matrix" and c["severity"] == "fail" for c in data["checks"])
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_interrupted_run_keeps_the_previous_report(quick_report, tmp_path, monkeypatch):
+    _, folder = quick_report
+    for name in ("index.html", "results.json"):
+        (tmp_path / name).write_bytes((folder / name).read_bytes())
+    before = _snapshot(tmp_path)
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(compare, "scenario_checks", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _cli_run(tmp_path)
+    assert _snapshot(tmp_path) == before
+
+
+def test_failure_while_writing_keeps_the_previous_report(quick_report, tmp_path, monkeypatch):
+    _, folder = quick_report
+    for name in ("index.html", "results.json"):
+        (tmp_path / name).write_bytes((folder / name).read_bytes())
+    before = _snapshot(tmp_path)
+    real = builder._write_temp
+    calls = []
+
+    def fail_second(path, text):  # the JSON's temporary is written, then the HTML's fails
+        calls.append(path.name)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return real(path, text)
+
+    monkeypatch.setattr(builder, "_write_temp", fail_second)
+    results = json.loads((folder / "results.json").read_text())
+    with pytest.raises(OSError):
+        builder.write_outputs(results, tmp_path)
+    assert calls == ["results.json", "index.html"]
+    assert _snapshot(tmp_path) == before  # both old files intact, no temporary left behind
+
+
+def test_render_failure_writes_nothing(quick_report, tmp_path, monkeypatch):
+    _, folder = quick_report
+    (tmp_path / "index.html").write_text("previous")
+    monkeypatch.setattr(builder, "build_html", lambda results: (_ for _ in ()).throw(RuntimeError("boom")))
+    with pytest.raises(RuntimeError):
+        builder.write_outputs(json.loads((folder / "results.json").read_text()), tmp_path)
+    assert _snapshot(tmp_path) == {"index.html": b"previous"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--engines", "gazebo"], "--engines: unknown engine 'gazebo'"),
+    (["--scenarios", "moonwalk"], "unknown scenario"),
+    (["--jobs", "0"], "--jobs: 0 must be an integer >= 1"),
+    (["--preset", "moon"], "unknown preset 'moon'"),
+])
+def test_bad_options_are_one_line(tmp_path, capsys, args, message):
+    assert cli.main(["run", "--out", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]

@@ -1,0 +1,375 @@
+"""Table 1 (paper Sect. 5): every computed cell against an independent reference.
+
+References used here are written in this file, not taken from crossval.table1: closed-form
+support functions, hand-derived extremal values, finite-difference Jacobians, dense seeded
+sampling with an inertia tensor built here, and the engines' own model facts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+import pytest
+
+from crossval import table1
+from crossval.errors import ParameterError
+from crossval.params import PAPER, PROTOTYPE, motor_axes, motor_rotations
+from crossval.tolerances import Tolerance
+
+from .conftest import SEED, engine_for
+
+TOL = {t.quantity: t.bound for t in table1.TABLE1_TOLERANCES}
+U = motor_axes()
+N_TABLE = 20_000
+
+
+@pytest.fixture(scope="module")
+def table():
+    return table1.compute_table(seed=SEED, n_samples=N_TABLE, n_engine=20)
+
+
+# -- independent references ---------------------------------------------------------------------
+def ref_bobs(params, A):
+    """Bob positions B_R_i (r_p cos a, r_p sin a, r_m), A (N, 4) -> (N, 4, 3)."""
+    BR = motor_rotations()
+    out = np.empty(A.shape + (3,))
+    for i in range(4):
+        local = np.stack([params.r_p * np.cos(A[:, i]), params.r_p * np.sin(A[:, i]),
+                          np.full(A.shape[0], params.r_m)], 1)
+        out[:, i] = local @ BR[i].T
+    return out
+
+
+def ref_ecc(P, m=1.0, static=0.0):
+    """e = sqrt(1 - (I_min/I_max)^2) of point masses P (N, k, 3), built term by term."""
+    N = P.shape[0]
+    I = np.tile(static * np.eye(3), (N, 1, 1))
+    for k in range(P.shape[1]):
+        p = P[:, k]
+        I += m * ((p * p).sum(1)[:, None, None] * np.eye(3) - p[:, :, None] * p[:, None, :])
+    w = np.linalg.eigvalsh(I)
+    return np.sqrt(np.clip(1 - (w[:, 0] / w[:, 2]) ** 2, 0, 1))
+
+
+def ref_support_four(d, params=PAPER):
+    d = np.atleast_2d(d) / np.linalg.norm(np.atleast_2d(d), axis=1)[:, None]
+    total = np.zeros(d.shape[0])
+    for u in U:
+        c = d @ u
+        total += params.r_m * c + params.r_p * np.linalg.norm(d - c[:, None] * u, axis=1)
+    return total / 4
+
+
+def ref_support_sliders(d, R=1.0):
+    d = np.atleast_2d(d) / np.linalg.norm(np.atleast_2d(d), axis=1)[:, None]
+    return R / 4 * sum(np.maximum(0.0, d @ u) for u in U)
+
+
+def ref_support_cable(d, R=1.0):
+    d = np.atleast_2d(d) / np.linalg.norm(np.atleast_2d(d), axis=1)[:, None]
+    return R * np.max(d @ U.T, axis=1)
+
+
+REF_SUPPORT = {"four_pendulums": ref_support_four, "four_sliders": ref_support_sliders,
+               "cable_mass": ref_support_cable,
+               "single_pendulum": lambda d: np.ones(np.atleast_2d(d).shape[0])}
+
+
+def random_dirs(rng, n):
+    d = rng.normal(size=(n, 3))
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+# -- torque arm ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", table1.DESIGNS)
+def test_optimiser_matches_closed_form_support(name, rng):
+    design = table1.make_designs(PAPER)[name]
+    for d in random_dirs(rng, 5):
+        opt, q = design.maximize_along(d, rng, 8)
+        assert abs(opt - REF_SUPPORT[name](d)[0]) <= TOL["table1_support_closed_form"]
+        # the maximiser is a real configuration: its CoM . d is the optimum
+        assert abs(design.com(np.asarray(q)) @ d - opt) <= 1e-12
+
+
+@pytest.mark.parametrize("name", table1.DESIGNS)
+def test_sampled_com_never_beyond_support(name, rng):
+    design = table1.make_designs(PAPER)[name]
+    c = design.com(design.sample(rng, 20_000))
+    D = random_dirs(rng, 50)
+    assert np.all((c @ D.T).max(0) <= REF_SUPPORT[name](D) + 1e-12)
+    # and the samples come close to it (the closed form is not a loose bound)
+    assert np.all((c @ D.T).max(0) >= REF_SUPPORT[name](D) - 0.1)
+
+
+def test_torque_arm_ranges_closed_form(table):
+    D = table["designs"]
+    # hand-derived extremes (R = 1): sliders 1/(2 sqrt 6) at the 12 face normals, 1/(2 sqrt 3) at the
+    # 6 cube-axis directions; four pendulums 1/sqrt 3 along a motor axis, 2/3 at the cube axes;
+    # cable mass 1/3 opposite a mount, 1 at a mount; single pendulum 1 everywhere
+    expect = {"single_pendulum": (1.0, 1.0), "four_sliders": (1 / (2 * math.sqrt(6)), 1 / (2 * math.sqrt(3))),
+              "four_pendulums": (1 / math.sqrt(3), 2 / 3), "cable_mass": (1 / 3, 1.0)}
+    for name, (lo, hi) in expect.items():
+        assert abs(D[name]["torque_arm"]["min"] - lo) <= 1e-9, name
+        assert abs(D[name]["torque_arm"]["max"] - hi) <= 1e-9, name
+        assert D[name]["torque_arm"]["closed_form_vs_optimiser_max_abs"] <= TOL["table1_support_closed_form"]
+
+
+@pytest.mark.parametrize("name", ["four_sliders", "four_pendulums", "cable_mass"])
+def test_torque_arm_range_is_the_true_range(name, table, rng):
+    h = REF_SUPPORT[name](random_dirs(rng, 100_000))
+    t = table["designs"][name]["torque_arm"]
+    assert h.min() >= t["min"] - 1e-12 and h.max() <= t["max"] + 1e-12
+    assert h.min() <= t["min"] + 2e-3 and h.max() >= t["max"] - 2e-3
+
+
+def test_four_pendulum_torque_arm_readings(table):
+    r = table["designs"]["four_pendulums"]["torque_arm"]["readings"]
+    # B: d in the plane perpendicular to u1; reference: dense circle of the closed form
+    e1, e2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])  # u1 = e_z
+    t = np.linspace(0, 2 * np.pi, 200_001)
+    h = ref_support_four(np.outer(np.cos(t), e1) + np.outer(np.sin(t), e2))
+    assert abs(r["B_motor_axis_1_vertical"]["min"] - h.min()) <= 1e-9
+    assert abs(r["B_motor_axis_1_vertical"]["max"] - h.max()) <= 1e-9
+    # A2 (two motor axes horizontal) spans the whole range of A
+    assert abs(r["A2_two_axes_horizontal"]["min"] - 1 / math.sqrt(3)) <= 1e-9
+    assert abs(r["A2_two_axes_horizontal"]["max"] - 2 / 3) <= 1e-9
+    # C (radial function): never beyond the support function; the edge direction is attained
+    c = r["C_radial_on_symmetry_axes"]
+    assert c["motor_axis_u1"] <= 1 / math.sqrt(3) + 1e-12
+    assert c["motor_axis_u1"] < 1 / math.sqrt(3) - 0.05  # a dimple: the set is not convex there
+    assert abs(c["edge_u1_plus_u2"] - 2 / 3) <= 1e-9
+
+
+# -- eccentricity -------------------------------------------------------------------------------
+def test_single_point_mass_eccentricity_is_one(table, rng):
+    for name in ("single_pendulum", "cable_mass"):
+        design = table1.make_designs(PAPER)[name]
+        e = ref_ecc(design.points(design.sample(rng, 5000)))
+        assert np.all(np.abs(e - 1.0) <= 1e-12)
+        ec = table["designs"][name]["eccentricity"]
+        assert abs(ec["min"] - 1) <= 1e-12 and abs(ec["max"] - 1) <= 1e-12 and abs(ec["mean"] - 1) <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["four_sliders", "four_pendulums"])
+def test_eccentricity_extremes_bound_dense_sampling(name, table, rng):
+    design = table1.make_designs(PAPER)[name]
+    e = ref_ecc(design.points(design.sample(rng, 100_000)))
+    ec = table["designs"][name]["eccentricity"]
+    assert e.min() >= ec["min"] - TOL["table1_sampling_bound"]
+    assert e.max() <= ec["max"] + TOL["table1_sampling_bound"]
+    # the optimiser's configurations really have the reported eccentricities
+    for key in ("min", "max"):
+        q = np.array(ec[key + "_config"])[None]
+        assert abs(ref_ecc(design.points(q))[0] - ec[key]) <= TOL["table1_isotropic"]
+
+
+def test_four_pendulum_extreme_configurations(table):
+    ec = table["designs"]["four_pendulums"]["eccentricity"]
+    P = ref_bobs(PAPER, np.array([ec["min_config"]]))[0]
+    I = sum((p @ p) * np.eye(3) - np.outer(p, p) for p in P)
+    # isotropic: deviatoric part vanishes, so e = 0 exactly (up to rounding)
+    assert np.max(np.abs(I - np.trace(I) / 3 * np.eye(3))) <= 1e-12 * np.trace(I)
+    assert ec["min"] <= TOL["table1_isotropic"]
+    # e = 1 needs I_min = 0: all four bobs on one line through the centre
+    P = ref_bobs(PAPER, np.array([ec["max_config"]]))[0]
+    s = np.linalg.svd(P, compute_uv=False)
+    assert s[1] <= 1e-6 * s[0]
+
+
+def test_slider_eccentricity_range_closed_form(table):
+    # equal slider positions: sum u_i u_i^T = 4/3 1, isotropic (e = 0); one slider out: one mass (e = 1)
+    assert ref_ecc((0.5 * U)[None])[0] <= 1e-7
+    assert abs(ref_ecc(np.array([[U[0], 0 * U[1], 0 * U[2], 0 * U[3]]]))[0] - 1) <= 1e-12
+    ec = table["designs"]["four_sliders"]["eccentricity"]
+    assert ec["min"] <= 1e-7 and abs(ec["max"] - 1) <= 1e-9
+
+
+@pytest.mark.parametrize("name", ["four_sliders", "four_pendulums"])
+def test_eccentricity_mean_against_independent_sampling(name, table):
+    design = table1.make_designs(PAPER)[name]
+    rng2 = np.random.default_rng(SEED + 1)
+    e = ref_ecc(design.points(design.sample(rng2, 200_000)))
+    se = e.std(ddof=1) / math.sqrt(e.size)
+    ec = table["designs"][name]["eccentricity"]
+    assert abs(ec["mean"] - e.mean()) <= 5 * math.hypot(se, ec["std_error"])
+    assert ec["std_error"] == pytest.approx(e.std() / math.sqrt(N_TABLE), rel=0.1)
+
+
+# -- directionality -----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["single_pendulum", "four_sliders", "cable_mass", "four_pendulums"])
+def test_jacobians_match_finite_differences(name, rng):
+    design = table1.make_designs(PAPER)[name]
+    for q in design.sample(rng, 5):
+        h = 1e-6
+        fd = np.stack([(design.com(q + h * e) - design.com(q - h * e)) / (2 * h)
+                       for e in np.eye(design.n_act)], 1)
+        assert np.max(np.abs(fd - design.jacobian(q))) <= 1e-8
+
+
+def test_planar_reach_known_zonotopes():
+    # free unit square generators: h(d) = |d1| + |d2|, min 1 on the axes
+    assert abs(table1.planar_reach(np.eye(2), ["free", "free"]) - 1.0) <= 1e-12
+    # one-sided three generators at 120 deg: reference from a dense scan
+    g = np.array([[math.cos(t), math.sin(t)] for t in (0, 2 * math.pi / 3, 4 * math.pi / 3)]).T
+    t = np.linspace(0, 2 * np.pi, 720_001)
+    D = np.stack([np.cos(t), np.sin(t)], 1)
+    scan = np.maximum(D @ g, 0).sum(1).min()
+    assert abs(table1.planar_reach(g, ["up"] * 3) - scan) <= 1e-9
+    # a single generator (rank 1) cannot roll sideways
+    assert table1.planar_reach(np.array([[1.0], [0.0]]), ["free"]) == 0.0
+
+
+def test_directionality_verdicts(table):
+    D = table["designs"]
+    assert D["single_pendulum"]["directionality"]["verdict"] == "steered"
+    for name in ("four_sliders", "cable_mass", "four_pendulums"):
+        assert D[name]["directionality"]["verdict"] == "omni", name
+        assert D[name]["directionality"]["worst_orientation_best_reach"] > 1e-3
+    assert D["single_pendulum"]["directionality"]["gimbal_variant_at_hanging_rest"]["rank"] == 2
+
+
+def test_single_pendulum_hanging_is_rank_one():
+    # p = L (sin th cos psi, sin th sin psi, -cos th): at th = 0 dp/dpsi = 0 (finite differences)
+    d = table1.SinglePendulum(1.0)
+    for psi in np.linspace(0, 2 * np.pi, 7):
+        q = np.array([psi, 0.0])
+        h = 1e-6
+        fd = np.stack([(d.com(q + h * e) - d.com(q - h * e)) / (2 * h) for e in np.eye(2)], 1)
+        assert np.linalg.matrix_rank(fd[:2], tol=1e-6) == 1
+        # the one direction is the heading psi: every heading is reachable by steering
+        assert abs(abs(fd[:2, 1] @ np.array([math.cos(psi), math.sin(psi)])) - 1.0) <= 1e-8
+
+
+def test_four_pendulum_singular_rest_configuration_exists(table):
+    s = table["designs"]["four_pendulums"]["singular_rest_configuration"]
+    a = np.array(s["alpha"])
+    des = table1.FourPendulums(PAPER)
+    c = ref_bobs(PAPER, a[None])[0].mean(0)
+    v = c / np.linalg.norm(c)
+    h = 1e-6
+    fd = np.stack([(ref_bobs(PAPER, (a + h * e)[None])[0].mean(0) - ref_bobs(PAPER, (a - h * e)[None])[0].mean(0))
+                   / (2 * h) for e in np.eye(4)], 1)
+    P = np.eye(3) - np.outer(v, v)
+    sv = np.linalg.svd(P @ fd, compute_uv=False)
+    assert np.linalg.norm(c) > 1e-3 and sv[1] <= 1e-7 * sv[0]
+    assert np.linalg.norm(des.com(a) - c) <= 1e-14
+
+
+# -- engines ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("engine", ["pinocchio", "mujoco"])
+def test_engine_facts_match_table1_geometry(engine, rng):
+    eng = engine_for(engine, "paper")
+    des = table1.FourPendulums(PAPER)
+    p = PAPER
+    bound = TOL["table1_engine_geometry"]
+    for a in rng.uniform(0, 2 * np.pi, (20, 4)):
+        f = eng.facts(a)
+        com = np.asarray(f.com) * f.total_mass / (4 * p.m)
+        I = np.asarray(f.inertia) - (p.I_s + 4 * p.bob_inertia) * np.eye(3)
+        assert np.max(np.abs(com - des.com(a))) <= bound * p.R
+        assert np.max(np.abs(I - table1.inertia_tensors(des, a[None])[0])) <= bound * 4 * p.m * p.R**2
+
+
+def test_engine_column_in_table(table):
+    for name in ("pinocchio", "mujoco"):
+        r = table["designs"]["four_pendulums"]["engines"][name]
+        assert r["n_configs"] >= 22
+        assert r["com_max_abs_over_R"] <= TOL["table1_engine_geometry"]
+        assert r["inertia_max_abs_over_4mR2"] <= TOL["table1_engine_geometry"]
+        assert r["eccentricity_squared_max_abs"] <= TOL["table1_engine_geometry"]
+        col = r["column"]
+        assert abs(col["torque_arm_min"] - 1 / math.sqrt(3)) <= 1e-9
+        assert abs(col["torque_arm_max"] - 2 / 3) <= 1e-9
+        assert col["eccentricity_min"] <= TOL["table1_isotropic"] and col["eccentricity_max"] >= 1 - 1e-9
+
+
+def test_engine_crosscheck_prototype():
+    out = table1.engine_crosscheck(PROTOTYPE, np.random.default_rng(SEED).uniform(0, 7, (20, 4)))
+    for r in out.values():
+        assert r["com_max_abs_over_R"] <= TOL["table1_engine_geometry"]
+        assert r["eccentricity_squared_with_static_max_abs"] <= TOL["table1_engine_geometry"]
+
+
+# -- prototype ----------------------------------------------------------------------------------
+def test_prototype_figures(table, rng):
+    pr = table["prototype"]
+    assert abs(pr["power_factor"] - 1.6 / 2.6) <= 1e-15
+    frac = 1.6 / 4.2
+    # max of the moving-mass support function: r_p sqrt(2/3) (cube-axis direction, |u_i.d| = 1/sqrt 3)
+    hmax = PROTOTYPE.r_p * math.sqrt(2 / 3) / PROTOTYPE.R
+    assert abs(pr["effective_torque_arm"]["max"] - frac * hmax) <= 1e-9
+    rp20 = 0.2 * PROTOTYPE.R / frac / math.sqrt(2 / 3)
+    assert abs(pr["what_it_takes"]["r_p_for_torque_arm_20"] - rp20) <= 1e-9
+    e = ref_ecc(ref_bobs(PROTOTYPE, rng.uniform(0, 2 * np.pi, (100_000, 4))), m=PROTOTYPE.m,
+                static=0.4 * PROTOTYPE.M * PROTOTYPE.R**2)
+    ec = pr["eccentricity"]
+    assert e.max() <= ec["max"] + TOL["table1_sampling_bound"] and e.max() >= ec["max"] - 0.01
+    assert abs(ec["mean"] - e.mean()) <= 5 * math.hypot(ec["std_error"], e.std() / math.sqrt(e.size))
+    ideal = pr["variants"]["rp_ideal_solid_sphere"]
+    assert 0.915 <= ideal["max"] < 0.925  # the ideal rod and a solid sphere give the printed 92 %
+
+
+# -- verdicts and output ------------------------------------------------------------------------
+def test_verdicts(table):
+    D = table["designs"]
+    v = {(n, c): D[n][c]["result"]["verdict"] for n in table1.DESIGNS
+         for c in ("directionality", "torque_arm", "eccentricity")}
+    not_reproduced = {k for k, x in v.items() if x != "reproduced"}
+    assert not_reproduced == {("four_sliders", "eccentricity"), ("four_pendulums", "torque_arm"),
+                              ("four_pendulums", "eccentricity")}
+    pr = table["prototype"]
+    assert pr["power_factor_result"]["verdict"] == "reproduced"
+    assert pr["torque_arm_result"]["verdict"] == "reproduced"
+    assert pr["eccentricity_result"]["verdict"] == "not reproduced"
+    assert "57.7" in D["four_pendulums"]["torque_arm"]["result"]["reason"]
+
+
+def test_rounding_rule():
+    assert table1._check("x", 0.665, 67)["ok"] and not table1._check("x", 0.675, 67)["ok"]
+    assert table1._check("x", 0.6749, 67)["ok"] and not table1._check("x", 0.6649, 67)["ok"]
+
+
+def test_result_is_json_and_records_settings(table):
+    s = json.dumps(table)
+    meta = json.loads(s)["meta"]
+    assert meta["seed"] == SEED and meta["n_samples"] == N_TABLE
+    assert meta["numpy"] == np.__version__ and "scipy" in meta
+    text = table1.format_table(table)
+    for name in table1.DESIGNS:
+        assert name in text
+    assert "not reproduced" in text and "Steered" in text
+
+
+def test_cli_handler(table, monkeypatch, capsys):
+    parser = argparse.ArgumentParser()
+    table1.add_cli(parser.add_subparsers(dest="command"))
+    seen = {}
+
+    def fake(seed, n_samples):
+        seen.update(seed=seed, n_samples=n_samples)
+        return table
+
+    monkeypatch.setattr(table1, "compute_table", fake)
+    args = parser.parse_args(["table", "--json", "--seed", "7"])
+    assert args.func(args) == 0
+    assert json.loads(capsys.readouterr().out)["meta"]["seed"] == SEED
+    assert seen["seed"] == 7
+    args = parser.parse_args(["table"])
+    assert args.func(args) == 0
+    assert "four_pendulums" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("kwargs", [dict(n_samples=0), dict(n_samples=-5), dict(n_samples=True),
+                                    dict(n_samples=1.5), dict(n_samples=10), dict(seed=-1),
+                                    dict(seed="x"), dict(params="paper"), dict(n_engine=-1)])
+def test_bad_input(kwargs):
+    with pytest.raises(ParameterError):
+        table1.compute_table(**kwargs)
+
+
+def test_tolerance_entries_are_tolerances():
+    assert all(isinstance(t, Tolerance) for t in table1.TABLE1_TOLERANCES)
+    assert len({t.quantity for t in table1.TABLE1_TOLERANCES}) == len(table1.TABLE1_TOLERANCES)
