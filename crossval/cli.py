@@ -11,6 +11,7 @@ Errors the user can cause print one line ``crossval: <message>`` and exit with s
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .errors import CrossvalError
@@ -113,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenarios", nargs="+", metavar="NAME", help="subset of the named scenarios")
     r.add_argument("--preset", default="paper", help="robot preset (default paper)")
     r.add_argument("--out", default="reports", help="output folder (default reports/)")
-    r.add_argument("--jobs", type=int, default=1, help="scenarios in N parallel processes")
+    r.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="scenarios in N parallel processes (default: 2, or 1 on a 1-core machine)")
     r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
     r.add_argument("--seed", type=int, default=20161)
     r.set_defaults(func=_run)
