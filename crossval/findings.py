@@ -39,12 +39,19 @@ def _eq22_24(results) -> dict:
             "M(q) to " + ", ".join(f"{e} {v:.1e}" for e, v in corr.items()) + " (relative Frobenius, "
             "worst configuration). The literal Eq. 22-24 (adding the parallel-axis rotational term) "
             "differs from every engine by at least " + ", ".join(f"{e} {v:.1%}" for e, v in lit.items())
-            + f". At a typical pose the pendulum diagonal entries are {d[5]:.2f}x to {d[5:].max():.2f}x "
-            "too large: the rotational term about the motor adds m (r_p^2 + ...) on top of the "
-            "translational energy that already contains it."),
+            + ". " + _ratio_text(d[5:]) + " The parallel-axis term 1/2 w_i^T I_i w_i with "
+            "I_i = m (|p_i|^2 1 - p_i p_i^T) is exactly 1/2 m |w_i x p_i|^2, the bob's motion about "
+            "the centre, which the translational energy 1/2 m |v_i|^2 (Eq. 20) already contains."),
         "figures": {"paper_literal_min_rel": lit, "corrected_max_rel": corr,
                     "pendulum_diagonal_ratio": d[5:].tolist()},
     }
+
+
+def _ratio_text(r: np.ndarray) -> str:
+    if np.ptp(r) < 1e-9 * np.max(r):
+        return (f"At a typical pose each pendulum's diagonal entry of M is exactly {r[0]:.2f} times "
+                "the engines'.")
+    return f"At a typical pose the pendulum diagonal entries are {r.min():.2f}x to {r.max():.2f}x the engines'."
 
 
 def _eq35(results) -> dict:
@@ -87,9 +94,12 @@ def _contact(results) -> dict:
             "The model keeps the sphere on the ground by construction (bilateral constraint). "
             "Its normal force N = weight + mass x vertical CoM acceleration becomes negative at "
             + ", ".join(f"{k}: t = {v:.3g} s" for k, v in lost.items())
-            + " (g = 9.81): a real robot hops there, and MuJoCo and PyBullet leave the ground at "
-            "the times listed. Scenarios without a lift-off stay valid over their whole horizon; "
-            "the others are compared up to the lift-off only."),
+            + " (g = 9.81): a real robot hops there. Lift-off seen by each model: "
+            + "; ".join(f"{k}: " + ", ".join(f"{e} {'-' if t is None else format(t, '.3g')} s"
+                                             for e, t in rows[k]["engines"].items())
+                        for k in lost)
+            + " (contact engines: the centre rising 1e-5 R above R). Scenarios without a lift-off "
+            "stay valid over their whole horizon; the others are compared up to it."),
         "figures": rows,
     }
 
@@ -110,7 +120,7 @@ def _friction(results) -> dict:
             + ". With a friction coefficient of 1 a real robot (and the contact engines) would slip in "
             + (", ".join(over_one) if over_one else "none of them")
             + f"; the suite runs the contact engines with mu = {CONTACT_FRICTION:g} to stay on the "
-            "paper's no-slip assumption."),
+            "paper's no-slip assumption, and compares them only while the reference needs less."),
         "figures": rows,
     }
 

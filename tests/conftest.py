@@ -60,3 +60,11 @@ def quick_report(tmp_path_factory):
                                         animation_scenario="double_half"))
     write_outputs(results, out)
     return results, out
+
+
+@pytest.fixture(scope="session")
+def table1_result():
+    """Table 1 computed once per session (20k samples, 20 engine angle sets)."""
+    from crossval import table1
+
+    return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20)

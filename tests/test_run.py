@@ -86,6 +86,25 @@ def test_html_numbers_equal_the_json(quick_report):
     assert [m[0] for m in mut] == [m["name"] for m in data["mutations"]]
 
 
+def test_other_sections_numbers_equal_the_json(quick_report, table1_result):
+    results, _ = quick_report
+    results = {**results, "table1": table1_result}
+    p = _Tables()
+    p.feed(builder.build_html(results))
+    # M(q) section
+    rows = sorted(tuple(r[:3]) for r in p.tables["matrix-checks"][1:])
+    expected = sorted((c["engine"], c["quantity"], builder._fmt(c["value"]))
+                      for c in results["checks"] if c["area"] == "matrices")
+    assert rows == expected
+    # Table 1 section: every cell, its computed text, the paper's and the verdict
+    from crossval.table1 import cells
+
+    html_cells = [tuple(r[:5]) for r in p.tables["table1-cells"][1:]]
+    assert html_cells == [(c["design"], c["cell"], c["paper"], c["computed"], c["verdict"])
+                          for c in cells(table1_result)]
+    assert sum(c[4] != "reproduced" for c in html_cells) >= 1  # the paper is not fully reproduced
+
+
 def test_quick_run_passes_and_catches_every_mutation(quick_report):
     results, _ = quick_report
     assert results["summary"]["ok"], [c["message"] for c in results["checks"] if not c["passed"]]

@@ -27,8 +27,8 @@ N_TABLE = 20_000
 
 
 @pytest.fixture(scope="module")
-def table():
-    return table1.compute_table(seed=SEED, n_samples=N_TABLE, n_engine=20)
+def table(table1_result):
+    return table1_result
 
 
 # -- independent references ---------------------------------------------------------------------
