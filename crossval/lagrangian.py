@@ -46,7 +46,8 @@ from ._generated import lagrangian_paper_literal as _gen_paper_literal
 from .conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
 from .errors import CrossvalError, ParameterError, SingularConfiguration
 from .params import PAPER, RobotParams
-from .scenarios import Scenario, get_scenario  # noqa: F401 (re-exported)
+from .scenarios import Scenario, get_scenario, resolve  # noqa: F401 (re-exported)
+from .validation import vector
 from .trajectory import Trajectory
 
 #: Kinetic-energy variants.
@@ -86,16 +87,7 @@ def _ptuple(params: RobotParams) -> tuple:
     return _ptuple_cached(params)
 
 
-def _vec(value, n: int, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: expected {n} numbers, got {value!r}") from None
-    if arr.shape != (n,):
-        raise ParameterError(f"{name}: expected shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name}: contains NaN or inf: {arr.tolist()}")
-    return arr
+_vec = vector  # the project's one vector check (crossval.validation)
 
 
 def _q(q, name: str = "q", *, guard: bool = False) -> np.ndarray:
@@ -313,24 +305,6 @@ class _Problem:
         return dy
 
 
-def _resolve_initial(initial, t_end, tau):
-    """(name, q0, qd0, tau, t_end) from a scenario name / Scenario / (q0, qd0) pair."""
-    if isinstance(initial, (str, Scenario)):
-        sc = get_scenario(initial)
-        return (sc.name, sc.q0.copy(), sc.qd0.copy(), sc.tau.copy() if tau is None else tau,
-                sc.t_end if t_end is None else t_end)
-    try:
-        q0, qd0 = initial
-    except (TypeError, ValueError):
-        raise ParameterError(
-            f"initial: expected a scenario name, a Scenario or a (q0, qd0) pair, got {initial!r}"
-        ) from None
-    if t_end is None:
-        raise ParameterError("t_end: required when initial is a (q0, qd0) pair")
-    return ("custom", _vec(q0, 9, "q0"), _vec(qd0, 9, "qd0"),
-            np.zeros(4) if tau is None else tau, t_end)
-
-
 def _project_velocity(gen, q, qd, P):
     """M-orthogonal projection of qd onto A(q) qd = 0 (the velocity after a constraint impulse)."""
     M = np.reshape(gen.mass_matrix(q.tolist(), P), (9, 9))
@@ -413,13 +387,7 @@ def simulate(
             f"integrator: unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}"
         )
     P = _ptuple(params)
-    name, q0, qd0, tau, t_end = _resolve_initial(initial, t_end, tau)
-    q0, qd0 = _vec(q0, 9, "q0"), _vec(qd0, 9, "qd0")
-    if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.floating)) or not (
-        math.isfinite(t_end) and t_end > 0
-    ):
-        raise ParameterError(f"t_end: {t_end!r} must be a finite number > 0")
-    t_end = float(t_end)
+    name, q0, qd0, tau, t_end = resolve(initial, t_end, tau)
     for label, val in (("rtol", rtol), ("atol", atol)):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ParameterError(f"{label}: {val!r} must be a finite number > 0")

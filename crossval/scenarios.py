@@ -184,3 +184,33 @@ def get_scenario(name: str) -> Scenario:
         raise ParameterError(
             f"scenario: unknown scenario {name!r}; known scenarios: {', '.join(SCENARIOS)}"
         ) from None
+
+
+def resolve(initial, t_end=None, tau=None):
+    """(name, q0, qd0, tau, t_end) from a scenario name, a Scenario or a (q0, qd0) pair.
+
+    ``t_end`` and ``tau`` override the scenario's; for a pair, ``t_end`` is required and ``tau``
+    defaults to zero. ``tau`` may be a constant (4,) or a callable (t, q, qd) -> (4,) in paper
+    coordinates (returned as is). ParameterError names the bad argument.
+    """
+    from .validation import positive_time, vector
+
+    if isinstance(initial, (str, Scenario)):
+        sc = get_scenario(initial)
+        name, q0, qd0 = sc.name, sc.q0.copy(), sc.qd0.copy()
+        tau = sc.tau.copy() if tau is None else tau
+        t_end = sc.t_end if t_end is None else t_end
+    else:
+        try:
+            q0, qd0 = initial
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"initial: expected a scenario name, a Scenario or a (q0, qd0) pair, got {initial!r}"
+            ) from None
+        if t_end is None:
+            raise ParameterError("t_end: required when initial is a (q0, qd0) pair")
+        name, tau = "custom", (np.zeros(4) if tau is None else tau)
+    q0, qd0 = vector(q0, 9, "q0"), vector(qd0, 9, "qd0")
+    if not callable(tau):
+        tau = vector(tau, 4, "tau")
+    return name, q0, qd0, tau, positive_time(t_end)

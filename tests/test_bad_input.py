@@ -99,7 +99,7 @@ def test_bad_vectors(engine_name_):
     from tests.conftest import engine_for
 
     e = engine_for(engine_name_)
-    with pytest.raises(ParameterError, match="q: expected 9 values"):
+    with pytest.raises(ParameterError, match=r"q: expected shape \(9,\), got shape \(8,\)"):
         e.mass_matrix([0.0] * 8)
     with pytest.raises(ParameterError, match="qd: contains NaN"):
         e.bias([0.0, 1.0] + [0.0] * 7, [float("nan")] * 9)

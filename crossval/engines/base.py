@@ -16,6 +16,7 @@ import numpy as np
 from .. import models
 from ..errors import ModelError
 from ..params import RobotParams, bob_positions, motor_axes
+from ..validation import vector
 
 
 @dataclass(frozen=True)
@@ -114,53 +115,7 @@ def engine_load_error(path: Path, engine: str, exc: BaseException) -> ModelError
     return ModelError(f"{path}: {engine} could not load the model: {first}")
 
 
-def as_vector(x, n: int, name: str) -> np.ndarray:
-    """x as a finite float vector of length n; ParameterError naming the argument otherwise."""
-    from ..errors import ParameterError
-
-    try:
-        arr = np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: {x!r} is not a numeric vector") from None
-    if arr.shape != (n,):
-        raise ParameterError(f"{name}: expected {n} values, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name}: contains NaN or infinity")
-    return arr
-
-
-def resolve_run(initial, t_end=None, tau=None):
-    """(name, q0, qd0, tau, t_end) from a scenario name / Scenario / (q0, qd0) pair.
-
-    ``tau`` overrides the scenario's torque: a constant (4,) or a callable (t, q, qd) -> (4,)
-    in paper coordinates. ParameterError names the bad argument.
-    """
-    from ..errors import ParameterError
-    from ..scenarios import Scenario, get_scenario
-
-    if isinstance(initial, (str, Scenario)):
-        sc = get_scenario(initial) if isinstance(initial, str) else initial
-        name, q0, qd0 = sc.name, sc.q0, sc.qd0
-        tau = sc.tau if tau is None else tau
-        t_end = sc.t_end if t_end is None else t_end
-    else:
-        try:
-            q0, qd0 = initial
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"initial: expected a scenario name, a Scenario or a (q0, qd0) pair, got {initial!r}"
-            ) from None
-        name = "custom"
-        tau = np.zeros(4) if tau is None else tau
-        if t_end is None:
-            raise ParameterError("t_end: required when initial is a (q0, qd0) pair")
-    q0, qd0 = as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0")
-    if not callable(tau):
-        tau = as_vector(tau, 4, "tau")
-    if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.floating)) or not (
-            np.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end: {t_end!r} must be a finite number > 0")
-    return name, q0, qd0, tau, float(t_end)
+as_vector = vector  # the project's one vector check (crossval.validation)
 
 
 def sample_grid(t_end: float, n_samples: int, dt: float) -> tuple[np.ndarray, int, float]:

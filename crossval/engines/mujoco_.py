@@ -208,7 +208,8 @@ class MujocoEngine:
 
         from ..errors import ParameterError
         from ..trajectory import Trajectory
-        from .base import resolve_run, sample_grid, tau_function
+        from ..scenarios import resolve as resolve_run
+        from .base import sample_grid, tau_function
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         m = self.model

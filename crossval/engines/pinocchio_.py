@@ -209,7 +209,8 @@ class PinocchioEngine:
 
         from ..conventions import floating_to_paper, unwrap_to, xyzw_to_wxyz, quat_wxyz_to_matrix
         from ..trajectory import Trajectory
-        from .base import resolve_run, sample_grid, tau_function
+        from ..scenarios import resolve as resolve_run
+        from .base import sample_grid, tau_function
 
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, dt)

@@ -269,7 +269,8 @@ class PybulletEngine:
         import time as _time
 
         from ..trajectory import Trajectory
-        from .base import resolve_run, sample_grid, tau_function
+        from ..scenarios import resolve as resolve_run
+        from .base import sample_grid, tau_function
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, dt)
