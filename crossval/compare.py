@@ -192,6 +192,9 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
         out.append(res("trajectory", "orientation", d["orientation"]))
         out.append(res("contact", "slip", metrics.slip_speed(traj, until)))
         out.append(res("contact", "penetration", metrics.penetration(traj, params, until)))
+    if "warnings" in traj.meta:  # engine warnings are failures (MuJoCo's warning counters)
+        out.append(_result("contact", "mujoco_warnings", name, where, sum(traj.meta["warnings"].values()),
+                           details={"warnings": traj.meta["warnings"]}))
     out.append(res("energy", "energy_drift", metrics.energy_drift(traj, params, until)))
     return out
 

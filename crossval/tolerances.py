@@ -92,7 +92,8 @@ _ENTRIES = [
     Tolerance("lint_problems", "*", 0, "a count: any physically invalid inertia or missing inertial fails"),
     Tolerance("stale_model_files", "*", 0,
               "a count: a committed model file must be exactly what the generator writes"),
-    Tolerance("mujoco_warnings", "*", 0, "a count: MuJoCo warnings are failures (1 s at rest)"),
+    Tolerance("mujoco_warnings", "*", 0,
+              "a count: MuJoCo warning counters (data.warning) must stay 0, at rest and in every run"),
     Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail"),
     # Table 1 (crossval/table1.py)
 

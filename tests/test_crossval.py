@@ -17,7 +17,8 @@ from tests.conftest import SEED, engine_for
 QUANTITIES = {
     "lagrangian": ("energy_drift", "constraint_residual"),
     "pinocchio": ("trajectory_state", "energy_drift", "lift_off_time"),
-    "mujoco": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
+    "mujoco": ("contact_path", "orientation", "slip", "penetration", "mujoco_warnings", "energy_drift",
+               "lift_off_time"),
     "pybullet": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
 }
 
