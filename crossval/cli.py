@@ -4,6 +4,9 @@
     crossval models check [-n N]        engine parity with the parameters, lint, freshness
     crossval run [--quick] [--jobs N]   the whole validation and its HTML report
     crossval table [--json]             the paper's Table 1, computed
+    crossval oracle export DIR          reference data for other implementations
+    crossval check --trajectory F.csv --scenario NAME | --matrices F.json | --impl mod:obj
+    crossval sweep -n N [--scheduler ADDRESS]   randomized cases on Dask
 
 Errors the user can cause print one line ``crossval: <message>`` and exit with status 2.
 """
@@ -119,12 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
     r.add_argument("--seed", type=int, default=20161)
     r.set_defaults(func=_run)
-    try:
-        from . import table1
+    from . import sweep, table1
+    from .oracle.cli import add_cli as oracle_cli
 
-        table1.add_cli(sub)
-    except ImportError:  # pragma: no cover
-        pass
+    table1.add_cli(sub)
+    oracle_cli(sub)
+    sweep.add_cli(sub)
     return parser
 
 

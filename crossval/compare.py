@@ -162,12 +162,15 @@ def comparison_horizon(ref: Trajectory, params: RobotParams, friction: float | N
 
 
 def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PAPER, *,
-                     until_time: float | None = None, why: str = "") -> list[CheckResult]:
+                     until_time: float | None = None, why: str = "",
+                     case: str | None = None) -> list[CheckResult]:
     """One engine trajectory against the Lagrangian reference, up to ``until_time`` (default
     the reference's lift-off).
 
     Exact models (Pinocchio) are held to every state; contact engines to the contact path,
-    the orientation, the slip and penetration, and their own energy drift.
+    the orientation, the slip and penetration, and their own energy drift (undamped runs only:
+    the applied work W(t) counts the motors, not the damping losses). ``case`` ("free" or
+    "torque") defaults to the named scenario's.
     """
     name = traj.source
     if until_time is None:
@@ -177,7 +180,8 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
     until = metrics.samples_before(ref, t_stop)
     horizon = ref.t[-1] if until is None else ref.t[max(until - 1, 0)]
     where = f"{ref.scenario}, 0-{horizon:.3g} s" + ("" if t_stop is None else f" (until {why})")
-    case = "free" if not np.any(get_scenario(ref.scenario).tau) else "torque"
+    if case is None:  # "free" or "torque" picks the tolerance entries of the contact engines
+        case = "free" if not np.any(get_scenario(ref.scenario).tau) else "torque"
     d = metrics.trajectory_distance(traj, ref, until)
     details = {"distances": d, "settings": traj.settings, "horizon": horizon, "case": case}
 
@@ -195,15 +199,18 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
     if "warnings" in traj.meta:  # engine warnings are failures (MuJoCo's warning counters)
         out.append(_result("contact", "mujoco_warnings", name, where, sum(traj.meta["warnings"].values()),
                            details={"warnings": traj.meta["warnings"]}))
-    out.append(res("energy", "energy_drift", metrics.energy_drift(traj, params, until)))
+    if not (params.b_motor or params.b_roll):  # W(t) is motor work only: no damping losses
+        out.append(res("energy", "energy_drift", metrics.energy_drift(traj, params, until)))
     return out
 
 
 def check_reference_energy(ref: Trajectory, params: RobotParams = PAPER) -> list[CheckResult]:
     """The Lagrangian's own energy balance and constraint residual over the whole horizon."""
     where = f"{ref.scenario}, 0-{ref.t[-1]:.3g} s"
-    return [_result("energy", "energy_drift", "lagrangian", where, metrics.energy_drift(ref, params)),
-            _result("energy", "constraint_residual", "lagrangian", where, metrics.slip_speed(ref))]
+    out = [_result("energy", "constraint_residual", "lagrangian", where, metrics.slip_speed(ref))]
+    if not (params.b_motor or params.b_roll):  # W(t) does not count damping losses
+        out.insert(0, _result("energy", "energy_drift", "lagrangian", where, metrics.energy_drift(ref, params)))
+    return out
 
 
 def check_lift_off(trajs: dict[str, Trajectory], ref: Trajectory, params: RobotParams = PAPER) -> list[CheckResult]:

@@ -113,6 +113,36 @@ _ENTRIES = [
     Tolerance("table1_isotropic", "*", 1e-7,
               "optimised minimum eccentricity where an isotropic configuration exists: e = "
               "sqrt(1 - r^2) amplifies eigvalsh rounding ~1e-16 to ~1e-8"),
+    # the reference oracle (crossval/oracle/)
+
+    Tolerance("oracle_mass_matrix", "*", 1e-10,
+              "exact: |M_impl - M_ref|_F / |M_ref|_F at the oracle's configurations (near-singular "
+              "ones included: M itself is not inverted); the suite's engines measure <= 2e-15; "
+              "1e-10 admits another language's summation order and 17-digit I/O"),
+    Tolerance("oracle_bias", "*", 1e-10,
+              "exact: |b_impl - b_ref| / (|b_ref| + |G_ref|), b = V + G; engines measure <= 4e-15"),
+    Tolerance("oracle_gravity", "*", 1e-10,
+              "exact: |G_impl - G_ref| / (|G_ref| + m g r_p) (the offset keeps the bound meaningful "
+              "where G is nearly 0); engines measure <= 1e-15"),
+    Tolerance("oracle_energy", "*", 1e-10,
+              "exact: max |E_impl - E_ref - c| / ((M + 4m) g R + max |E_ref|), c the median offset "
+              "(the zero of potential energy is the implementation's choice)"),
+    Tolerance("oracle_constraint", "*", 1e-10,
+              "exact: distance between the row spaces of A_impl and A_ref (A qd = 0 is unchanged "
+              "by any invertible row combination); Pinocchio's contact Jacobian measures ~1e-16"),
+    Tolerance("oracle_trajectory", "*", 1e-4,
+              "max over time of contact path (R), orientation angle (rad) and pendulum angles (rad) "
+              "against the Lagrangian (DOP853 rtol 1e-10) until its normal force falls below 0.1 "
+              "weight: admits MuJoCo's soft contact (measured <= 8.8e-6, single_reduced over 5 s) "
+              "with a factor 10; exact models measure <= 5e-9; every diagnosable mistake is "
+              ">= 1e-2 within 0.1 s"),
+    Tolerance("oracle_diagnosis", "*", 1e-6,
+              "a suspected mistake is named when the implementation matches the reference "
+              "transformed by it this closely (matrices; numeric Christoffel symbols of the "
+              "transformed M by central differences, h = 1e-5: error ~1e-10)"),
+    Tolerance("oracle_diagnosis_trajectory", "*", 1e-3,
+              "a suspected mistake is named for a trajectory when it matches the transformed "
+              "reference this closely and 100 times closer than the reference itself"),
 ]
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {

@@ -83,3 +83,25 @@ def test_mutation_is_caught(name):
     assert result.caught, f"mutation {name!r} ({result.description}) passed all {result.checks_run} checks"
     quantities = {"mass_matrix", "bias", "gravity", "trajectory_state", "contact_path", "energy_drift"}
     assert any(msg.split()[0] in quantities and "mismatch" in msg for msg in result.failing), result.failing
+
+
+def test_every_engine_applies_the_damping():
+    """b_motor, b_roll (paper Eq. 30) reach every engine: damped runs follow the damped
+    reference, and are at least 100 times farther from the undamped one."""
+    import dataclasses
+
+    from crossval.engines import get_engine
+    from crossval.params import PAPER
+
+    damped = PAPER.replace(b_motor=0.05, b_roll=0.3)
+    sc = dataclasses.replace(SCENARIOS["single_reduced"], t_end=1.0)
+    ref = compare.reference_trajectory(sc, damped, n_samples=101)
+    undamped_ref = compare.reference_trajectory(sc, PAPER, n_samples=101)
+    for name in ENGINE_NAMES:
+        tr = get_engine(name, damped).simulate(sc, n_samples=101)
+        results = compare.check_trajectory(tr, ref, damped)
+        assert all(r.passed for r in results), [r.message for r in results if not r.passed]
+        assert not any(r.quantity == "energy_drift" for r in results)  # W(t) has no damping losses
+        main = results[0]
+        against_undamped = compare.check_trajectory(tr, undamped_ref, damped)[0]
+        assert against_undamped.value > 100 * main.value, (name, main.message, against_undamped.message)

@@ -199,7 +199,8 @@ class MujocoEngine:
 
         The initial state puts the centre at height R (the shell touching the floor), with the
         paper's (q0, qd0) mapped through the free joint. Motors apply the scenario's torques
-        (ctrl = tau, gear 1). Settings default to the MJCF's (see crossval.models); ``dt``,
+        (ctrl = tau, gear 1); params.b_motor and params.b_roll become the run's dof damping.
+        Settings default to the MJCF's (see crossval.models); ``dt``,
         ``integrator`` ("RK4", "Euler", "implicit", "implicitfast"), ``impratio`` and ``solref``
         override them for this run. Energy is data.energy (potential + kinetic); applied work is
         tau . (a(t) - a(0)) for constant torques (exact) and the trapezoid rule otherwise.
@@ -213,8 +214,13 @@ class MujocoEngine:
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         m = self.model
-        saved = (m.opt.timestep, m.opt.integrator, m.opt.impratio, m.geom_solref.copy())
+        saved = (m.opt.timestep, m.opt.integrator, m.opt.impratio, m.geom_solref.copy(),
+                 m.dof_damping.copy())
         try:
+            # damping (paper Eq. 30) as MuJoCo's own dof damping, evaluated at every RK4 stage:
+            # -b_motor a_dot on the pendulums, -b_roll (xd, yd) on the free joint's world x, y
+            m.dof_damping[self._pend_vadr] = self.params.b_motor
+            m.dof_damping[[self._free_v, self._free_v + 1]] = self.params.b_roll
             if dt is not None:
                 m.opt.timestep = dt
             if integrator is not None:
@@ -232,6 +238,7 @@ class MujocoEngine:
         finally:
             m.opt.timestep, m.opt.integrator, m.opt.impratio = saved[:3]
             m.geom_solref[:] = saved[3]
+            m.dof_damping[:] = saved[4]
 
     def _run(self, name, q0, qd0, tau, ts, steps, _time, Trajectory, tau_function):
         m, d = self.model, self.data

@@ -263,7 +263,9 @@ class PybulletEngine:
                  n_samples: int = 501, solver_iterations: int = 50):
         """Impulse-based contact rolling on a ground plane; returns a Trajectory ("pybullet").
 
-        Torques by TORQUE_CONTROL before every step. Energy by :meth:`energy`; applied work as in
+        Torques by TORQUE_CONTROL before every step; damping (params.b_motor, b_roll) as
+        -b_motor a_dot added to them and -b_roll (xd, yd) as an external force at the centre,
+        both from the state at the start of the step. Energy by :meth:`energy`; applied work as in
         the MuJoCo adapter (exact for constant torques). Contact rolling error is first order in dt.
         """
         import time as _time
@@ -281,6 +283,8 @@ class PybulletEngine:
         self.set_state(q0, qd0)
         tau_fn, tau_const = tau_function(tau)
         R = self.params.R
+        b_motor, b_roll = self.params.b_motor, self.params.b_roll
+        damped = bool(b_motor or b_roll)
         N = len(ts)
         Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
         energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
@@ -304,16 +308,23 @@ class PybulletEngine:
             if k == N - 1:
                 break
             for _ in range(steps):
-                if tau_fn is not None:
+                if tau_fn is not None or damped:
                     W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+                if tau_fn is not None:
                     qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
                                                 where=where)
                     tq = np.asarray(tau_fn(t, qn, qdn), dtype=float)
                     p0 = float(tq @ alpha_d)
                 else:
                     tq = tau_const
+                applied = tq
+                if damped:  # paper Eq. 30, held over the step (first order, as the stepping)
+                    applied = tq - b_motor * alpha_d
+                    if b_roll:
+                        pybullet.applyExternalForce(body, -1, [-b_roll * W_v[0], -b_roll * W_v[1], 0.0],
+                                                    W_p.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
                 pybullet.setJointMotorControlArray(body, self._pend, pybullet.TORQUE_CONTROL,
-                                                   forces=tq.tolist(), physicsClientId=cid)
+                                                   forces=applied.tolist(), physicsClientId=cid)
                 pybullet.stepSimulation(physicsClientId=cid)
                 t += h
                 if tau_fn is not None:

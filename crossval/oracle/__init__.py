@@ -1,0 +1,24 @@
+"""A reference test oracle for other implementations of the four-pendulum robot (issue #7).
+
+* :func:`export` writes the reference data (JSON with schema and data version, one CSV per
+  scenario) generated from the exact Lagrangian and verified against Pinocchio;
+* :func:`check` runs the named checks on a Python :class:`Implementation` and returns a
+  :class:`Report`; :mod:`crossval.oracle.pytest_plugin` turns them into pytest items
+  (``--crossval-impl=package.module:object``);
+* :func:`check_trajectory_file` and :func:`check_matrices_file` check files written by an
+  implementation in any language; :func:`format_report` prints the diff report;
+* :func:`add_cli` registers ``crossval oracle export DIR`` and ``crossval check ...``.
+"""
+
+from __future__ import annotations
+
+from .bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/tolerances.py)
+from .checks import (DATA_VERSION, Implementation, OracleCheck, Report, check,  # noqa: F401
+                     check_names, format_report, run_check)
+from .files import check_matrices_file, check_trajectory_file  # noqa: F401
+from .export import export  # noqa: F401
+from .cli import add_cli  # noqa: F401
+
+__all__ = ["ORACLE_TOLERANCES", "DATA_VERSION", "Implementation", "OracleCheck", "Report",
+           "check", "check_names", "run_check", "format_report", "check_matrices_file",
+           "check_trajectory_file", "export", "add_cli"]

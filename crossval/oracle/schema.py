@@ -1,0 +1,61 @@
+"""JSON schema of the exported ``oracle.json`` (written next to it as ``oracle.schema.json``)."""
+
+from __future__ import annotations
+
+_NUM = {"type": "number"}
+_VEC9 = {"type": "array", "items": _NUM, "minItems": 9, "maxItems": 9}
+_MAT = {"type": "array", "items": _VEC9, "minItems": 9, "maxItems": 9}
+_A = {"type": "array", "items": _VEC9, "minItems": 2, "maxItems": 2}
+_TOL = {"type": "object", "required": ["name", "bound", "reason"],
+        "properties": {"name": {"type": "string"}, "bound": _NUM, "reason": {"type": "string"}}}
+
+SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "$id": "https://example.invalid/crossval/oracle.schema.json",
+    "title": "crossval oracle reference data",
+    "type": "object",
+    "required": ["format", "data_version", "coordinates", "units", "params", "tolerances",
+                 "configurations", "scenarios", "table1"],
+    "properties": {
+        "format": {"const": "crossval-oracle"},
+        "data_version": {"const": 1},
+        "generator": {"type": "object"},
+        "coordinates": {"type": "array", "items": {"type": "string"}, "minItems": 9,
+                        "maxItems": 9},
+        "units": {"type": "object"},
+        "conventions": {"type": "string"},
+        "params": {"type": "object"},
+        "tolerances": {"type": "object", "additionalProperties": _TOL},
+        "configurations": {
+            "type": "array", "minItems": 1,
+            "items": {"type": "object",
+                      "required": ["name", "note", "q", "qd", "M", "bias", "gravity", "V",
+                                   "energy", "constraint_matrix"],
+                      "properties": {"name": {"type": "string"}, "note": {"type": "string"},
+                                     "q": _VEC9, "qd": _VEC9, "M": _MAT, "V": _VEC9,
+                                     "bias": _VEC9, "gravity": _VEC9, "energy": _NUM,
+                                     "constraint_matrix": _A}}},
+        "scenarios": {
+            "type": "object",
+            "additionalProperties": {
+                "type": "object",
+                "required": ["q0", "qd0", "tau", "t_end", "contact_safe", "sample_dt",
+                             "n_samples", "n_check", "lift_off_time", "csv", "columns",
+                             "tolerance", "pinocchio_max_state_error"],
+                "properties": {
+                    "q0": _VEC9, "qd0": _VEC9,
+                    "tau": {"type": "array", "items": _NUM, "minItems": 4, "maxItems": 4},
+                    "t_end": _NUM, "contact_safe": {"type": "boolean"}, "sample_dt": _NUM,
+                    "n_samples": {"type": "integer", "minimum": 1},
+                    "n_check": {"type": "integer", "minimum": 1},
+                    "lift_off_time": {"type": ["number", "null"]},
+                    "csv": {"type": "string"},
+                    "columns": {"type": "array", "items": {"type": "string"}},
+                    "tolerance": {"type": "string"},
+                    "pinocchio_max_state_error": _NUM,
+                    "rows": {"type": "array", "items": {"type": "array", "items": _NUM}}}}},
+        "table1": {"type": ["object", "null"],
+                   "properties": {"n_samples": {"type": "integer"}, "seed": {"type": "integer"},
+                                  "cells": {"type": "array"}, "values": {"type": "array"}}},
+    },
+}
