@@ -1,0 +1,117 @@
+"""Cost model of a randomized sweep (not a test).
+
+Prints the machine and versions, then:
+
+1. MEASURED: wall seconds per simulated second for each model at its default settings
+   (Lagrangian DOP853 rtol 1e-10; Pinocchio RKMK4 dt 1e-3; MuJoCo RK4 dt 1e-4; PyBullet dt 1e-4),
+   the median over K random sweep cases (crossval.sweep.make_cases), engine loading excluded;
+2. MEASURED: the wall time of the same sweep of N cases run serially in-process, and on a
+   LocalCluster with 1 and with 2 workers (cluster start-up included and also shown on its own),
+   and the speed-up from 1 to 2 workers;
+3. PROJECTED (not measured): a 10,000-case sweep on 1, 8 and 64 workers. Per-case cost comes
+   from (2), and the 1 -> 2 worker parallel efficiency is assumed to hold at every size (cases
+   are independent tasks, so scheduler overhead stays ~ms per task), plus the measured start-up.
+
+    python benchmarks/bench_sweep.py [--cases K] [--sweep N] [--t-end T]
+
+BLAS threads are pinned to one before numpy is imported (also in the workers, through the
+environment). Timings on a shared machine are noisy; run it on a quiet one.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from _env import describe  # noqa: E402
+from crossval import lagrangian, sweep  # noqa: E402
+
+
+def per_engine_cost(cases) -> dict[str, list[float]]:
+    """Wall seconds per simulated second, per model, over the cases (loading excluded)."""
+    out: dict[str, list[float]] = {"lagrangian": []}
+    for name in sweep.ENGINES:
+        out[name] = []
+        for c in cases:
+            sweep.get_cached_engine(name, c.params)  # load outside the timing
+    for c in cases:
+        initial = (np.asarray(c.q0), c.qd0)
+        t0 = time.perf_counter()
+        lagrangian.simulate(initial, c.t_end, tau=np.asarray(c.tau), params=c.params,
+                            n_samples=c.n_samples)
+        out["lagrangian"].append((time.perf_counter() - t0) / c.t_end)
+        for name in sweep.ENGINES:
+            eng = sweep.get_cached_engine(name, c.params)
+            t0 = time.perf_counter()
+            eng.simulate(initial, c.t_end, tau=np.asarray(c.tau), n_samples=c.n_samples)
+            out[name].append((time.perf_counter() - t0) / c.t_end)
+    return out
+
+
+def timed_sweep(n, t_end, **kw) -> tuple[float, dict]:
+    t0 = time.perf_counter()
+    res = sweep.run_sweep(n, seed=sweep.DEFAULT_SEED, t_end=t_end, progress=False, **kw)
+    return time.perf_counter() - t0, res["execution"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=6, help="cases for the per-engine cost")
+    ap.add_argument("--sweep", type=int, default=12, help="cases for the speed-up sweeps")
+    ap.add_argument("--t-end", type=float, default=sweep.DEFAULT_T_END, dest="t_end")
+    args = ap.parse_args()
+    print(describe())
+    import dask
+    import distributed
+
+    print(f"dask {dask.__version__}, distributed {distributed.__version__}")
+    print()
+
+    cases = sweep.make_cases(args.cases, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
+    cost = per_engine_cost(cases)
+    print(f"MEASURED wall s per simulated s (median [min-max] over {len(cases)} cases, "
+          f"t_end {args.t_end:g} s, default settings, 1 process):")
+    for name, v in cost.items():
+        print(f"  {name:<11} {statistics.median(v):7.3f}  [{min(v):.3f}-{max(v):.3f}]")
+    per_case = sum(statistics.median(v) for v in cost.values()) * args.t_end
+    print(f"  simulation per case (all models): {per_case:.2f} s")
+    print()
+
+    n = args.sweep
+    serial_s, _ = timed_sweep(n, args.t_end, scheduler="serial")
+    one_s, ex1 = timed_sweep(n, args.t_end, n_workers=1)
+    two_s, ex2 = timed_sweep(n, args.t_end, n_workers=2)
+    start = statistics.mean([ex1.get("startup_s", 0.0), ex2.get("startup_s", 0.0)])
+    print(f"MEASURED sweep of {n} cases x {len(sweep.ENGINES)} engines, t_end {args.t_end:g} s "
+          "(wall, cluster start-up and worker engine loading included):")
+    print(f"  serial, in-process   {serial_s:7.1f} s   {n / serial_s:.3f} cases/s")
+    print(f"  LocalCluster 1 worker {one_s:6.1f} s   {n / one_s:.3f} cases/s")
+    print(f"  LocalCluster 2 workers {two_s:5.1f} s   {n / two_s:.3f} cases/s")
+    print(f"  cluster start-up ~{start:.1f} s; speed-up 1 -> 2 workers: {one_s / two_s:.2f}x "
+          f"(parallel efficiency {one_s / two_s / 2:.0%})")
+    print()
+
+    per_case_1 = (one_s - ex1.get("startup_s", 0.0)) / n
+    eff = min(1.0, one_s / two_s / 2)
+    print("PROJECTED 10,000-case sweep (per-case cost from the 1-worker run, "
+          f"{per_case_1:.2f} s/case; efficiency {eff:.0%} assumed at every size; not measured):")
+    for w in (1, 8, 64):
+        e = 1.0 if w == 1 else eff
+        t = 10_000 * per_case_1 / (w * e) + start
+        print(f"  {w:>3} workers: {t:9.0f} s = {t / 3600:6.2f} h")
+
+
+if __name__ == "__main__":
+    main()
