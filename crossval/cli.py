@@ -68,6 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     bar = _ProgressBar(sys.stderr)
     results = run_module.run_validation(options, progress=bar)
     bar.close()
+    results["sweep"] = run_module.load_sweep(out)
     json_path, html_path = write_outputs(results, out)
     areas = results["summary"]["areas"]
     print("; ".join(f"{a}: {v['passed']} passed, {v['failed']} failed" for a, v in areas.items()))

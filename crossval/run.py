@@ -309,6 +309,25 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     return results
 
 
+def load_sweep(out_dir) -> dict | None:
+    """The summary of an earlier ``crossval sweep --out DIR`` in the same folder, if any, for
+    the report's sweep section (its figures are the sweep's own, with their settings)."""
+    import json
+    from pathlib import Path
+
+    from .errors import DataFileError
+
+    path = Path(out_dir) / "sweep_summary.json"
+    if not path.exists():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+        summary["distributions"], summary["worst"]  # noqa: B018 - the keys the report reads
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataFileError(f"{path}: not a crossval sweep summary ({exc})") from None
+    return {"source": str(path), "summary": summary}
+
+
 def _table1(options: RunOptions, checks: list[CheckResult]):
     """Table 1 with its engine cross-check; skipped with --quick (its optimisations take ~20 s
     whatever the sample count; ``crossval table`` computes it alone)."""

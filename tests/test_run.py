@@ -188,3 +188,32 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, message):
     assert cli.main(["run", "--out", str(tmp_path), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
+    """A sweep written into the output folder shows up in the report, figures unchanged."""
+    from crossval import run, sweep
+
+    results, _ = quick_report
+    out = sweep.run_sweep(2, seed=5, engines=("pinocchio",), scheduler="serial", t_end=0.2,
+                          out_dir=tmp_path, progress=False)
+    loaded = run.load_sweep(tmp_path)
+    assert loaded is not None
+    html = builder.build_html({**results, "sweep": loaded})
+    p = _Tables()
+    p.feed(html)
+    assert "sweep" in p.sections
+    dist = sweep.sweep_summary(out)["distributions"]
+    expected = sorted((e, q, k, str(st["n"]), builder._fmt(st["max"]))
+                      for e, qs in dist.items() for q, ks in qs.items() for k, st in ks.items())
+    rows = sorted((r[0], r[1], r[2], r[3], r[6]) for r in p.tables["sweep-distributions"][1:])
+    assert rows == expected
+
+
+def test_bad_sweep_summary_is_one_line(tmp_path):
+    from crossval import run
+    from crossval.errors import DataFileError
+
+    (tmp_path / "sweep_summary.json").write_text("{not json")
+    with pytest.raises(DataFileError, match="sweep_summary.json: not a crossval sweep summary"):
+        run.load_sweep(tmp_path)

@@ -108,7 +108,32 @@ def context(results: dict) -> dict:
         "animation_json": _json_script(next((o["animation"] for o in results["scenarios"].values()
                                              if "animation" in o), None)),
         "timings": {k: f"{v:.1f} s" for k, v in results["timings_s"].items()},
-        "sections": SECTIONS,
+        "sweep": _sweep(results.get("sweep")),
+        "sections": SECTIONS + (("sweep",) if results.get("sweep") else ()),
+    }
+
+
+def _sweep(sweep: dict | None) -> dict | None:
+    """Rows of a sweep summary (crossval sweep's sweep_summary.json), if the run found one."""
+    if not sweep:
+        return None
+    summary = sweep["summary"]
+    rows = []
+    for engine, quantities in summary["distributions"].items():
+        for quantity, kinds in quantities.items():
+            for kind, st in kinds.items():
+                rows.append({"engine": engine, "quantity": quantity, "kind": kind, "n": st["n"],
+                             "median": _fmt(st["median"]), "p90": _fmt(st["p90"]),
+                             "max": _fmt(st["max"]), "bound": _fmt(st["bound"]), "holds": st["holds"]})
+    s, ex = summary.get("settings", {}), summary.get("execution", {})
+    return {
+        "source": sweep["source"], "n_cases": s.get("n"), "seed": s.get("seed"),
+        "t_end": s.get("t_end"), "scheduler": ex.get("scheduler", "?"),
+        "wall": _fmt(ex.get("wall_s")) + " s wall" if ex.get("wall_s") is not None else "",
+        "rows": rows,
+        "worst": [{"engine": w["engine"], "seed": w["seed"], "status": w["status"],
+                   "ratio": _fmt(w.get("worst_ratio")), "command": w["command"]}
+                  for w in summary.get("worst", [])],
     }
 
 
