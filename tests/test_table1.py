@@ -370,6 +370,8 @@ def test_bad_input(kwargs):
         table1.compute_table(**kwargs)
 
 
-def test_tolerance_entries_are_tolerances():
-    assert all(isinstance(t, Tolerance) for t in table1.TABLE1_TOLERANCES)
-    assert len({t.quantity for t in table1.TABLE1_TOLERANCES}) == len(table1.TABLE1_TOLERANCES)
+def test_tolerance_entries_are_in_the_one_table():
+    assert all(isinstance(t, Tolerance) and t.reason for t in table1.TABLE1_TOLERANCES)
+    assert {t.quantity for t in table1.TABLE1_TOLERANCES} == {
+        "table1_support_closed_form", "table1_engine_geometry", "table1_sampling_bound",
+        "table1_isotropic", "table1_engine_crosscheck"}
