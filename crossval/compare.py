@@ -65,8 +65,10 @@ class CheckResult:
         return d
 
 
-def _result(area, quantity, engine, where, value, *, expect_above=False, details=None,
-            tol_name=None, case="*"):
+def make_result(area, quantity, engine, where, value, *, expect_above=False, details=None,
+                tol_name=None, case="*") -> CheckResult:
+    """A CheckResult whose bound and reason come from the tolerance table entry for
+    (quantity, engine, case)."""
     tol = tolerance(tol_name or quantity, engine, case)
     return CheckResult(area=area, quantity=quantity, engine=engine, where=where, value=float(value),
                        bound=tol.bound, reason=tol.reason, expect_above=expect_above,
@@ -118,9 +120,9 @@ def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: i
     where = f"{params.name}, {n} configs, seed {seed}"
     if variant == "paper_literal":
         err, k = worst["mass_matrix"]
-        return [_result("matrices", "paper_literal_disagreement", name, where + f", min at config {k}",
+        return [make_result("matrices", "paper_literal_disagreement", name, where + f", min at config {k}",
                         err, expect_above=True, details={"entrywise_max_abs": entrywise.tolist()})]
-    return [_result("matrices", key, name, where + f", worst config {k}", err,
+    return [make_result("matrices", key, name, where + f", worst config {k}", err,
                     details={"entrywise_max_abs": entrywise.tolist()} if key == "mass_matrix" else {})
             for key, (err, k) in worst.items()]
 
@@ -186,7 +188,7 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
     details = {"distances": d, "settings": traj.settings, "horizon": horizon, "case": case}
 
     def res(area, quantity, value):
-        return _result(area, quantity, name, where, value, details=details, case=case)
+        return make_result(area, quantity, name, where, value, details=details, case=case)
 
     out = []
     if name == "pinocchio":
@@ -197,7 +199,7 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
         out.append(res("contact", "slip", metrics.slip_speed(traj, until)))
         out.append(res("contact", "penetration", metrics.penetration(traj, params, until)))
     if "warnings" in traj.meta:  # engine warnings are failures (MuJoCo's warning counters)
-        out.append(_result("contact", "mujoco_warnings", name, where, sum(traj.meta["warnings"].values()),
+        out.append(make_result("contact", "mujoco_warnings", name, where, sum(traj.meta["warnings"].values()),
                            details={"warnings": traj.meta["warnings"]}))
     if not (params.b_motor or params.b_roll):  # W(t) is motor work only: no damping losses
         out.append(res("energy", "energy_drift", metrics.energy_drift(traj, params, until)))
@@ -207,9 +209,9 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, params: RobotParams = PA
 def check_reference_energy(ref: Trajectory, params: RobotParams = PAPER) -> list[CheckResult]:
     """The Lagrangian's own energy balance and constraint residual over the whole horizon."""
     where = f"{ref.scenario}, 0-{ref.t[-1]:.3g} s"
-    out = [_result("energy", "constraint_residual", "lagrangian", where, metrics.slip_speed(ref))]
+    out = [make_result("energy", "constraint_residual", "lagrangian", where, metrics.slip_speed(ref))]
     if not (params.b_motor or params.b_roll):  # W(t) does not count damping losses
-        out.insert(0, _result("energy", "energy_drift", "lagrangian", where, metrics.energy_drift(ref, params)))
+        out.insert(0, make_result("energy", "energy_drift", "lagrangian", where, metrics.energy_drift(ref, params)))
     return out
 
 
@@ -225,7 +227,7 @@ def check_lift_off(trajs: dict[str, Trajectory], ref: Trajectory, params: RobotP
             value = math.inf
         else:
             value = abs(t - t_ref)
-        out.append(_result("contact", "lift_off_time", name, f"{ref.scenario}", value,
+        out.append(make_result("contact", "lift_off_time", name, f"{ref.scenario}", value,
                            details={"t": t, "t_reference": t_ref}))
     return out
 

@@ -99,12 +99,6 @@ def model_hashes(preset: str) -> dict[str, str]:
     return out
 
 
-def _count_result(area, quantity, engine, where, value, details=None) -> CheckResult:
-    tol = tolerance(quantity, engine)
-    return CheckResult(area=area, quantity=quantity, engine=engine, where=where, value=float(value),
-                       bound=tol.bound, reason=tol.reason, details=details or {})
-
-
 def _downsample(n: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, PLOT_SAMPLES)).round().astype(int))
 
@@ -209,16 +203,17 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     progress("models check", done, steps)
     mc = modelcheck.run(presets=[params], n_samples=10 if options.quick else 50, seed=options.seed,
                         engines=options.engines)
+    mk = compare.make_result
     for p in mc.parity:
-        checks.append(_count_result("models", "model_parity", p.engine, f"{p.preset}, {mc.n_samples} angle sets",
-                                    p.max_error, {"worst": p.worst}))
-    checks.append(_count_result("models", "lint_problems", "*", "all model files",
-                                sum(len(v) for v in mc.lint.values()), {"problems": mc.lint}))
-    checks.append(_count_result("models", "stale_model_files", "*", "models/", len(mc.stale),
-                                {"stale": mc.stale}))
+        checks.append(mk("models", "model_parity", p.engine, f"{p.preset}, {mc.n_samples} angle sets",
+                         p.max_error, details={"worst": p.worst}))
+    checks.append(mk("models", "lint_problems", "*", "all model files",
+                     sum(len(v) for v in mc.lint.values()), details={"problems": mc.lint}))
+    checks.append(mk("models", "stale_model_files", "*", "models/", len(mc.stale),
+                     details={"stale": mc.stale}))
     for preset, w in mc.mujoco_warnings.items():
-        checks.append(_count_result("models", "mujoco_warnings", "mujoco", f"{preset}, 1 s at rest",
-                                    sum(w.values()), {"warnings": w}))
+        checks.append(mk("models", "mujoco_warnings", "mujoco", f"{preset}, 1 s at rest",
+                         sum(w.values()), details={"warnings": w}))
     timings["models"] = time.perf_counter() - t0
     tick("models check")
 
@@ -271,9 +266,9 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
         progress("mutations", done, steps)
         score, mres = mutations.mutation_score(params, n=20)
         mutation_rows = [dataclasses.asdict(r) for r in mres]
-        checks.append(_count_result("mutations", "mutations_missed", "*",
-                                    f"{len(mres)} planted bugs", sum(not r.caught for r in mres),
-                                    {"score": score}))
+        checks.append(compare.make_result("mutations", "mutations_missed", "*",
+                                          f"{len(mres)} planted bugs", sum(not r.caught for r in mres),
+                                          details={"score": score}))
         timings["mutations"] = time.perf_counter() - t0
         tick("mutations")
 
@@ -337,8 +332,8 @@ def _table1(options: RunOptions, checks: list[CheckResult]):
 
     result = table1.compute_table(get_preset(options.preset), seed=options.seed)
     for item in table1.engine_checks(result):
-        checks.append(_count_result("table1", "table1_engine_crosscheck", item["engine"],
-                                    item["where"], item["value"]))
+        checks.append(compare.make_result("table1", "table1_engine_crosscheck", item["engine"],
+                                          item["where"], item["value"]))
     return result
 
 

@@ -27,8 +27,7 @@ def test_every_quantity_the_checks_name_has_an_entry():
     for f in ("compare.py", "run.py"):
         text = (ROOT / "crossval" / f).read_text()
         names |= set(re.findall(r'res\("\w+", "(\w+)"', text))
-        names |= set(re.findall(r'_count_result\("\w+", "(\w+)"', text))
-        names |= set(re.findall(r'_result\("\w+", "(\w+)"', text))
+        names |= set(re.findall(r'(?:make_result|mk)\(\s*"\w+", "(\w+)"', text))
     assert names, "the patterns found nothing: update this test"
     known = {q for q, _, _ in TOLERANCES}
     assert names <= known, names - known
