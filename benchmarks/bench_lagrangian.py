@@ -2,7 +2,7 @@
 
 Prints the machine and versions, then: time per mass-matrix evaluation (public API and raw
 generated function), per ODE right-hand side, per `accelerations` call (KKT and elimination),
-and the wall time of every scenario at rtol 1e-10 (DOP853). Goal: a 5-s scenario < 2 s on one
+and the wall time of every scenario at the default rtol (DOP853). Goal: a 5-s scenario < 2 s on one
 core. BLAS threads are pinned to one before numpy is imported.
 
     python benchmarks/bench_lagrangian.py [--regen]
@@ -68,7 +68,7 @@ def main() -> None:
     for label, fn in rows:
         print(f"  {label:36s} {_per_call(fn) * 1e6:8.1f} us")
 
-    print("\nscenarios (paper robot, corrected, DOP853 rtol 1e-10 atol 1e-12, 501 samples):")
+    print(f"\nscenarios (paper robot, corrected, DOP853 rtol {L.DEFAULT_RTOL:g} atol {L.DEFAULT_ATOL:g}, 501 samples):")
     print(f"  {'scenario':14s} {'t_end':>5s} {'wall s':>7s} {'integr. s':>9s} {'nfev':>6s} "
           f"{'max|dE|':>9s} {'max|A qd|':>9s} {'lift-off':>8s}")
     for name, sc in SCENARIOS.items():

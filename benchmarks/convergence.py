@@ -1,7 +1,7 @@
 """Convergence study (benchmark, not a test): contact-engine error vs timestep and integrator.
 
 For MuJoCo (RK4, implicitfast, Euler) and PyBullet, the contact-path error after the scenario's
-horizon against the exact reference (the Lagrangian at rtol 1e-10), the cost in steps per second
+horizon against the exact reference (the Lagrangian at its default rtol 1e-12), the cost in steps per second
 of wall time, and the fitted order p in error ~ dt^p. Tells a user which settings reach a given
 accuracy. Run: python benchmarks/convergence.py [--scenarios free_slow double_half] [--quick]
 """

@@ -129,7 +129,8 @@ def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: i
 
 # -- trajectories ----------------------------------------------------------------------------------
 def reference_trajectory(scenario, params: RobotParams = PAPER, n_samples: int = 501) -> Trajectory:
-    """The Lagrangian at rtol 1e-10 (the exact reference in paper coordinates)."""
+    """The Lagrangian at its default tolerances, DOP853 rtol 1e-12 (the exact reference in
+    paper coordinates)."""
     return lagrangian.simulate(scenario, params=params, n_samples=n_samples)
 
 

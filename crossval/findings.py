@@ -134,7 +134,7 @@ def _energy(results) -> dict:
         "verdict": "paper's numerical error not reproduced (ours is far smaller)",
         "evidence": (
             f"The paper reports {PAPER_ENERGY_ERROR:.1%} error in total energy minus applied work. "
-            f"The derived Lagrangian at rtol 1e-10 keeps |E - E0 - W| below {worst:.1e} of "
+            f"The derived Lagrangian at rtol {lagrangian.DEFAULT_RTOL:g} keeps |E - E0 - W| below {worst:.1e} of "
             "(M + 4m) g R + max|W| in every scenario: the 3.2 % is the paper's integration error, "
             "not a property of the model."),
         "figures": drift,

@@ -56,6 +56,12 @@ VARIANTS = ("corrected", "paper_literal")
 METHODS = ("kkt", "elimination")
 #: Integrators accepted by :func:`simulate`.
 INTEGRATORS = ("DOP853", "rk4")
+#: Default DOP853 tolerances of :func:`simulate`. 1e-10 (the first default) kept the paper's
+#: scenarios to ~1e-9, but a 5-s sweep case with heavier bobs drifted 1.8e-7 from the same run at
+#: 1e-12 (and the constraint residual reached 0.9 of its 1e-9 bound): the reference is the
+#: one model whose error must be negligible, and 1e-12 costs only 1.5x the time.
+DEFAULT_RTOL = 1e-12
+DEFAULT_ATOL = 1e-14
 #: :func:`simulate` stops (SingularConfiguration) when |sin theta| falls below this.
 SIMULATE_MIN_SIN = 1e-3
 
@@ -344,8 +350,8 @@ def simulate(
     *,
     method: str = "kkt",
     integrator: str = "DOP853",
-    rtol: float = 1e-10,
-    atol: float = 1e-12,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
     dt: float | None = None,
     n_samples: int = 501,
     t_eval=None,

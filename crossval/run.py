@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import __version__, compare, metrics, modelcheck, models, mutations
+from . import __version__, compare, lagrangian, metrics, modelcheck, models, mutations
 from .compare import CheckResult
 from .conventions import euler_zxz_to_matrix
 from .engines import ENGINE_NAMES
@@ -345,9 +345,16 @@ def engine_settings() -> dict:
         "pybullet": {"dt": 1e-4, "lateral_friction": models.CONTACT_FRICTION, "rolling_friction": 0.0,
                      "spinning_friction": 0.0, "linear_damping": 0.0, "angular_damping": 0.0,
                      "joint_motors": "disabled", "URDF_USE_INERTIA_FROM_FILE": True},
-        "pinocchio": {"integrator": "RKMK4", "dt": 1e-3, "constraint": "bilateral rolling (KKT)"},
-        "lagrangian": {"integrator": "DOP853", "rtol": 1e-10, "atol": 1e-12},
+        "pinocchio": {"integrator": "RKMK4", "dt": pinocchio_dt(), "constraint": "bilateral rolling (KKT)"},
+        "lagrangian": {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL,
+                       "atol": lagrangian.DEFAULT_ATOL},
     }
+
+
+def pinocchio_dt() -> float:
+    from .engines.pinocchio_ import DEFAULT_DT
+
+    return DEFAULT_DT
 
 
 def summarize(checks: list[CheckResult]) -> dict:

@@ -43,8 +43,9 @@ _ENTRIES = [
               "more than this (relative Frobenius, smallest over the configurations)"),
     Tolerance("trajectory_state", "pinocchio", 1e-7,
               "same physics in other coordinates (quaternion free-flyer + KKT vs Euler angles + "
-              "elimination): RKMK4 at dt 1e-3 (error ~ dt^4) vs DOP853 at rtol 1e-10; measured "
-              "<= 4.5e-9 over 5 s (paper preset, all scenarios up to lift-off)"),
+              "elimination): RKMK4 at dt 5e-4 (error ~ dt^4) vs DOP853 at rtol 1e-12; measured "
+              "<= 1.7e-9 over 5 s (paper preset, all scenarios up to lift-off; paper_double, where "
+              "theta comes within 4e-3 of pi); at dt 1e-3 a 5-s sweep case measured 1.7e-7"),
     Tolerance("contact_path", "mujoco", 1e-5,
               "soft contact, elliptic cone, impratio 100, RK4 at dt 1e-4, friction 10: measured "
               "<= 5.4e-7 over 5 s (single_reduced); the pyramidal default is off by 1e-1"),
@@ -69,18 +70,18 @@ _ENTRIES = [
     Tolerance("penetration", "pybullet", 1e-4,
               "Bullet keeps a contact slop: the shell rests 1.0e-5 R deep (measured)"),
     Tolerance("energy_drift", "lagrangian", 1e-9,
-              "DOP853 at rtol 1e-10, no damping: |E - E0 - W| / ((M + 4m) g R + max|W|) measured "
-              "<= 1.5e-10 (the paper's MATLAB run: 3.2 %)"),
+              "DOP853 at rtol 1e-12, no damping: |E - E0 - W| / ((M + 4m) g R + max|W|) measured "
+              "<= 3.9e-12 (the paper's MATLAB run: 3.2 %); the bound is the issue's 1e-9"),
     Tolerance("energy_drift", "pinocchio", 1e-8,
-              "RKMK4 at dt 1e-3 with velocity projection: measured <= 6.5e-11"),
+              "RKMK4 at dt 5e-4 with velocity projection: measured <= 4.0e-12"),
     Tolerance("energy_drift", "mujoco", 1e-6,
               "soft contact dissipates a little; RK4 at dt 1e-4: measured <= 2.0e-8"),
     Tolerance("energy_drift", "pybullet", 2e-3,
               "first-order stepping with impulse contact at dt 1e-4: measured <= 6.1e-4 "
               "(paper_free up to lift-off)"),
     Tolerance("constraint_residual", "lagrangian", 1e-9,
-              "the index-1 formulation keeps A qd = 0 to the integrator's tolerance (rtol 1e-10); "
-              "measured <= 5.4e-10 (R/s)"),
+              "the index-1 formulation keeps A qd = 0 to the integrator's tolerance (rtol 1e-12); "
+              "measured <= 7.1e-12 (R/s); at rtol 1e-10 it reached 8.9e-10 in a sweep"),
     Tolerance("lift_off_time", "pinocchio", 1.1e-2,
               "first sample with N < 0; N agrees with the Lagrangian's to 1e-6, so the same sample "
               "unless N is within that of 0 there: at most one sample spacing (0.01 s); measured 0"),
@@ -132,7 +133,7 @@ _ENTRIES = [
               "by any invertible row combination); Pinocchio's contact Jacobian measures ~1e-16"),
     Tolerance("oracle_trajectory", "*", 1e-4,
               "max over time of contact path (R), orientation angle (rad) and pendulum angles (rad) "
-              "against the Lagrangian (DOP853 rtol 1e-10) until its normal force falls below 0.1 "
+              "against the Lagrangian (DOP853 rtol 1e-12) until its normal force falls below 0.1 "
               "weight: admits MuJoCo's soft contact (measured <= 8.8e-6, single_reduced over 5 s) "
               "with a factor 10; exact models measure <= 5e-9; every diagnosable mistake is "
               ">= 1e-2 within 0.1 s"),
@@ -143,6 +144,49 @@ _ENTRIES = [
     Tolerance("oracle_diagnosis_trajectory", "*", 1e-3,
               "a suspected mistake is named for a trajectory when it matches the transformed "
               "reference this closely and 100 times closer than the reference itself"),
+    # the hand-derived Lagrangian's own tests (tests/test_lagrangian.py, test_symbolic.py,
+    # test_scenarios.py): same double-precision formulas evaluated two ways, a few ulps x O(10) terms
+    Tolerance("lagrangian_M_independent", "lagrangian", 1e-12,
+              "max |M_gen - M_ref| / max |M_ref| against bob Jacobians by complex step: exact"),
+    Tolerance("lagrangian_V_independent", "lagrangian", 1e-12,
+              "max |V_gen - V_ref| / (max |V_ref| + 1), V_ref from exact derivatives of that M"),
+    Tolerance("lagrangian_G_independent", "lagrangian", 1e-12,
+              "max |G_gen - G_ref| / max |G_ref| (complex step: exact)"),
+    Tolerance("lagrangian_power_identity", "lagrangian", 1e-12,
+              "|qd.V - qd.Mdot.qd/2| / (|qd| |V| + |qd|^2 |Mdot|): the skew identity, exact"),
+    Tolerance("lagrangian_kinetic_identity", "lagrangian", 1e-12,
+              "|K - qd.M.qd/2| / K (paper_literal: tensor form vs cross form)"),
+    Tolerance("lagrangian_kkt_vs_elimination", "lagrangian", 1e-12,
+              "max |qdd_kkt - qdd_elim| / max(1, max |qdd|): two solves of cond ~1e3; measured 1.1e-14"),
+    Tolerance("lagrangian_eom_residual", "lagrangian", 1e-11,
+              "|M qdd + V + G - A^T lam - F| / scale after a solve of cond ~1e3"),
+    Tolerance("lagrangian_normal_force", "lagrangian", 1e-12,
+              "normal force two ways (Newton on the CoM vs multipliers), relative to the weight"),
+    Tolerance("lagrangian_energy_free", "lagrangian", 1e-9,
+              "the issue's bound on |E - E0| / E0 over the free response; measured <= 2.2e-12 at "
+              "rtol 1e-12"),
+    Tolerance("lagrangian_energy_torque", "lagrangian", 1e-9,
+              "the issue's bound on |E - E0 - W| / max|E| (E0 = 0 at the paper pose)"),
+    Tolerance("lagrangian_constraint_residual", "lagrangian", 1e-9,
+              "the issue's bound on max |A qd| (speed units; |qd| up to ~20)"),
+    Tolerance("lagrangian_rk4_order_deviation", "lagrangian", 0.3,
+              "|fitted slope - 4| for the classical RK4 on paper_free, 25-200 steps: measured 3.99"),
+    Tolerance("lagrangian_symmetry_x", "lagrangian", 1e-9,
+              "|x| / max|y| on a mirror-symmetric motion: exactly 0 in exact arithmetic"),
+    Tolerance("lagrangian_kkt_vs_elim_trajectory", "lagrangian", 1e-7,
+              "two acceleration solves differ by ~1e-14 per step; the motion's sensitivity "
+              "amplifies it over the horizon"),
+    Tolerance("symbolic_structured_vs_brute_force", "lagrangian", 1e-12,
+              "two exact formulas for V (Christoffel structure vs literal Eq. 18), double precision"),
+    Tolerance("symbolic_literal_vs_terms_M", "lagrangian", 1e-13,
+              "Hessian of the printed K vs sum of c J^T J: the same numbers"),
+    Tolerance("symbolic_regeneration_s", "*", 120.0,
+              "the issue's limit: regenerating the code from scratch in < 2 min on 2 cores "
+              "(measured ~4 s)"),
+    Tolerance("scenarios_constraint_qd0", "*", 1e-15,
+              "qd0 built from exact multiples of pi: A qd0 = 0 to round-off"),
+    Tolerance("scenarios_lift_off_s", "*", 0.005,
+              "lift-off time resolution: 1-ms samples plus integration error"),
 ]
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {

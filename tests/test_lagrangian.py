@@ -19,28 +19,13 @@ from crossval.conventions import euler_rates_to_world_omega_matrix
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
 from crossval.params import PAPER, PROTOTYPE, motor_rotations
 from crossval.scenarios import PAPER_POSE, SCENARIOS, get_scenario
+from crossval.tolerances import TOLERANCES
 
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
-#: Tolerances, each with its reason (to be merged into the project table).
-TOL = {
-    # same double-precision formulas evaluated two different ways: a few ulps x O(10) terms
-    "M_independent": 1e-12,  # max |M_gen - M_ref| / max |M_ref|
-    "V_independent": 1e-12,  # max |V_gen - V_ref| / (max |V_ref| + 1)
-    "G_independent": 1e-12,  # max |G_gen - G_ref| / max(|G_ref|) (complex step: exact)
-    "power_identity": 1e-12,  # |qd.V - qd.Mdot.qd/2| / (|qd| |V| + |qd|^2 |Mdot|)
-    "kinetic_identity": 1e-12,  # |K - qd.M.qd/2| / K  (paper_literal: tensor vs cross form)
-    "kkt_vs_elimination": 1e-12,  # max |qdd_kkt - qdd_elim| / max(1, max |qdd|)
-    "eom_residual": 1e-11,  # |M qdd + V + G - A^T lam - F| / scale, solve of cond ~1e3
-    "normal_force": 1e-12,  # relative to the total weight
-    # integration at rtol 1e-10: global error ~1e-10 relative; 10x margin below the brief's bound
-    "energy_free": 1e-9,  # |E - E0| / E0 over the horizon
-    "energy_torque": 1e-9,  # |E - E0 - W| / max|E|  (E0 = 0 at the paper pose: U0 = 0, K0 = 0)
-    "constraint_residual": 1e-9,  # max |A qd| (speed units; |qd| up to ~20)
-    "rk4_slope": (3.7, 4.3),  # fitted order of the classical Runge-Kutta method
-    "symmetry_x": 1e-9,  # |x| / max|y| on a mirror-symmetric motion (exactly 0 in exact math)
-    "kkt_vs_elim_trajectory": 1e-7,  # two solves differ by ~1e-14 per step; chaos amplifies
-}
+#: Bounds from the project's one tolerance table (crossval/tolerances.py), reasons there.
+TOL = {t.quantity[len("lagrangian_"):]: t.bound for t in TOLERANCES.values()
+       if t.quantity.startswith("lagrangian_")}
 
 
 # -- independent numpy model --------------------------------------------------------------------
@@ -379,7 +364,7 @@ def test_trajectory_record(runs):
     assert tr.q.shape == (501, 9) and np.all(tr.height == PAPER.R)
     for key in ("rtol", "atol", "method", "variant", "integrator"):
         assert key in tr.settings
-    assert tr.settings["rtol"] == 1e-10 and tr.settings["variant"] == "corrected"
+    assert tr.settings["rtol"] == L.DEFAULT_RTOL == 1e-12 and tr.settings["variant"] == "corrected"
     assert "numpy" in tr.meta and "scipy" in tr.meta
     assert tr.meta["initial_velocity_projected"] is False
 
@@ -416,8 +401,7 @@ def test_rk4_converges_at_fourth_order():
         errs.append(np.max(np.abs(np.r_[tr.q[-1] - ref.q[-1], tr.qd[-1] - ref.qd[-1]])))
         dts.append(T / n)
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
-    lo, hi = TOL["rk4_slope"]
-    assert lo <= slope <= hi, f"RK4 order {slope:.2f}, errors {errs}"
+    assert abs(slope - 4.0) <= TOL["rk4_order_deviation"], f"RK4 order {slope:.2f}, errors {errs}"
 
 
 def test_elimination_trajectory_matches_kkt(runs):

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from crossval.tolerances import TOLERANCES
 from crossval import lagrangian as L
 from crossval.conventions import euler_rates_to_world_omega_matrix
 from crossval.errors import ParameterError
@@ -14,10 +15,9 @@ from crossval.params import PAPER
 from crossval.scenarios import PAPER_POSE, SCENARIOS, Scenario, get_scenario
 
 #: Tolerances / measured figures, each with its reason.
-TOL = {
-    "constraint_qd0": 1e-15,  # qd0 built from exact multiples of pi: A qd0 = 0 to round-off
-    "lift_off_s": 0.005,  # lift-off time resolution: 1 ms samples, plus integration error
-}
+#: Bounds from the project's one tolerance table (crossval/tolerances.py), reasons there.
+TOL = {t.quantity[len("scenarios_"):]: t.bound for t in TOLERANCES.values()
+       if t.quantity.startswith("scenarios_")}
 #: First time with N < 0 (g = 9.81), measured with 0.5 ms samples; None: never within t_end.
 MEASURED_LIFT_OFF = {
     "paper_free": 0.431,  # reproduces the known "loses contact near t = 0.43 s"

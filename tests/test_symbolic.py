@@ -15,6 +15,7 @@ import pytest
 
 sp = pytest.importorskip("sympy")
 
+from crossval.tolerances import TOLERANCES
 from crossval.params import PAPER, motor_rotations  # noqa: E402
 from crossval.symbolic import codegen, derivation  # noqa: E402
 
@@ -22,11 +23,9 @@ GENERATED = Path(codegen.GENERATED_DIR)
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
 #: Tolerances, each with its reason.
-TOL = {
-    "structured_vs_brute_force": 1e-12,  # two exact formulas for V, double-precision evaluation
-    "literal_vs_terms_M": 1e-13,  # Hessian of the printed K vs sum c J^T J: same numbers
-    "regeneration_s": 120.0,  # brief: regeneration from scratch < 2 min on 2 cores
-}
+#: Bounds from the project's one tolerance table (crossval/tolerances.py), reasons there.
+TOL = {t.quantity[len("symbolic_"):]: t.bound for t in TOLERANCES.values()
+       if t.quantity.startswith("symbolic_")}
 
 
 def _run(*args, env=None, timeout=300):

@@ -28,7 +28,29 @@ except ImportError as exc:  # pragma: no cover - exercised only without the pack
     raise EngineNotAvailable(f"pinocchio cannot be imported ({exc}); pip install pin") from None
 
 NAME = "pinocchio"
+#: RKMK4 step. 1e-3 was enough for the paper's scenarios (4.5e-9 over 5 s) but a 5-s sweep with
+#: heavier bobs (m/M = 0.5) measured 1.7e-7 against the Lagrangian (bound 1e-7); 5e-4: 1.1e-8.
+DEFAULT_DT = 5e-4
 _EZ_SKEW = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # [e_z]x
+
+
+_CRBA_FILLS_BOTH = None  # probed once: does this Pinocchio's crba fill the lower triangle?
+
+
+def _symmetric(M: np.ndarray) -> np.ndarray:
+    """pin.crba's M as a full symmetric matrix (4.1 fills it; older versions only the upper
+    triangle). Symmetrizing costs ~15 % of a rolling step, so it is skipped where unneeded."""
+    return M if _CRBA_FILLS_BOTH else np.triu(M) + np.triu(M, 1).T
+
+
+def _probe_crba(model, data) -> None:
+    global _CRBA_FILLS_BOTH
+    if _CRBA_FILLS_BOTH is None:
+        q = pin.neutral(model)
+        q[-4:] = [0.3, 1.1, -0.7, 2.0]  # pendulum angles: a dense M
+        M = pin.crba(model, data, q).copy()
+        lower, upper = np.tril(M, -1), np.triu(M, 1)
+        _CRBA_FILLS_BOTH = bool(np.any(lower)) and np.array_equal(lower, upper.T)
 
 
 def _load(path, root=None):
@@ -61,6 +83,7 @@ class PinocchioEngine:
         self.fdata = self.fmodel.createData()
         for m in (self.model, self.fmodel):
             m.gravity.linear = np.array([0.0, 0.0, -params.g])
+        _probe_crba(self.fmodel, self.fdata)
         names = list(models.PAPER_COORDINATE_JOINTS)
         self._paper_idx_v = [self.model.joints[self.model.getJointId(n)].idx_v for n in names]
         if self.model.nv != 9 or sorted(self._paper_idx_v) != list(range(9)):
@@ -97,8 +120,7 @@ class PinocchioEngine:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9) in paper coordinates, by CRBA on the paper-coordinate model."""
         qp = self._paper_q(as_vector(q, 9, "q"))
-        M = pin.crba(self.model, self.data, qp)
-        M = np.triu(M) + np.triu(M, 1).T  # full symmetric whatever the version fills
+        M = _symmetric(pin.crba(self.model, self.data, qp).copy())
         idx = self._paper_idx_v
         return M[np.ix_(idx, idx)]
 
@@ -124,8 +146,7 @@ class PinocchioEngine:
     def floating_mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Free-flyer M (10, 10) in Pinocchio's velocity convention at paper configuration q."""
         q_pin, _ = self.floating_state(q, np.zeros(9))
-        M = pin.crba(self.fmodel, self.fdata, q_pin)
-        return np.triu(M) + np.triu(M, 1).T
+        return _symmetric(pin.crba(self.fmodel, self.fdata, q_pin).copy())
 
     def facts(self, alpha: np.ndarray) -> ModelFacts:
         """Model facts with the free-flyer at the origin (W = B) and pendulum angles alpha."""
@@ -136,8 +157,7 @@ class PinocchioEngine:
         model, data = self.fmodel, self.fdata
         pin.forwardKinematics(model, data, q)
         com = pin.centerOfMass(model, data, q, False)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = _symmetric(pin.crba(model, data, q).copy())
         axes = np.array([data.oMi[j].rotation[:, 2] for j in self._pend_ids])
         bobs = np.array([data.oMi[j].act(model.inertias[j].lever) for j in self._pend_ids])
         total = float(sum(model.inertias[j].mass for j in range(model.njoints)))
@@ -164,17 +184,11 @@ class PinocchioEngine:
         Returns (a (10,), lambda (3,), M (10, 10)).
         """
         model, data = self.fmodel, self.fdata
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = _symmetric(pin.crba(model, data, q).copy())
         b = pin.nonLinearEffects(model, data, q, v)
-        W_R_B = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        W_v = W_R_B @ v[:3]
-        W_w = W_R_B @ v[3:6]
-        J = np.zeros((3, model.nv))
-        J[:, :3] = W_R_B
-        # v_c = W_v + W_omega x r_c with r_c = CONTACT_OFFSET R e_z: -[r_c]x W_R_B B_omega
-        J[:, 3:6] = -self.CONTACT_OFFSET * self.params.R * _EZ_SKEW @ W_R_B
-        gamma = np.cross(W_w, W_v)
+        J, W_R_B = self._contact_jacobian(q)
+        w, u = W_R_B @ v[3:6], W_R_B @ v[:3]  # gamma = W_omega x W_v (np.cross is slow here)
+        gamma = np.array([w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]])
         n = model.nv
         K = np.zeros((n + 3, n + 3))
         K[:n, :n] = M
@@ -183,7 +197,7 @@ class PinocchioEngine:
         sol = np.linalg.solve(K, np.concatenate([tau_gen - b, -gamma]))
         return sol[:n], sol[n:], M, J
 
-    def simulate(self, initial, t_end=None, *, tau=None, dt: float = 1e-3, n_samples: int = 501,
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float = DEFAULT_DT, n_samples: int = 501,
                  project: bool = True):
         """Exact rolling without slipping (bilateral contact), 4th-order Lie-group integration.
 
@@ -285,9 +299,22 @@ class PinocchioEngine:
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
 
+    def _contact_jacobian(self, q):
+        """(J (3, nv), W_R_B): contact-point velocity J v in the world frame.
+
+        v_c = W_v + W_omega x r_c with r_c = CONTACT_OFFSET R e_z, so with Pinocchio's body-frame
+        v: J = [W_R_B, -[r_c]x W_R_B, 0].
+        """
+        W_R_B = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        J = np.zeros((3, self.fmodel.nv))
+        J[:, :3] = W_R_B
+        J[:, 3:6] = -self.CONTACT_OFFSET * self.params.R * _EZ_SKEW @ W_R_B
+        return J, W_R_B
+
     def _project(self, q, v):
         """M-orthogonal projection of v onto J(q) v = 0."""
-        _, _, M, J = self.rolling_accelerations(q, v, np.zeros(self.fmodel.nv))
+        M = _symmetric(pin.crba(self.fmodel, self.fdata, q).copy())
+        J, _ = self._contact_jacobian(q)
         MiJT = np.linalg.solve(M, J.T)
         return v - MiJT @ np.linalg.solve(J @ MiJT, J @ v)
 

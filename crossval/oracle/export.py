@@ -8,7 +8,7 @@ Writes into ``directory``:
   columns), and Table 1 (``crossval.table1.compute_table`` cells and numbers);
 * ``trajectories/<scenario>.csv``: one per scenario, format in :mod:`crossval.oracle.files`.
 
-Everything comes from :mod:`crossval.lagrangian` (DOP853, rtol 1e-10) and is checked against
+Everything comes from :mod:`crossval.lagrangian` (DOP853 at its default rtol) and is checked against
 Pinocchio before anything is written: M, V + G and G to the tolerance table's ``mass_matrix``,
 ``bias`` and ``gravity`` bounds, every exported trajectory sample to ``trajectory_state``
 (pinocchio). A disagreement raises CrossvalError. Output is deterministic (numbers by ``repr``,
@@ -146,9 +146,9 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     doc = {
         "format": "crossval-oracle",
         "data_version": DATA_VERSION,
-        "generator": {"source": "crossval.lagrangian (DOP853, rtol 1e-10, atol 1e-12), "
+        "generator": {"source": f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), "
                                 "verified against Pinocchio" if verify else
-                                "crossval.lagrangian (DOP853, rtol 1e-10, atol 1e-12), unverified",
+                                f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), unverified",
                       "quick": quick, "numpy": np.__version__, "scipy": scipy.__version__},
         "coordinates": list(ref.COORDINATES),
         "units": {**ref.UNITS, "t": "s", "lengths": "R (shell radius)", "angles": "rad"},
