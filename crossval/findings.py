@@ -130,7 +130,7 @@ def _energy(results) -> dict:
     worst = max(drift.values()) if drift else float("nan")
     return {
         "id": "energy_error",
-        "title": "Energy is conserved to 1e-10, not 3.2 %",
+        "title": f"Energy is conserved to {worst:.0e}, not {PAPER_ENERGY_ERROR:.1%}",
         "verdict": "paper's numerical error not reproduced (ours is far smaller)",
         "evidence": (
             f"The paper reports {PAPER_ENERGY_ERROR:.1%} error in total energy minus applied work. "
