@@ -342,19 +342,20 @@ def engine_settings() -> dict:
         "mujoco": {**{k: v for k, v in models.MUJOCO_OPTIONS.items()}, "solref": list(models.MUJOCO_SOLREF),
                    "solimp": list(models.MUJOCO_SOLIMP), "friction": models.CONTACT_FRICTION,
                    "condim": 3, "inertiafromgeom": False},
-        "pybullet": {"dt": 1e-4, "lateral_friction": models.CONTACT_FRICTION, "rolling_friction": 0.0,
+        "pybullet": {"dt": _adapter_dt("pybullet_"), "lateral_friction": models.CONTACT_FRICTION, "rolling_friction": 0.0,
                      "spinning_friction": 0.0, "linear_damping": 0.0, "angular_damping": 0.0,
                      "joint_motors": "disabled", "URDF_USE_INERTIA_FROM_FILE": True},
-        "pinocchio": {"integrator": "RKMK4", "dt": pinocchio_dt(), "constraint": "bilateral rolling (KKT)"},
+        "pinocchio": {"integrator": "RKMK4", "dt": _adapter_dt("pinocchio_"), "constraint": "bilateral rolling (KKT)"},
         "lagrangian": {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL,
                        "atol": lagrangian.DEFAULT_ATOL},
     }
 
 
-def pinocchio_dt() -> float:
-    from .engines.pinocchio_ import DEFAULT_DT
+def _adapter_dt(module: str) -> float:
+    """The default step of an engine adapter (one source: the adapter's DEFAULT_DT)."""
+    import importlib
 
-    return DEFAULT_DT
+    return importlib.import_module(f"crossval.engines.{module}").DEFAULT_DT
 
 
 def summarize(checks: list[CheckResult]) -> dict:

@@ -277,7 +277,7 @@ class PybulletEngine:
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, dt)
         cid, body = self.cid, self.floating_body
-        plane = self._ensure_ground()
+        self._ensure_ground()
         pybullet.setTimeStep(h, physicsClientId=cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=solver_iterations, physicsClientId=cid)
         self.set_state(q0, qd0)
@@ -331,7 +331,6 @@ class PybulletEngine:
                     ad = np.array([j[1] for j in pybullet.getJointStates(body, self._pend, physicsClientId=cid)])
                     W += 0.5 * h * (p0 + float(tq @ ad))
         wall = _time.perf_counter() - start
-        del plane
         return Trajectory(
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
             constraint_residual=resid, normal_force=normal, height=height,
