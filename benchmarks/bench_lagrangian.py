@@ -26,8 +26,8 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
 from crossval import lagrangian as L  # noqa: E402
-from crossval.params import PAPER  # noqa: E402
-from crossval.scenarios import SCENARIOS  # noqa: E402
+from crossval.foundations.params import PAPER  # noqa: E402
+from crossval.foundations.scenarios import SCENARIOS  # noqa: E402
 
 
 def _per_call(fn, min_time: float = 0.3) -> float:
@@ -40,7 +40,7 @@ def _per_call(fn, min_time: float = 0.3) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--regen", action="store_true",
-                        help="also time `python -m crossval.symbolic --check` (full regeneration)")
+                        help="also time `python -m crossval.lagrangian.symbolic --check` (full regeneration)")
     args = parser.parse_args()
 
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
@@ -86,7 +86,7 @@ def main() -> None:
 
     if args.regen:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "crossval.symbolic", "--check"],
+        proc = subprocess.run([sys.executable, "-m", "crossval.lagrangian.symbolic", "--check"],
                               capture_output=True, text=True)
         print(f"\nregeneration (--check, both variants): {time.perf_counter() - t0:.1f} s, "
               f"exit {proc.returncode}")

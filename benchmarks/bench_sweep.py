@@ -4,7 +4,7 @@ Prints the machine and versions, then:
 
 1. MEASURED: wall seconds per simulated second for each model at its default settings
    (Lagrangian DOP853 rtol 1e-12; Pinocchio RKMK4 dt 5e-4; MuJoCo RK4 dt 1e-4; PyBullet dt 1e-4),
-   the median over K random sweep cases (crossval.sweep.make_cases), engine loading excluded;
+   the median over K random sweep cases (crossval.studies.sweep.make_cases), engine loading excluded;
 2. MEASURED: the wall time of the same sweep of N cases run serially in-process, and on a
    LocalCluster with 1 and with 2 workers (cluster start-up included and also shown on its own),
    and the speed-up from 1 to 2 workers;
@@ -36,7 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 
 from _env import describe  # noqa: E402
-from crossval import lagrangian, sweep  # noqa: E402
+from crossval import lagrangian
+from crossval.studies import sweep  # noqa: E402
 
 
 def per_engine_cost(cases) -> dict[str, list[float]]:

@@ -17,7 +17,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _env import describe  # noqa: E402
 
-from crossval import compare, metrics  # noqa: E402
+from crossval.checks import compare, metrics  # noqa: E402
 from crossval.engines import get_engine  # noqa: E402
 
 DTS = (1e-3, 5e-4, 2e-4, 1e-4)

@@ -17,11 +17,11 @@ import argparse
 import os
 import sys
 
-from .errors import CrossvalError
+from crossval.errors import CrossvalError
 
 
 def _models_build(args: argparse.Namespace) -> int:
-    from . import models
+    from crossval import models
 
     stale = models.build(check=args.check)
     if args.check:
@@ -39,8 +39,8 @@ def _models_build(args: argparse.Namespace) -> int:
 
 
 def _models_check(args: argparse.Namespace) -> int:
-    from . import modelcheck
-    from .params import get_preset
+    from crossval.models import check as modelcheck
+    from crossval.foundations.params import get_preset
 
     presets = None if args.preset is None else [get_preset(p) for p in args.preset]
     report = modelcheck.run(presets=presets, n_samples=args.n, seed=args.seed)
@@ -51,8 +51,8 @@ def _models_check(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from . import run as run_module
-    from .report import write_outputs
+    from crossval.studies import run as run_module
+    from crossval.report import write_outputs
 
     options = run_module.RunOptions(
         engines=tuple(args.engines) if args.engines else run_module.ENGINE_NAMES,
@@ -62,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
     options.validate()
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        from .errors import ParameterError
+        from crossval.errors import ParameterError
 
         raise ParameterError(f"--out: {out} exists and is not a folder")
     bar = _ProgressBar(sys.stderr)
@@ -123,8 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
     r.add_argument("--seed", type=int, default=20161)
     r.set_defaults(func=_run)
-    from . import sweep, table1
-    from .oracle.cli import add_cli as oracle_cli
+    from crossval.studies import sweep, table1
+    from crossval.oracle.cli import add_cli as oracle_cli
 
     table1.add_cli(sub)
     oracle_cli(sub)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from crossval.engines import ENGINE_NAMES, get_engine
-from crossval.params import PRESETS
+from crossval.foundations.params import PRESETS
 
 #: Seed of every random draw in the tests; override with CROSSVAL_SEED=... to explore.
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
@@ -53,7 +53,7 @@ def quick_report(tmp_path_factory):
     """One real quick run (every engine, two scenarios, 1-s horizons) written to a temp folder:
     (results dict, folder)."""
     from crossval.report import write_outputs
-    from crossval.run import RunOptions, run_validation
+    from crossval.studies.run import RunOptions, run_validation
 
     out = tmp_path_factory.mktemp("report")
     results = run_validation(RunOptions(scenarios=("paper_free", "double_half"), quick=True,
@@ -65,6 +65,6 @@ def quick_report(tmp_path_factory):
 @pytest.fixture(scope="session")
 def table1_result():
     """Table 1 computed once per session (20k samples, 20 engine angle sets)."""
-    from crossval import table1
+    from crossval.studies import table1
 
     return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20)

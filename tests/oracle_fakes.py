@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from crossval import lagrangian as L
-from crossval.conventions import euler_rates_to_body_omega_matrix
+from crossval.foundations.conventions import euler_rates_to_body_omega_matrix
 from crossval.oracle import diagnose, reference as ref
 from crossval.oracle.adapters import LagrangianImplementation
 

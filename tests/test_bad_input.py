@@ -8,7 +8,7 @@ import pytest
 from crossval import models
 from crossval.engines import get_engine
 from crossval.errors import CrossvalError, ModelError, ParameterError
-from crossval.params import PAPER
+from crossval.foundations.params import PAPER
 
 ENGINE_FILE_ARGS = {
     "pinocchio": ("floating_urdf", "urdf"),

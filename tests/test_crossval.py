@@ -1,6 +1,6 @@
 """Cross-validation: Pinocchio, MuJoCo and PyBullet against the hand-derived Lagrangian.
 
-Every check reads its bound from crossval/tolerances.py; a failure reads like
+Every check reads its bound from crossval/checks/tolerances.py; a failure reads like
 "contact_path mismatch (pybullet, single_reduced, 0-5 s): 1.2e-01 > 1e-01".
 """
 
@@ -8,10 +8,10 @@ import functools
 
 import pytest
 
-from crossval import compare, mutations
+from crossval.checks import compare, mutations
 from crossval.engines import ENGINE_NAMES
-from crossval.params import PRESETS
-from crossval.scenarios import SCENARIOS
+from crossval.foundations.params import PRESETS
+from crossval.foundations.scenarios import SCENARIOS
 from tests.conftest import SEED, engine_for
 
 QUANTITIES = {
@@ -91,7 +91,7 @@ def test_every_engine_applies_the_damping():
     import dataclasses
 
     from crossval.engines import get_engine
-    from crossval.params import PAPER
+    from crossval.foundations.params import PAPER
 
     damped = PAPER.replace(b_motor=0.05, b_roll=0.3)
     sc = dataclasses.replace(SCENARIOS["single_reduced"], t_end=1.0)

@@ -3,7 +3,7 @@
 Independent reference: a numpy re-implementation of the kinematics written from the paper's
 geometry (world bob positions, angular-velocity Jacobians from rotation-matrix derivatives),
 complex-friendly so that complex-step differentiation gives exact (machine-precision)
-derivatives. It shares nothing with crossval.symbolic except params.motor_rotations().
+derivatives. It shares nothing with crossval.lagrangian.symbolic except params.motor_rotations().
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 
 from crossval import lagrangian as L
-from crossval.conventions import euler_rates_to_world_omega_matrix
+from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
-from crossval.params import PAPER, PROTOTYPE, motor_rotations
-from crossval.scenarios import PAPER_POSE, SCENARIOS, get_scenario
-from crossval.tolerances import TOLERANCES
+from crossval.foundations.params import PAPER, PROTOTYPE, motor_rotations
+from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, get_scenario
+from crossval.checks.tolerances import TOLERANCES
 
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
-#: Bounds from the project's one tolerance table (crossval/tolerances.py), reasons there.
+#: Bounds from the project's one tolerance table (crossval/checks/tolerances.py), reasons there.
 TOL = {t.quantity[len("lagrangian_"):]: t.bound for t in TOLERANCES.values()
        if t.quantity.startswith("lagrangian_")}
 

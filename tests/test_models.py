@@ -7,10 +7,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from crossval import modelcheck, models
+from crossval.models import check as modelcheck
+from crossval import models
 from crossval.engines.base import expected_facts
-from crossval.params import PRESETS
-from crossval.tolerances import bound
+from crossval.foundations.params import PRESETS
+from crossval.checks.tolerances import bound
 from tests.conftest import SEED, engine_for
 
 N_ANGLE_SETS = 50

@@ -22,7 +22,7 @@ from crossval.oracle import (add_cli, check, check_matrices_file, check_trajecto
                              format_report)
 from crossval.oracle import reference as ref
 
-from . import oracle_fakes
+from tests import oracle_fakes
 
 export_mod = importlib.import_module("crossval.oracle.export")  # the package's `export` is the function
 
@@ -123,7 +123,7 @@ def test_numeric_coriolis_of_the_reference_is_exact_enough():
         V = L.coriolis(c.q, c.qd)
         err = np.linalg.norm(ref.numeric_coriolis(L.mass_matrix, c.q, c.qd) - V)
         assert err <= 1e-8 * (1 + np.linalg.norm(V))
-        T = __import__("crossval.conventions", fromlist=["x"]).paper_velocity_jacobian(c.q)
+        T = __import__("crossval.foundations.conventions", fromlist=["x"]).paper_velocity_jacobian(c.q)
         assert np.abs(T.T @ ref.free_mass_matrix(c.q) @ T - L.mass_matrix(c.q)).max() < 1e-13
 
 

@@ -9,7 +9,8 @@ from importlib import resources
 import jsonschema
 import pytest
 
-from crossval import cli, compare, tolerances
+from crossval import cli
+from crossval.checks import compare, tolerances
 from crossval.report import builder
 
 SECTIONS = {"summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
@@ -97,7 +98,7 @@ def test_other_sections_numbers_equal_the_json(quick_report, table1_result):
                       for c in results["checks"] if c["area"] == "matrices")
     assert rows == expected
     # Table 1 section: every cell, its computed text, the paper's and the verdict
-    from crossval.table1 import cells
+    from crossval.studies.table1 import cells
 
     html_cells = [tuple(r[:5]) for r in p.tables["table1-cells"][1:]]
     assert html_cells == [(c["design"], c["cell"], c["paper"], c["computed"], c["verdict"])
@@ -192,7 +193,7 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, message):
 
 def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
     """A sweep written into the output folder shows up in the report, figures unchanged."""
-    from crossval import run, sweep
+    from crossval.studies import run, sweep
 
     results, _ = quick_report
     out = sweep.run_sweep(2, seed=5, engines=("pinocchio",), scheduler="serial", t_end=0.2,
@@ -211,7 +212,7 @@ def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
 
 
 def test_bad_sweep_summary_is_one_line(tmp_path):
-    from crossval import run
+    from crossval.studies import run
     from crossval.errors import DataFileError
 
     (tmp_path / "sweep_summary.json").write_text("{not json")

@@ -1,4 +1,4 @@
-"""Tests of crossval.scenarios: definitions, consistency with the constraint, contact safety."""
+"""Tests of crossval.foundations.scenarios: definitions, consistency with the constraint, contact safety."""
 
 from __future__ import annotations
 
@@ -7,15 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from crossval.tolerances import TOLERANCES
+from crossval.checks.tolerances import TOLERANCES
 from crossval import lagrangian as L
-from crossval.conventions import euler_rates_to_world_omega_matrix
+from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.errors import ParameterError
-from crossval.params import PAPER
-from crossval.scenarios import PAPER_POSE, SCENARIOS, Scenario, get_scenario
+from crossval.foundations.params import PAPER
+from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, Scenario, get_scenario
 
 #: Tolerances / measured figures, each with its reason.
-#: Bounds from the project's one tolerance table (crossval/tolerances.py), reasons there.
+#: Bounds from the project's one tolerance table (crossval/checks/tolerances.py), reasons there.
 TOL = {t.quantity[len("scenarios_"):]: t.bound for t in TOLERANCES.values()
        if t.quantity.startswith("scenarios_")}
 #: First time with N < 0 (g = 9.81), measured with 0.5 ms samples; None: never within t_end.

@@ -1,4 +1,4 @@
-"""Randomized sweeps (crossval.sweep): seeded cases, Dask equals serial, planted bugs found and
+"""Randomized sweeps (crossval.studies.sweep): seeded cases, Dask equals serial, planted bugs found and
 shrunk, failures and timeouts recorded, outputs and command line."""
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ import pickle
 import numpy as np
 import pytest
 
-from crossval import lagrangian, sweep
-from crossval.params import PAPER
+from crossval import lagrangian
+from crossval.studies import sweep
+from crossval.foundations.params import PAPER
 
 N_CASES, T_END, SEED = 6, 0.5, 3
 

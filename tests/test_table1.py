@@ -1,6 +1,6 @@
 """Table 1 (paper Sect. 5): every computed cell against an independent reference.
 
-References used here are written in this file, not taken from crossval.table1: closed-form
+References used here are written in this file, not taken from crossval.studies.table1: closed-form
 support functions, hand-derived extremal values, finite-difference Jacobians, dense seeded
 sampling with an inertia tensor built here, and the engines' own model facts.
 """
@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 
-from crossval import table1
+from crossval.studies import table1
 from crossval.errors import ParameterError
-from crossval.params import PAPER, PROTOTYPE, motor_axes, motor_rotations
-from crossval.tolerances import Tolerance
+from crossval.foundations.params import PAPER, PROTOTYPE, motor_axes, motor_rotations
+from crossval.checks.tolerances import Tolerance
 
-from .conftest import SEED, engine_for
+from tests.conftest import SEED, engine_for
 
 TOL = {t.quantity: t.bound for t in table1.TABLE1_TOLERANCES}
 U = motor_axes()

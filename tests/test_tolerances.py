@@ -3,7 +3,7 @@
 import re
 from pathlib import Path
 
-from crossval.tolerances import TOLERANCES, tolerance
+from crossval.checks.tolerances import TOLERANCES, tolerance
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -24,8 +24,8 @@ def test_specific_entries_win():
 def test_every_quantity_the_checks_name_has_an_entry():
     """Quantities passed to the table by compare/run/mutations exist (no KeyError at run time)."""
     names = set()
-    for f in ("compare.py", "run.py"):
-        text = (ROOT / "crossval" / f).read_text()
+    for f in sorted((ROOT / "crossval").rglob("*.py")):
+        text = f.read_text()
         names |= set(re.findall(r'res\("\w+", "(\w+)"', text))
         names |= set(re.findall(r'(?:make_result|mk)\(\s*"\w+", "(\w+)"', text))
     assert names, "the patterns found nothing: update this test"

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import importlib
 
-from ..errors import EngineNotAvailable, ParameterError
-from ..params import PAPER, RobotParams
+from crossval.errors import EngineNotAvailable, ParameterError
+from crossval.foundations.params import PAPER, RobotParams
 
 #: engine name -> (module, class)
 REGISTRY = {

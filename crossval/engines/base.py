@@ -1,7 +1,7 @@
 """The small interface every engine adapter provides, and what the model files must agree on.
 
 All quantities are in the paper's coordinates q = [phi, theta, psi, x, y, a1..a4] (see
-:mod:`crossval.conventions`); engine specifics (quaternion order, velocity frames, loading flags)
+:mod:`crossval.foundations.conventions`); engine specifics (quaternion order, velocity frames, loading flags)
 stay inside the adapters.
 """
 
@@ -13,10 +13,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .. import models
-from ..errors import ModelError
-from ..params import RobotParams, bob_positions, motor_axes
-from ..validation import vector
+from crossval import models
+from crossval.errors import ModelError
+from crossval.foundations.params import RobotParams, bob_positions, motor_axes
+from crossval.foundations.validation import vector
 
 
 @dataclass(frozen=True)
@@ -115,13 +115,13 @@ def engine_load_error(path: Path, engine: str, exc: BaseException) -> ModelError
     return ModelError(f"{path}: {engine} could not load the model: {first}")
 
 
-as_vector = vector  # the project's one vector check (crossval.validation)
+as_vector = vector  # the project's one vector check (crossval.foundations.validation)
 
 
 def sample_grid(t_end: float, n_samples: int, dt: float) -> tuple[np.ndarray, int, float]:
     """Sample times linspace(0, t_end, n_samples), steps per sample, and the step actually used
     (dt shrunk so that a whole number of steps falls between samples)."""
-    from ..errors import ParameterError
+    from crossval.errors import ParameterError
 
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
         raise ParameterError(f"n_samples: {n_samples!r} must be an integer >= 2")

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import models
-from ..conventions import (
+from crossval import models
+from crossval.foundations.conventions import (
     floating_to_paper,
     paper_to_floating,
     paper_velocity_jacobian,
@@ -30,9 +30,9 @@ from ..conventions import (
     quat_wxyz_to_matrix,
     unwrap_to,
 )
-from ..errors import EngineNotAvailable
-from ..params import PAPER, RobotParams
-from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval.errors import EngineNotAvailable
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
 
 try:
     import mujoco
@@ -207,10 +207,10 @@ class MujocoEngine:
         """
         import time as _time
 
-        from ..errors import ParameterError
-        from ..trajectory import Trajectory
-        from ..scenarios import resolve as resolve_run
-        from .base import sample_grid, tau_function
+        from crossval.errors import ParameterError
+        from crossval.foundations.trajectory import Trajectory
+        from crossval.foundations.scenarios import resolve as resolve_run
+        from crossval.engines.base import sample_grid, tau_function
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         m = self.model
@@ -281,7 +281,7 @@ class MujocoEngine:
                 if tau_fn is not None:
                     W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
             if not np.all(np.isfinite(d.qpos)):
-                from ..errors import CrossvalError
+                from crossval.errors import CrossvalError
 
                 raise CrossvalError(f"mujoco: state became non-finite at t = {d.time:.6g} s")
         wall = _time.perf_counter() - start

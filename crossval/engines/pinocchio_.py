@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import models
-from ..conventions import paper_to_floating, wxyz_to_xyzw
-from ..errors import EngineNotAvailable
-from ..params import PAPER, RobotParams
-from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval import models
+from crossval.foundations.conventions import paper_to_floating, wxyz_to_xyzw
+from crossval.errors import EngineNotAvailable
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
 
 try:
     import pinocchio as pin
@@ -87,7 +87,7 @@ class PinocchioEngine:
         names = list(models.PAPER_COORDINATE_JOINTS)
         self._paper_idx_v = [self.model.joints[self.model.getJointId(n)].idx_v for n in names]
         if self.model.nv != 9 or sorted(self._paper_idx_v) != list(range(9)):
-            from ..errors import ModelError
+            from crossval.errors import ModelError
 
             raise ModelError(f"{self.paper_path}: expected the 9 joints {names}")
         self._pend_ids = [self.fmodel.getJointId(n) for n in models.PENDULUM_JOINTS]
@@ -221,10 +221,10 @@ class PinocchioEngine:
         """
         import time as _time
 
-        from ..conventions import floating_to_paper, unwrap_to, xyzw_to_wxyz, quat_wxyz_to_matrix
-        from ..trajectory import Trajectory
-        from ..scenarios import resolve as resolve_run
-        from .base import sample_grid, tau_function
+        from crossval.foundations.conventions import floating_to_paper, unwrap_to, xyzw_to_wxyz, quat_wxyz_to_matrix
+        from crossval.foundations.trajectory import Trajectory
+        from crossval.foundations.scenarios import resolve as resolve_run
+        from crossval.engines.base import sample_grid, tau_function
 
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, dt)

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import models
-from ..metrics import LIFT_OFF_HEIGHT
-from ..conventions import (
+from crossval import models
+from crossval.checks.metrics import LIFT_OFF_HEIGHT
+from crossval.foundations.conventions import (
     floating_to_paper,
     paper_to_floating,
     quat_wxyz_to_matrix,
@@ -34,9 +34,9 @@ from ..conventions import (
     wxyz_to_xyzw,
     xyzw_to_wxyz,
 )
-from ..errors import EngineNotAvailable
-from ..params import PAPER, RobotParams
-from .base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval.errors import EngineNotAvailable
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
 
 try:
     import pybullet
@@ -107,7 +107,7 @@ class PybulletEngine:
             names = list(models.PAPER_COORDINATE_JOINTS)
             missing = [n for n in names if n not in idx]
             if missing or len(idx) != 9:
-                from ..errors import ModelError
+                from crossval.errors import ModelError
 
                 raise ModelError(f"{self.paper_path}: expected the 9 joints {names}, missing {missing}")
             self._order = [idx[n] for n in names]  # paper coordinate k is joint self._order[k]
@@ -254,7 +254,7 @@ class PybulletEngine:
     def normal_force(self, height: float) -> float:
         """Sum of contact normal forces; 0 once the shell is above the ground by more than the
         lift-off threshold (getContactPoints keeps reporting stale contacts after lift-off)."""
-        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):  # from crossval.metrics
+        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):  # from crossval.checks.metrics
             return 0.0
         pts = pybullet.getContactPoints(self.floating_body, self._plane, physicsClientId=self.cid)
         return float(sum(p[9] for p in pts))
@@ -270,9 +270,9 @@ class PybulletEngine:
         """
         import time as _time
 
-        from ..trajectory import Trajectory
-        from ..scenarios import resolve as resolve_run
-        from .base import sample_grid, tau_function
+        from crossval.foundations.trajectory import Trajectory
+        from crossval.foundations.scenarios import resolve as resolve_run
+        from crossval.engines.base import sample_grid, tau_function
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, dt)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import lagrangian as _lag
-from ..params import PAPER
+from crossval import lagrangian as _lag
+from crossval.foundations.params import PAPER
 
 
 class LagrangianImplementation:
@@ -51,7 +51,7 @@ class EngineImplementation:
     """
 
     def __init__(self, engine_name: str, params=PAPER):
-        from ..engines import get_engine
+        from crossval.engines import get_engine
 
         self.engine = get_engine(engine_name, params)
         self.name = engine_name

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..tolerances import TOLERANCES, Tolerance
+from crossval.checks.tolerances import TOLERANCES, Tolerance
 
 #: This module's entries of the project's one tolerance table (crossval/tolerances.py).
 ORACLE_TOLERANCES = [t for t in TOLERANCES.values() if t.quantity.startswith("oracle_")]

@@ -15,11 +15,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .. import lagrangian
-from ..params import PAPER
-from . import diagnose
-from . import reference as ref
-from .bounds import bound, tolerance
+from crossval import lagrangian
+from crossval.foundations.params import PAPER
+from crossval.oracle import diagnose
+from crossval.oracle import reference as ref
+from crossval.oracle.bounds import bound, tolerance
 
 DATA_VERSION = 1
 REQUIRED_METHODS = ("mass_matrix", "bias", "gravity")
@@ -41,7 +41,7 @@ class Implementation(Protocol):
     ``hasattr``; a missing one is reported as skipped): ``energy(q, qd) -> float`` (K + U, any
     zero of potential energy), ``constraint_matrix(q) -> (2, 9)`` (rows spanning the no-slip
     constraint A qd = 0, any row combination), ``simulate(scenario, t) -> (len(t), 9)`` (q at
-    the times t, s, of the named scenario of :mod:`crossval.scenarios`: its q0, qd0 and constant
+    the times t, s, of the named scenario of :mod:`crossval.foundations.scenarios`: its q0, qd0 and constant
     torques tau; (len(t), 18) with qd appended is also accepted).
     """
 

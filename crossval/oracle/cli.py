@@ -9,7 +9,7 @@ import argparse
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .export import export
+    from crossval.oracle.export import export
 
     files = export(args.directory, quick=args.quick, table1=False if args.no_table1 else None)
     total = sum(p.stat().st_size for p in files)
@@ -24,7 +24,7 @@ def load_implementation(spec: str):
     import os
     import sys
 
-    from ..errors import ParameterError
+    from crossval.errors import ParameterError
 
     mod_name, sep, attr = spec.partition(":")
     if not sep or not mod_name or not attr:
@@ -46,7 +46,7 @@ def load_implementation(spec: str):
         except Exception as exc:
             raise ParameterError(f"{spec}: calling {attr}() failed ({type(exc).__name__}: "
                                  f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
-    from .checks import missing_methods
+    from crossval.oracle.checks import missing_methods
 
     missing = missing_methods(obj)
     if missing:
@@ -56,9 +56,9 @@ def load_implementation(spec: str):
 
 
 def _check(args: argparse.Namespace) -> int:
-    from ..errors import ParameterError
-    from .checks import check, format_report
-    from .files import check_matrices_file, check_trajectory_file
+    from crossval.errors import ParameterError
+    from crossval.oracle.checks import check, format_report
+    from crossval.oracle.files import check_matrices_file, check_trajectory_file
 
     reports = []
     if args.trajectory:

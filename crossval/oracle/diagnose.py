@@ -33,10 +33,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .. import lagrangian
-from ..conventions import euler_zxz_to_matrix, matrix_to_euler_zxz, matrix_to_quat_wxyz, \
+from crossval import lagrangian
+from crossval.foundations.conventions import euler_zxz_to_matrix, matrix_to_euler_zxz, matrix_to_quat_wxyz, \
     quat_wxyz_to_matrix
-from . import reference as ref
+from crossval.oracle import reference as ref
 
 _DEG = np.ones(9)
 _DEG[list(ref.ANGLE_INDEX)] = math.pi / 180.0  # q_rad = _DEG * q_read_as_degrees
@@ -65,7 +65,7 @@ TEXT = {
                     "rolls the wrong way",
     "quaternion_order": "quaternion order: the orientation matches a quaternion read in the "
                         "wrong order ((x, y, z, w) taken as (w, x, y, z) or back); convert with "
-                        "crossval.conventions.wxyz_to_xyzw / xyzw_to_wxyz",
+                        "crossval.foundations.conventions.wxyz_to_xyzw / xyzw_to_wxyz",
     "paper_literal": "Eq. 22-24 double counting: matches crossval.lagrangian with "
                      "variant='paper_literal' (the bobs' rotational kinetic energy counted "
                      "twice, as printed); use the corrected kinetic energy",

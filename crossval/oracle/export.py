@@ -5,7 +5,7 @@ Writes into ``directory``:
 * ``oracle.json`` (schema ``oracle.schema.json``, ``data_version`` 1): parameters, tolerances,
   the configurations with q, qd, M, V, G, bias = V + G, energy and A (see
   :mod:`crossval.oracle.reference`), the scenarios with their trajectories as rows (the CSV
-  columns), and Table 1 (``crossval.table1.compute_table`` cells and numbers);
+  columns), and Table 1 (``crossval.studies.table1.compute_table`` cells and numbers);
 * ``trajectories/<scenario>.csv``: one per scenario, format in :mod:`crossval.oracle.files`.
 
 Everything comes from :mod:`crossval.lagrangian` (DOP853 at its default rtol) and is checked against
@@ -24,15 +24,15 @@ from pathlib import Path
 import numpy as np
 import scipy
 
-from .. import lagrangian
-from ..errors import CrossvalError
-from ..params import PAPER
-from ..scenarios import SCENARIOS
-from ..tolerances import bound as table_bound, tolerance as table_tolerance
-from . import reference as ref
-from .bounds import ORACLE_TOLERANCES, tolerance
-from .checks import DATA_VERSION
-from .schema import SCHEMA
+from crossval import lagrangian
+from crossval.errors import CrossvalError
+from crossval.foundations.params import PAPER
+from crossval.foundations.scenarios import SCENARIOS
+from crossval.checks.tolerances import bound as table_bound, tolerance as table_tolerance
+from crossval.oracle import reference as ref
+from crossval.oracle.bounds import ORACLE_TOLERANCES, tolerance
+from crossval.oracle.checks import DATA_VERSION
+from crossval.oracle.schema import SCHEMA
 
 COLUMNS = (["t"] + list(ref.COORDINATES) + [f"{c}_d" for c in ref.COORDINATES]
            + ["energy", "work", "normal_force"])
@@ -79,7 +79,7 @@ def _scenario_data(name, t_end, pin):
 
 
 def _table1(n_samples):
-    from .. import table1
+    from crossval.studies import table1
 
     result = table1.compute_table(n_samples=n_samples, n_engine=0)
     values = []
@@ -129,7 +129,7 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     table1 = (not quick) if table1 is None else table1
     pin = None
     if verify:
-        from ..engines import get_engine
+        from crossval.engines import get_engine
 
         pin = get_engine("pinocchio", PAPER)
     configs = ref.configurations(quick)

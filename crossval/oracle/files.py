@@ -36,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataFileError
-from ..scenarios import SCENARIOS, get_scenario
-from . import reference as ref
-from .checks import OracleCheck, Report, matrix_check, trajectory_check
+from crossval.errors import DataFileError
+from crossval.foundations.scenarios import SCENARIOS, get_scenario
+from crossval.oracle import reference as ref
+from crossval.oracle.checks import OracleCheck, Report, matrix_check, trajectory_check
 
 UNITS = "rad, R, s"
 REQUIRED_COLUMNS = ("t",) + ref.COORDINATES

@@ -35,7 +35,7 @@ class OracleItem(pytest.Item):
         self.check_name = check_name
 
     def runtest(self):
-        from .checks import run_check
+        from crossval.oracle.checks import run_check
 
         impl = _implementation(self.config)
         result = run_check(impl, self.check_name, quick=self.config.getoption("crossval_quick"))
@@ -56,7 +56,7 @@ class OracleItem(pytest.Item):
 
 class OracleCollector(pytest.Collector):
     def collect(self):
-        from .checks import check_names
+        from crossval.oracle.checks import check_names
 
         return [OracleItem.from_parent(self, name=n, check_name=n) for n in check_names()]
 
@@ -64,7 +64,7 @@ class OracleCollector(pytest.Collector):
 def _implementation(config):
     impl = getattr(config, "_crossval_oracle_impl", None)
     if impl is None:
-        from .cli import load_implementation
+        from crossval.oracle.cli import load_implementation
 
         impl = load_implementation(config.getoption("crossval_impl"))
         config._crossval_oracle_impl = impl
@@ -74,7 +74,7 @@ def _implementation(config):
 def pytest_configure(config):
     spec = config.getoption("crossval_impl", default=None)
     if spec:
-        from ..errors import CrossvalError
+        from crossval.errors import CrossvalError
 
         try:
             _implementation(config)

@@ -1,5 +1,5 @@
 """The HTML report of a validation run: a builder, figures, jinja2 templates (package data)."""
 
-from .builder import build_html, write_outputs
+from crossval.report.builder import build_html, write_outputs
 
 __all__ = ["build_html", "write_outputs"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from crossval.errors import ParameterError
 
 #: Tetrahedral angle between two motor axes, eps = acos(-1/3) (paper Eq. 4), rad.
 TETRAHEDRAL_ANGLE = math.acos(-1.0 / 3.0)

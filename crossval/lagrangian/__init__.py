@@ -1,6 +1,6 @@
 """The hand-derived Lagrangian of the paper (Eq. 15-34), evaluated from generated code.
 
-Everything is in paper coordinates (see :mod:`crossval.conventions`)::
+Everything is in paper coordinates (see :mod:`crossval.foundations.conventions`)::
 
     q  = [phi, theta, psi, x, y, a1, a2, a3, a4]     rad and length units
     qd = d/dt q                                       (9,) each
@@ -10,11 +10,11 @@ Equations of motion (Eq. 17, 28-29)::
     M(q) qdd + V(q, qd) + G(q) = A(q)^T lambda + F(qd, tau),      A(q) qd = 0
 
 with F = [0, 0, 0, -b_roll xd, -b_roll yd, tau_i - b_motor a_i_dot] (Eq. 30). Two variants of
-the kinetic energy (see :mod:`crossval.symbolic.derivation`): ``"corrected"`` (point-mass bobs
+the kinetic energy (see :mod:`crossval.lagrangian.symbolic.derivation`): ``"corrected"`` (point-mass bobs
 plus the tiny isotropic bob inertia ``params.bob_inertia`` the model files use) and
 ``"paper_literal"`` (Eq. 20-24 as printed, with the double-counted rotational term).
 
-The numeric terms come from ``crossval/_generated/`` (math only; importing this module does not
+The numeric terms come from ``crossval/lagrangian/_generated/`` (math only; importing this module does not
 import sympy). Potential energy is measured from the plane through the shell centre (Eq. 25:
 U_s = 0): ``U = sum_i m g (z_i - R)``.
 
@@ -41,14 +41,14 @@ import scipy
 from scipy.integrate import solve_ivp
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from ._generated import lagrangian_corrected as _gen_corrected
-from ._generated import lagrangian_paper_literal as _gen_paper_literal
-from .conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
-from .errors import CrossvalError, ParameterError, SingularConfiguration
-from .params import PAPER, RobotParams
-from .scenarios import Scenario, get_scenario, resolve  # noqa: F401 (re-exported)
-from .validation import vector
-from .trajectory import Trajectory
+from crossval.lagrangian._generated import lagrangian_corrected as _gen_corrected
+from crossval.lagrangian._generated import lagrangian_paper_literal as _gen_paper_literal
+from crossval.foundations.conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
+from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.foundations.scenarios import Scenario, get_scenario, resolve  # noqa: F401 (re-exported)
+from crossval.foundations.validation import vector
+from crossval.foundations.trajectory import Trajectory
 
 #: Kinetic-energy variants.
 VARIANTS = ("corrected", "paper_literal")
@@ -89,11 +89,11 @@ def _ptuple_cached(params: RobotParams) -> tuple:
 
 def _ptuple(params: RobotParams) -> tuple:
     if not isinstance(params, RobotParams):
-        raise ParameterError(f"params: expected a crossval.params.RobotParams, got {params!r}")
+        raise ParameterError(f"params: expected a crossval.foundations.params.RobotParams, got {params!r}")
     return _ptuple_cached(params)
 
 
-_vec = vector  # the project's one vector check (crossval.validation)
+_vec = vector  # the project's one vector check (crossval.foundations.validation)
 
 
 def _q(q, name: str = "q", *, guard: bool = False) -> np.ndarray:
@@ -360,7 +360,7 @@ def simulate(
     """Integrate the constrained equations of motion; returns a Trajectory (source "lagrangian").
 
     Args:
-        initial: a scenario name, a :class:`crossval.scenarios.Scenario`, or a ``(q0, qd0)``
+        initial: a scenario name, a :class:`crossval.foundations.scenarios.Scenario`, or a ``(q0, qd0)``
             pair of (9,) arrays.
         t_end: horizon (s); defaults to the scenario's.
         tau: constant (4,) torques, or a callable ``(t, q, qd) -> (4,)``; defaults to the

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .conventions import euler_zxz_to_matrix, geodesic_angle
-from .params import RobotParams
-from .trajectory import Trajectory
+from crossval.foundations.conventions import euler_zxz_to_matrix, geodesic_angle
+from crossval.foundations.params import RobotParams
+from crossval.foundations.trajectory import Trajectory
 
 
 def matrix_distance(A: np.ndarray, B: np.ndarray) -> dict[str, float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError
+from crossval.errors import ParameterError
 
 
 def vector(value, n: int, name: str) -> np.ndarray:

@@ -11,7 +11,7 @@ Two coordinate choices, each as URDF (Pinocchio, PyBullet) and MJCF (MuJoCo):
   There is no MJCF of it: MuJoCo rejects massless moving bodies (mjMINVAL), and five joints in
   one body would compile at qpos0 = 0, i.e. at gimbal lock (theta = 0), where MuJoCo warns that M
   is singular. MuJoCo's M in paper coordinates is T^T M_free T with the velocity map
-  T = :func:`crossval.conventions.paper_velocity_jacobian`, tested against the direct path.
+  T = :func:`crossval.foundations.conventions.paper_velocity_jacobian`, tested against the direct path.
 
 File names: ``models/urdf/four_pendulum_sphere[_<preset>][_paper_coords].urdf`` and
 ``models/mjcf/...xml``; the paper preset has no preset suffix.
@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .conventions import matrix_to_quat_wxyz
-from .errors import ModelError
-from .params import PRESETS, TETRAHEDRAL_ANGLE, RobotParams, motor_positions, motor_rotations
+from crossval.foundations.conventions import matrix_to_quat_wxyz
+from crossval.errors import ModelError
+from crossval.foundations.params import PRESETS, TETRAHEDRAL_ANGLE, RobotParams, motor_positions, motor_rotations
 
 #: Folder of the committed model files (the repository's ``models/``).
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 
 COORDS = ("floating", "paper_coords")
 FORMATS = ("urdf", "mjcf")

@@ -1,7 +1,7 @@
 """Mutation tests: does the suite catch real bugs?
 
 Each mutation plants one plausible mistake (in a model file, in an adapter's conventions, or in
-the rolling constraint) and runs the cross-validation checks of :mod:`crossval.compare` that
+the rolling constraint) and runs the cross-validation checks of :mod:`crossval.checks.compare` that
 could see it. A mutation is *caught* when at least one check fails; the failing checks' messages
 name the quantity. The mutation score is caught / planted.
 """
@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compare, models
-from . import params as params_module
-from .conventions import paper_to_floating, wxyz_to_xyzw
-from .engines.mujoco_ import MujocoEngine
-from .engines.pinocchio_ import PinocchioEngine
-from .params import PAPER, RobotParams
+from crossval.checks import compare
+from crossval import models
+from crossval.foundations import params as params_module
+from crossval.foundations.conventions import paper_to_floating, wxyz_to_xyzw
+from crossval.engines.mujoco_ import MujocoEngine
+from crossval.engines.pinocchio_ import PinocchioEngine
+from crossval.foundations.params import PAPER, RobotParams
 
 
 @dataclass
@@ -88,7 +89,7 @@ class _NoCoriolisMap(MujocoEngine):
     """Drops the velocity map's Coriolis term T^T M Tdot qd from the paper-coordinate bias."""
 
     def bias(self, q, qd):
-        from .conventions import paper_velocity_jacobian
+        from crossval.foundations.conventions import paper_velocity_jacobian
 
         self.set_state(np.asarray(q, float), np.asarray(qd, float))
         import mujoco
@@ -111,7 +112,7 @@ def _run_matrix_checks(engines, params, n) -> list[compare.CheckResult]:
 
 
 def _run_trajectory_check(engine, params, scenario="free_slow", t_end=1.0) -> list[compare.CheckResult]:
-    from .scenarios import get_scenario
+    from crossval.foundations.scenarios import get_scenario
 
     import dataclasses
 
@@ -135,7 +136,7 @@ MUTATIONS = {
 def run_mutation(name: str, params: RobotParams = PAPER, n: int = 20) -> MutationResult:
     """Plant one mutation, run the checks that could see it, report whether any failed."""
     if name not in MUTATIONS:
-        from .errors import ParameterError
+        from crossval.errors import ParameterError
 
         raise ParameterError(f"mutation: unknown mutation {name!r}; known: {', '.join(MUTATIONS)}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -18,10 +18,10 @@ picklable :class:`Case`. It holds:
   (r_m^2 + r_p^2 <= R^2 holds), bob inertia in {1e-12, 1e-4}.
 
 Every case runs on the reference (:func:`crossval.lagrangian.simulate`) and on the chosen engines
-at their default settings. It is then compared with :func:`crossval.compare.check_trajectory`
-against the bounds of :mod:`crossval.tolerances`. Pinocchio (exact rolling) is compared up to the
+at their default settings. It is then compared with :func:`crossval.checks.compare.check_trajectory`
+against the bounds of :mod:`crossval.checks.tolerances`. Pinocchio (exact rolling) is compared up to the
 reference's lift-off. The contact engines are compared up to
-:func:`crossval.compare.comparison_horizon`, and cases cut short there are flagged
+:func:`crossval.checks.compare.comparison_horizon`, and cases cut short there are flagged
 ``contact_unsafe``.
 
 Damping. Every adapter applies ``params.b_motor`` and ``params.b_roll`` itself (MuJoCo as its own
@@ -70,7 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import PAPER, RobotParams
+from crossval.foundations.params import PAPER, RobotParams
 
 #: Default sweep seed, horizon and per-case wall-clock limit.
 DEFAULT_SEED = 20161
@@ -102,13 +102,13 @@ STATUSES = ("error", "timeout", "fail", "pass", "skipped")  #: worst first
 #: Planted bugs: name -> (engine, description).
 MUTATIONS = {
     "flipped_rolling_sign": ("pinocchio", "no-slip constraint at +R e_z instead of -R e_z "
-                                          "(crossval.mutations._FlippedRolling)"),
+                                          "(crossval.checks.mutations._FlippedRolling)"),
     "bob_mass_pinocchio": ("pinocchio", "Pinocchio's URDFs written with bob mass 1.05 m"),
     "bob_mass_mujoco": ("mujoco", "MuJoCo's MJCF written with bob mass 1.05 m"),
 }
 MUTATION_MASS_FACTOR = 1.05
 
-#: Tolerance entries for the sweep (merged into crossval.tolerances by the maintainer).
+#: Tolerance entries for the sweep (merged into crossval.checks.tolerances by the maintainer).
 SWEEP_TOLERANCES: list = []
 
 
@@ -162,7 +162,7 @@ class Case:
     @property
     def qd0(self) -> np.ndarray:
         """(9,) initial paper rates: Euler rates from E_W^-1 omega, (xd, yd) = R (w_y, -w_x)."""
-        from .conventions import euler_rates_to_world_omega_matrix
+        from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 
         q0 = np.asarray(self.q0, dtype=float)
         w = np.asarray(self.omega, dtype=float)
@@ -212,7 +212,7 @@ def case_seeds(n: int, seed: int) -> list[int]:
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:
-    from .conventions import quat_wxyz_to_matrix
+    from crossval.foundations.conventions import quat_wxyz_to_matrix
 
     q = rng.normal(size=4)
     return quat_wxyz_to_matrix(q / np.linalg.norm(q))  # uniform on SO(3) (Haar)
@@ -220,7 +220,7 @@ def _random_rotation(rng: np.random.Generator) -> np.ndarray:
 
 def make_case(case_seed: int, t_end: float = DEFAULT_T_END, index: int = -1) -> Case:
     """The random case of a seed (module docstring: the distributions)."""
-    from .conventions import matrix_to_euler_zxz
+    from crossval.foundations.conventions import matrix_to_euler_zxz
 
     rng = np.random.default_rng(int(case_seed))
     while True:
@@ -271,7 +271,7 @@ def _model_dir() -> Path:
 
 def _model_files(text_params: RobotParams, tag: str = "") -> dict[str, Path]:
     """URDF (both coordinate sets) and MJCF of text_params in this process's temp folder."""
-    from . import models
+    from crossval import models
 
     key = hashlib.sha1((repr(text_params) + tag).encode()).hexdigest()[:16]
     d = _model_dir() / key
@@ -287,7 +287,7 @@ def _model_files(text_params: RobotParams, tag: str = "") -> dict[str, Path]:
 
 
 def _build_engine(name: str, model_params: RobotParams, mutation: str | None):
-    from .engines import engine_class
+    from crossval.engines import engine_class
 
     target = MUTATIONS[mutation][0] if mutation else None
     text_params = model_params
@@ -295,7 +295,7 @@ def _build_engine(name: str, model_params: RobotParams, mutation: str | None):
         text_params = model_params.replace(m=model_params.m * MUTATION_MASS_FACTOR)
     cls = engine_class(name)
     if mutation == "flipped_rolling_sign" and name == target:
-        from .mutations import _FlippedRolling
+        from crossval.checks.mutations import _FlippedRolling
 
         cls = _FlippedRolling
     if text_params is PAPER:
@@ -447,10 +447,11 @@ def run_case(case: Case, engines=ENGINES, *, mutation: str | None = None,
     Never raises for a failing case: exceptions become ``error`` rows with the one-line message,
     the wall-clock limit a ``timeout`` row.
     """
-    from . import compare, lagrangian, metrics, models
+    from crossval.checks import compare, metrics
+    from crossval import lagrangian, models
 
     if mutation is not None and mutation not in MUTATIONS:
-        from .errors import ParameterError
+        from crossval.errors import ParameterError
 
         raise ParameterError(f"mutation: unknown mutation {mutation!r}; known: {', '.join(MUTATIONS)}")
     rows: list[dict] = []
@@ -569,7 +570,7 @@ class _Progress:
 
 
 def _validate_engines(engines) -> tuple:
-    from .errors import ParameterError
+    from crossval.errors import ParameterError
 
     engines = tuple(engines)
     bad = [e for e in engines if e not in ENGINES]
@@ -650,7 +651,7 @@ def run_sweep(n: int, *, seed: int = DEFAULT_SEED, engines=ENGINES, scheduler: s
         shrink_failures: shrink up to this many failing cases per engine (serially, in this
             process) and attach the pytest test of each to the summary.
     """
-    from .errors import ParameterError
+    from crossval.errors import ParameterError
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ParameterError(f"n: {n!r} must be an integer >= 1")
@@ -932,7 +933,7 @@ def pytest_case(case: Case, engine: str, *, mutation: str | None = None, name: s
         f"def test_{name}_{engine}():\n"
         f"    \"\"\"Shrunk from crossval sweep case seed {case.seed}"
         + (f" (planted bug {mutation})" if mutation else "") + ".\"\"\"\n"
-        f"    from crossval.sweep import Case, run_case\n\n"
+        f"    from crossval.studies.sweep import Case, run_case\n\n"
         f"    case = Case(\n        {fields})\n"
         f"    rows = run_case(case, ({engine!r},){mut})\n"
         f"    row = next(r for r in rows if r['engine'] == {engine!r})\n"

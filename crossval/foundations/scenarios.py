@@ -1,7 +1,7 @@
 """Named initial conditions and inputs: the paper's three examples (Sect. 4) and variants.
 
 All in paper coordinates ``q = [phi, theta, psi, x, y, a1, a2, a3, a4]`` and meant for the
-paper's normalized robot (:data:`crossval.params.PAPER`: M = 1, m = 0.25, R = 1, no damping,
+paper's normalized robot (:data:`crossval.foundations.params.PAPER`: M = 1, m = 0.25, R = 1, no damping,
 g = 9.81).
 
 The initial pose. The paper prints ``q = [0, 0, -2 pi, 2 pi, 0, 0, 0, 0, 0]`` for its free
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from crossval.errors import ParameterError
 
 PI = math.pi
 
@@ -193,7 +193,7 @@ def resolve(initial, t_end=None, tau=None):
     defaults to zero. ``tau`` may be a constant (4,) or a callable (t, q, qd) -> (4,) in paper
     coordinates (returned as is). ParameterError names the bad argument.
     """
-    from .validation import positive_time, vector
+    from crossval.foundations.validation import positive_time, vector
 
     if isinstance(initial, (str, Scenario)):
         sc = get_scenario(initial)

@@ -2,7 +2,7 @@
 
 For each preset and engine: total mass, centre of mass, inertia about the shell centre, joint
 axes and the four bob positions at seeded random pendulum angles, against the values that follow
-from :mod:`crossval.params` alone (:func:`crossval.engines.base.expected_facts`); the shell pose
+from :mod:`crossval.foundations.params` alone (:func:`crossval.engines.base.expected_facts`); the shell pose
 at seeded random paper coordinates against W_R_B = Rz(phi) Rx(theta) Rz(psi); the model lint; and
 a 1-s MuJoCo step with zero warning counters. Exact arithmetic: the bound is 1e-12.
 """
@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import models
-from .conventions import euler_zxz_to_matrix
-from .engines import ENGINE_NAMES, get_engine
-from .engines.base import expected_facts
-from .params import PRESETS, RobotParams
+from crossval import models
+from crossval.foundations.conventions import euler_zxz_to_matrix
+from crossval.engines import ENGINE_NAMES, get_engine
+from crossval.engines.base import expected_facts
+from crossval.foundations.params import PRESETS, RobotParams
 
 #: Largest allowed disagreement of a model fact with the parameters (exact arithmetic).
 PARITY_BOUND = 1e-12
@@ -94,7 +94,7 @@ def mujoco_step_warnings(params: RobotParams, seconds: float = 1.0) -> dict[str,
     """Step the MJCF at rest for ``seconds`` and return nonzero warning counters."""
     import mujoco
 
-    from .engines.mujoco_ import load_model, warning_counts
+    from crossval.engines.mujoco_ import load_model, warning_counts
 
     model = load_model(models.model_path("mjcf", params))
     data = mujoco.MjData(model)

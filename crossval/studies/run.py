@@ -1,6 +1,6 @@
 """`crossval run`: the whole validation, as data (no printing, no files; see cli.py, report/).
 
-Areas, each a list of :class:`crossval.compare.CheckResult`:
+Areas, each a list of :class:`crossval.checks.compare.CheckResult`:
 
 * ``models``: engine parity with the parameters, lint, freshness, MuJoCo warnings;
 * ``matrices``: M, V + G, G of each engine against the Lagrangian; the paper_literal variant's
@@ -30,14 +30,16 @@ from typing import Callable
 
 import numpy as np
 
-from . import __version__, compare, lagrangian, metrics, modelcheck, models, mutations
-from .compare import CheckResult
-from .conventions import euler_zxz_to_matrix
-from .engines import ENGINE_NAMES
-from .errors import ParameterError
-from .params import bob_positions, get_preset
-from .scenarios import SCENARIOS, get_scenario
-from .tolerances import TOLERANCES, tolerance
+from crossval import __version__, lagrangian, models
+from crossval.checks import compare, metrics, mutations
+from crossval.models import check as modelcheck
+from crossval.checks.compare import CheckResult
+from crossval.foundations.conventions import euler_zxz_to_matrix
+from crossval.engines import ENGINE_NAMES
+from crossval.errors import ParameterError
+from crossval.foundations.params import bob_positions, get_preset
+from crossval.foundations.scenarios import SCENARIOS, get_scenario
+from crossval.checks.tolerances import TOLERANCES, tolerance
 
 SCHEMA_VERSION = "1.0"
 #: Samples kept per trajectory in results.json (for the figures).
@@ -142,7 +144,7 @@ _WORKER_ENGINES: dict = {}
 
 def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool,
                   animate: bool) -> dict:
-    from .engines import get_engine
+    from crossval.engines import get_engine
 
     params = get_preset(preset)
     loaded = {}
@@ -219,7 +221,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
 
     # matrices
     t0 = time.perf_counter()
-    from .engines import get_engine
+    from crossval.engines import get_engine
 
     heatmaps = {}
     literal = {}
@@ -310,7 +312,7 @@ def load_sweep(out_dir) -> dict | None:
     import json
     from pathlib import Path
 
-    from .errors import DataFileError
+    from crossval.errors import DataFileError
 
     path = Path(out_dir) / "sweep_summary.json"
     if not path.exists():
@@ -328,7 +330,7 @@ def _table1(options: RunOptions, checks: list[CheckResult]):
     whatever the sample count; ``crossval table`` computes it alone)."""
     if options.quick:
         return None
-    from . import table1
+    from crossval.studies import table1
 
     result = table1.compute_table(get_preset(options.preset), seed=options.seed)
     for item in table1.engine_checks(result):
@@ -373,6 +375,6 @@ def summarize(checks: list[CheckResult]) -> dict:
 
 def findings(results: dict) -> list[dict]:
     """Where the paper is not reproduced or is wrong, each with its evidence (from results)."""
-    from . import findings as findings_module
+    from crossval.studies import findings as findings_module
 
     return findings_module.collect(results)

@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from .errors import SingularConfiguration
+from crossval.errors import SingularConfiguration
 
 #: Below this |sin(theta)| the z-x-z Euler maps are treated as singular (gimbal lock).
 GIMBAL_LOCK_SIN = 1e-6

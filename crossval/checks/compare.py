@@ -1,7 +1,7 @@
 """Cross-validation checks: engines against the hand-derived Lagrangian, no I/O.
 
 Each check returns :class:`CheckResult` objects naming the quantity, the engine and where, with
-the measured value and the bound from :mod:`crossval.tolerances`. Tests assert them; the report
+the measured value and the bound from :mod:`crossval.checks.tolerances`. Tests assert them; the report
 and the mutation score read the same results.
 """
 
@@ -12,12 +12,13 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import lagrangian, metrics, models
-from .engines import get_engine
-from .params import PAPER, RobotParams
-from .scenarios import get_scenario
-from .tolerances import tolerance
-from .trajectory import Trajectory
+from crossval import lagrangian, models
+from crossval.checks import metrics
+from crossval.engines import get_engine
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.foundations.scenarios import get_scenario
+from crossval.checks.tolerances import tolerance
+from crossval.foundations.trajectory import Trajectory
 
 DEFAULT_SEED = 20161
 #: Fraction of the bound above which a passing check is reported as "near".

@@ -9,12 +9,12 @@ Four centre-of-mass designs, all point masses with no static mass (paper Eq. 38-
   of the sphere of radius L (the surface, not the ball: the rod length is fixed), so it "can be
   moved out to the sphere's radius at any angle". Both angles are periodic.
 * ``four_sliders``: one mass per spoke, spokes along the tetrahedral directions u_i (the motor axes
-  of :func:`crossval.params.motor_axes`), mass i at ``s_i u_i`` with ``s_i`` in [0, R]; the CoM is
+  of :func:`crossval.foundations.params.motor_axes`), mass i at ``s_i u_i`` with ``s_i`` in [0, R]; the CoM is
   the average of the four points.
 * ``cable_mass``: one mass anywhere in the closed tetrahedron spanned by the four cable mounts
   ``R u_i`` on the shell (cables can only pull, so the mass stays inside the mounts' hull).
 * ``four_pendulums``: the robot itself, bob i at ``B_R_i (r_p cos a_i, r_p sin a_i, r_m)`` with
-  the geometry of :mod:`crossval.params` (four equal masses, CoM = average of the bobs).
+  the geometry of :mod:`crossval.foundations.params` (four equal masses, CoM = average of the bobs).
 
 Definitions (the paper gives none precisely; these are the readings computed here)
 ---------------------------------------------------------------------------------
@@ -81,9 +81,9 @@ import numpy as np
 import scipy
 from scipy.optimize import brentq, least_squares, minimize, minimize_scalar
 
-from .errors import CrossvalError, ParameterError
-from .params import PAPER, PROTOTYPE, RobotParams, motor_axes, motor_rotations
-from .tolerances import TOLERANCES, Tolerance  # noqa: F401 (Tolerance re-exported)
+from crossval.errors import CrossvalError, ParameterError
+from crossval.foundations.params import PAPER, PROTOTYPE, RobotParams, motor_axes, motor_rotations
+from crossval.checks.tolerances import TOLERANCES, Tolerance  # noqa: F401 (Tolerance re-exported)
 
 #: This module's entries of the project's one tolerance table (crossval/tolerances.py).
 TABLE1_TOLERANCES = [t for t in TOLERANCES.values() if t.quantity.startswith("table1_")]
@@ -626,8 +626,8 @@ def engine_crosscheck(params: RobotParams, alphas: np.ndarray, engines=("pinocch
     relative to R and 4 m R^2; the eccentricities (moving masses alone, and with the static
     inertia) are compared as they are.
     """
-    from .engines import get_engine
-    from .errors import EngineNotAvailable
+    from crossval.engines import get_engine
+    from crossval.errors import EngineNotAvailable
 
     design = FourPendulums(params)
     alphas = np.atleast_2d(np.asarray(alphas, dtype=float))

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from . import lagrangian
-from .params import PAPER
-from .scenarios import PAPER_POSE, SCENARIOS
+from crossval import lagrangian
+from crossval.foundations.params import PAPER
+from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS
 
 #: The paper's reported energy error of its MATLAB simulation (Sect. 4.2).
 PAPER_ENERGY_ERROR = 0.032
@@ -105,7 +105,7 @@ def _contact(results) -> dict:
 
 
 def _friction(results) -> dict:
-    from .models import CONTACT_FRICTION
+    from crossval.models import CONTACT_FRICTION
 
     rows = {name: out.get("friction_ratio_max") for name, out in results["scenarios"].items()}
     over_one = [k for k, v in rows.items() if v is not None and v > 1.0]
@@ -176,7 +176,7 @@ def _table1(results) -> dict | None:
     table = results.get("table1")
     if not table:
         return None
-    from .table1 import cells
+    from crossval.studies.table1 import cells
 
     bad = [c for c in cells(table) if c["verdict"] != "reproduced"]
     n = len(cells(table))
