@@ -17,7 +17,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _env import describe  # noqa: E402
 
-from crossval.checks import compare, metrics  # noqa: E402
+from crossval.checks import metrics  # noqa: E402
+from crossval.checks.pipeline import reference_trajectory  # noqa: E402
 from crossval.engines import get_engine  # noqa: E402
 
 DTS = (1e-3, 5e-4, 2e-4, 1e-4)
@@ -33,7 +34,7 @@ def main() -> None:
     mj, pb = get_engine("mujoco"), get_engine("pybullet")
     runs = [("mujoco", "RK4"), ("mujoco", "implicitfast"), ("mujoco", "Euler"), ("pybullet", "-")]
     for sc in args.scenarios:
-        ref = compare.reference_trajectory(sc)
+        ref = reference_trajectory(sc)
         print(f"\nscenario {sc} ({ref.t[-1]:g} s), contact-path error at the end vs the Lagrangian")
         print(f"{'engine':9s} {'integrator':13s} " + " ".join(f"{'dt=' + format(dt, 'g'):>18s}" for dt in dts) + "   order")
         for engine, integ in runs:

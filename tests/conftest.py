@@ -7,8 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from crossval.engines import ENGINE_NAMES, get_engine
+from crossval.engines import engine_names, get_engine
 from crossval.foundations.params import PRESETS
+from crossval.foundations.sampling import random_paper_q  # noqa: F401 (used by tests)
 
 #: Seed of every random draw in the tests; override with CROSSVAL_SEED=... to explore.
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
@@ -30,6 +31,10 @@ def engine_for(name: str, preset: str = "paper"):
     return _ENGINES[key]
 
 
+#: Every registered engine: a missing one fails its tests (never a silent skip).
+ENGINE_NAMES = engine_names()
+
+
 @pytest.fixture(params=ENGINE_NAMES)
 def engine_name(request) -> str:
     return request.param
@@ -38,14 +43,6 @@ def engine_name(request) -> str:
 @pytest.fixture(params=sorted(PRESETS))
 def preset(request) -> str:
     return request.param
-
-
-def random_paper_q(rng: np.random.Generator, theta_margin: float = 0.2) -> np.ndarray:
-    """A paper configuration with theta in [margin, pi - margin] (away from gimbal lock)."""
-    return np.concatenate([
-        rng.uniform(-np.pi, np.pi, 1), rng.uniform(theta_margin, np.pi - theta_margin, 1),
-        rng.uniform(-np.pi, np.pi, 1), rng.uniform(-2.0, 2.0, 2), rng.uniform(-np.pi, np.pi, 4),
-    ])
 
 
 @pytest.fixture(scope="session")

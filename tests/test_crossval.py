@@ -1,4 +1,4 @@
-"""Cross-validation: Pinocchio, MuJoCo and PyBullet against the hand-derived Lagrangian.
+"""Cross-validation: every engine against the hand-derived Lagrangian.
 
 Every check reads its bound from crossval/checks/tolerances.py; a failure reads like
 "contact_path mismatch (pybullet, single_reduced, 0-5 s): 1.2e-01 > 1e-01".
@@ -8,33 +8,40 @@ import functools
 
 import pytest
 
-from crossval.checks import compare, mutations
-from crossval.engines import ENGINE_NAMES
+from crossval.checks import mutations
+from crossval.checks.matrices import check_matrices
+from crossval.checks.pipeline import reference_trajectory, run_scenario
+from crossval.checks.trajectories import check_trajectory
 from crossval.foundations.params import PRESETS
 from crossval.foundations.scenarios import SCENARIOS
-from tests.conftest import SEED, engine_for
+from tests.conftest import ENGINE_NAMES, SEED, engine_for
 
+#: What each engine is checked on, written out by hand (not derived from the capabilities, so a
+#: capability that silently drops a check fails here).
 QUANTITIES = {
     "lagrangian": ("energy_drift", "constraint_residual"),
     "pinocchio": ("trajectory_state", "energy_drift", "lift_off_time"),
-    "mujoco": ("contact_path", "orientation", "slip", "penetration", "mujoco_warnings", "energy_drift",
-               "lift_off_time"),
+    "mujoco": ("contact_path", "orientation", "slip", "penetration", "engine_warnings",
+               "energy_drift", "lift_off_time"),
     "pybullet": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
+    "drake": ("contact_path", "orientation", "slip", "penetration", "energy_drift", "lift_off_time"),
 }
+#: Engines the scenario checks run (Drake's 5-s contact runs are the slowest part of the suite;
+#: they run once, in the main-job test and in tests/test_drake.py's short horizons).
+SCENARIO_ENGINES = ("pinocchio", "mujoco", "pybullet", "drake")
 
 
 @functools.lru_cache(maxsize=None)
 def scenario_results(scenario: str):
-    """All checks of one scenario on the three engines (run once per test session)."""
-    engines = {name: engine_for(name) for name in ENGINE_NAMES}
-    results, _ = compare.scenario_checks(scenario, engines)
-    return results
+    """All checks of one scenario on every engine (run once per test session)."""
+    engines = {name: engine_for(name) for name in SCENARIO_ENGINES}
+    return run_scenario(scenario, engines).results
 
 
 @pytest.mark.parametrize("engine_name_", ENGINE_NAMES)
 def test_matrices_against_lagrangian(engine_name_, preset):
     """M, V + G, G at 200 seeded configurations: <= 1e-12 relative."""
-    results = compare.check_matrices(engine_for(engine_name_, preset), PRESETS[preset], n=200, seed=SEED)
+    results = check_matrices(engine_for(engine_name_, preset), PRESETS[preset], n=200, seed=SEED)
     assert len(results) == 3
     for r in results:
         assert r.passed, r.message
@@ -44,10 +51,10 @@ def test_matrices_against_lagrangian(engine_name_, preset):
 def test_paper_literal_variant_disagrees(engine_name_):
     """The paper's Eq. 22-24 (rotational term on top of the point mass) is not what any engine
     computes: its M differs from every engine's by far more than round-off."""
-    (r,) = compare.check_matrices(engine_for(engine_name_), n=50, seed=SEED, variant="paper_literal")
+    (r,) = check_matrices(engine_for(engine_name_), n=50, seed=SEED, variant="paper_literal")
     assert r.expect_above and r.passed, r.message
     # and the corrected variant agrees, so the disagreement is the variant's, not the engine's
-    (m, *_) = compare.check_matrices(engine_for(engine_name_), n=50, seed=SEED)
+    (m, *_) = check_matrices(engine_for(engine_name_), n=50, seed=SEED)
     assert m.passed and m.value < 1e-6 * r.value
 
 
@@ -68,7 +75,7 @@ def test_paper_free_loses_contact_near_0_43_s():
     times = {r.engine: r.details["t"] for r in scenario_results("paper_free") if r.quantity == "lift_off_time"}
     ref = next(r.details["t_reference"] for r in scenario_results("paper_free") if r.quantity == "lift_off_time")
     assert 0.42 <= ref <= 0.44
-    assert set(times) == set(ENGINE_NAMES) and all(t is not None for t in times.values())
+    assert set(times) == set(SCENARIO_ENGINES) and all(t is not None for t in times.values())
 
 
 def test_contact_safe_scenarios_stay_on_the_ground():
@@ -90,18 +97,18 @@ def test_every_engine_applies_the_damping():
     reference, and are at least 100 times farther from the undamped one."""
     import dataclasses
 
-    from crossval.engines import get_engine
     from crossval.foundations.params import PAPER
 
     damped = PAPER.replace(b_motor=0.05, b_roll=0.3)
     sc = dataclasses.replace(SCENARIOS["single_reduced"], t_end=1.0)
-    ref = compare.reference_trajectory(sc, damped, n_samples=101)
-    undamped_ref = compare.reference_trajectory(sc, PAPER, n_samples=101)
+    ref = reference_trajectory(sc, damped, n_samples=101)
+    undamped_ref = reference_trajectory(sc, PAPER, n_samples=101)
     for name in ENGINE_NAMES:
-        tr = get_engine(name, damped).simulate(sc, n_samples=101)
-        results = compare.check_trajectory(tr, ref, damped)
+        eng = engine_for(name).with_params(damped)
+        tr = eng.simulate(sc, n_samples=101)
+        results = check_trajectory(tr, ref, eng.capabilities, damped)
         assert all(r.passed for r in results), [r.message for r in results if not r.passed]
         assert not any(r.quantity == "energy_drift" for r in results)  # W(t) has no damping losses
         main = results[0]
-        against_undamped = compare.check_trajectory(tr, undamped_ref, damped)[0]
+        against_undamped = check_trajectory(tr, undamped_ref, eng.capabilities, damped)[0]
         assert against_undamped.value > 100 * main.value, (name, main.message, against_undamped.message)

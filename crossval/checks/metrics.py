@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossval.foundations.conventions import euler_zxz_to_matrix, geodesic_angle
+from crossval.foundations.conventions import euler_zxz_to_matrix, geodesic_angle, wrap_angle
 from crossval.foundations.params import RobotParams
 from crossval.foundations.trajectory import Trajectory
 
@@ -22,6 +22,30 @@ def matrix_distance(A: np.ndarray, B: np.ndarray) -> dict[str, float]:
     ref = float(np.linalg.norm(B))
     return {"rel_fro": float(np.linalg.norm(diff)) / (ref if ref > 0 else 1.0),
             "max_abs": float(np.max(np.abs(diff)))}
+
+
+def relative_error(kind: str, value: np.ndarray, ref: np.ndarray, gravity_ref: np.ndarray,
+                   params: RobotParams) -> float:
+    """The one definition of the matrix-check errors (engines, oracle and sweep alike):
+
+    * ``mass_matrix``: |M - M_ref|_F / |M_ref|_F;
+    * ``bias`` (b = V + G): |b - b_ref| / (|b_ref| + |G_ref|);
+    * ``gravity``: |G - G_ref| / (|G_ref| + m g r_p) (the offset, one bob's largest gravity
+      moment, keeps the error meaningful where G is nearly 0).
+
+    ``gravity_ref`` is G_ref at the same configuration (used by ``bias``).
+    """
+    value, ref = np.asarray(value, dtype=float), np.asarray(ref, dtype=float)
+    if value.shape != ref.shape:
+        raise ValueError(f"{kind}: shape {value.shape}, expected {ref.shape}")
+    diff = float(np.linalg.norm(value - ref))
+    if kind == "mass_matrix":
+        return diff / float(np.linalg.norm(ref))
+    if kind == "bias":
+        return diff / (float(np.linalg.norm(ref)) + float(np.linalg.norm(gravity_ref)))
+    if kind == "gravity":
+        return diff / (float(np.linalg.norm(ref)) + params.m * params.g * params.r_p)
+    raise ValueError(f"relative_error: unknown kind {kind!r}")
 
 
 def energy_scale(params: RobotParams, traj: Trajectory) -> float:
@@ -60,7 +84,7 @@ def trajectory_distance(a: Trajectory, b: Trajectory, until: int | None = None) 
     orient = max(geodesic_angle(euler_zxz_to_matrix(*x[:3]), euler_zxz_to_matrix(*y[:3]))
                  for x, y in zip(qa, qb))
     dq = qa - qb
-    dq[:, :3] = (dq[:, :3] + np.pi) % (2 * np.pi) - np.pi
+    dq[:, :3] = wrap_angle(dq[:, :3])
     return {
         "path": path,
         "orientation": float(orient),
@@ -90,11 +114,14 @@ def penetration(traj: Trajectory, params: RobotParams, until: int | None = None)
 LIFT_OFF_HEIGHT = 1e-5
 
 
-def lift_off_time(traj: Trajectory, params: RobotParams) -> float | None:
-    """First time the robot leaves the ground: N < 0 for the exact (bilateral) models, the
-    centre rising above R (1 + LIFT_OFF_HEIGHT) for contact engines. None if it never does."""
-    if traj.source in ("lagrangian", "pinocchio"):
+def lift_off_time(traj: Trajectory, params: RobotParams, by: str = "normal_force") -> float | None:
+    """First time the robot leaves the ground, None if it never does. ``by`` (an engine's
+    ``capabilities.lift_off_by``): "normal_force", the first sample with N < 0 (exact, bilateral
+    models); "height", the centre rising above R (1 + LIFT_OFF_HEIGHT) (contact engines)."""
+    if by == "normal_force":
         return traj.lift_off_time
+    if by != "height":
+        raise ValueError(f"lift_off_time: by must be 'normal_force' or 'height', not {by!r}")
     idx = np.flatnonzero(traj.height > params.R * (1.0 + LIFT_OFF_HEIGHT))
     return float(traj.t[idx[0]]) if idx.size else None
 

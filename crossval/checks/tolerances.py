@@ -93,8 +93,9 @@ _ENTRIES = [
     Tolerance("lint_problems", "*", 0, "a count: any physically invalid inertia or missing inertial fails"),
     Tolerance("stale_model_files", "*", 0,
               "a count: a committed model file must be exactly what the generator writes"),
-    Tolerance("mujoco_warnings", "*", 0,
-              "a count: MuJoCo warning counters (data.warning) must stay 0, at rest and in every run"),
+    Tolerance("engine_warnings", "*", 0,
+              "a count: engine warning counters (MuJoCo's data.warning) must stay 0, at rest and "
+              "in every run"),
     Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail"),
     # Table 1 (crossval/table1.py)
 
@@ -191,6 +192,23 @@ _ENTRIES = [
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
     (t.quantity, t.engine, t.case): t for t in _ENTRIES}
+
+
+def register(rows, engine: str) -> None:
+    """Add the rows an engine adapter declares (a plugin's ``TOLERANCES``) to the one table.
+
+    Each row must name that engine and carry a reason; a row may not replace an existing one
+    (so a plugin cannot loosen a built-in bound)."""
+    from crossval.errors import ParameterError
+
+    for row in rows:
+        if not isinstance(row, Tolerance) or row.engine != engine or not row.reason.strip():
+            raise ParameterError(f"engine {engine!r}: tolerance row {row!r} must be a Tolerance "
+                                 f"for engine {engine!r} with a reason")
+        key = (row.quantity, row.engine, row.case)
+        if key in TOLERANCES and TOLERANCES[key] != row:
+            raise ParameterError(f"engine {engine!r}: tolerance row {key} already exists")
+        TOLERANCES[key] = row
 
 
 def tolerance(quantity: str, engine: str = "*", case: str = "*") -> Tolerance:

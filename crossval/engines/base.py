@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from crossval import models
-from crossval.errors import ModelError
+from crossval.errors import ModelError, ParameterError
 from crossval.foundations.params import RobotParams, bob_positions, motor_axes
 from crossval.foundations.validation import vector
 
@@ -69,18 +69,108 @@ def expected_facts(params: RobotParams, alpha: np.ndarray) -> ModelFacts:
 
 @dataclass(frozen=True)
 class Capabilities:
-    """What an engine adapter can do, so callers never have to guess."""
+    """What an engine adapter can do and how it is checked, so that callers never decide by an
+    engine's name.
+
+    Attributes:
+        mass_matrix, bias: M(q), V + G and G in paper coordinates are provided.
+        exact_rolling: rolling is an exact (bilateral) velocity constraint. Such a model is held
+            to every state (``trajectory_state``) up to the reference's lift-off, and its
+            lift-off is its first sample with N < 0.
+        contact: simulates a unilateral, compliant or impulsive ground contact. Such a model is
+            held to the contact path, orientation, slip, penetration and energy drift while the
+            reference's normal force exceeds 10 % of the weight and no-slip needs less friction
+            than ``friction``; its lift-off is the centre rising 1e-5 R above R.
+        friction: the contact's Coulomb coefficient (contact engines; None otherwise).
+        energy: the adapter provides ``energy(q, qd)`` (K + U, any zero of U).
+        constraint_matrix: the adapter provides ``constraint_matrix(q)`` (2, 9): its rolling
+            constraint A(q) qd = 0 in paper rates.
+        warning_counters: trajectories carry ``meta["warnings"]`` (counter name -> count), and
+            ``rest_warnings(seconds)`` steps the model at rest; any nonzero count fails.
+        color, linestyle: how figures draw the engine (matplotlib colour and line style).
+        notes: one-line descriptions for the report.
+    """
 
     mass_matrix: bool = True
     bias: bool = True
-    exact_rolling: bool = False  #: the rolling constraint is exact (not soft contact)
-    contact: bool = False  #: simulates a unilateral ground contact
+    exact_rolling: bool = False
+    contact: bool = False
+    friction: float | None = None
+    energy: bool = False
+    constraint_matrix: bool = False
+    warning_counters: bool = False
+    color: str = "#7f7f7f"
+    linestyle: str = "-"
     notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.exact_rolling == self.contact:
+            raise ValueError("Capabilities: exactly one of exact_rolling and contact must be True")
+        if self.contact and not (self.friction and self.friction > 0):
+            raise ValueError("Capabilities: a contact engine must state its friction coefficient")
+
+    @property
+    def kind(self) -> str:
+        """"exact" (bilateral rolling constraint) or "contact"."""
+        return "exact" if self.exact_rolling else "contact"
+
+    @property
+    def lift_off_by(self) -> str:
+        """How lift-off is detected: "normal_force" (exact) or "height" (contact)."""
+        return "normal_force" if self.exact_rolling else "height"
+
+    @property
+    def trajectory_quantities(self) -> tuple[str, ...]:
+        """The tolerance-table quantities a trajectory of this engine is checked on (energy
+        drift and lift-off time apply to every engine)."""
+        if self.exact_rolling:
+            return ("trajectory_state",)
+        return ("contact_path", "orientation", "slip", "penetration")
+
+
+@dataclass(frozen=True)
+class ModelFiles:
+    """The model files an adapter loads; each adapter reads the ones it needs.
+
+    Attributes:
+        floating_urdf: shell with a floating base (free-flyer / free joint engines).
+        paper_urdf: the robot hung from the world by the paper's nine coordinates.
+        mjcf: the MJCF (free joint, ground, motors, contact options).
+    """
+
+    floating_urdf: Path
+    paper_urdf: Path
+    mjcf: Path
+
+    @classmethod
+    def committed(cls, params: RobotParams) -> "ModelFiles":
+        """The committed files of a preset (``models/``)."""
+        return cls(floating_urdf=models.model_path("urdf", params, "floating"),
+                   paper_urdf=models.model_path("urdf", params, "paper_coords"),
+                   mjcf=models.model_path("mjcf", params))
+
+    @classmethod
+    def written(cls, params: RobotParams, directory: Path) -> "ModelFiles":
+        """Files for ``params`` written by the generator into ``directory`` (created)."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        files = cls(floating_urdf=directory / "floating.urdf",
+                    paper_urdf=directory / "paper_coords.urdf", mjcf=directory / "model.xml")
+        files.floating_urdf.write_text(models.urdf_text(params, "floating"))
+        files.paper_urdf.write_text(models.urdf_text(params, "paper_coords"))
+        files.mjcf.write_text(models.mjcf_text(params))
+        return files
 
 
 @runtime_checkable
 class Engine(Protocol):
-    """An engine adapter. Shapes: q, qd (9,), alpha (4,); M (9, 9); bias, gravity (9,)."""
+    """An engine adapter. Shapes: q, qd (9,), alpha (4,); M (9, 9); bias, gravity (9,).
+
+    Constructed as ``cls(params, files=None)`` (None = the committed model files of
+    ``params``). ``simulate(initial, t_end=None, *, tau=None, dt=None, n_samples=501,
+    **overrides)`` returns a :class:`~crossval.foundations.trajectory.Trajectory` whose
+    ``source`` is the engine's name and whose ``settings`` are the ones that ran.
+    """
 
     name: str
     params: RobotParams
@@ -94,7 +184,57 @@ class Engine(Protocol):
 
     def gravity(self, q: np.ndarray) -> np.ndarray: ...
 
+    def simulate(self, initial, t_end=None, *, tau=None, dt=None, n_samples: int = 501,
+                 **overrides): ...
+
+    def settings(self) -> dict: ...
+
     def versions(self) -> dict[str, str]: ...
+
+    def with_params(self, params: RobotParams) -> "Engine": ...
+
+    def close(self) -> None: ...
+
+
+class AdapterBase:
+    """Shared behaviour of the adapters (inherit it; override what differs).
+
+    ``TOLERANCES``: tolerance-table rows the engine brings (a plugin engine declares its
+    trajectory rows here; the built-in engines' rows live in :mod:`crossval.checks.tolerances`).
+    """
+
+    name: str = ""
+    capabilities: Capabilities
+    params: RobotParams
+    TOLERANCES: tuple = ()
+
+    def with_params(self, params: RobotParams):
+        """A copy that simulates with ``params`` (same loaded models). Only parameters that the
+        model files do not hold may differ (damping b_motor, b_roll); the original is unchanged."""
+        import copy
+        import dataclasses
+
+        keep = {"b_motor", "b_roll", "name"}
+        differ = [f.name for f in dataclasses.fields(params)
+                  if f.name not in keep and getattr(params, f.name) != getattr(self.params, f.name)]
+        if differ:
+            raise ParameterError(f"{self.name}.with_params: {', '.join(differ)} differ from the "
+                                 f"loaded model files; load the engine with new files instead")
+        clone = copy.copy(self)
+        clone.params = params
+        return clone
+
+    def settings(self) -> dict:
+        """The settings a simulation uses by default (read from the adapter, never retyped)."""
+        return {}
+
+    def rest_warnings(self, seconds: float = 1.0) -> dict[str, int]:
+        """Nonzero engine warning counters after ``seconds`` at rest (engines without counters:
+        none)."""
+        return {}
+
+    def close(self) -> None:
+        """Release engine resources (a no-op unless the engine holds any)."""
 
 
 def validated_model_file(path: Path) -> Path:

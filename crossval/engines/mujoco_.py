@@ -32,7 +32,15 @@ from crossval.foundations.conventions import (
 )
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval.engines.base import (
+    AdapterBase,
+    Capabilities,
+    ModelFacts,
+    ModelFiles,
+    as_vector,
+    engine_load_error,
+    validated_model_file,
+)
 
 try:
     import mujoco
@@ -73,16 +81,17 @@ def full_mass_matrix(model: "mujoco.MjModel", data: "mujoco.MjData") -> np.ndarr
     return M
 
 
-class MujocoEngine:
+class MujocoEngine(AdapterBase):
     """MuJoCo on the committed MJCF. Shapes: q, qd (9,) paper coordinates."""
 
     name = NAME
-    capabilities = Capabilities(mass_matrix=True, bias=True, exact_rolling=False, contact=True,
+    capabilities = Capabilities(contact=True, friction=models.CONTACT_FRICTION, energy=True,
+                                warning_counters=True, color="#d62728", linestyle="-.",
                                 notes=("soft contact, elliptic cone",))
 
-    def __init__(self, params: RobotParams = PAPER, *, mjcf=None):
+    def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        self.path = mjcf or models.model_path("mjcf", params)
+        self.path = (files or ModelFiles.committed(params)).mjcf
         self.model = load_model(self.path)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -171,6 +180,35 @@ class MujocoEngine:
 
     def versions(self) -> dict[str, str]:
         return {"mujoco": mujoco.__version__}
+
+    def settings(self) -> dict:
+        """The compiled model's options (what a simulation runs with by default)."""
+        m = self.model
+        integrators = {int(v): k[6:] for k, v in mujoco.mjtIntegrator.__members__.items()}
+        return {"dt": float(m.opt.timestep), "integrator": integrators[int(m.opt.integrator)],
+                "cone": "elliptic" if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
+                "impratio": float(m.opt.impratio), "tolerance": float(m.opt.tolerance),
+                "solver": {int(v): k[6:] for k, v in mujoco.mjtSolver.__members__.items()}[int(m.opt.solver)],
+                "solref": m.geom_solref[0].tolist(), "solimp": m.geom_solimp[0].tolist(),
+                "condim": int(m.geom_condim[0]), "friction": float(m.geom_friction[0][0]),
+                "dof_damping": float(np.max(m.dof_damping)), "dof_armature": float(np.max(m.dof_armature)),
+                "dof_frictionloss": float(np.max(m.dof_frictionloss))}
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """K + U from MuJoCo's own energy terms (mj_energyPos, mj_energyVel)."""
+        self.set_state(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_energyPos(self.model, self.data)
+        mujoco.mj_energyVel(self.model, self.data)
+        return float(self.data.energy[0] + self.data.energy[1])
+
+    def rest_warnings(self, seconds: float = 1.0) -> dict[str, int]:
+        """Step the model from qpos0 at rest for ``seconds``; nonzero warning counters."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_resetData(self.model, data)
+        for _ in range(int(round(seconds / self.model.opt.timestep))):
+            mujoco.mj_step(self.model, data)
+        return warning_counts(data)
 
     # -- contact simulation ---------------------------------------------------------------------
     def paper_state(self, *, where: str = "") -> tuple[np.ndarray, np.ndarray]:
@@ -286,14 +324,10 @@ class MujocoEngine:
                 raise CrossvalError(f"mujoco: state became non-finite at t = {d.time:.6g} s")
         wall = _time.perf_counter() - start
         warnings = warning_counts(d)
-        integrators = {int(v): k[6:] for k, v in mujoco.mjtIntegrator.__members__.items()}
         return Trajectory(
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
             constraint_residual=resid, normal_force=normal, height=height,
-            settings={"dt": float(m.opt.timestep), "integrator": integrators[int(m.opt.integrator)],
-                      "cone": "elliptic" if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
-                      "impratio": float(m.opt.impratio), "solref": m.geom_solref[0].tolist(),
-                      "solimp": m.geom_solimp[0].tolist(), "condim": int(m.geom_condim[0])},
+            settings=self.settings(),
             meta={**self.versions(), "wall_time_s": wall, "warnings": warnings,
                   "steps": steps * (N - 1)},
         )

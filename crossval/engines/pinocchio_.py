@@ -20,7 +20,15 @@ from crossval import models
 from crossval.foundations.conventions import paper_to_floating, wxyz_to_xyzw
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval.engines.base import (
+    AdapterBase,
+    Capabilities,
+    ModelFacts,
+    ModelFiles,
+    as_vector,
+    engine_load_error,
+    validated_model_file,
+)
 
 try:
     import pinocchio as pin
@@ -63,20 +71,22 @@ def _load(path, root=None):
         raise engine_load_error(path, NAME, exc) from None
 
 
-class PinocchioEngine:
+class PinocchioEngine(AdapterBase):
     """Pinocchio on the committed URDFs. Shapes: q, qd (9,) paper coordinates."""
 
     name = NAME
-    capabilities = Capabilities(mass_matrix=True, bias=True, exact_rolling=True, contact=False,
+    capabilities = Capabilities(exact_rolling=True, energy=True, constraint_matrix=True,
+                                color="#1f77b4", linestyle="--",
                                 notes=("rolling as a bilateral velocity constraint (KKT)",))
 
     #: The rolling contact is at centre + CONTACT_OFFSET * R e_z (the lowest point: -1).
     CONTACT_OFFSET = -1.0
 
-    def __init__(self, params: RobotParams = PAPER, *, paper_urdf=None, floating_urdf=None):
+    def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        self.paper_path = paper_urdf or models.model_path("urdf", params, "paper_coords")
-        self.floating_path = floating_urdf or models.model_path("urdf", params, "floating")
+        files = files or ModelFiles.committed(params)
+        self.paper_path = files.paper_urdf
+        self.floating_path = files.floating_urdf
         self.model = _load(self.paper_path)
         self.data = self.model.createData()
         self.fmodel = _load(self.floating_path, pin.JointModelFreeFlyer())
@@ -167,6 +177,25 @@ class PinocchioEngine:
     def versions(self) -> dict[str, str]:
         return {"pinocchio": pin.__version__}
 
+    def settings(self) -> dict:
+        return {"integrator": "RKMK4 (Lie group, classical RK4 tableau)", "dt": DEFAULT_DT,
+                "project": True, "constraint": "bilateral rolling, 3 rows, KKT"}
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """K + U: 1/2 qd^T M qd + Pinocchio's potential energy (U = sum m g z, world)."""
+        q, qd = as_vector(q, 9, "q"), as_vector(qd, 9, "qd")
+        U = pin.computePotentialEnergy(self.model, self.data, self._paper_q(q))
+        return float(0.5 * qd @ self.mass_matrix(q) @ qd + U)
+
+    def constraint_matrix(self, q: np.ndarray) -> np.ndarray:
+        """A(q) (2, 9): the two no-slip rows of the contact Jacobian in paper rates,
+        J_xy V with V (10, 9) the free-flyer velocity of each unit paper rate."""
+        q = as_vector(q, 9, "q")
+        qf, _ = self.floating_state(q, np.zeros(9))
+        V = np.array([self.floating_state(q, e)[1] for e in np.eye(9)]).T
+        J, _ = self._contact_jacobian(qf)
+        return J[:2] @ V
+
     # -- exact rolling: the nonholonomic reference ----------------------------------------------
     def rolling_accelerations(self, q: np.ndarray, v: np.ndarray, tau_gen: np.ndarray):
         """Free-flyer accelerations under the rolling constraint, by a KKT solve.
@@ -197,7 +226,7 @@ class PinocchioEngine:
         sol = np.linalg.solve(K, np.concatenate([tau_gen - b, -gamma]))
         return sol[:n], sol[n:], M, J
 
-    def simulate(self, initial, t_end=None, *, tau=None, dt: float = DEFAULT_DT, n_samples: int = 501,
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float | None = None, n_samples: int = 501,
                  project: bool = True):
         """Exact rolling without slipping (bilateral contact), 4th-order Lie-group integration.
 
@@ -227,7 +256,7 @@ class PinocchioEngine:
         from crossval.engines.base import sample_grid, tau_function
 
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
-        ts, steps, h = sample_grid(t_end, n_samples, dt)
+        ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         tau_fn, tau_const = tau_function(tau)
         model, params = self.fmodel, self.params
         pv = self._pend_idx_v
@@ -294,8 +323,7 @@ class PinocchioEngine:
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
             constraint_residual=resid, normal_force=normal, height=height,
             tangential_force=tangential,
-            settings={"integrator": "RKMK4 (Lie group, classical RK4 tableau)", "dt": h,
-                      "project": project, "constraint": "bilateral rolling, 3 rows, KKT"},
+            settings={**self.settings(), "dt": h, "project": project},
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
 

@@ -36,7 +36,15 @@ from crossval.foundations.conventions import (
 )
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.engines.base import Capabilities, ModelFacts, as_vector, engine_load_error, validated_model_file
+from crossval.engines.base import (
+    AdapterBase,
+    Capabilities,
+    ModelFacts,
+    ModelFiles,
+    as_vector,
+    engine_load_error,
+    validated_model_file,
+)
 
 try:
     import pybullet
@@ -46,6 +54,7 @@ except ImportError as exc:  # pragma: no cover
 NAME = "pybullet"
 MAX_JOINT_VELOCITY = 1e6
 DEFAULT_DT = 1e-4
+DEFAULT_SOLVER_ITERATIONS = 50
 LATERAL_FRICTION = models.CONTACT_FRICTION
 
 
@@ -88,17 +97,19 @@ def quat_xyzw_to_matrix(quat) -> np.ndarray:
     return quat_wxyz_to_matrix(xyzw_to_wxyz(quat))
 
 
-class PybulletEngine:
+class PybulletEngine(AdapterBase):
     """PyBullet on the committed URDFs. Shapes: q, qd (9,) paper coordinates."""
 
     name = NAME
-    capabilities = Capabilities(mass_matrix=True, bias=True, exact_rolling=False, contact=True,
+    capabilities = Capabilities(contact=True, friction=LATERAL_FRICTION, energy=True,
+                                color="#2ca02c", linestyle=":",
                                 notes=("impulse-based contact, first order in dt",))
 
-    def __init__(self, params: RobotParams = PAPER, *, paper_urdf=None, floating_urdf=None):
+    def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        self.paper_path = paper_urdf or models.model_path("urdf", params, "paper_coords")
-        self.floating_path = floating_urdf or models.model_path("urdf", params, "floating")
+        files = files or ModelFiles.committed(params)
+        self.paper_path = files.paper_urdf
+        self.floating_path = files.floating_urdf
         self.cid = connect()
         try:
             pybullet.setGravity(0.0, 0.0, -params.g, physicsClientId=self.cid)
@@ -239,7 +250,12 @@ class PybulletEngine:
         return (np.array(pos), quat_xyzw_to_matrix(orn), np.array(lin), np.array(ang),
                 np.array([j[0] for j in js]), np.array([j[1] for j in js]))
 
-    def energy(self) -> float:
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """K + U of the floating body at paper (q, qd) (see :meth:`current_energy`)."""
+        self.set_state(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+        return self.current_energy()
+
+    def current_energy(self) -> float:
         """K + U of the floating body: K = 1/2 nu^T M nu with nu = [B_omega, B_v, a_d] (PyBullet's
         mass-matrix order, base frame) and U = sum of m g z over the links."""
         cid, body = self.cid, self.floating_body
@@ -259,8 +275,8 @@ class PybulletEngine:
         pts = pybullet.getContactPoints(self.floating_body, self._plane, physicsClientId=self.cid)
         return float(sum(p[9] for p in pts))
 
-    def simulate(self, initial, t_end=None, *, tau=None, dt: float = DEFAULT_DT,
-                 n_samples: int = 501, solver_iterations: int = 50):
+    def simulate(self, initial, t_end=None, *, tau=None, dt: float | None = None,
+                 n_samples: int = 501, solver_iterations: int | None = None):
         """Impulse-based contact rolling on a ground plane; returns a Trajectory ("pybullet").
 
         Torques by TORQUE_CONTROL before every step; damping (params.b_motor, b_roll) as
@@ -275,7 +291,8 @@ class PybulletEngine:
         from crossval.engines.base import sample_grid, tau_function
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
-        ts, steps, h = sample_grid(t_end, n_samples, dt)
+        ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
+        solver_iterations = solver_iterations or DEFAULT_SOLVER_ITERATIONS
         cid, body = self.cid, self.floating_body
         self._ensure_ground()
         pybullet.setTimeStep(h, physicsClientId=cid)
@@ -299,7 +316,7 @@ class PybulletEngine:
             if k:
                 q[:3] = unwrap_to(q[:3], Q[k - 1, :3])
             Q[k], QD[k] = q, qd
-            energy[k] = self.energy()
+            energy[k] = self.current_energy()
             work[k] = float(tau_const @ (q[5:] - a0)) if tau_fn is None else W
             resid[k] = float(np.hypot(qd[3] - R * W_w[1], qd[4] + R * W_w[0]))
             height[k] = W_p[2]
@@ -334,9 +351,7 @@ class PybulletEngine:
         return Trajectory(
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
             constraint_residual=resid, normal_force=normal, height=height,
-            settings={"dt": h, "solver_iterations": solver_iterations,
-                      "lateral_friction": LATERAL_FRICTION, "rolling_friction": 0.0,
-                      "spinning_friction": 0.0, "restitution": 0.0},
+            settings={**self.settings(), "dt": h, "solver_iterations": solver_iterations},
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
 
@@ -344,3 +359,11 @@ class PybulletEngine:
         import importlib.metadata
 
         return {"pybullet": importlib.metadata.version("pybullet")}
+
+    def settings(self) -> dict:
+        return {"dt": DEFAULT_DT, "solver_iterations": DEFAULT_SOLVER_ITERATIONS,
+                "lateral_friction": LATERAL_FRICTION, "rolling_friction": 0.0,
+                "spinning_friction": 0.0, "restitution": 0.0, "linear_damping": 0.0,
+                "angular_damping": 0.0, "joint_motors": "disabled",
+                "max_joint_velocity": MAX_JOINT_VELOCITY, "URDF_USE_INERTIA_FROM_FILE": True,
+                "file_caching": False}

@@ -279,3 +279,9 @@ def unwrap_to(angle: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Shift each angle by a multiple of 2 pi to lie within pi of reference (elementwise)."""
     angle = np.asarray(angle, dtype=float)
     return angle + 2.0 * np.pi * np.round((np.asarray(reference) - angle) / (2.0 * np.pi))
+
+
+def wrap_angle(delta: np.ndarray) -> np.ndarray:
+    """An angle difference mapped to [-pi, pi): (delta + pi) mod 2 pi - pi (elementwise). The one
+    place where differences of Euler or pendulum angles are compared modulo 2 pi."""
+    return (np.asarray(delta, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi

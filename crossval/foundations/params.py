@@ -124,23 +124,24 @@ class RobotParams:
         return d
 
 
-def motor_rotations() -> np.ndarray:
-    """B_R_i for i = 1..4, shape (4, 3, 3): motor frame i to body frame (paper Eq. 4-5)."""
-    ce, se = math.cos(TETRAHEDRAL_ANGLE), math.sin(TETRAHEDRAL_ANGLE)
+def motor_rotations(tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
+    """B_R_i for i = 1..4, shape (4, 3, 3): motor frame i to body frame (paper Eq. 4-5); axes 2-4
+    at ``tetrahedral_angle`` from axis 1 (acos(-1/3) for the regular tetrahedron)."""
+    ce, se = math.cos(tetrahedral_angle), math.sin(tetrahedral_angle)
     R_eps = np.array([[ce, 0.0, se], [0.0, 1.0, 0.0], [-se, 0.0, ce]])
     c, s = math.cos(2.0 * math.pi / 3.0), math.sin(2.0 * math.pi / 3.0)
     R_120 = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return np.array([np.eye(3), R_eps, R_120 @ R_eps, R_120.T @ R_eps])
 
 
-def motor_axes() -> np.ndarray:
+def motor_axes(tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
     """Unit motor axes in the body frame, shape (4, 3): B_R_i @ e_z."""
-    return motor_rotations()[:, :, 2].copy()
+    return motor_rotations(tetrahedral_angle)[:, :, 2].copy()
 
 
-def motor_positions(params: "RobotParams") -> np.ndarray:
+def motor_positions(params: "RobotParams", tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
     """Motor positions in the body frame, shape (4, 3): B_R_i @ (0, 0, r_m)."""
-    return params.r_m * motor_axes()
+    return params.r_m * motor_axes(tetrahedral_angle)
 
 
 def bob_positions(params: "RobotParams", alpha: np.ndarray) -> np.ndarray:

@@ -1,10 +1,11 @@
-"""`crossval models check`: do the three engines load the same robot as the parameters say?
+"""`crossval models check`: do the engines load the same robot as the parameters say?
 
 For each preset and engine: total mass, centre of mass, inertia about the shell centre, joint
 axes and the four bob positions at seeded random pendulum angles, against the values that follow
 from :mod:`crossval.foundations.params` alone (:func:`crossval.engines.base.expected_facts`); the shell pose
 at seeded random paper coordinates against W_R_B = Rz(phi) Rx(theta) Rz(psi); the model lint; and
-a 1-s MuJoCo step with zero warning counters. Exact arithmetic: the bound is 1e-12.
+1 s at rest with zero warning counters in every engine that has them. Exact arithmetic: the
+bound is 1e-12.
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ import numpy as np
 
 from crossval import models
 from crossval.foundations.conventions import euler_zxz_to_matrix
-from crossval.engines import ENGINE_NAMES, get_engine
+from crossval.engines import available_engines, get_engine
 from crossval.engines.base import expected_facts
 from crossval.foundations.params import PRESETS, RobotParams
+from crossval.foundations.sampling import random_paper_q
 
 #: Largest allowed disagreement of a model fact with the parameters (exact arithmetic).
 PARITY_BOUND = 1e-12
@@ -42,7 +44,7 @@ class ModelCheckReport:
     parity: list[EngineParity]
     lint: dict[str, list[str]]
     stale: list[str]
-    mujoco_warnings: dict[str, dict[str, int]]
+    rest_warnings: dict[tuple[str, str], dict[str, int]]  #: (preset, engine) -> counters
     n_samples: int
     seed: int
     bound: float = PARITY_BOUND
@@ -53,16 +55,9 @@ class ModelCheckReport:
             all(p.max_error <= self.bound for p in self.parity)
             and not any(self.lint.values())
             and not self.stale
-            and not any(self.mujoco_warnings.values())
+            and not any(self.rest_warnings.values())
+            and bool(self.parity)
         )
-
-
-def random_paper_q(rng: np.random.Generator) -> np.ndarray:
-    """A paper configuration away from gimbal lock: theta in [0.2, pi - 0.2]."""
-    return np.concatenate([
-        rng.uniform(-math.pi, math.pi, 1), rng.uniform(0.2, math.pi - 0.2, 1),
-        rng.uniform(-math.pi, math.pi, 1), rng.uniform(-2.0, 2.0, 2), rng.uniform(-math.pi, math.pi, 4),
-    ])
 
 
 def engine_parity(engine, params: RobotParams, n_samples: int, seed: int) -> EngineParity:
@@ -90,38 +85,29 @@ def engine_parity(engine, params: RobotParams, n_samples: int, seed: int) -> Eng
     return result
 
 
-def mujoco_step_warnings(params: RobotParams, seconds: float = 1.0) -> dict[str, int]:
-    """Step the MJCF at rest for ``seconds`` and return nonzero warning counters."""
-    import mujoco
+def run(presets=None, n_samples: int = 50, seed: int = DEFAULT_SEED, engines=None) -> ModelCheckReport:
+    """Run every check on ``engines`` (None: every engine that loads); no printing."""
+    from crossval.errors import ParameterError
 
-    from crossval.engines.mujoco_ import load_model, warning_counts
-
-    model = load_model(models.model_path("mjcf", params))
-    data = mujoco.MjData(model)
-    mujoco.mj_resetData(model, data)
-    for _ in range(int(round(seconds / model.opt.timestep))):
-        mujoco.mj_step(model, data)
-    return warning_counts(data)
-
-
-def run(presets=None, n_samples: int = 50, seed: int = DEFAULT_SEED, engines=ENGINE_NAMES) -> ModelCheckReport:
-    """Run every check; no printing."""
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
+        raise ParameterError(f"-n: {n_samples!r} must be an integer >= 1")
     presets = list(PRESETS.values()) if presets is None else presets
+    if engines is None:
+        engines = [n for n, why in available_engines().items() if why is None]
     stale = [str(p) for p in models.build(check=True)]
     lint = {str(p): models.lint(p) for p in models.generate_all()}
     parity = []
-    warnings: dict[str, dict[str, int]] = {}
+    warnings: dict[tuple[str, str], dict[str, int]] = {}
     for params in presets:
         for name in engines:
             engine = get_engine(name, params)
             try:
                 parity.append(engine_parity(engine, params, n_samples, seed))
+                if engine.capabilities.warning_counters:
+                    warnings[(params.name, name)] = engine.rest_warnings(1.0)
             finally:
-                if hasattr(engine, "close"):
-                    engine.close()
-        if "mujoco" in engines:
-            warnings[params.name] = mujoco_step_warnings(params)
-    return ModelCheckReport(parity=parity, lint=lint, stale=stale, mujoco_warnings=warnings,
+                engine.close()
+    return ModelCheckReport(parity=parity, lint=lint, stale=stale, rest_warnings=warnings,
                             n_samples=n_samples, seed=seed)
 
 
@@ -147,7 +133,7 @@ def format_report(report: ModelCheckReport) -> str:
         lines.extend(f"  {x}" for x in probs)
     lines.append("fresh: " + ("all committed model files match the generator" if not report.stale
                               else "STALE: " + ", ".join(report.stale)))
-    for preset, w in report.mujoco_warnings.items():
-        lines.append(f"mujoco 1-s step ({preset}): " + ("no warnings" if not w else f"WARNINGS {w}"))
+    for (preset, name), w in report.rest_warnings.items():
+        lines.append(f"{name} 1 s at rest ({preset}): " + ("no warnings" if not w else f"WARNINGS {w}"))
     lines.append("\nresult: " + ("PASS" if report.ok else "FAIL"))
     return "\n".join(lines)

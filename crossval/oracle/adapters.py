@@ -45,9 +45,8 @@ class EngineImplementation:
     """An engine adapter (crossval.engines) behind the oracle protocol.
 
     M, bias and gravity come from the adapter; ``simulate`` runs the adapter's own simulator
-    on linspace(0, t[-1], len(t)) (the oracle's grids are uniform). Energy: 1/2 qd^T M qd plus
-    the engine's potential energy where the adapter exposes it (Pinocchio, MuJoCo). Constraint:
-    Pinocchio's contact Jacobian mapped to paper rates.
+    on linspace(0, t[-1], len(t)) (the oracle's grids are uniform). ``energy`` and
+    ``constraint_matrix`` are offered where the adapter's capabilities say it has them.
     """
 
     def __init__(self, engine_name: str, params=PAPER):
@@ -56,11 +55,11 @@ class EngineImplementation:
         self.engine = get_engine(engine_name, params)
         self.name = engine_name
         self.params = params
-        if engine_name == "pinocchio":
-            self.energy = self._energy_pinocchio
-            self.constraint_matrix = self._constraint_pinocchio
-        elif engine_name == "mujoco":
-            self.energy = self._energy_mujoco
+        caps = self.engine.capabilities
+        if caps.energy:
+            self.energy = self.engine.energy
+        if caps.constraint_matrix:
+            self.constraint_matrix = self.engine.constraint_matrix
 
     def mass_matrix(self, q):
         return self.engine.mass_matrix(q)
@@ -78,31 +77,10 @@ class EngineImplementation:
         tr = self.engine.simulate(scenario, t_end=float(t[-1]), n_samples=len(t))
         return np.hstack([tr.q, tr.qd])
 
-    def _energy_pinocchio(self, q, qd):
-        import pinocchio as pin
 
-        e = self.engine
-        qp = e._paper_q(np.asarray(q, dtype=float))
-        U = pin.computePotentialEnergy(e.model, e.data, qp)
-        return 0.5 * qd @ e.mass_matrix(q) @ qd + U
-
-    def _constraint_pinocchio(self, q):
-        e = self.engine
-        qf, _ = e.floating_state(q, np.zeros(9))
-        cols = [e.floating_state(q, np.eye(9)[k])[1] for k in range(9)]
-        V = np.array(cols).T  # (10, 9): free-flyer velocity of each paper rate
-        _, _, _, J = e.rolling_accelerations(qf, np.zeros(e.fmodel.nv), np.zeros(e.fmodel.nv))
-        return J[:2] @ V
-
-    def _energy_mujoco(self, q, qd):
-        import mujoco
-
-        e = self.engine
-        e.set_state(np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-        mujoco.mj_forward(e.model, e.data)
-        mujoco.mj_energyPos(e.model, e.data)
-        mujoco.mj_energyVel(e.model, e.data)
-        return float(e.data.energy[0] + e.data.energy[1])
+def engine(name: str) -> EngineImplementation:
+    """Any registered engine (a plugin's too) behind the oracle protocol."""
+    return EngineImplementation(name)
 
 
 def lagrangian():
@@ -115,6 +93,11 @@ def pinocchio():
 
 def mujoco():
     return EngineImplementation("mujoco")
+
+
+def drake():
+    """Drake: exact M, bias, G; its compliant contact is graded by the trajectory checks."""
+    return EngineImplementation("drake")
 
 
 def pybullet():

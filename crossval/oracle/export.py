@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import scipy
 
+from crossval.checks.metrics import relative_error
+from crossval.foundations.conventions import wrap_angle
 from crossval import lagrangian
 from crossval.errors import CrossvalError
 from crossval.foundations.params import PAPER
@@ -44,19 +46,30 @@ def _f(x) -> str:
     return "0" if x == 0 else repr(x)
 
 
+def exact_engine():
+    """The first registered engine with exact rolling whose adapter loads (the export's
+    independent verifier), or None."""
+    from crossval.engines import available_engines, capabilities, get_engine
+
+    for name, why in available_engines().items():
+        if why is None and capabilities(name).exact_rolling:
+            return get_engine(name, PAPER)
+    return None
+
+
 def _verify_matrices(pin, configs) -> None:
     for c in configs:
-        M, G = lagrangian.mass_matrix(c.q), lagrangian.gravity(c.q)
-        b = ref.bias(c.q, c.qd)
-        errs = {"mass_matrix": np.linalg.norm(pin.mass_matrix(c.q) - M) / np.linalg.norm(M),
-                "bias": np.linalg.norm(pin.bias(c.q, c.qd) - b) / (np.linalg.norm(b)
-                                                                   + np.linalg.norm(G)),
-                "gravity": np.linalg.norm(pin.gravity(c.q) - G) / np.linalg.norm(G)}
-        for k, e in errs.items():
-            if not e <= table_bound(k, "pinocchio"):
-                raise CrossvalError(f"oracle export: Pinocchio and the Lagrangian disagree on {k} "
+        G = lagrangian.gravity(c.q)
+        refs = {"mass_matrix": lagrangian.mass_matrix(c.q), "bias": ref.bias(c.q, c.qd),
+                "gravity": G}
+        got = {"mass_matrix": pin.mass_matrix(c.q), "bias": pin.bias(c.q, c.qd),
+               "gravity": pin.gravity(c.q)}
+        for k in refs:
+            e = relative_error(k, got[k], refs[k], G, PAPER)
+            if not e <= table_bound(k, pin.name):
+                raise CrossvalError(f"oracle export: {pin.name} and the Lagrangian disagree on {k} "
                                     f"at configuration {c.name!r}: {e:.3e} > "
-                                    f"{table_bound(k, 'pinocchio'):.0e}; nothing written")
+                                    f"{table_bound(k, pin.name):.0e}; nothing written")
 
 
 def _scenario_data(name, t_end, pin):
@@ -67,11 +80,11 @@ def _scenario_data(name, t_end, pin):
     if pin is not None:
         pt = pin.simulate(name, t_end=float(tr.t[-1]), n_samples=len(tr.t))
         d = pt.q[:n] - tr.q[:n]
-        d[:, list(ref.ANGLE_INDEX)] = (d[:, list(ref.ANGLE_INDEX)] + np.pi) % (2 * np.pi) - np.pi
+        d[:, list(ref.ANGLE_INDEX)] = wrap_angle(d[:, list(ref.ANGLE_INDEX)])
         state_err = float(np.max(np.abs(d)))
-        lim = table_bound("trajectory_state", "pinocchio")
+        lim = table_bound("trajectory_state", pin.name)
         if not state_err <= lim:
-            raise CrossvalError(f"oracle export: Pinocchio and the Lagrangian disagree on "
+            raise CrossvalError(f"oracle export: {pin.name} and the Lagrangian disagree on "
                                 f"scenario {name!r}: state error {state_err:.3e} > {lim:.0e}; "
                                 "nothing written")
     rows = reference_rows(tr, n)
@@ -127,11 +140,10 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     """(oracle.json document, {csv name: text}). ``quick``: 10 configurations, horizons capped
     at 0.5 s, no Table 1 (unless table1=True)."""
     table1 = (not quick) if table1 is None else table1
-    pin = None
-    if verify:
-        from crossval.engines import get_engine
-
-        pin = get_engine("pinocchio", PAPER)
+    pin = exact_engine() if verify else None
+    if verify and pin is None:
+        raise CrossvalError("oracle export: no exact-rolling engine loads to verify the data "
+                            "(use verify=False to export unverified)")
     configs = ref.configurations(quick)
     if pin is not None:
         _verify_matrices(pin, configs)
@@ -141,13 +153,13 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     tols = {n: {"name": n, "bound": tolerance(n).bound, "reason": tolerance(n).reason}
             for n in tol_names}
     for n in ("trajectory_state", "table1_support_closed_form", "table1_isotropic"):
-        t = table_tolerance(n, "pinocchio")
+        t = table_tolerance(n, pin.name if pin is not None else "*")
         tols[n] = {"name": n, "bound": t.bound, "reason": t.reason}
     doc = {
         "format": "crossval-oracle",
         "data_version": DATA_VERSION,
         "generator": {"source": f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), "
-                                "verified against Pinocchio" if verify else
+                                f"verified against {pin.name}" if verify else
                                 f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), unverified",
                       "quick": quick, "numpy": np.__version__, "scipy": scipy.__version__},
         "coordinates": list(ref.COORDINATES),

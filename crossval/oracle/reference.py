@@ -10,14 +10,14 @@ Configurations (fixed, documented; :data:`CONFIGURATIONS`), each a named (q, qd)
 * ``pendulums_equal``: all a_i = 2 pi / 3 (again symmetric under the tetrahedral rotations);
 * ``near_singular_low`` / ``near_singular_high``: theta = 0.05 and pi - 0.05 (cond(M) ~ 2e3,
   close to the gimbal lock of the z-x-z angles);
-* ``random_00`` .. ``random_11``: :func:`crossval.checks.compare.random_configurations` (12, seed 20161).
+* ``random_00`` .. ``random_11``: :func:`crossval.foundations.sampling.random_configurations` (12, seed 20161).
 
 Velocities qd of the named ones (except the two paper poses) are seeded normal draws
 (``numpy.random.default_rng(20162)``). ``quick`` uses the six named ones and four random ones.
 
 Trajectories are sampled on t_k = k / 100 s (every 0.01 s). The *check horizon* of a scenario is
 the samples before the first one where the reference's normal force falls below
-0.1 (M + 4 m) g (``crossval.checks.compare.MIN_NORMAL_FRACTION``): contact-safe scenarios over their
+0.1 (M + 4 m) g (``crossval.checks.trajectories.MIN_NORMAL_FRACTION``): contact-safe scenarios over their
 whole horizon, the paper's free and single-torque runs until just before lift-off (compliant
 contacts separate slightly early). The export holds every sample before lift-off (N >= 0).
 """
@@ -31,7 +31,9 @@ from functools import lru_cache
 import numpy as np
 
 from crossval import lagrangian
-from crossval.checks.compare import DEFAULT_SEED, MIN_NORMAL_FRACTION, random_configurations
+from crossval.checks.matrices import DEFAULT_SEED
+from crossval.checks.trajectories import MIN_NORMAL_FRACTION
+from crossval.foundations.sampling import random_configurations
 from crossval.foundations.conventions import (euler_rates_to_body_omega_matrix, euler_rates_to_world_omega_matrix,
                            paper_velocity_jacobian)
 from crossval.foundations.params import PAPER, RobotParams, bob_positions, motor_axes
@@ -77,7 +79,7 @@ def _configurations() -> tuple[Configuration, ...]:
     ]
     for k, (q, qd) in enumerate(random_configurations(12, DEFAULT_SEED)):
         out.append(Configuration(f"random_{k:02d}", q, qd,
-                                 f"crossval.checks.compare.random_configurations(12, {DEFAULT_SEED})[{k}]"))
+                                 f"crossval.foundations.sampling.random_configurations(12, {DEFAULT_SEED})[{k}]"))
     for c in out:
         c.q.setflags(write=False)
         c.qd.setflags(write=False)

@@ -56,17 +56,18 @@ def _check_rows(results: dict) -> list[dict]:
 
 def context(results: dict) -> dict:
     """Everything the templates show, computed from the results."""
+    engines = results["engines"]
     scen = []
     for name, out in results["scenarios"].items():
         series = out["series"]
         checks = [r for r in _check_rows(results) if r["where"].startswith(name + ",") or r["where"] == name]
         scen.append({
             "name": name, "t_end": _fmt(out["t_end"]), "wall_time": _fmt(out["wall_time_s"]),
-            "path_svg": Markup(figures.path_figure(series)),
-            "states_svg": Markup(figures.states_figure(series)),
-            "energy_svg": Markup(figures.energy_figure(series)),
-            "error_svg": Markup(figures.error_figure(series)),
-            "contact_svg": Markup(figures.contact_figure(series)),
+            "path_svg": Markup(figures.path_figure(series, engines)),
+            "states_svg": Markup(figures.states_figure(series, engines)),
+            "energy_svg": Markup(figures.energy_figure(series, engines)),
+            "error_svg": Markup(figures.error_figure(series, engines)),
+            "contact_svg": Markup(figures.contact_figure(series, engines)),
             "lift_off": {k: _fmt(v.get("lift_off_time")) for k, v in series.items()},
             "friction_ratio_max": _fmt(out.get("friction_ratio_max")),
             "checks": checks,
@@ -82,6 +83,9 @@ def context(results: dict) -> dict:
         "ok": summary["ok"],
         "summary_areas": [{"area": a, **v} for a, v in summary["areas"].items()],
         "summary_total": summary["total"],
+        "engines": [{"name": k, "kind": v.get("kind", "-"), "ran": v["ran"], "reason": v["reason"],
+                     "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
+        "engines_missing": summary.get("engines_missing", {}),
         "checks": _check_rows(results),
         "params": [{"name": k, "value": _fmt(v)} for k, v in results["params"].items()],
         "model_hashes": results["model_hashes"],
@@ -102,7 +106,8 @@ def context(results: dict) -> dict:
         "findings": [{"title": f["title"], "verdict": f["verdict"], "evidence": f["evidence"], "id": f["id"]}
                      for f in results["findings"]],
         "mutations": [{"name": m["name"], "description": m["description"],
-                       "caught": "caught" if m["caught"] else "MISSED",
+                       "caught": "caught" if m["caught"] else ("NOT RUN: " + m["skipped"]
+                                                               if m.get("skipped") else "MISSED"),
                        "first": (m["failing"] or ["-"])[0], "n_failing": len(m["failing"]),
                        "checks_run": m["checks_run"]} for m in results["mutations"]],
         "animation_json": _json_script(next((o["animation"] for o in results["scenarios"].values()

@@ -7,8 +7,19 @@ import re
 
 import numpy as np
 
-COLORS = {"lagrangian": "#222222", "pinocchio": "#1f77b4", "mujoco": "#d62728", "pybullet": "#2ca02c"}
-STYLES = {"lagrangian": "-", "pinocchio": "--", "mujoco": "-.", "pybullet": ":"}
+#: Colour and line style of an engine the results do not describe.
+DEFAULT_STYLE = ("#7f7f7f", "-")
+
+
+def _style(engines: dict, name: str) -> tuple[str, str]:
+    """(colour, line style) from the engine's declared capabilities (results["engines"])."""
+    e = engines.get(name, {})
+    return e.get("color", DEFAULT_STYLE[0]), e.get("linestyle", DEFAULT_STYLE[1])
+
+
+def _of_kind(series: dict, engines: dict, *kinds: str) -> dict:
+    """The series of the engines whose kind ("reference", "exact", "contact") is in kinds."""
+    return {k: v for k, v in series.items() if engines.get(k, {}).get("kind") in kinds}
 
 
 def _plt():
@@ -31,26 +42,28 @@ def _svg(fig) -> str:
     return re.sub(r"<!--.*?-->", "", text, flags=re.S)
 
 
-def _lines(ax, series: dict, key, ylabel, transform=lambda a: a, log=False, label=True):
+def _lines(ax, series: dict, engines: dict, key, ylabel, transform=lambda a: a, log=False,
+           label=True):
     for name, s in series.items():
         y = np.array([np.nan if v is None else v for v in s[key]], dtype=float) if not callable(key) else key(s)
         y = transform(y)
         if log:
             y = np.where(y > 0, y, np.nan)
-        ax.plot(s["t"], y, STYLES.get(name, "-"), color=COLORS.get(name), lw=1.2,
-                label=name if label else None)
+        color, ls = _style(engines, name)
+        ax.plot(s["t"], y, ls, color=color, lw=1.2, label=name if label else None)
     ax.set_ylabel(ylabel)
     if log:
         ax.set_yscale("log")
 
 
-def path_figure(series: dict) -> str:
+def path_figure(series: dict, engines: dict) -> str:
     """Path of the contact point in the plane (as the paper's Fig. 4a-6a)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(3.6, 3.2))
     for name, s in series.items():
         q = np.array(s["q"])
-        ax.plot(q[:, 3], q[:, 4], STYLES.get(name, "-"), color=COLORS.get(name), lw=1.2, label=name)
+        color, ls = _style(engines, name)
+        ax.plot(q[:, 3], q[:, 4], ls, color=color, lw=1.2, label=name)
     ax.set_xlabel("x (R)")
     ax.set_ylabel("y (R)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -59,7 +72,7 @@ def path_figure(series: dict) -> str:
     return _svg(fig)
 
 
-def states_figure(series: dict) -> str:
+def states_figure(series: dict, engines: dict) -> str:
     """States vs time (as Fig. 4b-6b): position, Euler angles and pendulum angles."""
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(5.2, 5.0), sharex=True)
@@ -68,51 +81,52 @@ def states_figure(series: dict) -> str:
         for name, s in series.items():
             q = np.array(s["q"])
             for k, i in enumerate(idx):
-                ax.plot(s["t"], q[:, i], STYLES.get(name, "-"), color=COLORS.get(name), lw=1.0,
-                        label=name if k == 0 else None)
+                color, ls = _style(engines, name)
+                ax.plot(s["t"], q[:, i], ls, color=color, lw=1.0, label=name if k == 0 else None)
         ax.set_ylabel(label)
     axes[0].legend(fontsize=7, ncol=4)
     axes[-1].set_xlabel("t (s)")
     return _svg(fig)
 
 
-def energy_figure(series: dict) -> str:
+def energy_figure(series: dict, engines: dict) -> str:
     """E(t) - E(0) and applied work W(t) (as Fig. 5c); their difference is the drift."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(5.2, 3.6), sharex=True)
-    _lines(axes[0], series, "energy_minus_e0", "E - E0")
+    _lines(axes[0], series, engines, "energy_minus_e0", "E - E0")
     for name, s in series.items():
         axes[0].plot(s["t"], s["work"], color="#999999", lw=0.8)
     axes[0].legend(fontsize=7, ncol=4)
-    _lines(axes[1], series, lambda s: np.abs(np.array(s["energy_minus_e0"]) - np.array(s["work"])),
+    _lines(axes[1], series, engines, lambda s: np.abs(np.array(s["energy_minus_e0"]) - np.array(s["work"])),
            "|E - E0 - W|", log=True, label=False)
     axes[1].set_xlabel("t (s)")
     return _svg(fig)
 
 
-def error_figure(series: dict) -> str:
+def error_figure(series: dict, engines: dict) -> str:
     """Contact-path error against the Lagrangian, per engine, log scale."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.2, 2.4))
-    _lines(ax, {k: v for k, v in series.items() if k != "lagrangian"}, "path_error",
+    _lines(ax, _of_kind(series, engines, "exact", "contact"), engines, "path_error",
            "|xy - xy_ref| (R)", log=True)
     ax.legend(fontsize=7)
     ax.set_xlabel("t (s)")
     return _svg(fig)
 
 
-def contact_figure(series: dict) -> str:
+def contact_figure(series: dict, engines: dict) -> str:
     """Normal force and slip speed, lift-off times marked."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(5.2, 3.6), sharex=True)
-    _lines(axes[0], series, "normal_force", "normal force")
+    _lines(axes[0], series, engines, "normal_force", "normal force")
     axes[0].axhline(0.0, color="k", lw=0.6)
-    _lines(axes[1], {k: v for k, v in series.items() if k not in ("lagrangian", "pinocchio")}, "slip",
+    _lines(axes[1], _of_kind(series, engines, "contact"), engines, "slip",
            "slip speed", log=True, label=False)
     for name, s in series.items():
         if s.get("lift_off_time") is not None:
             for ax in axes:
-                ax.axvline(s["lift_off_time"], color=COLORS.get(name), lw=0.8, ls=STYLES.get(name, "-"))
+                color, ls = _style(engines, name)
+                ax.axvline(s["lift_off_time"], color=color, lw=0.8, ls=ls)
     axes[0].legend(fontsize=7, ncol=4)
     axes[1].set_xlabel("t (s)")
     return _svg(fig)

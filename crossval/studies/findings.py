@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from crossval import lagrangian
+from crossval.checks.trajectories import REFERENCE
 from crossval.foundations.params import PAPER
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS
 
@@ -126,7 +127,7 @@ def _friction(results) -> dict:
 
 
 def _energy(results) -> dict:
-    drift = {c["where"]: c["value"] for c in _checks(results, quantity="energy_drift", engine="lagrangian")}
+    drift = {c["where"]: c["value"] for c in _checks(results, quantity="energy_drift", engine=REFERENCE)}
     worst = max(drift.values()) if drift else float("nan")
     return {
         "id": "energy_error",
@@ -144,7 +145,7 @@ def _energy(results) -> dict:
 def _qualitative(results) -> dict:
     out = {}
     for name in ("paper_single", "paper_double", "paper_free"):
-        s = results["scenarios"].get(name, {}).get("series", {}).get("lagrangian")
+        s = results["scenarios"].get(name, {}).get("series", {}).get(REFERENCE)
         if not s:
             continue
         q = np.array(s["q"])

@@ -1,6 +1,6 @@
 """`crossval run`: the whole validation, as data (no printing, no files; see cli.py, report/).
 
-Areas, each a list of :class:`crossval.checks.compare.CheckResult`:
+Areas, each a list of :class:`crossval.checks.results.CheckResult`:
 
 * ``models``: engine parity with the parameters, lint, freshness, MuJoCo warnings;
 * ``matrices``: M, V + G, G of each engine against the Lagrangian; the paper_literal variant's
@@ -31,15 +31,18 @@ from typing import Callable
 import numpy as np
 
 from crossval import __version__, lagrangian, models
-from crossval.checks import compare, metrics, mutations
-from crossval.models import check as modelcheck
-from crossval.checks.compare import CheckResult
+from crossval.checks import metrics, mutations
+from crossval.checks.matrices import DEFAULT_SEED, check_matrices
+from crossval.checks.pipeline import run_scenario
+from crossval.checks.results import CheckResult, make_result, summarize
+from crossval.checks.tolerances import TOLERANCES
+from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
+from crossval.engines import available_engines, engine_class, engine_names, get_engine
+from crossval.errors import EngineNotAvailable, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
-from crossval.engines import ENGINE_NAMES
-from crossval.errors import ParameterError
 from crossval.foundations.params import bob_positions, get_preset
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
-from crossval.checks.tolerances import TOLERANCES, tolerance
+from crossval.models import check as modelcheck
 
 SCHEMA_VERSION = "1.0"
 #: Samples kept per trajectory in results.json (for the figures).
@@ -48,27 +51,34 @@ PLOT_SAMPLES = 201
 
 @dataclass
 class RunOptions:
-    """What to run. ``quick`` caps scenario horizons at 1 s and uses 20 configurations."""
+    """What to run. ``quick`` caps scenario horizons at 1 s and uses 20 configurations.
 
-    engines: tuple[str, ...] = ENGINE_NAMES
+    ``engines`` None: every registered engine whose package loads (a missing one is named in
+    the results with its reason and never counted as a pass); a tuple: exactly those, each of
+    which must load.
+    """
+
+    engines: tuple[str, ...] | None = None
     scenarios: tuple[str, ...] = tuple(SCENARIOS)
     preset: str = "paper"
     jobs: int = 1
     quick: bool = False
-    seed: int = compare.DEFAULT_SEED
+    seed: int = DEFAULT_SEED
     n_configs: int = 200
     mutations: bool = True
     animation_scenario: str = "double_half"
 
     def validate(self) -> None:
         get_preset(self.preset)
-        for e in self.engines:
-            if e not in ENGINE_NAMES:
-                raise ParameterError(f"--engines: unknown engine {e!r}; known: {', '.join(ENGINE_NAMES)}")
+        if self.engines is not None:
+            known = engine_names()
+            for e in self.engines:
+                if e not in known:
+                    raise ParameterError(f"--engines: unknown engine {e!r}; known: {', '.join(known)}")
+            if not self.engines:
+                raise ParameterError("--engines: at least one engine is needed")
         for s in self.scenarios:
             get_scenario(s)
-        if not self.engines:
-            raise ParameterError("--engines: at least one engine is needed")
         if not self.scenarios:
             raise ParameterError("--scenarios: at least one scenario is needed")
         if not isinstance(self.jobs, int) or self.jobs < 1:
@@ -83,13 +93,49 @@ def _noop(label: str, done: int, total: int) -> None:  # pragma: no cover - triv
 
 
 # -- helpers ---------------------------------------------------------------------------------------
-def versions() -> dict[str, str]:
+CORE_PACKAGES = ("numpy", "scipy", "sympy", "jinja2", "matplotlib")
+
+
+def versions(engines: dict) -> dict[str, str]:
+    """crossval, Python, the core packages and each loaded engine's own versions."""
     out = {"crossval": __version__, "python": platform.python_version()}
-    for pkg in ("pin", "mujoco", "pybullet", "numpy", "scipy", "sympy", "jinja2", "matplotlib"):
+    for pkg in CORE_PACKAGES:
         try:
             out[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
             out[pkg] = "absent"
+    for eng in engines.values():
+        out.update(eng.versions())
+    return out
+
+
+def resolve_engines(options: "RunOptions") -> tuple[tuple[str, ...], dict[str, str]]:
+    """(engines to run, missing engine -> reason). With ``options.engines`` None every
+    registered engine that loads runs; a named engine that does not load is an error."""
+    if options.engines is None:
+        status = available_engines()
+        missing = {n: why for n, why in status.items() if why is not None}
+        return tuple(n for n, why in status.items() if why is None), missing
+    for name in options.engines:
+        engine_class(name)  # raises EngineNotAvailable (one line) for a named, missing engine
+    others = [n for n in engine_names() if n not in options.engines]
+    missing = {n: why for n, why in available_engines(others).items() if why is not None}
+    return tuple(options.engines), missing
+
+
+def engine_table(ran: tuple[str, ...], missing: dict[str, str]) -> dict:
+    """Per registered engine: whether it ran (or why not) and its declared capabilities."""
+    import dataclasses as dc
+
+    out = {REFERENCE: {"ran": True, "reason": "", "kind": "reference", "color": "#222222",
+                       "linestyle": "-", "lift_off_by": "normal_force", "notes": ["the exact reference"]}}
+    for name in engine_names():
+        entry = {"ran": name in ran, "reason": missing.get(name, "" if name in ran else "not selected")}
+        if name in ran:
+            caps = engine_class(name).capabilities
+            entry.update({k: v for k, v in dc.asdict(caps).items() if k != "notes"},
+                         kind=caps.kind, lift_off_by=caps.lift_off_by, notes=list(caps.notes))
+        out[name] = entry
     return out
 
 
@@ -105,7 +151,7 @@ def _downsample(n: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, PLOT_SAMPLES)).round().astype(int))
 
 
-def series(traj, ref, params) -> dict:
+def series(traj, ref, params, lift_off_by: str = "normal_force") -> dict:
     """Plot data of one trajectory (downsampled), errors against the reference."""
     idx = _downsample(len(traj.t))
     err = metrics.error_vs_time(traj, ref)
@@ -118,7 +164,7 @@ def series(traj, ref, params) -> dict:
         "normal_force": [None if not math.isfinite(v) else v for v in traj.normal_force[idx]],
         "slip": traj.constraint_residual[idx].tolist(),
         "height_minus_r": (traj.height - params.R)[idx].tolist(),
-        "lift_off_time": metrics.lift_off_time(traj, params),
+        "lift_off_time": metrics.lift_off_time(traj, params, lift_off_by),
         "settings": traj.settings,
         "wall_time_s": traj.meta.get("wall_time_s"),
     }
@@ -144,8 +190,6 @@ _WORKER_ENGINES: dict = {}
 
 def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool,
                   animate: bool) -> dict:
-    from crossval.engines import get_engine
-
     params = get_preset(preset)
     loaded = {}
     for name in engines:
@@ -159,28 +203,23 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: b
         sc = dataclasses.replace(sc, t_end=1.0)
         n_samples = 101
     start = time.perf_counter()
-    results, trajs = compare.scenario_checks(sc, loaded, params, n_samples=n_samples)
-    ref = trajs["lagrangian"]
+    outcome = run_scenario(sc, loaded, params, n_samples=n_samples)
+    ref = outcome.reference
     out = {
         "scenario": scenario,
-        "results": [r.as_dict() for r in results],
-        "series": {name: series(tr, ref, params) for name, tr in trajs.items()},
+        "results": [r.as_dict() for r in outcome.results],
+        "series": {REFERENCE: series(ref, ref, params),
+                   **{name: series(tr, ref, params, loaded[name].capabilities.lift_off_by)
+                      for name, tr in outcome.trajectories.items()}},
         "wall_time_s": time.perf_counter() - start,
         "t_end": sc.t_end,
     }
-    exact = trajs.get("pinocchio")
-    if exact is not None:
-        ok = exact.normal_force > compare.MIN_NORMAL_FRACTION * params.total_mass * params.g
-        ratio = exact.friction_ratio[ok]
-        out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
+    ok = ref.normal_force > MIN_NORMAL_FRACTION * params.total_mass * params.g
+    ratio = ref.friction_ratio[ok]
+    out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
     if animate:
         out["animation"] = animation_frames(ref, params)
     return out
-
-
-def _result_from_dict(d: dict) -> CheckResult:
-    keep = {f.name for f in dataclasses.fields(CheckResult)}
-    return CheckResult(**{k: v for k, v in d.items() if k in keep})
 
 
 # -- the run ---------------------------------------------------------------------------------------
@@ -188,6 +227,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     """Run every area; returns the results dict (see report/schema.json)."""
     options.validate()
     params = get_preset(options.preset)
+    engines, missing = resolve_engines(options)
     n_configs = 20 if options.quick else options.n_configs
     started = time.perf_counter()
     timings: dict[str, float] = {}
@@ -204,8 +244,8 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     t0 = time.perf_counter()
     progress("models check", done, steps)
     mc = modelcheck.run(presets=[params], n_samples=10 if options.quick else 50, seed=options.seed,
-                        engines=options.engines)
-    mk = compare.make_result
+                        engines=engines)
+    mk = make_result
     for p in mc.parity:
         checks.append(mk("models", "model_parity", p.engine, f"{p.preset}, {mc.n_samples} angle sets",
                          p.max_error, details={"worst": p.worst}))
@@ -213,27 +253,29 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
                      sum(len(v) for v in mc.lint.values()), details={"problems": mc.lint}))
     checks.append(mk("models", "stale_model_files", "*", "models/", len(mc.stale),
                      details={"stale": mc.stale}))
-    for preset, w in mc.mujoco_warnings.items():
-        checks.append(mk("models", "mujoco_warnings", "mujoco", f"{preset}, 1 s at rest",
+    for (preset, name), w in mc.rest_warnings.items():
+        checks.append(mk("models", "engine_warnings", name, f"{preset}, 1 s at rest",
                          sum(w.values()), details={"warnings": w}))
     timings["models"] = time.perf_counter() - t0
     tick("models check")
 
     # matrices
     t0 = time.perf_counter()
-    from crossval.engines import get_engine
-
     heatmaps = {}
     literal = {}
-    for name in options.engines:
+    settings, engine_versions = {}, {}
+    for name in engines:
         eng = get_engine(name, params)
-        res = compare.check_matrices(eng, params, n=n_configs, seed=options.seed)
-        heatmaps[name] = res[0].details["entrywise_max_abs"]
-        checks += res
-        lit = compare.check_matrices(eng, params, n=n_configs, seed=options.seed, variant="paper_literal")
-        literal[name] = lit[0].value
-        checks += lit
-        if hasattr(eng, "close"):
+        try:
+            res = check_matrices(eng, params, n=n_configs, seed=options.seed)
+            heatmaps[name] = res[0].details["entrywise_max_abs"]
+            checks += res
+            lit = check_matrices(eng, params, n=n_configs, seed=options.seed, variant="paper_literal")
+            literal[name] = lit[0].value
+            checks += lit
+            settings[name] = eng.settings()
+            engine_versions[name] = eng.versions()
+        finally:
             eng.close()
     timings["matrices"] = time.perf_counter() - t0
     tick("M, V, G against the Lagrangian")
@@ -241,7 +283,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     # scenarios
     t0 = time.perf_counter()
     scen_out = {}
-    args = [(s, tuple(options.engines), options.preset, options.quick, s == options.animation_scenario)
+    args = [(s, engines, options.preset, options.quick, s == options.animation_scenario)
             for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         with cf.ProcessPoolExecutor(max_workers=options.jobs) as pool:
@@ -258,7 +300,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
             tick(f"scenario {a[0]}")
     scen_out = {s: scen_out[s] for s in options.scenarios}
     for out in scen_out.values():
-        checks += [_result_from_dict(d) for d in out["results"]]
+        checks += [CheckResult.from_dict(d) for d in out["results"]]
     timings["scenarios"] = time.perf_counter() - t0
 
     # mutations
@@ -268,16 +310,20 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
         progress("mutations", done, steps)
         score, mres = mutations.mutation_score(params, n=20)
         mutation_rows = [dataclasses.asdict(r) for r in mres]
-        checks.append(compare.make_result("mutations", "mutations_missed", "*",
-                                          f"{len(mres)} planted bugs", sum(not r.caught for r in mres),
-                                          details={"score": score}))
+        ran = [r for r in mres if not r.skipped]
+        where = f"{len(ran)} planted bugs" + (f" ({len(mres) - len(ran)} not run: engine missing)"
+                                              if len(ran) < len(mres) else "")
+        checks.append(make_result("mutations", "mutations_missed", "*", where,
+                                  sum(not r.caught for r in ran),
+                                  details={"score": score, "caught": sum(r.caught for r in ran),
+                                           "planted": len(ran)}))
         timings["mutations"] = time.perf_counter() - t0
         tick("mutations")
 
     # table 1
     t0 = time.perf_counter()
     progress("table 1", done, steps)
-    table = _table1(options, checks)
+    table = _table1(options, checks, engines)
     timings["table1"] = time.perf_counter() - t0
     tick("table 1")
 
@@ -285,15 +331,17 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     results = {
         "schema_version": SCHEMA_VERSION,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "options": dataclasses.asdict(options),
-        "versions": versions(),
+        "options": {**dataclasses.asdict(options), "engines": list(engines), "n_configs": n_configs},
+        "versions": {**versions({}), **{k: v for ev in engine_versions.values() for k, v in ev.items()}},
+        "engines": engine_table(engines, missing),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()},
         "params": params.as_dict(),
         "model_hashes": model_hashes(options.preset),
-        "engine_settings": engine_settings(),
+        "engine_settings": {REFERENCE: reference_settings(), **settings},
         "tolerances": [dataclasses.asdict(t) for t in TOLERANCES.values()],
         "checks": [c.as_dict() for c in checks],
-        "summary": summarize(checks),
+        "summary": {**summarize(checks), "engines_run": list(engines),
+                    "engines_missing": missing},
         "matrices": {"entrywise_max_abs": heatmaps, "paper_literal_min_rel": literal,
                      "n_configs": n_configs},
         "scenarios": {s: {k: v for k, v in out.items() if k not in ("results",)}
@@ -325,52 +373,23 @@ def load_sweep(out_dir) -> dict | None:
     return {"source": str(path), "summary": summary}
 
 
-def _table1(options: RunOptions, checks: list[CheckResult]):
+def _table1(options: RunOptions, checks: list[CheckResult], engines: tuple[str, ...]):
     """Table 1 with its engine cross-check; skipped with --quick (its optimisations take ~20 s
     whatever the sample count; ``crossval table`` computes it alone)."""
     if options.quick:
         return None
     from crossval.studies import table1
 
-    result = table1.compute_table(get_preset(options.preset), seed=options.seed)
+    result = table1.compute_table(get_preset(options.preset), seed=options.seed, engines=engines)
     for item in table1.engine_checks(result):
-        checks.append(compare.make_result("table1", "table1_engine_crosscheck", item["engine"],
-                                          item["where"], item["value"]))
+        checks.append(make_result("table1", "table1_engine_crosscheck", item["engine"],
+                                  item["where"], item["value"]))
     return result
 
 
-def engine_settings() -> dict:
-    return {
-        "mujoco": {**{k: v for k, v in models.MUJOCO_OPTIONS.items()}, "solref": list(models.MUJOCO_SOLREF),
-                   "solimp": list(models.MUJOCO_SOLIMP), "friction": models.CONTACT_FRICTION,
-                   "condim": 3, "inertiafromgeom": False},
-        "pybullet": {"dt": _adapter_dt("pybullet_"), "lateral_friction": models.CONTACT_FRICTION, "rolling_friction": 0.0,
-                     "spinning_friction": 0.0, "linear_damping": 0.0, "angular_damping": 0.0,
-                     "joint_motors": "disabled", "URDF_USE_INERTIA_FROM_FILE": True},
-        "pinocchio": {"integrator": "RKMK4", "dt": _adapter_dt("pinocchio_"), "constraint": "bilateral rolling (KKT)"},
-        "lagrangian": {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL,
-                       "atol": lagrangian.DEFAULT_ATOL},
-    }
-
-
-def _adapter_dt(module: str) -> float:
-    """The default step of an engine adapter (one source: the adapter's DEFAULT_DT)."""
-    import importlib
-
-    return importlib.import_module(f"crossval.engines.{module}").DEFAULT_DT
-
-
-def summarize(checks: list[CheckResult]) -> dict:
-    """Per area: passed, failed, near; and overall."""
-    areas: dict[str, dict[str, int]] = {}
-    for c in checks:
-        a = areas.setdefault(c.area, {"passed": 0, "failed": 0, "near": 0})
-        a["passed" if c.passed else "failed"] += 1
-        a["near"] += c.severity == "near"
-    total = {"passed": sum(a["passed"] for a in areas.values()),
-             "failed": sum(a["failed"] for a in areas.values()),
-             "near": sum(a["near"] for a in areas.values())}
-    return {"areas": areas, "total": total, "ok": total["failed"] == 0}
+def reference_settings() -> dict:
+    """The Lagrangian reference's integrator settings (read from crossval.lagrangian)."""
+    return {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL, "atol": lagrangian.DEFAULT_ATOL}
 
 
 def findings(results: dict) -> list[dict]:
