@@ -7,19 +7,15 @@ import pytest
 
 from crossval import models
 from crossval.engines import get_engine
+from crossval.engines.base import ModelFiles
 from crossval.errors import CrossvalError, ModelError, ParameterError
 from crossval.foundations.params import PAPER
 
-ENGINE_FILE_ARGS = {
-    "pinocchio": ("floating_urdf", "urdf"),
-    "mujoco": ("mjcf", "mjcf"),
-    "pybullet": ("floating_urdf", "urdf"),
-}
-
-
-def _load_with(engine_name, path):
-    kwarg, _ = ENGINE_FILE_ARGS[engine_name]
-    return get_engine(engine_name, PAPER, **{kwarg: path})
+def _load_with(engine_name, path, mjcf=None):
+    """Load an engine with every model file it might read replaced: the URDFs by ``path``, the
+    MJCF by ``mjcf`` (default ``path`` too). Each adapter reads the files it needs."""
+    files = ModelFiles(floating_urdf=path, paper_urdf=path, mjcf=mjcf or path)
+    return get_engine(engine_name, PAPER, files)
 
 
 def _one_line(exc) -> str:
@@ -44,18 +40,15 @@ def test_malformed_xml(engine_name, tmp_path):
 
 
 def test_negative_inertia(engine_name, tmp_path):
-    _, fmt = ENGINE_FILE_ARGS[engine_name]
-    path = tmp_path / ("neg." + ("urdf" if fmt == "urdf" else "xml"))
-    text = models.urdf_text(PAPER) if fmt == "urdf" else models.mjcf_text(PAPER)
-    if fmt == "urdf":
-        text = text.replace('ixx="0.4"', 'ixx="-0.4"', 1)
-    else:
-        text = text.replace('diaginertia="0.4 0.4 0.4"', 'diaginertia="-0.4 0.4 0.4"', 1)
-    path.write_text(text)
+    urdf, mjcf = tmp_path / "neg.urdf", tmp_path / "neg.xml"
+    urdf.write_text(models.urdf_text(PAPER).replace('ixx="0.4"', 'ixx="-0.4"', 1))
+    mjcf.write_text(models.mjcf_text(PAPER).replace('diaginertia="0.4 0.4 0.4"',
+                                                    'diaginertia="-0.4 0.4 0.4"', 1))
     with pytest.raises(ModelError) as exc:
-        _load_with(engine_name, path)
+        _load_with(engine_name, urdf, mjcf)
     msg = _one_line(exc)
-    assert str(path) in msg and "shell" in msg and "positive semi-definite" in msg
+    assert (str(urdf) in msg or str(mjcf) in msg) and "shell" in msg
+    assert "positive semi-definite" in msg
 
 
 def test_triangle_inequality_violation(tmp_path):
@@ -94,11 +87,10 @@ def test_unknown_engine():
         get_engine("gazebo")
 
 
-@pytest.mark.parametrize("engine_name_", ["pinocchio", "mujoco", "pybullet"])
-def test_bad_vectors(engine_name_):
+def test_bad_vectors(engine_name):
     from tests.conftest import engine_for
 
-    e = engine_for(engine_name_)
+    e = engine_for(engine_name)
     with pytest.raises(ParameterError, match=r"q: expected shape \(9,\), got shape \(8,\)"):
         e.mass_matrix([0.0] * 8)
     with pytest.raises(ParameterError, match="qd: contains NaN"):

@@ -5,6 +5,8 @@ import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
+
+from tests.conftest import ENGINE_NAMES
 import pytest
 
 from crossval.models import check as modelcheck
@@ -67,22 +69,28 @@ def test_parity_with_params(engine_name, preset):
             assert err <= tol, f"{quantity} mismatch ({engine_name}, {preset}, set {k}): {err:.1e} > {tol:g}"
 
 
-def test_parity_check_catches_a_wrong_model(tmp_path):
-    """The parity check is not vacuous: a bob mass off by 1e-9 is caught."""
-    from crossval.engines.pinocchio_ import PinocchioEngine
+def test_parity_check_catches_a_wrong_model(engine_name, tmp_path):
+    """The parity check is not vacuous: a bob mass off by 1e-9 in the model files is caught,
+    in every engine."""
+    from crossval.engines import get_engine
+    from crossval.engines.base import ModelFiles
 
     params = PRESETS["paper"]
-    wrong = tmp_path / "wrong.urdf"
-    wrong.write_text(models.urdf_text(params.replace(m=0.25 + 1e-9)))
-    paper_coords = tmp_path / "wrong_pc.urdf"
-    paper_coords.write_text(models.urdf_text(params, "paper_coords"))
-    engine = PinocchioEngine(params, floating_urdf=wrong, paper_urdf=paper_coords)
+    files = ModelFiles.written(params.replace(m=0.25 + 1e-9), tmp_path)
+    engine = get_engine(engine_name, params, files)
     errors = engine.facts(np.zeros(4)).max_abs_difference(expected_facts(params, np.zeros(4)))
+    engine.close()
     assert errors["total_mass"] > bound("model_parity")
 
 
-def test_mujoco_steps_one_second_without_warnings(preset):
-    assert modelcheck.mujoco_step_warnings(PRESETS[preset], seconds=1.0) == {}
+def test_engines_with_counters_rest_one_second_without_warnings(engine_name, preset):
+    from crossval.engines import get_engine
+
+    engine = get_engine(engine_name, PRESETS[preset])
+    if not engine.capabilities.warning_counters:
+        assert engine.rest_warnings(1.0) == {}  # the default: an engine without counters
+        return
+    assert engine.rest_warnings(1.0) == {}
 
 
 def test_models_check_command_passes():
@@ -90,5 +98,5 @@ def test_models_check_command_passes():
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "result: PASS" in out.stdout
-    for engine in ("pinocchio", "mujoco", "pybullet"):
+    for engine in ENGINE_NAMES:
         assert f"/ {engine}]" in out.stdout

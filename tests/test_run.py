@@ -10,7 +10,8 @@ import jsonschema
 import pytest
 
 from crossval import cli
-from crossval.checks import compare, tolerances
+from crossval.checks import tolerances
+from crossval.studies import run as run_module
 from crossval.report import builder
 
 SECTIONS = {"summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
@@ -63,8 +64,8 @@ def test_run_writes_both_files_and_the_json_validates(quick_report):
     data = json.loads((folder / "results.json").read_text())
     schema = json.loads((resources.files("crossval.report") / "schema.json").read_text())
     jsonschema.validate(data, schema)
-    assert data["schema_version"] == "1.0" and data["options"]["seed"] == 20161
-    assert set(data["versions"]) >= {"pin", "mujoco", "pybullet", "numpy"}
+    assert data["schema_version"] == "1.1" and data["options"]["seed"] == 20161
+    assert set(data["versions"]) >= {"pinocchio", "mujoco", "pybullet", "drake", "numpy"}
 
 
 def test_every_section_present(quick_report):
@@ -142,7 +143,7 @@ def test_interrupted_run_keeps_the_previous_report(quick_report, tmp_path, monke
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(compare, "scenario_checks", interrupted)
+    monkeypatch.setattr(run_module, "run_scenario", interrupted)
     with pytest.raises(KeyboardInterrupt):
         _cli_run(tmp_path)
     assert _snapshot(tmp_path) == before

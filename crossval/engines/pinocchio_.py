@@ -16,8 +16,20 @@ from __future__ import annotations
 
 import numpy as np
 
+import time
+
 from crossval import models
-from crossval.foundations.conventions import paper_to_floating, wxyz_to_xyzw
+from crossval.engines.base import sample_grid, tau_function
+from crossval.foundations.conventions import (
+    floating_to_paper,
+    paper_to_floating,
+    quat_wxyz_to_matrix,
+    unwrap_to,
+    wxyz_to_xyzw,
+    xyzw_to_wxyz,
+)
+from crossval.foundations.scenarios import resolve as resolve_run
+from crossval.foundations.trajectory import Trajectory
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.engines.base import (
@@ -248,67 +260,26 @@ class PinocchioEngine(AdapterBase):
         Raises SingularConfiguration if the state passes gimbal lock of the paper's Euler
         angles (the integration itself is singularity free; only the output map is not).
         """
-        import time as _time
-
-        from crossval.foundations.conventions import floating_to_paper, unwrap_to, xyzw_to_wxyz, quat_wxyz_to_matrix
-        from crossval.foundations.trajectory import Trajectory
-        from crossval.foundations.scenarios import resolve as resolve_run
-        from crossval.engines.base import sample_grid, tau_function
-
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         tau_fn, tau_const = tau_function(tau)
-        model, params = self.fmodel, self.params
-        pv = self._pend_idx_v
         q, v = self.floating_state(q0p, qd0p)
         v = self._project(q, v)
 
-        def paper_of(qq, vv, t, prev=None):
-            W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
-            qp, qdp = floating_to_paper(qq[:3], W_R_B, W_R_B @ vv[:3], vv[3:6],
-                                        qq[self._pend_idx_q], vv[pv], where=f"pinocchio t = {t:.6g} s")
-            if prev is not None:
-                qp[:3] = unwrap_to(qp[:3], prev[:3])
-            return qp, qdp
-
-        def tau_gen_of(t, qq, vv, qp=None, qdp=None):
-            tg = np.zeros(model.nv)
-            if tau_fn is not None:
-                if qp is None:
-                    qp, qdp = paper_of(qq, vv, t)
-                tq = np.asarray(tau_fn(t, qp, qdp), dtype=float)
-            else:
-                tq = tau_const
-            tg[pv] = tq - params.b_motor * vv[pv]
-            if params.b_roll:
-                W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
-                F = -params.b_roll * (W_R_B @ vv[:3])
-                F[2] = 0.0
-                tg[:3] += W_R_B.T @ F
-            return tg, tq
-
         def f(t, qq, vv):
-            tg, tq = tau_gen_of(t, qq, vv)
+            tg, tq = self._generalized_torque(t, qq, vv, tau_fn, tau_const)
             a, lam, M, J = self.rolling_accelerations(qq, vv, tg)
-            return a, float(tq @ vv[pv]), lam, M, J
+            return a, float(tq @ vv[self._pend_idx_v]), lam, M, J
 
         N = len(ts)
-        Q, QD = np.zeros((N, 9)), np.zeros((N, 9))
-        energy, work, resid, normal, height = (np.zeros(N) for _ in range(5))
-        tangential = np.zeros((N, 2))
+        out = {"q": np.zeros((N, 9)), "qd": np.zeros((N, 9)), "energy": np.zeros(N),
+               "work": np.zeros(N), "resid": np.zeros(N), "normal": np.zeros(N),
+               "height": np.zeros(N), "tangential": np.zeros((N, 2))}
         W = 0.0
-        start = _time.perf_counter()
+        start = time.perf_counter()
         for k in range(N):
             t = ts[k]
-            a, _, lam, M, J = f(t, q, v)
-            prev = Q[k - 1] if k else None
-            Q[k], QD[k] = paper_of(q, v, t, prev)
-            energy[k] = 0.5 * v @ M @ v + pin.computePotentialEnergy(model, self.fdata, q)
-            work[k] = W
-            resid[k] = float(np.linalg.norm((J @ v)[:2]))
-            normal[k] = lam[2]
-            tangential[k] = lam[:2]
-            height[k] = q[2]
+            self._record(out, k, t, q, v, W, f(t, q, v))
             if k == N - 1:
                 break
             for _ in range(steps):
@@ -316,16 +287,56 @@ class PinocchioEngine(AdapterBase):
                 W += dW
                 t += h
                 if project:
-                    q[2] = params.R
+                    q[2] = self.params.R
                     v = self._project(q, v)
-        wall = _time.perf_counter() - start
+        wall = time.perf_counter() - start
         return Trajectory(
-            source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
-            constraint_residual=resid, normal_force=normal, height=height,
-            tangential_force=tangential,
+            source=NAME, scenario=name, t=ts, q=out["q"], qd=out["qd"], energy=out["energy"],
+            work=out["work"], constraint_residual=out["resid"], normal_force=out["normal"],
+            height=out["height"], tangential_force=out["tangential"],
             settings={**self.settings(), "dt": h, "project": project},
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
+
+    def _paper_of(self, qq, vv, t, prev=None):
+        """Paper (q, qd) of a free-flyer state (Euler angles unwrapped to follow ``prev``)."""
+        W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+        pv = self._pend_idx_v
+        qp, qdp = floating_to_paper(qq[:3], W_R_B, W_R_B @ vv[:3], vv[3:6], qq[self._pend_idx_q],
+                                    vv[pv], where=f"pinocchio t = {t:.6g} s")
+        if prev is not None:
+            qp[:3] = unwrap_to(qp[:3], prev[:3])
+        return qp, qdp
+
+    def _generalized_torque(self, t, qq, vv, tau_fn, tau_const):
+        """(generalized force (10,), motor torques (4,)): the motors, -b_motor a_dot on the
+        pendulums, and the horizontal rolling damping -b_roll (xd, yd) at the centre."""
+        params, pv = self.params, self._pend_idx_v
+        tg = np.zeros(self.fmodel.nv)
+        if tau_fn is not None:
+            qp, qdp = self._paper_of(qq, vv, t)
+            tq = np.asarray(tau_fn(t, qp, qdp), dtype=float)
+        else:
+            tq = tau_const
+        tg[pv] = tq - params.b_motor * vv[pv]
+        if params.b_roll:
+            W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+            F = -params.b_roll * (W_R_B @ vv[:3])
+            F[2] = 0.0
+            tg[:3] += W_R_B.T @ F
+        return tg, tq
+
+    def _record(self, out: dict, k: int, t: float, q, v, W: float, fk) -> None:
+        """Sample k of the output arrays from the state and f's (a, power, lambda, M, J)."""
+        _, _, lam, M, J = fk
+        prev = out["q"][k - 1] if k else None
+        out["q"][k], out["qd"][k] = self._paper_of(q, v, t, prev)
+        out["energy"][k] = 0.5 * v @ M @ v + pin.computePotentialEnergy(self.fmodel, self.fdata, q)
+        out["work"][k] = W
+        out["resid"][k] = float(np.linalg.norm((J @ v)[:2]))
+        out["normal"][k] = lam[2]
+        out["tangential"][k] = lam[:2]
+        out["height"][k] = q[2]
 
     def _contact_jacobian(self, q):
         """(J (3, nv), W_R_B): contact-point velocity J v in the world frame.

@@ -386,17 +386,9 @@ def simulate(
         SingularConfiguration: theta0 or theta(t) with |sin theta| < SIMULATE_MIN_SIN.
     """
     gen = _gen(variant)
-    if method not in METHODS:
-        raise ParameterError(f"method: unknown method {method!r}; known: {', '.join(METHODS)}")
-    if integrator not in INTEGRATORS:
-        raise ParameterError(
-            f"integrator: unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}"
-        )
+    _check_simulate_options(method, integrator, rtol, atol)
     P = _ptuple(params)
     name, q0, qd0, tau, t_end = resolve(initial, t_end, tau)
-    for label, val in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ParameterError(f"{label}: {val!r} must be a finite number > 0")
     if integrator == "rk4" and not (dt is not None and math.isfinite(dt) and 0 < dt <= t_end):
         raise ParameterError(f"dt: {dt!r} must be in (0, t_end] for integrator 'rk4'")
     if abs(math.sin(q0[1])) < SIMULATE_MIN_SIN:
@@ -404,62 +396,108 @@ def simulate(
             f"q0: theta = {q0[1]:.6g} rad is within |sin theta| < {SIMULATE_MIN_SIN:g} of "
             "gimbal lock of the z-x-z Euler angles"
         )
+    tau_const, tau_fn = _torque(tau, q0, qd0)
+    t_eval = _sample_times(t_eval, n_samples, t_end)
+    qd0, res0, projected = _initial_velocity(gen, q0, qd0, P, project_velocity)
+    prob = _Problem(gen, P, params, method, tau_const, tau_fn)
+    y0 = np.concatenate([q0, qd0, [0.0]])
+    wall0 = time.perf_counter()
+    if integrator == "DOP853":
+        ts, ys, nfev = _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol)
+    else:
+        ts, ys, nfev = _rk4(prob.rhs, y0, t_end, float(dt))
+    wall = time.perf_counter() - wall0
+    settings = {
+        "integrator": integrator,
+        "rtol": rtol if integrator == "DOP853" else None,
+        "atol": atol if integrator == "DOP853" else None,
+        "dt": (t_end / max(1, int(round(t_end / dt)))) if integrator == "rk4" else None,
+        "method": method,
+        "variant": variant,
+        "params": params.as_dict(),
+        "tau": tau_const.tolist() if tau_const is not None else "callable",
+        "simulate_min_sin": SIMULATE_MIN_SIN,
+        "gimbal_lock_sin": GIMBAL_LOCK_SIN,
+    }
+    meta = {"numpy": np.__version__, "scipy": scipy.__version__,
+            "python": platform.python_version(), "wall_time_s": wall, "nfev": nfev,
+            "initial_constraint_residual": res0, "initial_velocity_projected": projected}
+    return _trajectory(prob, gen, P, params, name, ts, ys, settings, meta)
+
+
+def _check_simulate_options(method, integrator, rtol, atol) -> None:
+    if method not in METHODS:
+        raise ParameterError(f"method: unknown method {method!r}; known: {', '.join(METHODS)}")
+    if integrator not in INTEGRATORS:
+        raise ParameterError(
+            f"integrator: unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}"
+        )
+    for label, val in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ParameterError(f"{label}: {val!r} must be a finite number > 0")
+
+
+def _torque(tau, q0, qd0):
+    """(constant (4,) or None, callable or None), a callable tried once at t = 0."""
     if callable(tau):
-        tau_const, tau_fn = None, tau
         test = np.asarray(tau(0.0, q0.copy(), qd0.copy()), dtype=float)
         if test.shape != (4,) or not np.all(np.isfinite(test)):
             raise ParameterError(f"tau: callable must return 4 finite numbers, got {test!r}")
-    else:
-        tau_const, tau_fn = _vec(tau, 4, "tau"), None
+        return None, tau
+    return _vec(tau, 4, "tau"), None
+
+
+def _sample_times(t_eval, n_samples, t_end) -> np.ndarray:
     if t_eval is not None:
         t_eval = np.asarray(t_eval, dtype=float)
         if t_eval.ndim != 1 or t_eval.size < 1 or not np.all(np.isfinite(t_eval)) or np.any(
             np.diff(t_eval) <= 0) or t_eval[0] < 0 or t_eval[-1] > t_end:
             raise ParameterError("t_eval: must be a strictly increasing 1-D array in [0, t_end]")
-    else:
-        if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
-                or n_samples < 2:
-            raise ParameterError(f"n_samples: {n_samples!r} must be an integer >= 2")
-        t_eval = np.linspace(0.0, t_end, int(n_samples))
+        return t_eval
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
+            or n_samples < 2:
+        raise ParameterError(f"n_samples: {n_samples!r} must be an integer >= 2")
+    return np.linspace(0.0, t_end, int(n_samples))
 
-    # initial velocity on the constraint manifold
+
+def _initial_velocity(gen, q0, qd0, P, project_velocity):
+    """(qd0 on the constraint manifold, the initial residual |A qd0|, whether it was projected)."""
     A0 = np.reshape(gen.constraint(q0.tolist(), qd0.tolist(), P)[0], (2, 9))
     res0 = float(np.linalg.norm(A0 @ qd0))
-    projected = False
-    if res0 > 1e-12 * (1.0 + float(np.linalg.norm(qd0))):
-        if not project_velocity:
-            raise ParameterError(
-                f"qd0: violates the rolling constraint, |A(q0) qd0| = {res0:.3e} "
-                "(pass project_velocity=True to project it)"
-            )
-        qd0 = _project_velocity(gen, q0, qd0, P)
-        projected = True
+    if res0 <= 1e-12 * (1.0 + float(np.linalg.norm(qd0))):
+        return qd0, res0, False
+    if not project_velocity:
+        raise ParameterError(
+            f"qd0: violates the rolling constraint, |A(q0) qd0| = {res0:.3e} "
+            "(pass project_velocity=True to project it)"
+        )
+    return _project_velocity(gen, q0, qd0, P), res0, True
 
-    prob = _Problem(gen, P, params, method, tau_const, tau_fn)
-    y0 = np.concatenate([q0, qd0, [0.0]])
-    wall0 = time.perf_counter()
-    if integrator == "DOP853":
-        def gimbal(t, y):
-            return abs(math.sin(y[1])) - SIMULATE_MIN_SIN
 
-        gimbal.terminal = True
-        gimbal.direction = -1
-        sol = solve_ivp(prob.rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol,
-                        t_eval=t_eval, events=gimbal)
-        if sol.status == 1 and sol.t_events[0].size:
-            te = float(sol.t_events[0][0])
-            th = float(sol.y_events[0][0][1])
-            raise SingularConfiguration(
-                f"simulate: gimbal lock at t = {te:.6g}, theta = {th:.6g} rad "
-                f"(|sin theta| < {SIMULATE_MIN_SIN:g}; z-x-z Euler angles)"
-            )
-        if sol.status != 0:
-            raise CrossvalError(f"simulate: integration failed ({sol.message})")
-        ts, ys, nfev = sol.t, sol.y.T, int(sol.nfev)
-    else:
-        ts, ys, nfev = _rk4(prob.rhs, y0, t_end, float(dt))
-    wall = time.perf_counter() - wall0
+def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol):
+    """(t, y, nfev) by scipy's DOP853 with a terminal event at gimbal lock."""
+    def gimbal(t, y):
+        return abs(math.sin(y[1])) - SIMULATE_MIN_SIN
 
+    gimbal.terminal = True
+    gimbal.direction = -1
+    sol = solve_ivp(prob.rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=t_eval, events=gimbal)
+    if sol.status == 1 and sol.t_events[0].size:
+        te = float(sol.t_events[0][0])
+        th = float(sol.y_events[0][0][1])
+        raise SingularConfiguration(
+            f"simulate: gimbal lock at t = {te:.6g}, theta = {th:.6g} rad "
+            f"(|sin theta| < {SIMULATE_MIN_SIN:g}; z-x-z Euler angles)"
+        )
+    if sol.status != 0:
+        raise CrossvalError(f"simulate: integration failed ({sol.message})")
+    return sol.t, sol.y.T, int(sol.nfev)
+
+
+def _trajectory(prob, gen, P, params, name, ts, ys, settings, meta) -> Trajectory:
+    """The Trajectory of integrated states: energy, constraint residual, normal and
+    tangential ground force per sample."""
     n = ts.size
     q, qd, W = ys[:, :9], ys[:, 9:18], ys[:, 18]
     E = np.empty(n)
@@ -475,37 +513,6 @@ def simulate(
         qdd, Ft[k] = prob.qdd(float(ts[k]), q[k], qd[k], prob.tau(float(ts[k]), q[k], qd[k]))
         Jz, hz = gen.contact(ql, qdl, P)
         N[k] = params.total_mass * params.g + float(np.dot(Jz, qdd)) + hz
-    return Trajectory(
-        source="lagrangian",
-        scenario=name,
-        t=ts,
-        q=q,
-        qd=qd,
-        energy=E,
-        work=W,
-        constraint_residual=res,
-        normal_force=N,
-        height=np.full(n, params.R),
-        tangential_force=Ft,
-        settings={
-            "integrator": integrator,
-            "rtol": rtol if integrator == "DOP853" else None,
-            "atol": atol if integrator == "DOP853" else None,
-            "dt": (t_end / max(1, int(round(t_end / dt)))) if integrator == "rk4" else None,
-            "method": method,
-            "variant": variant,
-            "params": params.as_dict(),
-            "tau": tau_const.tolist() if tau_const is not None else "callable",
-            "simulate_min_sin": SIMULATE_MIN_SIN,
-            "gimbal_lock_sin": GIMBAL_LOCK_SIN,
-        },
-        meta={
-            "numpy": np.__version__,
-            "scipy": scipy.__version__,
-            "python": platform.python_version(),
-            "wall_time_s": wall,
-            "nfev": nfev,
-            "initial_constraint_residual": res0,
-            "initial_velocity_projected": projected,
-        },
-    )
+    return Trajectory(source="lagrangian", scenario=name, t=ts, q=q, qd=qd, energy=E, work=W,
+                      constraint_residual=res, normal_force=N, height=np.full(n, params.R),
+                      tangential_force=Ft, settings=settings, meta=meta)

@@ -33,6 +33,8 @@ from crossval.errors import ModelError
 from crossval.foundations.params import PRESETS, TETRAHEDRAL_ANGLE, RobotParams, motor_positions, motor_rotations
 
 #: Folder of the committed model files (the repository's ``models/``).
+#: The root element of an MJCF file.
+MJCF_ROOT_TAG = "mujoco"
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 
 COORDS = ("floating", "paper_coords")
@@ -335,7 +337,7 @@ def lint(path: Path) -> list[str]:
             mass = num(m_el, "value")
             I = _inertia_matrix(*(num(i_el, a, "0") for a in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")))
             check_inertia(f"link {name!r}", mass, I)
-    elif root.tag == "mujoco":
+    elif root.tag == MJCF_ROOT_TAG:
         for body in root.iter("body"):
             name = body.get("name", "?")
             inertial = body.find("inertial")

@@ -46,15 +46,25 @@ def _f(x) -> str:
     return "0" if x == 0 else repr(x)
 
 
-def exact_engine():
-    """The first registered engine with exact rolling whose adapter loads (the export's
-    independent verifier), or None."""
+def verifier_engine():
+    """The export's independent verifier: the first registered engine with exact rolling that
+    loads (it verifies matrices and trajectories), else the first that loads at all (matrices
+    only), else None."""
     from crossval.engines import available_engines, capabilities, get_engine
 
-    for name, why in available_engines().items():
-        if why is None and capabilities(name).exact_rolling:
-            return get_engine(name, PAPER)
-    return None
+    loading = [n for n, why in available_engines().items() if why is None]
+    exact = [n for n in loading if capabilities(n).exact_rolling]
+    chosen = (exact or loading or [None])[0]
+    return None if chosen is None else get_engine(chosen, PAPER)
+
+
+def _generator_text(pin) -> str:
+    src = (f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, "
+           f"atol {lagrangian.DEFAULT_ATOL:g})")
+    if pin is None:
+        return src + ", unverified"
+    what = "matrices and trajectories" if pin.capabilities.exact_rolling else "matrices only"
+    return src + f", verified against {pin.name} ({what})"
 
 
 def _verify_matrices(pin, configs) -> None:
@@ -77,7 +87,7 @@ def _scenario_data(name, t_end, pin):
     n = ref.export_horizon(tr)
     n_check = ref.check_horizon(tr)
     state_err = 0.0
-    if pin is not None:
+    if pin is not None and pin.capabilities.exact_rolling:
         pt = pin.simulate(name, t_end=float(tr.t[-1]), n_samples=len(tr.t))
         d = pt.q[:n] - tr.q[:n]
         d[:, list(ref.ANGLE_INDEX)] = wrap_angle(d[:, list(ref.ANGLE_INDEX)])
@@ -140,9 +150,9 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     """(oracle.json document, {csv name: text}). ``quick``: 10 configurations, horizons capped
     at 0.5 s, no Table 1 (unless table1=True)."""
     table1 = (not quick) if table1 is None else table1
-    pin = exact_engine() if verify else None
+    pin = verifier_engine() if verify else None
     if verify and pin is None:
-        raise CrossvalError("oracle export: no exact-rolling engine loads to verify the data "
+        raise CrossvalError("oracle export: no engine loads to verify the data "
                             "(use verify=False to export unverified)")
     configs = ref.configurations(quick)
     if pin is not None:
@@ -158,9 +168,7 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
     doc = {
         "format": "crossval-oracle",
         "data_version": DATA_VERSION,
-        "generator": {"source": f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), "
-                                f"verified against {pin.name}" if verify else
-                                f"crossval.lagrangian (DOP853, rtol {lagrangian.DEFAULT_RTOL:g}, atol {lagrangian.DEFAULT_ATOL:g}), unverified",
+        "generator": {"source": _generator_text(pin),
                       "quick": quick, "numpy": np.__version__, "scipy": scipy.__version__},
         "coordinates": list(ref.COORDINATES),
         "units": {**ref.UNITS, "t": "s", "lengths": "R (shell radius)", "angles": "rad"},

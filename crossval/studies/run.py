@@ -44,7 +44,7 @@ from crossval.foundations.params import bob_positions, get_preset
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
 from crossval.models import check as modelcheck
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 #: Samples kept per trajectory in results.json (for the figures).
 PLOT_SAMPLES = 201
 
@@ -96,16 +96,14 @@ def _noop(label: str, done: int, total: int) -> None:  # pragma: no cover - triv
 CORE_PACKAGES = ("numpy", "scipy", "sympy", "jinja2", "matplotlib")
 
 
-def versions(engines: dict) -> dict[str, str]:
-    """crossval, Python, the core packages and each loaded engine's own versions."""
+def versions() -> dict[str, str]:
+    """crossval, Python and the core packages (each engine reports its own: versions())."""
     out = {"crossval": __version__, "python": platform.python_version()}
     for pkg in CORE_PACKAGES:
         try:
             out[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
             out[pkg] = "absent"
-    for eng in engines.values():
-        out.update(eng.versions())
     return out
 
 
@@ -223,65 +221,62 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: b
 
 
 # -- the run ---------------------------------------------------------------------------------------
-def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
-    """Run every area; returns the results dict (see report/schema.json)."""
-    options.validate()
-    params = get_preset(options.preset)
-    engines, missing = resolve_engines(options)
-    n_configs = 20 if options.quick else options.n_configs
-    started = time.perf_counter()
-    timings: dict[str, float] = {}
-    checks: list[CheckResult] = []
-    steps = 2 + len(options.scenarios) + int(options.mutations) + 1
-    done = 0
+class _Steps:
+    """Progress over the run's steps: ``start(label)`` before a step, ``done(label)`` after it,
+    with each step's wall time recorded under its key."""
 
-    def tick(label: str) -> None:
-        nonlocal done
-        done += 1
-        progress(label, done, steps)
+    def __init__(self, progress: Progress, total: int):
+        self.progress, self.total, self.count = progress, total, 0
+        self.timings: dict[str, float] = {}
 
-    # models
-    t0 = time.perf_counter()
-    progress("models check", done, steps)
+    def start(self, label: str) -> float:
+        self.progress(label, self.count, self.total)
+        return time.perf_counter()
+
+    def done(self, label: str, key: str | None = None, t0: float | None = None) -> None:
+        self.count += 1
+        if key is not None and t0 is not None:
+            self.timings[key] = time.perf_counter() - t0
+        self.progress(label, self.count, self.total)
+
+
+def _models_phase(params, engines, options, checks: list[CheckResult]) -> None:
     mc = modelcheck.run(presets=[params], n_samples=10 if options.quick else 50, seed=options.seed,
                         engines=engines)
-    mk = make_result
     for p in mc.parity:
-        checks.append(mk("models", "model_parity", p.engine, f"{p.preset}, {mc.n_samples} angle sets",
-                         p.max_error, details={"worst": p.worst}))
-    checks.append(mk("models", "lint_problems", "*", "all model files",
-                     sum(len(v) for v in mc.lint.values()), details={"problems": mc.lint}))
-    checks.append(mk("models", "stale_model_files", "*", "models/", len(mc.stale),
-                     details={"stale": mc.stale}))
+        checks.append(make_result("models", "model_parity", p.engine,
+                                  f"{p.preset}, {mc.n_samples} angle sets", p.max_error,
+                                  details={"worst": p.worst}))
+    checks.append(make_result("models", "lint_problems", "*", "all model files",
+                              sum(len(v) for v in mc.lint.values()), details={"problems": mc.lint}))
+    checks.append(make_result("models", "stale_model_files", "*", "models/", len(mc.stale),
+                              details={"stale": mc.stale}))
     for (preset, name), w in mc.rest_warnings.items():
-        checks.append(mk("models", "engine_warnings", name, f"{preset}, 1 s at rest",
-                         sum(w.values()), details={"warnings": w}))
-    timings["models"] = time.perf_counter() - t0
-    tick("models check")
+        checks.append(make_result("models", "engine_warnings", name, f"{preset}, 1 s at rest",
+                                  sum(w.values()), details={"warnings": w}))
 
-    # matrices
-    t0 = time.perf_counter()
-    heatmaps = {}
-    literal = {}
-    settings, engine_versions = {}, {}
+
+def _matrices_phase(params, engines, n_configs, seed, checks: list[CheckResult]) -> dict:
+    """M, V + G, G and the paper_literal disagreement per engine; the engines' settings and
+    versions are read from the adapters here (each is loaded once in this process)."""
+    out = {"heatmaps": {}, "literal": {}, "settings": {}, "versions": {}}
     for name in engines:
         eng = get_engine(name, params)
         try:
-            res = check_matrices(eng, params, n=n_configs, seed=options.seed)
-            heatmaps[name] = res[0].details["entrywise_max_abs"]
-            checks += res
-            lit = check_matrices(eng, params, n=n_configs, seed=options.seed, variant="paper_literal")
-            literal[name] = lit[0].value
-            checks += lit
-            settings[name] = eng.settings()
-            engine_versions[name] = eng.versions()
+            res = check_matrices(eng, params, n=n_configs, seed=seed)
+            out["heatmaps"][name] = res[0].details["entrywise_max_abs"]
+            lit = check_matrices(eng, params, n=n_configs, seed=seed, variant="paper_literal")
+            out["literal"][name] = lit[0].value
+            checks += res + lit
+            out["settings"][name] = eng.settings()
+            out["versions"].update(eng.versions())
         finally:
             eng.close()
-    timings["matrices"] = time.perf_counter() - t0
-    tick("M, V, G against the Lagrangian")
+    return out
 
-    # scenarios
-    t0 = time.perf_counter()
+
+def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult]) -> dict:
+    """Every scenario on every engine, in ``options.jobs`` processes."""
     scen_out = {}
     args = [(s, engines, options.preset, options.quick, s == options.animation_scenario)
             for s in options.scenarios]
@@ -291,60 +286,74 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
             for fut in cf.as_completed(futures):
                 out = fut.result()
                 scen_out[out["scenario"]] = out
-                tick(f"scenario {out['scenario']}")
+                steps.done(f"scenario {out['scenario']}")
     else:
         for a in args:
-            progress(f"scenario {a[0]}", done, steps)
-            out = _scenario_job(*a)
-            scen_out[out["scenario"]] = out
-            tick(f"scenario {a[0]}")
+            steps.start(f"scenario {a[0]}")
+            scen_out[a[0]] = _scenario_job(*a)
+            steps.done(f"scenario {a[0]}")
     scen_out = {s: scen_out[s] for s in options.scenarios}
     for out in scen_out.values():
         checks += [CheckResult.from_dict(d) for d in out["results"]]
-    timings["scenarios"] = time.perf_counter() - t0
+    return scen_out
 
-    # mutations
+
+def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
+    score, mres = mutations.mutation_score(params, n=20)
+    ran = [r for r in mres if not r.skipped]
+    where = f"{len(ran)} planted bugs" + (f" ({len(mres) - len(ran)} not run: engine missing)"
+                                          if len(ran) < len(mres) else "")
+    checks.append(make_result("mutations", "mutations_missed", "*", where,
+                              sum(not r.caught for r in ran),
+                              details={"score": score, "caught": sum(r.caught for r in ran),
+                                       "planted": len(ran)}))
+    return [dataclasses.asdict(r) for r in mres]
+
+
+def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
+    """Run every area; returns the results dict (see report/schema.json)."""
+    options.validate()
+    params = get_preset(options.preset)
+    engines, missing = resolve_engines(options)
+    n_configs = 20 if options.quick else options.n_configs
+    started = time.perf_counter()
+    checks: list[CheckResult] = []
+    steps = _Steps(progress, 2 + len(options.scenarios) + int(options.mutations) + 1)
+
+    t0 = steps.start("models check")
+    _models_phase(params, engines, options, checks)
+    steps.done("models check", "models", t0)
+    t0 = steps.start("M, V, G against the Lagrangian")
+    mat = _matrices_phase(params, engines, n_configs, options.seed, checks)
+    steps.done("M, V, G against the Lagrangian", "matrices", t0)
+    t0 = time.perf_counter()
+    scen_out = _scenarios_phase(engines, options, steps, checks)
+    steps.timings["scenarios"] = time.perf_counter() - t0
     mutation_rows = []
     if options.mutations:
-        t0 = time.perf_counter()
-        progress("mutations", done, steps)
-        score, mres = mutations.mutation_score(params, n=20)
-        mutation_rows = [dataclasses.asdict(r) for r in mres]
-        ran = [r for r in mres if not r.skipped]
-        where = f"{len(ran)} planted bugs" + (f" ({len(mres) - len(ran)} not run: engine missing)"
-                                              if len(ran) < len(mres) else "")
-        checks.append(make_result("mutations", "mutations_missed", "*", where,
-                                  sum(not r.caught for r in ran),
-                                  details={"score": score, "caught": sum(r.caught for r in ran),
-                                           "planted": len(ran)}))
-        timings["mutations"] = time.perf_counter() - t0
-        tick("mutations")
-
-    # table 1
-    t0 = time.perf_counter()
-    progress("table 1", done, steps)
+        t0 = steps.start("mutations")
+        mutation_rows = _mutations_phase(params, checks)
+        steps.done("mutations", "mutations", t0)
+    t0 = steps.start("table 1")
     table = _table1(options, checks, engines)
-    timings["table1"] = time.perf_counter() - t0
-    tick("table 1")
-
-    timings["total"] = time.perf_counter() - started
+    steps.done("table 1", "table1", t0)
+    timings = {**steps.timings, "total": time.perf_counter() - started}
     results = {
         "schema_version": SCHEMA_VERSION,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "options": {**dataclasses.asdict(options), "engines": list(engines), "n_configs": n_configs},
-        "versions": {**versions({}), **{k: v for ev in engine_versions.values() for k, v in ev.items()}},
+        "versions": {**versions(), **mat["versions"]},
         "engines": engine_table(engines, missing),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()},
         "params": params.as_dict(),
         "model_hashes": model_hashes(options.preset),
-        "engine_settings": {REFERENCE: reference_settings(), **settings},
+        "engine_settings": {REFERENCE: reference_settings(), **mat["settings"]},
         "tolerances": [dataclasses.asdict(t) for t in TOLERANCES.values()],
         "checks": [c.as_dict() for c in checks],
-        "summary": {**summarize(checks), "engines_run": list(engines),
-                    "engines_missing": missing},
-        "matrices": {"entrywise_max_abs": heatmaps, "paper_literal_min_rel": literal,
+        "summary": {**summarize(checks), "engines_run": list(engines), "engines_missing": missing},
+        "matrices": {"entrywise_max_abs": mat["heatmaps"], "paper_literal_min_rel": mat["literal"],
                      "n_configs": n_configs},
-        "scenarios": {s: {k: v for k, v in out.items() if k not in ("results",)}
+        "scenarios": {s: {k: v for k, v in out.items() if k != "results"}
                       for s, out in scen_out.items()},
         "mutations": mutation_rows,
         "table1": table,
