@@ -97,11 +97,10 @@ _ENTRIES = [
               "a count: engine warning counters (MuJoCo's data.warning) must stay 0, at rest and "
               "in every run"),
     Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail"),
-    # Table 1 (crossval/table1.py)
-
+    # Table 1 (crossval/studies/table1/)
     Tolerance("table1_engine_crosscheck", "*", 1e-12,
               "exact: the four-pendulum column's CoM (/R), inertia (/4 m R^2) and e^2 through "
-              "Pinocchio and MuJoCo vs the geometry; measured <= 1.0e-15"),
+              "every engine's model facts vs the geometry; measured <= 1.0e-15"),
     Tolerance("table1_support_closed_form", "*", 1e-9,
               "closed-form support function vs seeded multi-start optimiser over the actuators "
               "(L-BFGS-B / SLSQP, converged to ~1e-13); measured <= 1e-12, 1e-9 catches any wrong "
@@ -116,7 +115,6 @@ _ENTRIES = [
               "optimised minimum eccentricity where an isotropic configuration exists: e = "
               "sqrt(1 - r^2) amplifies eigvalsh rounding ~1e-16 to ~1e-8"),
     # the reference oracle (crossval/oracle/)
-
     Tolerance("oracle_mass_matrix", "*", 1e-10,
               "exact: |M_impl - M_ref|_F / |M_ref|_F at the oracle's configurations (near-singular "
               "ones included: M itself is not inverted); the suite's engines measure <= 2e-15; "

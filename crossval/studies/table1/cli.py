@@ -1,0 +1,33 @@
+"""``crossval table``: compute Table 1 and print it beside the paper's values, or as JSON.
+
+The JSON is the :func:`~crossval.studies.table1.table.compute_table` result written by the
+project's one JSON policy (:func:`crossval.foundations.jsonio.dumps`: non-finite floats as the
+strings "inf", "-inf", "nan"); the text is :func:`~crossval.studies.table1.table.format_table`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from crossval.foundations.jsonio import dumps
+from crossval.studies.table1.table import DEFAULT_N_SAMPLES, DEFAULT_SEED, format_table
+
+
+def _cli_table(args: argparse.Namespace) -> int:
+    # compute_table is looked up on the package when the command runs, so that a replacement
+    # there (tests monkeypatch crossval.studies.table1.compute_table) is the one called
+    from crossval.studies import table1
+
+    result = table1.compute_table(seed=args.seed, n_samples=args.n_samples)
+    print(dumps(result, indent=2) if args.json else format_table(result))
+    return 0
+
+
+def add_cli(subparsers) -> argparse.ArgumentParser:
+    """Register ``crossval table [--json] [--seed N] [--n-samples N]`` on an argparse subparsers."""
+    p = subparsers.add_parser("table", help="the paper's Table 1, computed and checked")
+    p.add_argument("--json", action="store_true", help="print the full result as JSON")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p.add_argument("--n-samples", type=int, default=DEFAULT_N_SAMPLES, dest="n_samples")
+    p.set_defaults(func=_cli_table)
+    return p

@@ -1,0 +1,315 @@
+"""The four centre-of-mass designs of Table 1 as point-mass models (paper Eq. 38-39).
+
+All are point masses with no static mass; q is the actuator vector, shape ``(n_act,)`` or
+``(N, n_act)``, and the CoM is the mass-weighted average of the points.
+
+* ``single_pendulum``: one mass on a rod of length L = R with two actuators, a *steer* angle psi
+  about the body axis z (the axis through the centre and the hanging point) and a *drive* angle
+  theta about the horizontal axle that turns with psi:
+  ``p = L (sin(theta) cos(psi), sin(theta) sin(psi), -cos(theta))``. The mass reaches every point
+  of the sphere of radius L (the surface, not the ball: the rod length is fixed), so it "can be
+  moved out to the sphere's radius at any angle". Both angles are periodic.
+* ``four_sliders``: one mass per spoke, spokes along the tetrahedral directions u_i (the motor
+  axes of :func:`crossval.foundations.params.motor_axes`), mass i at ``s_i u_i`` with ``s_i`` in
+  [0, R]; the CoM is the average of the four points.
+* ``cable_mass``: one mass anywhere in the closed tetrahedron spanned by the four cable mounts
+  ``R u_i`` on the shell (cables can only pull, so the mass stays inside the mounts' hull).
+* ``four_pendulums``: the robot itself, bob i at ``B_R_i (r_p cos a_i, r_p sin a_i, r_m)`` with
+  the geometry of :mod:`crossval.foundations.params` (four equal masses, CoM = average of the bobs).
+
+Each design gives its points, CoM Jacobian J(q), closed-form support function
+``h(d) = max_q CoM(q) . d`` (four pendulums ``1/4 sum_i (r_m u_i.d + r_p |P_i d|)`` with
+``P_i = 1 - u_i u_i^T``; sliders ``R/4 sum_i max(0, u_i.d)``; cable ``R max_i u_i.d``; single
+pendulum L), a uniform sampler of its actuators (angles uniform on [0, 2 pi)^k; sliders uniform on
+[0, R]^4; cable mass uniform in the tetrahedron), unconstrained coordinates for Nelder-Mead
+(periodic angles as they are; sliders ``s = R (1 + sin x)/2``; cable barycentric ``softmax(x)``),
+its rest configurations for a body-frame down direction v (CoM along v), and a multi-start
+maximiser of CoM . d that checks the closed-form support function.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from scipy.optimize import least_squares, minimize
+
+from crossval.foundations.params import PAPER, RobotParams, motor_axes, motor_rotations
+
+DESIGNS = ("single_pendulum", "four_sliders", "cable_mass", "four_pendulums")
+
+_U = motor_axes()
+_BR = motor_rotations()
+
+
+class _Design:
+    """A point-mass centre-of-mass mechanism. q has shape (n_act,) or (N, n_act)."""
+
+    name = ""
+    n_act = 0
+    periodic = True
+    R = 1.0
+    masses = np.ones(1)
+
+    def points(self, q: np.ndarray) -> np.ndarray:  # (N, k, 3)
+        raise NotImplementedError
+
+    def com(self, q: np.ndarray) -> np.ndarray:
+        q2 = np.atleast_2d(q)
+        p = self.points(q2)
+        c = np.einsum("k,nki->ni", self.masses, p) / self.masses.sum()
+        return c if np.ndim(q) == 2 else c[0]
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:  # (3, n_act)
+        raise NotImplementedError
+
+    def rate_kinds(self, q: np.ndarray) -> list[str]:
+        """'free', 'up' (may only increase) or 'down' per actuator at q."""
+        return ["free"] * self.n_act
+
+    def support(self, d: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        return rng.uniform(0.0, 2.0 * np.pi, (n, self.n_act))
+
+    def from_free(self, x: np.ndarray) -> np.ndarray:
+        return x
+
+    def to_free(self, q: np.ndarray) -> np.ndarray:
+        return q
+
+    def rest_configs(self, v: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
+        raise NotImplementedError
+
+    def steer_family(self, v: np.ndarray) -> list[np.ndarray] | None:
+        """The rest configurations for down = v over a full turn of a steering actuator, or None
+        when the design has no steering actuator."""
+        return None
+
+    def maximize_along(self, d: np.ndarray, rng: np.random.Generator, n_starts: int):
+        """max_q com(q) . d by multi-start L-BFGS-B with the analytic gradient J^T d."""
+        bounds = None if self.periodic else [(0.0, self.R)] * self.n_act
+        best = (-np.inf, None)
+        for q0 in self.sample(rng, n_starts):
+            r = minimize(lambda q: -(self.com(q) @ d), q0, jac=lambda q: -(self.jacobian(q).T @ d),
+                         method="L-BFGS-B", bounds=bounds,
+                         options={"ftol": 1e-15, "gtol": 1e-13, "maxiter": 2000})
+            if -r.fun > best[0]:
+                best = (float(-r.fun), r.x)
+        return best
+
+
+class SinglePendulum(_Design):
+    name = "single_pendulum"
+    n_act = 2  # (psi steer about body z, theta drive about the turned axle)
+
+    def __init__(self, R: float = 1.0, L: float | None = None):
+        self.R, self.L = R, (R if L is None else L)
+        self.masses = np.ones(1)
+
+    def points(self, q):
+        psi, th = q[:, 0], q[:, 1]
+        return self.L * np.stack([np.sin(th) * np.cos(psi), np.sin(th) * np.sin(psi),
+                                  -np.cos(th)], -1)[:, None, :]
+
+    def jacobian(self, q):
+        psi, th = q
+        return self.L * np.array([[-np.sin(th) * np.sin(psi), np.cos(th) * np.cos(psi)],
+                                  [np.sin(th) * np.cos(psi), np.cos(th) * np.sin(psi)],
+                                  [0.0, np.sin(th)]])
+
+    def support(self, d):
+        return np.full(np.atleast_2d(d).shape[0], self.L)
+
+    def rest_configs(self, v, rng):
+        th = math.acos(float(np.clip(-v[2], -1.0, 1.0)))
+        if math.sin(th) < 1e-12:  # at a pole psi is free: a whole family of rest configurations
+            return [np.array([psi, th]) for psi in rng.uniform(0, 2 * np.pi, 8)]
+        return [np.array([math.atan2(v[1], v[0]), th])]
+
+    def steer_family(self, v):
+        """psi over 360 headings (1 degree apart) at the drive angle theta that rests on v."""
+        th = math.acos(float(np.clip(-v[2], -1.0, 1.0)))
+        return [np.array([psi, th]) for psi in np.linspace(0, 2 * np.pi, 361)[:-1]]
+
+
+class GimbalPendulum(SinglePendulum):
+    """Variant for the note only: drive about body y, then a sideways tilt about the arm's x
+    axis."""
+
+    name = "single_pendulum_gimbal"
+
+    def points(self, q):
+        th, ph = q[:, 0], q[:, 1]
+        return self.L * np.stack([-np.sin(th) * np.cos(ph), np.sin(ph), -np.cos(th) * np.cos(ph)],
+                                 -1)[:, None, :]
+
+    def jacobian(self, q):
+        th, ph = q
+        return self.L * np.array([[-np.cos(th) * np.cos(ph), np.sin(th) * np.sin(ph)],
+                                  [0.0, np.cos(ph)],
+                                  [np.sin(th) * np.cos(ph), np.cos(th) * np.sin(ph)]])
+
+
+class FourSliders(_Design):
+    name = "four_sliders"
+    n_act = 4
+    periodic = False
+
+    def __init__(self, R: float = 1.0):
+        self.R = R
+        self.masses = np.ones(4)
+
+    def points(self, q):
+        return q[:, :, None] * _U[None]
+
+    def jacobian(self, q):
+        return _U.T / 4.0
+
+    def rate_kinds(self, q):
+        tol = 1e-12 * self.R
+        return ["up" if s <= tol else "down" if s >= self.R - tol else "free" for s in q]
+
+    def support(self, d):
+        d = _unit(d)
+        return self.R / 4.0 * np.clip(d @ _U.T, 0.0, None).sum(-1)
+
+    def sample(self, rng, n):
+        return rng.uniform(0.0, self.R, (n, 4))
+
+    def from_free(self, x):
+        return self.R * (1.0 + np.sin(x)) / 2.0
+
+    def to_free(self, q):
+        return np.arcsin(np.clip(2.0 * np.asarray(q) / self.R - 1.0, -1.0, 1.0))
+
+    def rest_configs(self, v, rng):
+        # s_i = R (1/2 + u_i.v / 4): interior, CoM = (R/4) sum s_i u_i = R v / 12 (tight frame).
+        return [self.R * (0.5 + 0.25 * (_U @ v))]
+
+
+class CableMass(_Design):
+    name = "cable_mass"
+    n_act = 3  # the mass position itself (the cable lengths are a smooth function of it)
+    periodic = False
+
+    def __init__(self, R: float = 1.0):
+        self.R = R
+        self.masses = np.ones(1)
+
+    def points(self, q):
+        return q[:, None, :]
+
+    def jacobian(self, q):
+        return np.eye(3)
+
+    def support(self, d):
+        return self.R * (_unit(d) @ _U.T).max(-1)
+
+    def sample(self, rng, n):  # uniform in the tetrahedron: Dirichlet(1,1,1,1) barycentric weights
+        return self.R * rng.dirichlet(np.ones(4), n) @ _U
+
+    def from_free(self, x):
+        x = np.atleast_2d(x)
+        w = np.exp(x - x.max(-1, keepdims=True))
+        q = self.R * (w / w.sum(-1, keepdims=True)) @ _U
+        return q if np.ndim(x) == 2 and x.shape[0] > 1 else q[0]
+
+    def to_free(self, q):
+        # barycentric weights w with sum w_i u_i = q / R, sum w_i = 1: w_i = 1/4 + (3/4) u_i.q/R
+        w = np.clip(0.25 + 0.75 * (_U @ np.asarray(q)) / self.R, 1e-12, None)
+        return np.log(w)
+
+    def rest_configs(self, v, rng):
+        return [self.R * v / 6.0]  # inradius is R/3: interior
+
+    def maximize_along(self, d, rng, n_starts):
+        """max over the tetrahedron of p . d by multi-start SLSQP (faces u_i . p >= -R/3)."""
+        cons = [{"type": "ineq", "fun": lambda p, i=i: self.R / 3.0 + _U[i] @ p,
+                 "jac": lambda p, i=i: _U[i]} for i in range(4)]
+        best = (-np.inf, None)
+        for p0 in self.sample(rng, n_starts):
+            r = minimize(lambda p: -(p @ d), p0, jac=lambda p: -d, method="SLSQP",
+                         constraints=cons, options={"ftol": 1e-15, "maxiter": 500})
+            feasible = np.all(self.R / 3.0 + _U @ r.x >= -1e-12)
+            if feasible and -r.fun > best[0]:
+                best = (float(-r.fun), r.x)
+        return best
+
+
+class FourPendulums(_Design):
+    name = "four_pendulums"
+    n_act = 4
+
+    def __init__(self, params: RobotParams = PAPER):
+        self.params = params
+        self.R, self.r_m, self.r_p = params.R, params.r_m, params.r_p
+        self.masses = np.full(4, params.m)
+
+    def points(self, q):
+        loc = np.stack([self.r_p * np.cos(q), self.r_p * np.sin(q), np.full(q.shape, self.r_m)],
+                       -1)
+        return np.einsum("kij,nkj->nki", _BR, loc)
+
+    def jacobian(self, q):
+        loc = np.stack([-self.r_p * np.sin(q), self.r_p * np.cos(q), np.zeros(4)], -1)
+        return np.einsum("kij,kj->ik", _BR, loc) / 4.0
+
+    def support(self, d):
+        d = _unit(d)
+        c = d @ _U.T
+        return 0.25 * (self.r_m * c.sum(-1)
+                       + self.r_p * np.sqrt(np.clip(1.0 - c**2, 0, None)).sum(-1))
+
+    def rest_configs(self, v, rng):
+        """Up to three rest configurations by least squares on the horizontal CoM (stops at the
+        first whose horizontal Jacobian has rank 2)."""
+        w1, w2 = _horizontal_basis(v)
+        out = []
+        for q0 in self.sample(rng, 12):
+            r = least_squares(
+                lambda q: np.array([self.com(q) @ w1, self.com(q) @ w2]), q0,
+                jac=lambda q: np.array([w1 @ self.jacobian(q), w2 @ self.jacobian(q)]),
+                xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            c = self.com(r.x)
+            if np.max(np.abs(r.fun)) < 1e-12 * self.R and c @ v > 1e-3 * self.R:
+                out.append(r.x)
+                w = np.stack([w1, w2]) @ self.jacobian(r.x)
+                if np.linalg.svd(w, compute_uv=False)[1] > 1e-6 * self.R or len(out) >= 3:
+                    break
+        return out
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    d = np.atleast_2d(np.asarray(d, dtype=float))
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def _horizontal_basis(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An orthonormal basis (w1, w2) of the plane perpendicular to the unit vector v."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(v[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    w1 = np.cross(v, a)
+    w1 /= np.linalg.norm(w1)
+    return w1, np.cross(v, w1)
+
+
+def _test_orientations(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n seeded Fibonacci-sphere directions plus the symmetry directions of the tetrahedral frame
+    (±e_x, ±e_y, ±e_z, ±u_i, ±(u_i + u_j) and ±u_i x u_j, normalised)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = i * math.pi * (3.0 - math.sqrt(5.0)) + rng.uniform(0, 2 * np.pi)
+    fib = np.stack([np.sqrt(1 - z**2) * np.cos(phi), np.sqrt(1 - z**2) * np.sin(phi), z], 1)
+    special = [np.eye(3), -np.eye(3), _U, -_U]
+    for i, j in itertools.combinations(range(4), 2):
+        special.append(_unit(np.array([_U[i] + _U[j], -_U[i] - _U[j], np.cross(_U[i], _U[j]),
+                                       -np.cross(_U[i], _U[j])])))
+    return np.concatenate([fib] + special, 0)
+
+
+def make_designs(params: RobotParams = PAPER) -> dict[str, _Design]:
+    """The four designs, the point-mass ones scaled to the robot's radius."""
+    return {"single_pendulum": SinglePendulum(params.R), "four_sliders": FourSliders(params.R),
+            "cable_mass": CableMass(params.R), "four_pendulums": FourPendulums(params)}
