@@ -39,8 +39,8 @@ def _models_build(args: argparse.Namespace) -> int:
 
 
 def _models_check(args: argparse.Namespace) -> int:
-    from crossval.models import check as modelcheck
     from crossval.foundations.params import get_preset
+    from crossval.models import check as modelcheck
 
     presets = None if args.preset is None else [get_preset(p) for p in args.preset]
     report = modelcheck.run(presets=presets, n_samples=args.n, seed=args.seed)
@@ -51,8 +51,8 @@ def _models_check(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from crossval.studies import run as run_module
     from crossval.report import write_outputs
+    from crossval.studies import run as run_module
 
     options = run_module.RunOptions(
         engines=tuple(args.engines) if args.engines else run_module.ENGINE_NAMES,
@@ -123,8 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
     r.add_argument("--seed", type=int, default=20161)
     r.set_defaults(func=_run)
-    from crossval.studies import sweep, table1
     from crossval.oracle.cli import add_cli as oracle_cli
+    from crossval.studies import sweep, table1
 
     table1.add_cli(sub)
     oracle_cli(sub)

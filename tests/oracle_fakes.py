@@ -12,7 +12,8 @@ import numpy as np
 
 from crossval import lagrangian as L
 from crossval.foundations.conventions import euler_rates_to_body_omega_matrix
-from crossval.oracle import diagnose, reference as ref
+from crossval.oracle import diagnose
+from crossval.oracle import reference as ref
 from crossval.oracle.adapters import LagrangianImplementation
 
 DEG = np.ones(9)

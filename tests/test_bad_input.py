@@ -11,6 +11,7 @@ from crossval.engines.base import ModelFiles
 from crossval.errors import CrossvalError, ModelError, ParameterError
 from crossval.foundations.params import PAPER
 
+
 def _load_with(engine_name, path, mjcf=None):
     """Load an engine with every model file it might read replaced: the URDFs by ``path``, the
     MJCF by ``mjcf`` (default ``path`` too). Each adapter reads the files it needs."""

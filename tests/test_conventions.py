@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from crossval.foundations import conventions as C
-from crossval.errors import SingularConfiguration
 from crossval.checks.tolerances import bound
+from crossval.errors import SingularConfiguration
+from crossval.foundations import conventions as C
 from tests.conftest import random_paper_q
 
 EXACT = bound("conventions_roundtrip")

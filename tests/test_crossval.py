@@ -31,7 +31,7 @@ QUANTITIES = {
 SCENARIO_ENGINES = ("pinocchio", "mujoco", "pybullet", "drake")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def scenario_results(scenario: str):
     """All checks of one scenario on every engine (run once per test session)."""
     engines = {name: engine_for(name) for name in SCENARIO_ENGINES}

@@ -4,8 +4,8 @@ velocity maps between the engines' free-body conventions are right."""
 import numpy as np
 import pytest
 
-from crossval.foundations.conventions import euler_zxz_to_matrix, paper_velocity_jacobian
 from crossval.checks.tolerances import bound
+from crossval.foundations.conventions import euler_zxz_to_matrix, paper_velocity_jacobian
 from tests.conftest import engine_for, random_paper_q
 
 N_CONFIGS = 200

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from crossval import lagrangian as L
-from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
+from crossval.checks.tolerances import TOLERANCES
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
+from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.foundations.params import PAPER, PROTOTYPE, motor_rotations
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, get_scenario
-from crossval.checks.tolerances import TOLERANCES
 
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
@@ -181,7 +181,7 @@ def test_analytic_jacobians_match_complex_step():
         Jw, Js, _ = _jacobians_analytic(q, PAPER)
         assert np.allclose(Jw, _omega_jacobian_cs(q), rtol=0, atol=1e-14)
         for i in range(4):
-            Jcs = _complex_step(lambda z: _bob_world(z, PAPER, i), q)
+            Jcs = _complex_step(lambda z, i=i: _bob_world(z, PAPER, i), q)
             assert np.allclose(Js[i], Jcs, rtol=0, atol=1e-14), f"bob {i + 1} Jacobian"
 
 

@@ -44,7 +44,7 @@ def test_engine_packages_are_imported_only_by_the_adapters():
 def test_no_engine_name_decides_behaviour_outside_the_adapters():
     """A quoted engine name next to a comparison or a branch (the same rule as the project's
     before-stop check): callers read capabilities and settings instead."""
-    quoted = re.compile(r"['\"](%s)['\"]" % "|".join(ENGINE_NAMES))
+    quoted = re.compile("['\"](" + "|".join(ENGINE_NAMES) + ")['\"]")
     decision = re.compile(r"==|!=| in \(| in \[| in \{|\bif |\belif ")
     offenders = [f"{rel}:{k + 1}: {line.strip()}"
                  for rel, text in _sources(exclude_engines=True)

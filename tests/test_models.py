@@ -5,16 +5,13 @@ import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
-
-from tests.conftest import ENGINE_NAMES
 import pytest
 
-from crossval.models import check as modelcheck
 from crossval import models
+from crossval.checks.tolerances import bound
 from crossval.engines.base import expected_facts
 from crossval.foundations.params import PRESETS
-from crossval.checks.tolerances import bound
-from tests.conftest import SEED, engine_for
+from tests.conftest import ENGINE_NAMES, SEED, engine_for
 
 N_ANGLE_SETS = 50
 

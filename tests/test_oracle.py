@@ -11,17 +11,20 @@ import os
 import re
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from crossval.errors import CrossvalError, DataFileError
-from crossval.oracle import (add_cli, check, check_matrices_file, check_trajectory_file,
-                             format_report)
+from crossval.oracle import (
+    add_cli,
+    check,
+    check_matrices_file,
+    check_trajectory_file,
+    format_report,
+)
 from crossval.oracle import reference as ref
-
 from tests import oracle_fakes
 
 export_mod = importlib.import_module("crossval.oracle.export")  # the package's `export` is the function

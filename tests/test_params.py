@@ -5,7 +5,14 @@ import math
 import pytest
 
 from crossval.errors import CrossvalError, ParameterError
-from crossval.foundations.params import PAPER, PROTOTYPE, TETRAHEDRAL_ANGLE, bob_positions, get_preset, motor_axes
+from crossval.foundations.params import (
+    PAPER,
+    PROTOTYPE,
+    TETRAHEDRAL_ANGLE,
+    bob_positions,
+    get_preset,
+    motor_axes,
+)
 
 
 def test_paper_preset_values():

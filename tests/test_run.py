@@ -11,8 +11,8 @@ import pytest
 
 from crossval import cli
 from crossval.checks import tolerances
-from crossval.studies import run as run_module
 from crossval.report import builder
+from crossval.studies import run as run_module
 
 SECTIONS = {"summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
             "animation", "provenance"}
@@ -213,8 +213,8 @@ def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
 
 
 def test_bad_sweep_summary_is_one_line(tmp_path):
-    from crossval.studies import run
     from crossval.errors import DataFileError
+    from crossval.studies import run
 
     (tmp_path / "sweep_summary.json").write_text("{not json")
     with pytest.raises(DataFileError, match="sweep_summary.json: not a crossval sweep summary"):

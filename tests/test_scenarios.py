@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from crossval.checks.tolerances import TOLERANCES
 from crossval import lagrangian as L
-from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
+from crossval.checks.tolerances import TOLERANCES
 from crossval.errors import ParameterError
+from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.foundations.params import PAPER
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, Scenario, get_scenario
 

@@ -15,7 +15,7 @@ import pytest
 
 sp = pytest.importorskip("sympy")
 
-from crossval.checks.tolerances import TOLERANCES
+from crossval.checks.tolerances import TOLERANCES  # noqa: E402
 from crossval.foundations.params import PAPER, motor_rotations  # noqa: E402
 from crossval.lagrangian.symbolic import codegen, derivation  # noqa: E402
 

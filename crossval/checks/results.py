@@ -57,7 +57,7 @@ class CheckResult:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CheckResult":
+    def from_dict(cls, d: dict) -> CheckResult:
         """The inverse of :meth:`as_dict` (derived keys dropped)."""
         keep = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in keep})

@@ -37,7 +37,7 @@ class ModelFacts:
     joint_axes: np.ndarray
     bob_positions: np.ndarray
 
-    def max_abs_difference(self, other: "ModelFacts") -> dict[str, float]:
+    def max_abs_difference(self, other: ModelFacts) -> dict[str, float]:
         """Largest absolute difference per quantity."""
         return {
             "total_mass": abs(self.total_mass - other.total_mass),
@@ -143,14 +143,14 @@ class ModelFiles:
     mjcf: Path
 
     @classmethod
-    def committed(cls, params: RobotParams) -> "ModelFiles":
+    def committed(cls, params: RobotParams) -> ModelFiles:
         """The committed files of a preset (``models/``)."""
         return cls(floating_urdf=models.model_path("urdf", params, "floating"),
                    paper_urdf=models.model_path("urdf", params, "paper_coords"),
                    mjcf=models.model_path("mjcf", params))
 
     @classmethod
-    def written(cls, params: RobotParams, directory: Path) -> "ModelFiles":
+    def written(cls, params: RobotParams, directory: Path) -> ModelFiles:
         """Files for ``params`` written by the generator into ``directory`` (created)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
@@ -191,7 +191,7 @@ class Engine(Protocol):
 
     def versions(self) -> dict[str, str]: ...
 
-    def with_params(self, params: RobotParams) -> "Engine": ...
+    def with_params(self, params: RobotParams) -> Engine: ...
 
     def close(self) -> None: ...
 

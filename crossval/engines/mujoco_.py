@@ -22,16 +22,6 @@ from __future__ import annotations
 import numpy as np
 
 from crossval import models
-from crossval.foundations.conventions import (
-    floating_to_paper,
-    paper_to_floating,
-    paper_velocity_jacobian,
-    paper_velocity_jacobian_dot,
-    quat_wxyz_to_matrix,
-    unwrap_to,
-)
-from crossval.errors import EngineNotAvailable
-from crossval.foundations.params import PAPER, RobotParams
 from crossval.engines.base import (
     AdapterBase,
     Capabilities,
@@ -41,6 +31,16 @@ from crossval.engines.base import (
     engine_load_error,
     validated_model_file,
 )
+from crossval.errors import EngineNotAvailable
+from crossval.foundations.conventions import (
+    floating_to_paper,
+    paper_to_floating,
+    paper_velocity_jacobian,
+    paper_velocity_jacobian_dot,
+    quat_wxyz_to_matrix,
+    unwrap_to,
+)
+from crossval.foundations.params import PAPER, RobotParams
 
 try:
     import mujoco
@@ -50,7 +50,7 @@ except ImportError as exc:  # pragma: no cover
 NAME = "mujoco"
 
 
-def load_model(path) -> "mujoco.MjModel":
+def load_model(path) -> mujoco.MjModel:
     """Compile an MJCF file; ModelError naming the file on any problem."""
     path = validated_model_file(path)
     try:
@@ -59,7 +59,7 @@ def load_model(path) -> "mujoco.MjModel":
         raise engine_load_error(path, NAME, exc) from None
 
 
-def warning_counts(data: "mujoco.MjData") -> dict[str, int]:
+def warning_counts(data: mujoco.MjData) -> dict[str, int]:
     """Nonzero MuJoCo warning counters by name (empty when clean)."""
     out = {}
     for name, w in mujoco.mjtWarning.__members__.items():
@@ -71,7 +71,7 @@ def warning_counts(data: "mujoco.MjData") -> dict[str, int]:
     return out
 
 
-def full_mass_matrix(model: "mujoco.MjModel", data: "mujoco.MjData") -> np.ndarray:
+def full_mass_matrix(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """Dense M (nv, nv) after mj_forward (handles the mj_fullM signature change at 3.10)."""
     M = np.zeros((model.nv, model.nv))
     if _FULLM_TAKES_QM:
@@ -245,10 +245,10 @@ class MujocoEngine(AdapterBase):
         """
         import time as _time
 
-        from crossval.errors import ParameterError
-        from crossval.foundations.trajectory import Trajectory
-        from crossval.foundations.scenarios import resolve as resolve_run
         from crossval.engines.base import sample_grid, tau_function
+        from crossval.errors import ParameterError
+        from crossval.foundations.scenarios import resolve as resolve_run
+        from crossval.foundations.trajectory import Trajectory
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         m = self.model

@@ -14,12 +14,23 @@ params.g along -z. Pinocchio does not validate inertias: the file is linted befo
 
 from __future__ import annotations
 
-import numpy as np
-
 import time
 
+import numpy as np
+
 from crossval import models
-from crossval.engines.base import sample_grid, tau_function
+from crossval.engines.base import (
+    AdapterBase,
+    Capabilities,
+    ModelFacts,
+    ModelFiles,
+    as_vector,
+    engine_load_error,
+    sample_grid,
+    tau_function,
+    validated_model_file,
+)
+from crossval.errors import EngineNotAvailable
 from crossval.foundations.conventions import (
     floating_to_paper,
     paper_to_floating,
@@ -28,19 +39,9 @@ from crossval.foundations.conventions import (
     wxyz_to_xyzw,
     xyzw_to_wxyz,
 )
+from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import resolve as resolve_run
 from crossval.foundations.trajectory import Trajectory
-from crossval.errors import EngineNotAvailable
-from crossval.foundations.params import PAPER, RobotParams
-from crossval.engines.base import (
-    AdapterBase,
-    Capabilities,
-    ModelFacts,
-    ModelFiles,
-    as_vector,
-    engine_load_error,
-    validated_model_file,
-)
 
 try:
     import pinocchio as pin

@@ -26,16 +26,6 @@ import numpy as np
 
 from crossval import models
 from crossval.checks.metrics import LIFT_OFF_HEIGHT
-from crossval.foundations.conventions import (
-    floating_to_paper,
-    paper_to_floating,
-    quat_wxyz_to_matrix,
-    unwrap_to,
-    wxyz_to_xyzw,
-    xyzw_to_wxyz,
-)
-from crossval.errors import EngineNotAvailable
-from crossval.foundations.params import PAPER, RobotParams
 from crossval.engines.base import (
     AdapterBase,
     Capabilities,
@@ -45,6 +35,16 @@ from crossval.engines.base import (
     engine_load_error,
     validated_model_file,
 )
+from crossval.errors import EngineNotAvailable
+from crossval.foundations.conventions import (
+    floating_to_paper,
+    paper_to_floating,
+    quat_wxyz_to_matrix,
+    unwrap_to,
+    wxyz_to_xyzw,
+    xyzw_to_wxyz,
+)
+from crossval.foundations.params import PAPER, RobotParams
 
 try:
     import pybullet
@@ -286,9 +286,9 @@ class PybulletEngine(AdapterBase):
         """
         import time as _time
 
-        from crossval.foundations.trajectory import Trajectory
-        from crossval.foundations.scenarios import resolve as resolve_run
         from crossval.engines.base import sample_grid, tau_function
+        from crossval.foundations.scenarios import resolve as resolve_run
+        from crossval.foundations.trajectory import Trajectory
 
         name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)

@@ -113,7 +113,7 @@ class RobotParams:
         """Dynamic over static mass, 4 m / M (Chase and Pandya)."""
         return 4.0 * self.m / self.M
 
-    def replace(self, **changes: object) -> "RobotParams":
+    def replace(self, **changes: object) -> RobotParams:
         """A copy with some fields changed (validated like the original)."""
         return dataclasses.replace(self, **changes)
 
@@ -139,12 +139,12 @@ def motor_axes(tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
     return motor_rotations(tetrahedral_angle)[:, :, 2].copy()
 
 
-def motor_positions(params: "RobotParams", tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
+def motor_positions(params: RobotParams, tetrahedral_angle: float = TETRAHEDRAL_ANGLE) -> np.ndarray:
     """Motor positions in the body frame, shape (4, 3): B_R_i @ (0, 0, r_m)."""
     return params.r_m * motor_axes(tetrahedral_angle)
 
 
-def bob_positions(params: "RobotParams", alpha: np.ndarray) -> np.ndarray:
+def bob_positions(params: RobotParams, alpha: np.ndarray) -> np.ndarray:
     """Bob positions in the body frame, shape (4, 3), for pendulum angles alpha (4,) in rad.
 
     B_p_i = B_R_i @ (r_p cos a_i, r_p sin a_i, r_m)   (paper Eq. 3-6).

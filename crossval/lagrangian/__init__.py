@@ -32,23 +32,23 @@ from __future__ import annotations
 import math
 import platform
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Callable, Sequence, Union
 
 import numpy as np
 import scipy
 from scipy.integrate import solve_ivp
 from scipy.linalg.lapack import dgesv as _dgesv
 
-from crossval.lagrangian._generated import lagrangian_corrected as _gen_corrected
-from crossval.lagrangian._generated import lagrangian_paper_literal as _gen_paper_literal
-from crossval.foundations.conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
+from crossval.foundations.conventions import GIMBAL_LOCK_SIN, check_not_gimbal_locked
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import Scenario, get_scenario, resolve  # noqa: F401 (re-exported)
-from crossval.foundations.validation import vector
 from crossval.foundations.trajectory import Trajectory
+from crossval.foundations.validation import vector
+from crossval.lagrangian._generated import lagrangian_corrected as _gen_corrected
+from crossval.lagrangian._generated import lagrangian_paper_literal as _gen_paper_literal
 
 #: Kinetic-energy variants.
 VARIANTS = ("corrected", "paper_literal")
@@ -67,8 +67,7 @@ SIMULATE_MIN_SIN = 1e-3
 
 _GENERATED = {"corrected": _gen_corrected, "paper_literal": _gen_paper_literal}
 
-TauLike = Union[Sequence[float], np.ndarray,
-                Callable[[float, np.ndarray, np.ndarray], np.ndarray]]
+TauLike = Sequence[float] | np.ndarray | Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
 # -- argument checking --------------------------------------------------------------------------

@@ -28,9 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
-from crossval.foundations.conventions import matrix_to_quat_wxyz
 from crossval.errors import ModelError
-from crossval.foundations.params import PRESETS, TETRAHEDRAL_ANGLE, RobotParams, motor_positions, motor_rotations
+from crossval.foundations.conventions import matrix_to_quat_wxyz
+from crossval.foundations.params import (
+    PRESETS,
+    TETRAHEDRAL_ANGLE,
+    RobotParams,
+    motor_positions,
+    motor_rotations,
+)
 
 #: Folder of the committed model files (the repository's ``models/``).
 #: The root element of an MJCF file.

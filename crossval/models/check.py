@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crossval import models
-from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.engines import available_engines, get_engine
 from crossval.engines.base import expected_facts
+from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import PRESETS, RobotParams
 from crossval.foundations.sampling import random_paper_q
 

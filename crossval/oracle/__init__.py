@@ -13,11 +13,19 @@
 from __future__ import annotations
 
 from crossval.oracle.bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/tolerances.py)
-from crossval.oracle.checks import (DATA_VERSION, Implementation, OracleCheck, Report, check,  # noqa: F401
-                     check_names, format_report, run_check)
-from crossval.oracle.files import check_matrices_file, check_trajectory_file  # noqa: F401
-from crossval.oracle.export import export  # noqa: F401
+from crossval.oracle.checks import (  # noqa: F401
+                     DATA_VERSION,
+                     Implementation,
+                     OracleCheck,
+                     Report,
+                     check,
+                     check_names,
+                     format_report,
+                     run_check,
+)
 from crossval.oracle.cli import add_cli  # noqa: F401
+from crossval.oracle.export import export  # noqa: F401
+from crossval.oracle.files import check_matrices_file, check_trajectory_file  # noqa: F401
 
 __all__ = ["ORACLE_TOLERANCES", "DATA_VERSION", "Implementation", "OracleCheck", "Report",
            "check", "check_names", "run_check", "format_report", "check_matrices_file",

@@ -16,6 +16,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from crossval import lagrangian
+from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER
 from crossval.oracle import diagnose
 from crossval.oracle import reference as ref
@@ -311,7 +312,7 @@ def trajectory_errors(Q: np.ndarray, Qref: np.ndarray) -> dict:
     max errors (angles compared modulo 2 pi)."""
     d = Q - Qref
     ai = list(ref.ANGLE_INDEX)
-    d[:, ai] = (d[:, ai] + np.pi) % (2 * np.pi) - np.pi
+    d[:, ai] = wrap_angle(d[:, ai])
     path = np.hypot(d[:, 3], d[:, 4])
     dR = np.linalg.norm(_rotations(Q[:, :3]) - _rotations(Qref[:, :3]), axis=(1, 2))
     orient = 2 * np.arcsin(np.minimum(1.0, dR / (2 * math.sqrt(2))))
@@ -331,9 +332,9 @@ def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
     ps = e["per_sample"]
     k = int(np.argmax(ps))
     worst = max(("path", "orientation", "pendulum"), key=lambda key: e[key][k])
+    worst_pendulum = 1 + int(np.argmax(np.abs(wrap_angle(Q[k, 5:] - Qref[k, 5:]))))
     label = {"path": "contact path (x, y)", "orientation": "orientation (phi, theta, psi)",
-             "pendulum": "pendulum angle " + "a%d" % (1 + int(np.argmax(np.abs(
-                 ((Q[k, 5:] - Qref[k, 5:]) + np.pi) % (2 * np.pi) - np.pi))))}[worst]
+             "pendulum": f"pendulum angle a{worst_pendulum}"}[worst]
     above = np.flatnonzero(ps > tol.bound)
     first = float(t[above[0]]) if above.size else None
     columns = dict(e["columns"])
@@ -366,7 +367,7 @@ def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref) -> str:
         e = float(np.max(trajectory_errors(Q, Qh)["per_sample"]))
         return e <= lim and e < 1e-2 * err_ref
 
-    for name, text, fn in diagnose.trajectory_transforms():
+    for _name, text, fn in diagnose.trajectory_transforms():
         if text in found:
             continue
         try:

@@ -28,14 +28,18 @@ Recognised (each has a deliberately wrong implementation in tests/oracle_fakes.p
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import numpy as np
 
 from crossval import lagrangian
-from crossval.foundations.conventions import euler_zxz_to_matrix, matrix_to_euler_zxz, matrix_to_quat_wxyz, \
-    quat_wxyz_to_matrix
+from crossval.foundations.conventions import (
+    euler_zxz_to_matrix,
+    matrix_to_euler_zxz,
+    matrix_to_quat_wxyz,
+    quat_wxyz_to_matrix,
+)
 from crossval.oracle import reference as ref
 
 _DEG = np.ones(9)
@@ -80,11 +84,11 @@ def _perm_matrix_fn(fn, perm):
 class Hypothesis:
     name: str
     text: str
-    mass_matrix: Optional[Callable] = None
-    bias: Optional[Callable] = None
-    gravity: Optional[Callable] = None
-    energy: Optional[Callable] = None
-    constraint: Optional[Callable] = None
+    mass_matrix: Callable | None = None
+    bias: Callable | None = None
+    gravity: Callable | None = None
+    energy: Callable | None = None
+    constraint: Callable | None = None
 
 
 def _energy_of_mass(mass_fn):

@@ -24,13 +24,14 @@ from pathlib import Path
 import numpy as np
 import scipy
 
-from crossval.checks.metrics import relative_error
-from crossval.foundations.conventions import wrap_angle
 from crossval import lagrangian
+from crossval.checks.metrics import relative_error
+from crossval.checks.tolerances import bound as table_bound
+from crossval.checks.tolerances import tolerance as table_tolerance
 from crossval.errors import CrossvalError
+from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER
 from crossval.foundations.scenarios import SCENARIOS
-from crossval.checks.tolerances import bound as table_bound, tolerance as table_tolerance
 from crossval.oracle import reference as ref
 from crossval.oracle.bounds import ORACLE_TOLERANCES, tolerance
 from crossval.oracle.checks import DATA_VERSION

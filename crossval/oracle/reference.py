@@ -33,10 +33,13 @@ import numpy as np
 from crossval import lagrangian
 from crossval.checks.matrices import DEFAULT_SEED
 from crossval.checks.trajectories import MIN_NORMAL_FRACTION
-from crossval.foundations.sampling import random_configurations
-from crossval.foundations.conventions import (euler_rates_to_body_omega_matrix, euler_rates_to_world_omega_matrix,
-                           paper_velocity_jacobian)
+from crossval.foundations.conventions import (
+    euler_rates_to_body_omega_matrix,
+    euler_rates_to_world_omega_matrix,
+    paper_velocity_jacobian,
+)
 from crossval.foundations.params import PAPER, RobotParams, bob_positions, motor_axes
+from crossval.foundations.sampling import random_configurations
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, get_scenario
 
 #: Sample spacing of every reference trajectory (s).

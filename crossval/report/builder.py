@@ -15,9 +15,9 @@ from pathlib import Path
 import jinja2
 from markupsafe import Markup
 
+from crossval.report import figures
 from crossval.studies.table1 import cells as table1_cells
 from crossval.studies.table1 import format_table as table1_format
-from crossval.report import figures
 
 SECTIONS = ("summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
             "animation", "provenance")

@@ -94,7 +94,7 @@ def energy_figure(series: dict, engines: dict) -> str:
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(5.2, 3.6), sharex=True)
     _lines(axes[0], series, engines, "energy_minus_e0", "E - E0")
-    for name, s in series.items():
+    for s in series.values():
         axes[0].plot(s["t"], s["work"], color="#999999", lw=0.8)
     axes[0].legend(fontsize=7, ncol=4)
     _lines(axes[1], series, engines, lambda s: np.abs(np.array(s["energy_minus_e0"]) - np.array(s["work"])),

@@ -25,8 +25,8 @@ import math
 import os
 import platform
 import time
-from dataclasses import dataclass, field
-from typing import Callable
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from crossval.checks.results import CheckResult, make_result, summarize
 from crossval.checks.tolerances import TOLERANCES
 from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.engines import available_engines, engine_class, engine_names, get_engine
-from crossval.errors import EngineNotAvailable, ParameterError
+from crossval.errors import ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import bob_positions, get_preset
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
@@ -107,7 +107,7 @@ def versions() -> dict[str, str]:
     return out
 
 
-def resolve_engines(options: "RunOptions") -> tuple[tuple[str, ...], dict[str, str]]:
+def resolve_engines(options: RunOptions) -> tuple[tuple[str, ...], dict[str, str]]:
     """(engines to run, missing engine -> reason). With ``options.engines`` None every
     registered engine that loads runs; a named engine that does not load is an error."""
     if options.engines is None:
@@ -340,7 +340,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     timings = {**steps.timings, "total": time.perf_counter() - started}
     results = {
         "schema_version": SCHEMA_VERSION,
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "options": {**dataclasses.asdict(options), "engines": list(engines), "n_configs": n_configs},
         "versions": {**versions(), **mat["versions"]},
         "engines": engine_table(engines, missing),
