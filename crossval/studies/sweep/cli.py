@@ -1,0 +1,89 @@
+"""``crossval sweep``: the command line of the sweep."""
+
+from __future__ import annotations
+
+import argparse
+
+from crossval.errors import ParameterError
+from crossval.foundations import jsonio
+from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, make_case
+from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT
+from crossval.studies.sweep.engines import resolve_engines
+from crossval.studies.sweep.mutations import BOB_MASS, adapter_mutants, check_mutation
+from crossval.studies.sweep.rows import sort_rows
+from crossval.studies.sweep.runner import run_case
+from crossval.studies.sweep.shrink import shrink
+from crossval.studies.sweep.study import run_sweep
+from crossval.studies.sweep.summary import format_summary, sweep_summary, write_outputs
+
+
+def _mutation(text: str) -> str:
+    try:
+        check_mutation(text)
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def add_cli(subparsers) -> argparse.ArgumentParser:
+    """Register ``crossval sweep -n N [--out DIR] [--seed S] [--engines ...] [--scheduler ADDRESS]
+    [--workers K] [--t-end T] [--timeout S] [--mutation NAME] [--case SEED ...] [--shrink K]``."""
+    p = subparsers.add_parser("sweep", help="seeded random cases on Dask against the Lagrangian")
+    p.add_argument("-n", type=int, default=200, help="number of random cases (default 200)")
+    p.add_argument("--out", default="reports/sweep", help="output folder (default reports/sweep)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p.add_argument("--engines", nargs="+", metavar="NAME", default=None,
+                   help="registered engine names (default: every registered engine that loads; "
+                        "a named engine that does not load is an error row per case)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="existing Dask scheduler (default: a LocalCluster); 'serial' = in-process")
+    p.add_argument("--workers", type=int, default=2,
+                   help="LocalCluster worker processes (default 2)")
+    p.add_argument("--t-end", type=float, default=DEFAULT_T_END, dest="t_end",
+                   help=f"horizon per case, s (default {DEFAULT_T_END:g})")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                   help=f"wall-clock limit per case, s (default {DEFAULT_TIMEOUT:g})")
+    p.add_argument("--mutation", type=_mutation, metavar="NAME",
+                   help="plant a bug (to test the sweep): an adapter mutant of "
+                        f"crossval.engines.mutants ({', '.join(adapter_mutants())}) or "
+                        f"{BOB_MASS}ENGINE (ENGINE's model files written with bob mass 1.05 m)")
+    p.add_argument("--case", type=int, action="append", metavar="SEED", dest="cases",
+                   help="run only the case of this case seed (repeatable), serially")
+    p.add_argument("--shrink", type=int, default=1, metavar="K",
+                   help="shrink up to K failing cases per engine (default 1; 0 = none)")
+    p.set_defaults(func=_cli)
+    return p
+
+
+def _run_seeds(args: argparse.Namespace) -> int:
+    """``--case SEED ...``: those cases only, serially, printed (no files written)."""
+    engines = resolve_engines(args.engines)
+    check_mutation(args.mutation)
+    rows = []
+    for s in args.cases:
+        case = make_case(s, args.t_end)
+        rows += run_case(case, engines, mutation=args.mutation, timeout=args.timeout)
+        print(jsonio.dumps(case.as_dict()))
+    results = {"settings": {"n": len(args.cases), "seed": None, "engines": list(engines),
+                            "t_end": args.t_end, "mutation": args.mutation},
+               "rows": sort_rows(rows)}
+    summary = sweep_summary(results)
+    if args.shrink:
+        failing = [r for r in results["rows"] if r["status"] == "fail"][:args.shrink]
+        summary["shrunk"] = [shrink(make_case(r["seed"], args.t_end), r["engine"],
+                                    mutation=args.mutation, timeout=args.timeout)
+                             for r in failing]
+    print(format_summary(summary))
+    return 0 if summary["ok"] else 1
+
+
+def _cli(args: argparse.Namespace) -> int:
+    if args.cases:
+        return _run_seeds(args)
+    results = run_sweep(args.n, seed=args.seed, engines=args.engines, scheduler=args.scheduler,
+                        n_workers=args.workers, out_dir=None, t_end=args.t_end,
+                        timeout=args.timeout, mutation=args.mutation, shrink_failures=args.shrink)
+    csv_path, json_path = write_outputs(results, args.out)
+    print(format_summary(results["summary"]))
+    print(f"wrote {csv_path} and {json_path}")
+    return 0 if results["summary"]["ok"] else 1

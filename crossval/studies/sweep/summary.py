@@ -1,0 +1,190 @@
+"""What a sweep's rows add up to: counts, distributions against the bounds, the worst cases with
+the command that reproduces each, and the two output files (CSV rows, JSON summary)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from crossval.checks.trajectories import REFERENCE
+from crossval.foundations import jsonio
+from crossval.studies.sweep.cases import DEFAULT_T_END
+from crossval.studies.sweep.rows import QUANTITIES, STATUSES, ratio
+
+CSV_NAME = "sweep_results.csv"
+JSON_NAME = "sweep_summary.json"
+KINDS = ("free", "torque")
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _stats(values: list[float]) -> dict:
+    a = np.asarray(values, dtype=float)
+    return {"n": int(a.size), "min": float(a.min()), "median": float(np.median(a)),
+            "p90": float(np.quantile(a, 0.9)), "max": float(a.max())}
+
+
+def reproduce_command(row_or_case, settings: dict, engine: str | None = None) -> str:
+    """``crossval sweep --case SEED ...``: the command that reruns one case."""
+    seed = row_or_case["seed"] if isinstance(row_or_case, dict) else row_or_case.seed
+    t_end = settings.get("t_end", DEFAULT_T_END)
+    cmd = f"crossval sweep --case {seed} --t-end {t_end:g}"
+    if engine:
+        cmd += f" --engines {engine}"
+    if settings.get("mutation"):
+        cmd += f" --mutation {settings['mutation']}"
+    return cmd
+
+
+def _counts(rows: list[dict]) -> dict:
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    counts["flagged"] = sum(bool(r["flag"]) for r in rows)
+    counts["total"] = len(rows)
+    return counts
+
+
+def _distribution(rows: list[dict], quantity: str, kind: str) -> dict | None:
+    """Stats of one quantity over the compared (pass or fail) rows of one case kind."""
+    vals = [(r[quantity], r[f"bound_{quantity}"]) for r in rows if r["kind"] == kind
+            and r["status"] in ("pass", "fail") and _finite(r.get(quantity))]
+    if not vals:
+        return None
+    st = _stats([v for v, _ in vals])
+    bounds = sorted({b for _, b in vals})
+    st.update(bound=bounds[0] if len(bounds) == 1 else bounds,
+              exceed=sum(v > b for v, b in vals), holds=all(v <= b for v, b in vals),
+              max_over_bound=max(ratio(v, b) for v, b in vals))
+    return st
+
+
+def _distributions(rows: list[dict]) -> dict:
+    extra = [k[len("bound_"):] for r in rows for k in r
+             if k.startswith("bound_") and k[len("bound_"):] not in QUANTITIES]
+    out: dict = {}
+    for q in list(QUANTITIES) + list(dict.fromkeys(extra)):
+        for kind in KINDS:
+            st = _distribution(rows, q, kind)
+            if st is not None:
+                out.setdefault(q, {})[kind] = st
+    return out
+
+
+def _worst(rows: list[dict], settings: dict, n_worst: int) -> list[dict]:
+    """The first n_worst rows (sorted worst first), the reference's own checks included."""
+    keep = ("case", "seed", "engine", "status", "failing", "flag", "worst_ratio", "message")
+    return [{**{k: r[k] for k in keep},
+             "command": reproduce_command(r, settings,
+                                          None if r["engine"] == REFERENCE else r["engine"])}
+            for r in rows[:n_worst]]
+
+
+def sweep_summary(results: dict, n_worst: int = 10) -> dict:
+    """Distributions and worst cases of a sweep's rows.
+
+    ``distributions[engine][quantity][kind]``: n, min, median, p90, max over the compared rows
+    (pass or fail), the bound, how many exceed it and whether the bound holds over the sweep.
+    ``counts[engine]``: rows per status and flagged (horizon-limited) rows.
+    ``worst``: the n_worst worst rows with the command reproducing each from its seed.
+    """
+    rows, settings = results["rows"], results.get("settings", {})
+    engines = sorted({r["engine"] for r in rows}, key=lambda e: (e != REFERENCE, e))
+    by_engine = {e: [r for r in rows if r["engine"] == e] for e in engines}
+    counts = {e: _counts(er) for e, er in by_engine.items()}
+    ex = results.get("execution", {})
+    return {"settings": settings,
+            "execution": {k: v for k, v in ex.items() if k != "case_wall_s"},
+            "counts": counts,
+            "distributions": {e: _distributions(er) for e, er in by_engine.items()},
+            "worst": _worst(rows, settings, n_worst),
+            "ok": all(c["fail"] + c["error"] + c["timeout"] == 0 for c in counts.values())}
+
+
+def _header_lines(summary: dict) -> list[str]:
+    s, ex = summary["settings"], summary.get("execution", {})
+    lines = [f"sweep: {s.get('n')} cases, seed {s.get('seed')}, t_end {s.get('t_end')} s, "
+             f"engines {' '.join(s.get('engines', []))}"
+             + (f", mutation {s['mutation']}" if s.get("mutation") else "")]
+    if ex:
+        lines.append(f"ran on {ex.get('scheduler')} with {ex.get('n_workers')} worker(s) in "
+                     f"{ex.get('wall_s', math.nan):.1f} s "
+                     f"({ex.get('cases_per_s', math.nan):.2f} cases/s)")
+    return lines
+
+
+def _count_lines(summary: dict) -> list[str]:
+    lines = [(f"{'model':<11}{'pass':>6}{'fail':>6}{'error':>6}{'timeout':>8}{'skipped':>8}"
+              f"{'flagged':>8}")]
+    for e, c in summary["counts"].items():
+        lines.append(f"{e:<11}{c['pass']:>6}{c['fail']:>6}{c['error']:>6}{c['timeout']:>8}"
+                     f"{c['skipped']:>8}{c['flagged']:>8}")
+    return lines
+
+
+def _distribution_lines(summary: dict) -> list[str]:
+    lines = [(f"{'model':<11}{'quantity':<20}{'kind':<7}{'n':>4}{'min':>10}{'median':>10}"
+              f"{'p90':>10}{'max':>10}{'bound':>9}  holds")]
+    for e, qs in summary["distributions"].items():
+        for q, kinds in qs.items():
+            for kind, st in kinds.items():
+                b = st["bound"]
+                bstr = f"{b:.0e}" if not isinstance(b, list) else "/".join(f"{x:.0e}" for x in b)
+                holds = ("yes" if st["holds"]
+                         else f"NO ({st['exceed']} over, max {st['max_over_bound']:.3g}x)")
+                lines.append(f"{e:<11}{q:<20}{kind:<7}{st['n']:>4}{st['min']:>10.2e}"
+                             f"{st['median']:>10.2e}{st['p90']:>10.2e}{st['max']:>10.2e}"
+                             f"{bstr:>9}  {holds}")
+    return lines
+
+
+def _worst_lines(summary: dict) -> list[str]:
+    lines = ["worst cases:"]
+    for w in summary["worst"]:
+        what = w["failing"] or w["message"] or "pass"
+        worst = w["worst_ratio"]
+        rstr = f"{worst:.3g}x bound" if _finite(worst) else ""
+        lines.append(f"  case {w['case']} {w['engine']} {w['status']} {rstr} {what}"
+                     + (f" [{w['flag']}]" if w["flag"] else "") + f"\n    {w['command']}")
+    return lines
+
+
+def _shrunk_lines(sh: dict) -> list[str]:
+    head = (f"shrunk failure ({sh['engine']}, case seed {sh['seed']}, {sh['runs']} runs): "
+            f"{sh['nonzero_before']} -> {sh['nonzero_after']} nonzero inputs, "
+            f"t_end {sh['t_end_before']:g} -> {sh['t_end_after']:g} s; fails {sh['failing']}")
+    return [head, sh["pytest"]]
+
+
+def format_summary(summary: dict) -> str:
+    """A plain-text report section of :func:`sweep_summary`'s output."""
+    lines = _header_lines(summary) + [""] + _count_lines(summary) + [""]
+    lines += _distribution_lines(summary)
+    if summary["worst"]:
+        lines += [""] + _worst_lines(summary)
+    for sh in summary.get("shrunk", []):
+        lines += [""] + _shrunk_lines(sh)
+    return "\n".join(lines)
+
+
+def write_outputs(results: dict, out_dir) -> tuple[Path, Path]:
+    """sweep_results.csv (one row per case x model, worst first) and sweep_summary.json (the
+    project's JSON policy: non-finite numbers as "inf"/"nan" strings)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = results["rows"]
+    cols: list[str] = []  # union in first-seen order: checks added to the pipeline show up too
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    csv_path = out / CSV_NAME
+    with csv_path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, restval="nan")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    json_path = out / JSON_NAME
+    json_path.write_text(jsonio.dumps(results["summary"], indent=1) + "\n")
+    return csv_path, json_path
