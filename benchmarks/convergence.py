@@ -3,7 +3,8 @@
 For MuJoCo (RK4, implicitfast, Euler) and PyBullet, the contact-path error after the scenario's
 horizon against the exact reference (the Lagrangian at its default rtol 1e-12), the cost in steps per second
 of wall time, and the fitted order p in error ~ dt^p. Tells a user which settings reach a given
-accuracy. Run: python benchmarks/convergence.py [--scenarios free_slow double_half] [--quick]
+accuracy. Drake's study (discrete TAMSI and SAP, benchmarks/convergence_drake.py) follows, unless
+--no-drake. Run: python benchmarks/convergence.py [--scenarios free_slow double_half] [--quick]
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", nargs="+", default=["free_slow", "double_half"])
     ap.add_argument("--quick", action="store_true", help="dt 1e-3 and 5e-4 only")
+    ap.add_argument("--no-drake", action="store_true", help="skip Drake's study")
     args = ap.parse_args()
     dts = DTS[:2] if args.quick else DTS
     print(describe())
@@ -50,6 +52,11 @@ def main() -> None:
                 cells.append(f"{err:8.1e} ({sps / 1e3:5.1f}k/s)")
             p = np.polyfit(np.log(dts), np.log(errs), 1)[0]
             print(f"{engine:9s} {integ:13s} " + " ".join(f"{c:>18s}" for c in cells) + f"   {p:5.2f}")
+    if not args.no_drake:
+        from convergence_drake import convergence as drake_convergence
+
+        print("\nDrake (discrete TAMSI and SAP; the contact path up to the comparison horizon)")
+        drake_convergence(args.scenarios, dts)
 
 
 if __name__ == "__main__":

@@ -69,6 +69,33 @@ _ENTRIES = [
               "solref 5e-4 s, solimp 0.999: measured <= 8.2e-9 R"),
     Tolerance("penetration", "pybullet", 1e-4,
               "Bullet keeps a contact slop: the shell rests 1.0e-5 R deep (measured)"),
+    Tolerance("contact_path", "drake", 1e-2,
+              "compliant point contact, discrete TAMSI at dt 1e-4, first order in dt: free rolling "
+              "measured <= 4.8e-3 over 5 s (free_slow)", case="free"),
+    Tolerance("contact_path", "drake", 1e-1,
+              "TAMSI at dt 1e-4 with motor torques: measured <= 3.7e-2 over 5 s (single_reduced)",
+              case="torque"),
+    Tolerance("orientation", "drake", 2e-2,
+              "geodesic angle at dt 1e-4, free rolling: measured <= 6.7e-3 (free_slow)",
+              case="free"),
+    Tolerance("orientation", "drake", 1e-1,
+              "geodesic angle at dt 1e-4 with torques: measured <= 4.8e-2 (single_reduced)",
+              case="torque"),
+    Tolerance("slip", "drake", 1e-4,
+              "regularized friction (stiction tolerance 1e-4 m/s, mu 10): measured <= 3.6e-5 "
+              "(paper_free, before lift-off), independent of dt"),
+    Tolerance("penetration", "drake", 3e-5,
+              "point stiffness 1e7 per geometry (5e6 in series): measured <= 1.0e-5 R "
+              "(single_reduced)"),
+    Tolerance("energy_drift", "drake", 1.5e-3,
+              "first-order stepping at dt 1e-4, free rolling: measured <= 6.2e-4 (paper_free up "
+              "to 0.426 s)", case="free"),
+    Tolerance("energy_drift", "drake", 5e-4,
+              "first-order stepping at dt 1e-4 with torques: measured <= 1.7e-4 (paper_double)",
+              case="torque"),
+    Tolerance("lift_off_time", "drake", 3e-2,
+              "height rising 1e-5 R above R, as MuJoCo: measured 0.012 s late (paper_free) and "
+              "0.010 s early (paper_single), plus one sample spacing"),
     Tolerance("energy_drift", "lagrangian", 1e-9,
               "DOP853 at rtol 1e-12, no damping: |E - E0 - W| / ((M + 4m) g R + max|W|) measured "
               "<= 3.9e-12 (the paper's MATLAB run: 3.2 %); the bound is the issue's 1e-9"),
