@@ -4,7 +4,8 @@ Prints the machine and versions, then:
 
 1. MEASURED: wall seconds per simulated second for each model at its default settings
    (Lagrangian DOP853 rtol 1e-12; Pinocchio RKMK4 dt 5e-4; MuJoCo RK4 dt 1e-4; PyBullet dt 1e-4),
-   the median over K random sweep cases (crossval.studies.sweep.make_cases), engine loading excluded;
+   the median over K random sweep cases (crossval.studies.sweep.make_cases), engine loading
+   excluded; the engines are the sweep's defaults (every registered engine that loads);
 2. MEASURED: the wall time of the same sweep of N cases run serially in-process, and on a
    LocalCluster with 1 and with 2 workers (cluster start-up included and also shown on its own),
    and the speed-up from 1 to 2 workers;
@@ -34,16 +35,16 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-
 from _env import describe  # noqa: E402
-from crossval import lagrangian
+
+from crossval import lagrangian  # noqa: E402
 from crossval.studies import sweep  # noqa: E402
 
 
-def per_engine_cost(cases) -> dict[str, list[float]]:
+def per_engine_cost(cases, engines) -> dict[str, list[float]]:
     """Wall seconds per simulated second, per model, over the cases (loading excluded)."""
-    out: dict[str, list[float]] = {"lagrangian": []}
-    for name in sweep.ENGINES:
+    out: dict[str, list[float]] = {sweep.REFERENCE: []}
+    for name in engines:
         out[name] = []
         for c in cases:
             sweep.get_cached_engine(name, c.params)  # load outside the timing
@@ -52,8 +53,8 @@ def per_engine_cost(cases) -> dict[str, list[float]]:
         t0 = time.perf_counter()
         lagrangian.simulate(initial, c.t_end, tau=np.asarray(c.tau), params=c.params,
                             n_samples=c.n_samples)
-        out["lagrangian"].append((time.perf_counter() - t0) / c.t_end)
-        for name in sweep.ENGINES:
+        out[sweep.REFERENCE].append((time.perf_counter() - t0) / c.t_end)
+        for name in engines:
             eng = sweep.get_cached_engine(name, c.params)
             t0 = time.perf_counter()
             eng.simulate(initial, c.t_end, tau=np.asarray(c.tau), n_samples=c.n_samples)
@@ -80,8 +81,9 @@ def main() -> None:
     print(f"dask {dask.__version__}, distributed {distributed.__version__}")
     print()
 
+    engines = sweep.default_engines()  # every registered engine that loads, as the sweep's
     cases = sweep.make_cases(args.cases, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
-    cost = per_engine_cost(cases)
+    cost = per_engine_cost(cases, engines)
     print(f"MEASURED wall s per simulated s (median [min-max] over {len(cases)} cases, "
           f"t_end {args.t_end:g} s, default settings, 1 process):")
     for name, v in cost.items():
@@ -95,7 +97,7 @@ def main() -> None:
     one_s, ex1 = timed_sweep(n, args.t_end, n_workers=1)
     two_s, ex2 = timed_sweep(n, args.t_end, n_workers=2)
     start = statistics.mean([ex1.get("startup_s", 0.0), ex2.get("startup_s", 0.0)])
-    print(f"MEASURED sweep of {n} cases x {len(sweep.ENGINES)} engines, t_end {args.t_end:g} s "
+    print(f"MEASURED sweep of {n} cases x {len(engines)} engines, t_end {args.t_end:g} s "
           "(wall, cluster start-up and worker engine loading included):")
     print(f"  serial, in-process   {serial_s:7.1f} s   {n / serial_s:.3f} cases/s")
     print(f"  LocalCluster 1 worker {one_s:6.1f} s   {n / one_s:.3f} cases/s")

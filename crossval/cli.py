@@ -55,7 +55,7 @@ def _run(args: argparse.Namespace) -> int:
     from crossval.studies import run as run_module
 
     options = run_module.RunOptions(
-        engines=tuple(args.engines) if args.engines else run_module.ENGINE_NAMES,
+        engines=tuple(args.engines) if args.engines else None,
         scenarios=tuple(args.scenarios) if args.scenarios else tuple(run_module.SCENARIOS),
         preset=args.preset, jobs=args.jobs, quick=args.quick, seed=args.seed,
     )
@@ -72,6 +72,8 @@ def _run(args: argparse.Namespace) -> int:
     json_path, html_path = write_outputs(results, out)
     areas = results["summary"]["areas"]
     print("; ".join(f"{a}: {v['passed']} passed, {v['failed']} failed" for a, v in areas.items()))
+    for name, why in results["summary"]["engines_missing"].items():
+        print(f"NOT RUN: {name} ({why})")
     total = results["summary"]["total"]
     print(f"wrote {html_path} and {json_path} in {results['timings_s']['total']:.1f} s")
     print(f"{total['passed']} passed, {total['failed']} failed")
@@ -114,7 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--preset", action="append", help="preset to check (repeatable; default all)")
     c.set_defaults(func=_models_check)
     r = sub.add_parser("run", help="the whole validation; writes reports/index.html and results.json")
-    r.add_argument("--engines", nargs="+", metavar="NAME", help="subset of pinocchio mujoco pybullet")
+    r.add_argument("--engines", nargs="+", metavar="NAME",
+                   help="registered engines to run (default: every one that loads; one that does "
+                        "not is named in the report and never counted as a pass)")
     r.add_argument("--scenarios", nargs="+", metavar="NAME", help="subset of the named scenarios")
     r.add_argument("--preset", default="paper", help="robot preset (default paper)")
     r.add_argument("--out", default="reports", help="output folder (default reports/)")

@@ -11,6 +11,9 @@ from pathlib import Path
 
 import pytest
 
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("report")
+
 ROOT = Path(__file__).resolve().parent.parent
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",

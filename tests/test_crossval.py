@@ -58,7 +58,8 @@ def test_paper_literal_variant_disagrees(engine_name_):
     assert m.passed and m.value < 1e-6 * r.value
 
 
-CASES = [pytest.param(sc, eng, qty, id=f"{sc}-{eng}-{qty}")
+#: One xdist worker per scenario (its checks are computed once, by scenario_results).
+CASES = [pytest.param(sc, eng, qty, id=f"{sc}-{eng}-{qty}", marks=pytest.mark.xdist_group(sc))
          for sc in SCENARIOS for eng, qtys in QUANTITIES.items() for qty in qtys]
 
 
@@ -69,6 +70,7 @@ def test_scenario(scenario, engine, quantity):
     assert matches[0].passed, matches[0].message
 
 
+@pytest.mark.xdist_group("paper_free")
 def test_paper_free_loses_contact_near_0_43_s():
     """Known measurement reproduced: with g = 9.81 the free response needs a negative normal
     force from t = 0.43 s; every model sees the lift-off there."""
@@ -78,10 +80,11 @@ def test_paper_free_loses_contact_near_0_43_s():
     assert set(times) == set(SCENARIO_ENGINES) and all(t is not None for t in times.values())
 
 
-def test_contact_safe_scenarios_stay_on_the_ground():
-    for name, sc in SCENARIOS.items():
-        ref = next(r for r in scenario_results(name) if r.quantity == "lift_off_time")
-        assert (ref.details["t_reference"] is None) == sc.contact_safe, name
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xdist_group(n))
+                                  for n in SCENARIOS])
+def test_contact_safe_scenarios_stay_on_the_ground(name):
+    ref = next(r for r in scenario_results(name) if r.quantity == "lift_off_time")
+    assert (ref.details["t_reference"] is None) == SCENARIOS[name].contact_safe, name
 
 
 @pytest.mark.parametrize("name", list(mutations.MUTATIONS))

@@ -21,6 +21,9 @@ from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.foundations.params import PAPER, PROTOTYPE, motor_rotations
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, get_scenario
 
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("lagrangian_runs")
+
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
 #: Bounds from the project's one tolerance table (crossval/checks/tolerances.py), reasons there.

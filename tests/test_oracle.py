@@ -27,6 +27,9 @@ from crossval.oracle import (
 from crossval.oracle import reference as ref
 from tests import oracle_fakes
 
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("oracle")
+
 export_mod = importlib.import_module("crossval.oracle.export")  # the package's `export` is the function
 
 pytest_plugins = ["pytester"]

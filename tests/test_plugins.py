@@ -41,8 +41,8 @@ def plugin_site(tmp_path_factory) -> Path:
     """tests/plugin_pkg installed by pip into a folder of its own (``--target``)."""
     site = tmp_path_factory.mktemp("plugin_site")
     out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                          "--no-build-isolation", "--no-index", "--target", str(site),
-                          str(HERE / "plugin_pkg")], capture_output=True, text=True, timeout=300)
+                          "--target", str(site), str(HERE / "plugin_pkg")],
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
     assert list(site.glob("crossval_twin-*.dist-info")), "pip wrote no distribution metadata"
     return site

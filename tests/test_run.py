@@ -14,6 +14,9 @@ from crossval.checks import tolerances
 from crossval.report import builder
 from crossval.studies import run as run_module
 
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("report")
+
 SECTIONS = {"summary", "robot", "matrices", "scenarios", "table1", "findings", "mutations",
             "animation", "provenance"}
 
@@ -88,6 +91,7 @@ def test_html_numbers_equal_the_json(quick_report):
     assert [m[0] for m in mut] == [m["name"] for m in data["mutations"]]
 
 
+@pytest.mark.xdist_group("table1")  # with test_table1.py: table1_result is computed once
 def test_other_sections_numbers_equal_the_json(quick_report, table1_result):
     results, _ = quick_report
     results = {**results, "table1": table1_result}

@@ -1,20 +1,34 @@
 """Randomized sweeps (crossval.studies.sweep): seeded cases, Dask equals serial, planted bugs found and
-shrunk, failures and timeouts recorded, outputs and command line."""
+shrunk, failures, timeouts and dead workers recorded, engines from the registry (plugins
+included, an engine that does not load an error row), outputs and command line."""
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
+import gc
 import json
 import math
+import os
 import pickle
+import sys
+import types
 
 import numpy as np
 import pytest
 
+from crossval import engines as engine_registry
 from crossval import lagrangian
-from crossval.studies import sweep
+from crossval.checks import tolerances
+from crossval.engines import available_engines
+from crossval.engines.base import AdapterBase, Capabilities
+from crossval.errors import ParameterError
 from crossval.foundations.params import PAPER
+from crossval.studies import sweep
+
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("sweep")
 
 N_CASES, T_END, SEED = 6, 0.5, 3
 
@@ -63,11 +77,17 @@ def test_dask_local_cluster_equals_serial(serial_results):
     # the exact reference agrees with the Lagrangian on every case, within the table
     pin = [r for r in serial_results["rows"] if r["engine"] == "pinocchio"]
     assert len(pin) == N_CASES and all(r["status"] == "pass" for r in pin), pin
+    # every engine ran every case (a cached engine broken by an earlier case shows up here)
+    broken = [r for r in serial_results["rows"] if r["status"] in ("error", "timeout")]
+    assert not broken, [(r["engine"], r["seed"], r["message"]) for r in broken]
 
 
 def test_summary_and_outputs(serial_results, tmp_path):
     rows = serial_results["rows"]
-    assert len(rows) == N_CASES * 4  # reference + 3 engines per case
+    engines = serial_results["settings"]["engines"]  # default: every registered engine that loads
+    assert engines == [n for n, why in available_engines().items() if why is None]
+    assert {"pinocchio", "mujoco", "pybullet"} <= set(engines)
+    assert len(rows) == N_CASES * (1 + len(engines))  # reference + each engine per case
     ranks = [(sweep.STATUSES.index(r["status"]),
               -(r["worst_ratio"] if math.isfinite(r["worst_ratio"]) else -1)) for r in rows]
     assert ranks == sorted(ranks)  # worst first
@@ -85,7 +105,11 @@ def test_summary_and_outputs(serial_results, tmp_path):
     assert len(table) == len(rows) and table[0]["engine"] == rows[0]["engine"]
     assert {"seed", "status", "wall_s", "tau1", "m", "contact_path", "bound_contact_path"} <= set(table[0])
     assert int(table[0]["seed"]) == rows[0]["seed"] < 2 ** 63
-    assert json.loads(json_path.read_text())["counts"]["pinocchio"]["total"] == N_CASES
+    def no_bare_non_finite(token):
+        raise AssertionError(f"{token} in {json_path.name}: the JSON policy writes strings")
+
+    summary = json.loads(json_path.read_text(), parse_constant=no_bare_non_finite)
+    assert summary["counts"]["pinocchio"]["total"] == N_CASES
 
 
 def test_planted_bug_is_found_and_shrunk():
@@ -132,8 +156,6 @@ def test_failures_and_timeouts_are_recorded_not_raised():
     assert rows["mujoco"]["flag"].startswith("contact_unsafe: N < 0.1 weight")
     assert rows["mujoco"]["horizon"] < 0.43 and rows["mujoco"]["status"] == "pass"
     # a reference that cannot run (start at gimbal lock) is an error row, engines skipped
-    import dataclasses
-
     bad = dataclasses.replace(case, q0=(0.0, 1e-5) + case.q0[2:])
     out = sweep.run_case_task(bad, ("pinocchio",))
     statuses = {r["engine"]: r["status"] for r in out["rows"]}
@@ -157,11 +179,160 @@ def test_cli_registers_and_runs_one_case(capsys):
 
 
 def test_bad_arguments_raise_parameter_error():
-    from crossval.errors import ParameterError
-
     with pytest.raises(ParameterError, match="engine"):
         sweep.run_sweep(1, seed=1, engines=("bullet",), scheduler="serial")
     with pytest.raises(ParameterError, match="mutation"):
         sweep.run_sweep(1, seed=1, mutation="nope", scheduler="serial")
+    with pytest.raises(ParameterError, match="mutation"):
+        sweep.run_sweep(1, seed=1, mutation="bob_mass:bullet", scheduler="serial")
     with pytest.raises(ParameterError, match="n"):
         sweep.run_sweep(0, seed=1, scheduler="serial")
+    parser = argparse.ArgumentParser(prog="crossval")
+    sweep.add_cli(parser.add_subparsers(dest="command"))
+    assert parser.parse_args(["sweep", "--mutation", "bob_mass:mujoco"]).mutation == "bob_mass:mujoco"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["sweep", "--mutation", "bob_mass:bullet"])
+
+
+def test_bob_mass_mutation_is_planted_in_that_engine_only():
+    case = next(c for c in sweep.make_cases(10, seed=SEED, t_end=T_END)
+                if c.kind == "torque" and not c.varied)
+    clean = sweep.get_cached_engine("pinocchio", case.params)
+    mutated = sweep.get_cached_engine("pinocchio", case.params, "bob_mass:pinocchio")
+    assert mutated is not clean and mutated.params == clean.params == case.params
+    # another engine is not touched: the same cached adapter as without the mutation
+    assert sweep.get_cached_engine("mujoco", case.params, "bob_mass:pinocchio") is \
+        sweep.get_cached_engine("mujoco", case.params)
+    rows = {r["engine"]: r for r in sweep.run_case(case, ("pinocchio",),
+                                                    mutation="bob_mass:pinocchio")}
+    assert rows["lagrangian"]["status"] == "pass"
+    assert rows["pinocchio"]["status"] == "fail" and "trajectory_state" in rows["pinocchio"]["failing"]
+
+
+def test_cached_engines_are_never_changed_by_a_case():
+    """Damping reaches a cached adapter through with_params: a copy, which lives as long as the
+    adapter it shares its world with (PyBullet's finalizer disconnects its physics server)."""
+    damped = PAPER.replace(b_motor=0.02, b_roll=0.01)
+    q = np.array([0.3, 1.1, -0.4, 0.2, -0.1, 0.5, -0.6, 0.7, 0.1])
+    for name in ("pinocchio", "mujoco", "pybullet"):
+        eng = sweep.get_cached_engine(name, PAPER)
+        copy = sweep.get_cached_engine(name, damped)
+        assert copy is not eng and copy.params == damped and eng.params == PAPER
+        assert sweep.get_cached_engine(name, damped) is copy
+        del copy
+        gc.collect()
+        back = sweep.get_cached_engine(name, PAPER)
+        assert back.params == PAPER and eng.params == PAPER
+        for adapter in (eng, back):
+            assert np.all(np.isfinite(adapter.mass_matrix(q)))  # still usable
+
+
+def test_a_case_does_not_depend_on_the_cases_before_it():
+    """The same case gives the same rows on a fresh cache and after damped and varied cases
+    (what lets a Dask sweep equal a serial one, whichever worker ran what)."""
+    cases = sweep.make_cases(6, seed=SEED, t_end=0.1)
+    assert {c.damped for c in cases[:-1]} == {True, False} and any(c.varied for c in cases)
+    last = next(c for c in reversed(cases) if not c.damped and not c.varied)
+    engines = ("mujoco", "pybullet")  # engines whose worlds keep state between runs
+    assert cases[0].damped and not cases[0].varied  # a damped case first on a fresh cache
+    sweep.drop_cached()
+    first = _comparable(sweep.run_case(last, engines))
+    sweep.drop_cached()
+    for c in cases:
+        sweep.run_case(c, engines)
+    assert _comparable(sweep.run_case(last, engines)) == first
+
+
+def _patched_registry(monkeypatch, name: str, target: str) -> None:
+    """Register ``name`` -> ``target`` for this test only (as an entry point would)."""
+    monkeypatch.setitem(engine_registry.registry(), name, target)
+    monkeypatch.setattr(engine_registry, "_CLASSES", dict(engine_registry._CLASSES))
+    monkeypatch.setattr(tolerances, "TOLERANCES", dict(tolerances.TOLERANCES))
+
+
+def test_a_plugin_engine_runs_through_the_sweep_unchanged(monkeypatch):
+    """An engine the sweep has never heard of, registered like an entry-point plugin, is in the
+    default engines and is checked by its capabilities and its own tolerance rows."""
+    name = "sweep_twin"
+
+    class Twin(AdapterBase):
+        """The Lagrangian again, as an exact-rolling engine."""
+
+        capabilities = Capabilities(exact_rolling=True, energy=True)
+        TOLERANCES = tuple(
+            tolerances.Tolerance(q, name, b, "the reference's own integration: measured 0")
+            for q, b in (("trajectory_state", 1e-12), ("energy_drift", 1e-9),
+                         ("lift_off_time", 1e-12)))
+
+        def __init__(self, params=PAPER, files=None):
+            self.params = params
+
+        def simulate(self, initial, t_end=None, *, tau=None, dt=None, n_samples=501, **kw):
+            tr = lagrangian.simulate(initial, t_end, tau=tau, params=self.params,
+                                     n_samples=n_samples)
+            tr.source = name
+            return tr
+
+    Twin.name = name
+    module = types.ModuleType("crossval_sweep_test_twin")
+    module.Twin = Twin
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    _patched_registry(monkeypatch, name, f"{module.__name__}:Twin")
+    assert name in sweep.default_engines()
+    res = sweep.run_sweep(1, seed=SEED, t_end=0.2, scheduler="serial", progress=False)
+    assert name in res["settings"]["engines"]
+    row = next(r for r in res["rows"] if r["engine"] == name)
+    assert row["status"] == "pass", row
+    assert row["bound_trajectory_state"] == 1e-12 and row["trajectory_state"] <= 1e-12
+    assert math.isnan(row["contact_path"])  # exact rolling: held to every state, not the path
+
+
+def test_an_engine_that_does_not_load_is_an_error_row_never_a_pass(monkeypatch, tmp_path):
+    from crossval.studies import run
+
+    name = "sweep_broken"
+    _patched_registry(monkeypatch, name, "crossval_sweep_no_such_module:Engine")
+    assert name not in sweep.default_engines()
+    res = sweep.run_sweep(2, seed=SEED, t_end=0.2, engines=("pinocchio", name),
+                          scheduler="serial", progress=False, out_dir=tmp_path)
+    broken = [r for r in res["rows"] if r["engine"] == name]
+    assert sorted(r["seed"] for r in broken) == sorted(sweep.case_seeds(2, SEED))
+    assert all(r["status"] == "error" and "EngineNotAvailable" in r["message"]
+               and "cannot load" in r["message"] for r in broken), broken
+    assert res["summary"]["counts"][name]["error"] == 2 and not res["summary"]["ok"]
+    # ... also when the reference cannot run (then the engines that load are skipped)
+    case = sweep.make_cases(1, seed=SEED, t_end=0.2)[0]
+    bad = dataclasses.replace(case, q0=(0.0, 1e-5) + case.q0[2:])
+    status = {r["engine"]: r["status"] for r in sweep.run_case(bad, ("pinocchio", name))}
+    assert status == {"lagrangian": "error", "pinocchio": "skipped", name: "error"}
+    # the summary's NaN (an error row's worst ratio) is a string, read back by the report
+    loaded = run.load_sweep(tmp_path)
+    worst = loaded["summary"]["worst"][0]
+    assert worst["engine"] == name and worst["status"] == "error" and worst["worst_ratio"] == "nan"
+
+
+def test_a_killed_worker_leaves_error_rows_with_the_case_seed():
+    """A task whose worker process dies is recorded (error rows with its seed); the other
+    cases still run."""
+    pytest.importorskip("dask.distributed")
+    import dask
+
+    cases = sweep.make_cases(2, seed=SEED, t_end=0.05)
+    doomed = cases[0].seed
+
+    def task(case, engines, mutation, timeout):  # a local function: pickled by value
+        if case.seed == doomed:
+            os._exit(3)  # the worker process dies in the middle of the task
+        return sweep.run_case_task(case, engines, mutation, timeout)
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # no retries
+        outs, info = sweep.run_cases(cases, engines=("pinocchio",), n_workers=2,
+                                     progress=False, task=task)
+    assert info["scheduler"] == "LocalCluster"
+    lost, survivor = outs
+    assert lost["seed"] == doomed and [r["engine"] for r in lost["rows"]] == ["lagrangian",
+                                                                              "pinocchio"]
+    assert all(r["status"] == "error" and r["seed"] == doomed and r["case"] == 0
+               and "KilledWorker" in r["message"] for r in lost["rows"]), lost["rows"]
+    assert survivor["seed"] == cases[1].seed
+    assert [r["status"] for r in survivor["rows"]] == ["pass", "pass"], survivor["rows"]

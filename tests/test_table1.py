@@ -14,12 +14,14 @@ import math
 import numpy as np
 import pytest
 
-from crossval.studies import table1
+from crossval.checks.tolerances import Tolerance
 from crossval.errors import ParameterError
 from crossval.foundations.params import PAPER, PROTOTYPE, motor_axes, motor_rotations
-from crossval.checks.tolerances import Tolerance
-
+from crossval.studies import table1
 from tests.conftest import SEED, engine_for
+
+#: One xdist worker runs this module's tests (they share an expensive fixture).
+pytestmark = pytest.mark.xdist_group("table1")
 
 TOL = {t.quantity: t.bound for t in table1.TABLE1_TOLERANCES}
 U = motor_axes()

@@ -207,6 +207,9 @@ class AdapterBase:
     capabilities: Capabilities
     params: RobotParams
     TOLERANCES: tuple = ()
+    #: True on a copy made by :meth:`with_params`: it shares the original's engine resources,
+    #: so its ``close()`` must leave them alone.
+    _shared: bool = False
 
     def with_params(self, params: RobotParams):
         """A copy that simulates with ``params`` (same loaded models). Only parameters that the
@@ -222,6 +225,7 @@ class AdapterBase:
                                  f"loaded model files; load the engine with new files instead")
         clone = copy.copy(self)
         clone.params = params
+        clone._shared = True  # the engine resources stay the original's (see close)
         return clone
 
     def settings(self) -> dict:

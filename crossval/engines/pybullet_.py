@@ -130,11 +130,16 @@ class PybulletEngine(AdapterBase):
             self.floating_body = load_urdf(self.cid, self.floating_path, fixed_base=False)
             fidx = joint_index(self.cid, self.floating_body)
             self._pend = [fidx[n] for n in models.PENDULUM_JOINTS]
+            self._plane = self._make_ground()
         except BaseException:
             self.close()
             raise
 
     def close(self) -> None:
+        """Disconnect the physics server (a copy made by ``with_params`` shares the original's
+        server and leaves it to the original)."""
+        if self._shared:
+            return
         if getattr(self, "cid", None) is not None and pybullet.isConnected(self.cid):
             pybullet.disconnect(self.cid)
         self.cid = None
@@ -217,17 +222,17 @@ class PybulletEngine(AdapterBase):
                           joint_axes=np.array(axes), bob_positions=bobs)
 
     # -- contact simulation ---------------------------------------------------------------------
-    def _ensure_ground(self) -> int:
-        """A static plane z = 0 with lateral friction, no rolling/spinning friction, no bounce."""
-        if getattr(self, "_plane", None) is None:
-            cid = self.cid
-            shape = pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=cid)
-            self._plane = pybullet.createMultiBody(0.0, shape, physicsClientId=cid)
-            for body, link in ((self._plane, -1), (self.floating_body, -1)):
-                pybullet.changeDynamics(body, link, lateralFriction=LATERAL_FRICTION,
-                                        rollingFriction=0.0, spinningFriction=0.0, restitution=0.0,
-                                        physicsClientId=cid)
-        return self._plane
+    def _make_ground(self) -> int:
+        """A static plane z = 0 with lateral friction, no rolling/spinning friction, no bounce
+        (made once, when the adapter is loaded)."""
+        cid = self.cid
+        shape = pybullet.createCollisionShape(pybullet.GEOM_PLANE, physicsClientId=cid)
+        plane = pybullet.createMultiBody(0.0, shape, physicsClientId=cid)
+        for body, link in ((plane, -1), (self.floating_body, -1)):
+            pybullet.changeDynamics(body, link, lateralFriction=LATERAL_FRICTION,
+                                    rollingFriction=0.0, spinningFriction=0.0, restitution=0.0,
+                                    physicsClientId=cid)
+        return plane
 
     def set_state(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Write paper (q, qd) into the floating body (centre at height R)."""
@@ -294,7 +299,6 @@ class PybulletEngine(AdapterBase):
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         solver_iterations = solver_iterations or DEFAULT_SOLVER_ITERATIONS
         cid, body = self.cid, self.floating_body
-        self._ensure_ground()
         pybullet.setTimeStep(h, physicsClientId=cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=solver_iterations, physicsClientId=cid)
         self.set_state(q0, qd0)

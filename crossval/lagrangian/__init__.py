@@ -406,17 +406,13 @@ def simulate(
     else:
         ts, ys, nfev = _rk4(prob.rhs, y0, t_end, float(dt))
     wall = time.perf_counter() - wall0
+    dop = integrator == "DOP853"
     settings = {
-        "integrator": integrator,
-        "rtol": rtol if integrator == "DOP853" else None,
-        "atol": atol if integrator == "DOP853" else None,
-        "dt": (t_end / max(1, int(round(t_end / dt)))) if integrator == "rk4" else None,
-        "method": method,
-        "variant": variant,
-        "params": params.as_dict(),
+        "integrator": integrator, "rtol": rtol if dop else None, "atol": atol if dop else None,
+        "dt": None if dop else t_end / max(1, int(round(t_end / dt))), "method": method,
+        "variant": variant, "params": params.as_dict(),
         "tau": tau_const.tolist() if tau_const is not None else "callable",
-        "simulate_min_sin": SIMULATE_MIN_SIN,
-        "gimbal_lock_sin": GIMBAL_LOCK_SIN,
+        "simulate_min_sin": SIMULATE_MIN_SIN, "gimbal_lock_sin": GIMBAL_LOCK_SIN,
     }
     meta = {"numpy": np.__version__, "scipy": scipy.__version__,
             "python": platform.python_version(), "wall_time_s": wall, "nfev": nfev,

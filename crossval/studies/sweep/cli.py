@@ -30,7 +30,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     [--workers K] [--t-end T] [--timeout S] [--mutation NAME] [--case SEED ...] [--shrink K]``."""
     p = subparsers.add_parser("sweep", help="seeded random cases on Dask against the Lagrangian")
     p.add_argument("-n", type=int, default=200, help="number of random cases (default 200)")
-    p.add_argument("--out", default="reports/sweep", help="output folder (default reports/sweep)")
+    p.add_argument("--out", default="reports", help="output folder (default reports/, where "
+                   "`crossval run` finds the summary for its report)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED)
     p.add_argument("--engines", nargs="+", metavar="NAME", default=None,
                    help="registered engine names (default: every registered engine that loads; "
