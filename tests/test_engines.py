@@ -77,3 +77,16 @@ def test_shell_pose_matches_euler(engine_name, rng):
         W_p, W_R_B = eng.shell_pose(q)
         assert np.max(np.abs(W_R_B - euler_zxz_to_matrix(*q[:3]))) <= bound("conventions_roundtrip")
         assert np.max(np.abs(W_p[:2] - q[3:5])) <= bound("conventions_roundtrip")
+
+
+def test_loading_the_engines_prints_nothing():
+    """Engine banners (PyBullet's "build time" line, Drake's world-link warning) are silenced:
+    a fresh process that loads every engine prints nothing on stdout or stderr."""
+    import subprocess
+    import sys
+
+    code = ("from crossval.engines import engine_names, get_engine\n"
+            "for n in engine_names():\n    get_engine(n).close()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == "" and out.stderr == "", (out.stdout, out.stderr)

@@ -22,6 +22,11 @@ inertial frame (our shell's inertial frame is its link frame). ``getBaseVelocity
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
+
 import numpy as np
 
 from crossval import models
@@ -46,8 +51,31 @@ from crossval.foundations.conventions import (
 )
 from crossval.foundations.params import PAPER, RobotParams
 
+
+@contextlib.contextmanager
+def _banner_silenced():
+    """Point file descriptors 1 and 2 at /dev/null: PyBullet's C extension prints a "pybullet
+    build time" banner on import, straight to a descriptor (sys.stdout and sys.stderr cannot catch
+    it). An import failure still arrives, as the ImportError below."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # the banner may wait in C's stdio buffers
+        for fd, copy in zip((1, 2), saved):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
 try:
-    import pybullet
+    with _banner_silenced():
+        import pybullet
 except ImportError as exc:  # pragma: no cover
     raise EngineNotAvailable(f"pybullet cannot be imported ({exc}); pip install pybullet") from None
 
