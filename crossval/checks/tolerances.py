@@ -25,7 +25,7 @@ class Tolerance:
 _ENTRIES = [
     Tolerance("model_parity", "*", 1e-12,
               "exact: mass, CoM, inertia, axes and bob positions are sums and products of the "
-              "same doubles; measured <= 1.3e-15 on all three engines"),
+              "same doubles; measured <= 1.3e-15 on all four engines"),
     Tolerance("conventions_roundtrip", "*", 1e-12,
               "exact: Euler/quaternion/velocity maps and their inverses; a few ulps per step"),
     Tolerance("conventions_finite_difference", "*", 1e-7,

@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from crossval.oracle.bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/tolerances.py)
+from crossval.oracle.bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/checks/tolerances.py)
 from crossval.oracle.checks import (  # noqa: F401
                      DATA_VERSION,
                      Implementation,

@@ -1,10 +1,10 @@
-"""The oracle's bounds: its entries of the project's one tolerance table (crossval/tolerances.py)."""
+"""The oracle's bounds: its entries of the project's one tolerance table (crossval/checks/tolerances.py)."""
 
 from __future__ import annotations
 
 from crossval.checks.tolerances import TOLERANCES, Tolerance
 
-#: This module's entries of the project's one tolerance table (crossval/tolerances.py).
+#: This module's entries of the project's one tolerance table (crossval/checks/tolerances.py).
 ORACLE_TOLERANCES = [t for t in TOLERANCES.values() if t.quantity.startswith("oracle_")]
 
 
