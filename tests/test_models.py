@@ -9,6 +9,7 @@ import pytest
 
 from crossval import models
 from crossval.checks.tolerances import bound
+from crossval.engines import capabilities
 from crossval.engines.base import expected_facts
 from crossval.foundations.params import PRESETS
 from tests.conftest import ENGINE_NAMES, SEED, engine_for
@@ -80,14 +81,15 @@ def test_parity_check_catches_a_wrong_model(engine_name, tmp_path):
     assert errors["total_mass"] > bound("model_parity")
 
 
-def test_engines_with_counters_rest_one_second_without_warnings(engine_name, preset):
+@pytest.mark.parametrize("name", [n for n in ENGINE_NAMES if capabilities(n).warning_counters])
+def test_engines_with_counters_rest_one_second_without_warnings(name, preset):
     from crossval.engines import get_engine
 
-    engine = get_engine(engine_name, PRESETS[preset])
-    if not engine.capabilities.warning_counters:
-        assert engine.rest_warnings(1.0) == {}  # the default: an engine without counters
-        return
-    assert engine.rest_warnings(1.0) == {}
+    engine = get_engine(name, PRESETS[preset])
+    try:
+        assert engine.rest_warnings(1.0) == {}
+    finally:
+        engine.close()
 
 
 def test_models_check_command_passes():
