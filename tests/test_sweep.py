@@ -259,10 +259,19 @@ def test_a_plugin_engine_runs_through_the_sweep_unchanged(monkeypatch):
         """The Lagrangian again, as an exact-rolling engine."""
 
         capabilities = Capabilities(exact_rolling=True, energy=True)
-        TOLERANCES = tuple(
-            tolerances.Tolerance(q, name, b, "the reference's own integration: measured 0")
-            for q, b in (("trajectory_state", 1e-12), ("energy_drift", 1e-9),
-                         ("lift_off_time", 1e-12)))
+        TOLERANCES = (  # as tests/plugin_pkg's twin: each row with its measurement
+            tolerances.Tolerance("trajectory_state", name, 1e-12,
+                                 "the reference's own integration: measured 0",
+                                 measured=0.0, resolution=tolerances.ULP_1, headroom=5000,
+                                 measured_at="the twin plugin's row"),
+            tolerances.Tolerance("energy_drift", name, 1e-9,
+                                 "the reference's own integration: measured 3.9e-12",
+                                 measured=3.868e-12, headroom=500,
+                                 measured_at="the twin plugin's row"),
+            tolerances.Tolerance("lift_off_time", name, 0,
+                                 "the reference's own integration: the same sample, exactly 0",
+                                 measured=0.0, measured_at="the twin plugin's row"),
+        )
 
         def __init__(self, params=PAPER, files=None):
             self.params = params

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from crossval import lagrangian
@@ -12,6 +14,14 @@ from crossval.foundations.sampling import random_configurations
 
 DEFAULT_SEED = 20161
 KINDS = ("mass_matrix", "bias", "gravity")
+
+
+def _replaces(err: float, old: float, smallest: bool) -> bool:
+    """Whether err becomes the reported value: a larger error (a smaller disagreement when
+    ``smallest``), or a NaN, which then sticks (a later finite error must not hide it)."""
+    if math.isnan(old):
+        return False
+    return not (err >= old if smallest else err <= old)
 
 
 def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: int = DEFAULT_SEED,
@@ -36,7 +46,7 @@ def check_matrices(engine, params: RobotParams = PAPER, *, n: int = 200, seed: i
         got = {"mass_matrix": M_e, "bias": engine.bias(q, qd), "gravity": engine.gravity(q)}
         for key in (("mass_matrix",) if literal else KINDS):
             err = metrics.relative_error(key, got[key], ref[key], G_L, params)
-            if key not in worst or (err < worst[key][0] if literal else not err <= worst[key][0]):
+            if key not in worst or _replaces(err, worst[key][0], literal):
                 worst[key] = (err, k)
     where = f"{params.name}, {n} configs, seed {seed}"
     heat = {"entrywise_max_abs": entrywise.tolist()}

@@ -81,8 +81,10 @@ def trajectory_distance(a: Trajectory, b: Trajectory, until: int | None = None) 
     sl = slice(0, until)
     qa, qb = a.q[sl], b.q[sl]
     path = float(np.max(np.hypot(qa[:, 3] - qb[:, 3], qa[:, 4] - qb[:, 4])))
+    # NaN when an Euler angle is not finite (no rotation: math.cos(inf) raises, NaN reads as pi)
+    finite = np.all(np.isfinite(qa[:, :3])) and np.all(np.isfinite(qb[:, :3]))
     orient = max(geodesic_angle(euler_zxz_to_matrix(*x[:3]), euler_zxz_to_matrix(*y[:3]))
-                 for x, y in zip(qa, qb))
+                 for x, y in zip(qa, qb)) if finite else np.nan
     dq = qa - qb
     dq[:, :3] = wrap_angle(dq[:, :3])
     return {
@@ -106,8 +108,12 @@ def slip_speed(traj: Trajectory, until: int | None = None) -> float:
 
 
 def penetration(traj: Trajectory, params: RobotParams, until: int | None = None) -> float:
-    """Deepest sinking of the shell into the ground, R - min height (length, >= 0)."""
-    return max(0.0, params.R - float(np.min(traj.height[slice(0, until)])))
+    """Deepest sinking of the shell into the ground, R - min height (length, >= 0; NaN when a
+    height is NaN or infinite, which must fail the check rather than read as 0)."""
+    height = traj.height[slice(0, until)]
+    if not np.all(np.isfinite(height)):
+        return np.nan
+    return max(0.0, params.R - float(np.min(height)))
 
 
 #: Relative height above R at which a contact engine's shell counts as off the ground.

@@ -1,218 +1,544 @@
-"""The one tolerance table: every bound a test or a report compares against, with its reason.
+"""The one tolerance table: every bound a test or a report compares against, with its reason and
+the measurement it was set from.
 
 Look bounds up with :func:`tolerance`; tests and reports read the same entries, so a bound is
 never loosened in one place only. Exact arithmetic (same formulas, different code) gets bounds
 near 1e-12; approximate physics gets bounds tied to its stated settings.
+
+Each entry records ``measured``, the largest value measured on this machine (2-core Intel Xeon
+@ 2.00 GHz, Python 3.11.7, pin 4.1.0, mujoco 4.1.0, pybullet 3.2.7, drake 1.51.1) over every
+place the entry is used, ``measured_at``, where (scenario, configuration set or test, and the
+command), and ``headroom``, the largest allowed ratio of the bound to that measurement: the
+smallest value of the 1-2-5 series (1, 2, 5, 10, 20, ...) at or above the actual ratio. An entry
+whose bound stands further above its measurement breaks the rule (:func:`problems`; enforced by
+tests/test_tolerances.py and by :func:`register` for plugin rows), so loosening a bound is an
+edit of its measurement and headroom too, visible and reasoned; loosening any bound alone by 10x
+always breaks it. Three kinds of entry:
+
+* "below" (the default): the check passes when value <= bound; ratio = bound / measured.
+* "above" (``direction="above"``): the check DEMANDS a disagreement larger than the bound
+  (built with ``expect_above=True``); ratio = measured / bound, and loosening means lowering
+  the bound.
+* counts (bound 0): measured 0, no headroom; the bound must stay exactly 0.
+
+Where the measurement is exactly 0 but the bound is not (an exact model on the same grid),
+``resolution`` is the smallest nonzero value the measurement can take (a sample spacing, one
+rounding unit), and the ratio uses max(measured, resolution).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+#: The mantissas of the headroom series 1, 2, 5, 10, 20, 50, ...
+SERIES = (1.0, 2.0, 5.0)
+#: One rounding unit of an O(1) double (machine epsilon, 2**-52): the resolution of a
+#: difference between two computations that agree exactly.
+ULP_1 = 2.0 ** -52
 
 
 @dataclass(frozen=True)
 class Tolerance:
     """A bound on one quantity for one engine ("*" = any) and case ("*" = any; "free" or
-    "torque" for trajectories), with why it is that size."""
+    "torque" for trajectories), with why it is that size and what it was set from: the largest
+    ``measured`` value, ``measured_at`` where, and the ``headroom`` (largest allowed ratio of
+    bound to measurement, from the 1-2-5 series). ``direction`` "above": the check demands
+    value > bound. ``resolution``: the smallest nonzero value the measurement can take, used
+    where it measured exactly 0."""
 
     quantity: str
     engine: str
     bound: float
     reason: str
     case: str = "*"
+    measured: float | None = None
+    measured_at: str = ""
+    headroom: float | None = None
+    direction: str = "below"
+    resolution: float | None = None
 
+    @property
+    def is_count(self) -> bool:
+        """A count (bound 0): any nonzero value fails; no headroom."""
+        return self.bound == 0 and self.direction == "below"
+
+    @property
+    def expect_above(self) -> bool:
+        """The check demands value > bound (``CheckResult.expect_above``)."""
+        return self.direction == "above"
+
+
+def series_ceil(x: float) -> float:
+    """The smallest value of the 1-2-5 series (1, 2, 5, 10, 20, 50, ...; below 1: 0.5, 0.2, ...)
+    that is >= x (x within 1e-9 relative of a series value counts as that value)."""
+    if not (x > 0 and math.isfinite(x)):
+        raise ValueError(f"series_ceil: {x!r} must be positive and finite")
+    e = math.floor(math.log10(x))
+    for k in (e - 1, e, e + 1):
+        for m in SERIES:
+            v = m * 10.0 ** k
+            if v >= x * (1 - 1e-9):
+                return float(f"{v:.1g}")
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def ratio(t: Tolerance) -> float | None:
+    """How far the bound stands from its measurement: bound / max(measured, resolution) for
+    "below" entries, measured / bound for "above" ones; None for a count (bound 0) or an entry
+    without a measurement."""
+    if t.is_count or t.measured is None:
+        return None
+    if t.expect_above:
+        return t.measured / t.bound if t.bound > 0 else math.inf
+    m = max(t.measured, t.resolution or 0.0)
+    return t.bound / m if m > 0 else math.inf
+
+
+def problems(t: Tolerance) -> list[str]:
+    """What keeps an entry from the rule (empty: it follows it): a measurement, where, and a
+    headroom from the 1-2-5 series that is the smallest at or above bound/measured (so a bound
+    loosened 10x alone always breaks it); counts have bound 0 and measured 0."""
+    out = []
+    if t.direction not in ("below", "above"):
+        out.append(f"direction {t.direction!r} must be 'below' or 'above'")
+        return out
+    if not (isinstance(t.bound, (int, float)) and t.bound >= 0 and math.isfinite(t.bound)):
+        return [f"bound {t.bound!r} must be finite and >= 0"]
+    if t.measured is None or not math.isfinite(t.measured) or t.measured < 0:
+        out.append(f"measured {t.measured!r} must be a finite value >= 0")
+    if not t.measured_at.strip():
+        out.append("measured_at must say where it was measured")
+    if t.resolution is not None and not (t.resolution > 0 and math.isfinite(t.resolution)):
+        out.append(f"resolution {t.resolution!r} must be positive")
+    if out:
+        return out
+    if t.is_count:
+        if t.measured != 0:
+            out.append(f"a count must measure 0, not {t.measured!r}")
+        if t.headroom is not None:
+            out.append("a count (bound 0) has no headroom")
+        return out
+    if t.expect_above:
+        if t.bound <= 0:
+            return ["an 'above' entry needs a bound > 0"]
+        if not t.measured > t.bound:
+            out.append(f"measured {t.measured:.3g} does not exceed the bound {t.bound:.3g}")
+    else:
+        if t.measured > t.bound:
+            out.append(f"measured {t.measured:.3g} EXCEEDS the bound {t.bound:.3g}")
+        if max(t.measured, t.resolution or 0.0) <= 0:
+            out.append("measured 0 with a bound > 0 needs a resolution")
+    if out:
+        return out
+    r = ratio(t)
+    want = series_ceil(max(r, 1.0))
+    if t.headroom is None:
+        out.append(f"no headroom: the bound is {r:.3g}x its measurement (headroom {want:g})")
+    elif r > t.headroom * (1 + 1e-9):
+        out.append(f"the bound is {r:.3g}x its measurement, above the stated headroom "
+                   f"{t.headroom:g}")
+    elif not math.isclose(t.headroom, want, rel_tol=1e-9):
+        out.append(f"headroom {t.headroom:g} must be {want:g}, the smallest 1-2-5 value "
+                   f">= the ratio {r:.3g}")
+    return out
+
+
+RUN = "crossval run (paper preset, seed 20161)"
+MATRICES = f"{RUN}: 200 configs"
+SWEEP = "crossval sweep -n 20 (seed 20161, 1 s)"
+PY = "pytest -n 0"
+ORACLE = ("crossval.oracle.check on the lagrangian, pinocchio, mujoco, drake and pybullet "
+          "adapters (quick and full)")
+ORACLE_TRAJ = "crossval.oracle.check, trajectories of the lagrangian, pinocchio and mujoco adapters"
+FAKES = ("crossval.oracle checks of tests/oracle_fakes.py's seven fakes (quick, paper_free and "
+         "double_half, as tests/test_oracle.py::test_fake_fails_with_its_diagnosis)")
 
 _ENTRIES = [
     Tolerance("model_parity", "*", 1e-12,
               "exact: mass, CoM, inertia, axes and bob positions are sums and products of the "
-              "same doubles; measured <= 1.3e-15 on all four engines"),
+              "same doubles; measured <= 1.5e-15 on all four engines",
+              measured=1.443e-15, headroom=1000,
+              measured_at=f"{PY} tests/test_models.py::test_parity_with_params[pybullet-paper] "
+                          f"(50 angle sets; {RUN}: 1.2e-15, pybullet)"),
     Tolerance("conventions_roundtrip", "*", 1e-12,
-              "exact: Euler/quaternion/velocity maps and their inverses; a few ulps per step"),
+              "exact: Euler/quaternion/velocity maps and their inverses; a few ulps per step",
+              measured=5.551e-16, headroom=2000,
+              measured_at=f"{PY} tests/test_engines.py::test_shell_pose_matches_euler[pybullet] "
+                          f"(tests/test_conventions.py: 4.4e-16)"),
     Tolerance("conventions_finite_difference", "*", 1e-7,
               "central differences with h = 1e-6 on smooth maps: truncation error O(h^2) ~ 1e-12 "
               "times curvature, rounding ~1e-16/h = 1e-10; 1e-7 leaves margin, still catches any "
-              "wrong term (errors of order 1)"),
+              "wrong term (errors of order 1); measured 2.6e-10",
+              measured=2.634e-10, headroom=500,
+              measured_at=f"{PY} tests/test_conventions.py::"
+                          f"test_omega_maps_against_finite_differences"),
     Tolerance("mass_matrix", "*", 1e-12,
               "exact: M(q) relative Frobenius distance between engines after the velocity maps, "
-              "same bob inertia in every file; measured ~1e-15"),
+              "same bob inertia in every file; measured <= 1.2e-15",
+              measured=1.123e-15, headroom=1000,
+              measured_at=f"{PY} tests/test_engines.py::test_mass_bias_gravity_agree_with_"
+                          f"pinocchio[paper-mujoco] ({MATRICES}: 1.1e-15, mujoco)"),
     Tolerance("bias", "*", 1e-12,
-              "exact: V + G relative to |V + G| + |G| scale; measured ~1e-15"),
-    Tolerance("gravity", "*", 1e-12, "exact: G relative; measured ~1e-15"),
+              "exact: V + G relative to |V + G| + |G| scale; measured <= 2.4e-15 against the "
+              "Lagrangian, <= 1.6e-14 between engines (PyBullet vs Pinocchio, prototype preset)",
+              measured=1.513e-14, headroom=100,
+              measured_at=f"{PY} tests/test_engines.py::test_mass_bias_gravity_agree_with_"
+                          f"pinocchio[prototype-pybullet] ({MATRICES}: 2.4e-15, pinocchio)"),
+    Tolerance("gravity", "*", 1e-12,
+              "exact: G relative; measured <= 1.3e-15 against the Lagrangian (relative to "
+              "|G| + m g r_p), <= 2.5e-14 between engines relative to |G| alone (prototype)",
+              measured=2.414e-14, headroom=50,
+              measured_at=f"{PY} tests/test_engines.py::test_mass_bias_gravity_agree_with_"
+                          f"pinocchio[prototype-pybullet] ({MATRICES}: 1.3e-15, pinocchio)"),
     Tolerance("paper_literal_disagreement", "*", 1e-3,
               "a DISAGREEMENT demanded: the Eq. 22-24 variant must differ from every engine's M by "
-              "more than this (relative Frobenius, smallest over the configurations)"),
+              "more than this (relative Frobenius, smallest over the configurations); measured "
+              "27 % (smallest, every engine)",
+              direction="above", measured=0.2695, headroom=500,
+              measured_at=f"{MATRICES}, paper_literal, min at config 161, all four engines"),
     Tolerance("trajectory_state", "pinocchio", 1e-7,
               "same physics in other coordinates (quaternion free-flyer + KKT vs Euler angles + "
               "elimination): RKMK4 at dt 5e-4 (error ~ dt^4) vs DOP853 at rtol 1e-12; measured "
               "<= 1.7e-9 over 5 s (paper preset, all scenarios up to lift-off; paper_double, where "
-              "theta comes within 4e-3 of pi); at dt 1e-3 a 5-s sweep case measured 1.7e-7"),
+              "theta comes within 4e-3 of pi); at dt 1e-3 a 5-s sweep case measured 1.7e-7",
+              measured=1.699e-9, headroom=100,
+              measured_at=f"{RUN}: paper_double, 0-5 s"),
     Tolerance("contact_path", "mujoco", 1e-5,
               "soft contact, elliptic cone, impratio 100, RK4 at dt 1e-4, friction 10: measured "
-              "<= 5.4e-7 over 5 s (single_reduced); the pyramidal default is off by 1e-1"),
+              "<= 5.4e-7 over 5 s (single_reduced); the pyramidal default is off by 1e-1",
+              measured=5.359e-7, headroom=20,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("orientation", "mujoco", 1e-5,
-              "geodesic angle, same settings as contact_path; measured <= 1.3e-6"),
+              "geodesic angle, same settings as contact_path; measured <= 1.3e-6",
+              measured=1.326e-6, headroom=10,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("contact_path", "pybullet", 1e-2,
               "impulse-based contact, first order in dt: at dt 1e-4, free rolling, measured "
-              "<= 5.0e-3 over 5 s (free_slow)", case="free"),
+              "<= 5.0e-3 over 5 s (free_slow)", case="free",
+              measured=4.949e-3, headroom=5,
+              measured_at=f"{RUN}: free_slow, 0-5 s"),
     Tolerance("contact_path", "pybullet", 1e-1,
               "first order in dt: at dt 1e-4 with motor torques, measured <= 3.7e-2 over 5 s "
-              "(single_reduced)", case="torque"),
+              "(single_reduced)", case="torque",
+              measured=3.670e-2, headroom=5,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("orientation", "pybullet", 2e-2,
-              "geodesic angle at dt 1e-4, free rolling: measured <= 6.8e-3", case="free"),
+              "geodesic angle at dt 1e-4, free rolling: measured <= 6.8e-3", case="free",
+              measured=6.809e-3, headroom=5,
+              measured_at=f"{RUN}: free_slow, 0-5 s"),
     Tolerance("orientation", "pybullet", 1e-1,
-              "geodesic angle at dt 1e-4 with torques: measured <= 4.7e-2", case="torque"),
+              "geodesic angle at dt 1e-4 with torques: measured <= 4.7e-2", case="torque",
+              measured=4.719e-2, headroom=5,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("slip", "mujoco", 1e-6,
-              "soft friction: the contact point creeps; measured <= 3.9e-8 (speed, R/s)"),
+              "soft friction: the contact point creeps; measured <= 4.1e-8 (speed, R/s)",
+              measured=4.007e-8, headroom=50,
+              measured_at=f"{SWEEP}, case 11 ({RUN}: 3.9e-8, single_reduced)"),
     Tolerance("slip", "pybullet", 1e-3,
-              "impulse friction at dt 1e-4: measured <= 3.3e-4 (single_reduced)"),
+              "impulse friction at dt 1e-4: measured <= 3.3e-4 (single_reduced)",
+              measured=3.327e-4, headroom=5,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("penetration", "mujoco", 1e-6,
-              "solref 5e-4 s, solimp 0.999: measured <= 8.2e-9 R"),
+              "solref 5e-4 s, solimp 0.999: measured <= 8.2e-9 R with the paper's masses, "
+              "1.2e-8 R with bobs of m = 0.5 (a sweep case)",
+              measured=1.158e-8, headroom=100,
+              measured_at=f"{SWEEP}, case 7 (m = 0.5; {RUN}: 8.2e-9, single_reduced)"),
     Tolerance("penetration", "pybullet", 1e-4,
-              "Bullet keeps a contact slop: the shell rests 1.0e-5 R deep (measured)"),
+              "Bullet keeps a contact slop: the shell rests 1.0e-5 R deep (measured)",
+              measured=1.009e-5, headroom=10,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("contact_path", "drake", 1e-2,
               "compliant point contact, discrete TAMSI at dt 1e-4, first order in dt: free rolling "
-              "measured <= 4.8e-3 over 5 s (free_slow)", case="free"),
+              "measured <= 4.8e-3 over 5 s (free_slow)", case="free",
+              measured=4.812e-3, headroom=5,
+              measured_at=f"{RUN}: free_slow, 0-5 s"),
     Tolerance("contact_path", "drake", 1e-1,
               "TAMSI at dt 1e-4 with motor torques: measured <= 3.7e-2 over 5 s (single_reduced)",
-              case="torque"),
+              case="torque", measured=3.741e-2, headroom=5,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("orientation", "drake", 2e-2,
               "geodesic angle at dt 1e-4, free rolling: measured <= 6.7e-3 (free_slow)",
-              case="free"),
+              case="free", measured=6.743e-3, headroom=5,
+              measured_at=f"{RUN}: free_slow, 0-5 s"),
     Tolerance("orientation", "drake", 1e-1,
               "geodesic angle at dt 1e-4 with torques: measured <= 4.8e-2 (single_reduced)",
-              case="torque"),
+              case="torque", measured=4.823e-2, headroom=5,
+              measured_at=f"{RUN}: single_reduced, 0-5 s"),
     Tolerance("slip", "drake", 1e-4,
               "regularized friction (stiction tolerance 1e-4 m/s, mu 10): measured <= 3.6e-5 "
-              "(paper_free, before lift-off), independent of dt"),
+              "(paper_free, before lift-off), independent of dt",
+              measured=3.608e-5, headroom=5,
+              measured_at=f"{RUN}: paper_free, 0-0.42 s (until N < 0.1 weight)"),
     Tolerance("penetration", "drake", 3e-5,
-              "point stiffness 1e7 per geometry (5e6 in series): measured <= 1.0e-5 R "
-              "(single_reduced)"),
+              "point stiffness 1e7 per geometry (5e6 in series): measured <= 1.0e-5 R with the "
+              "paper's masses (single_reduced), 1.8e-5 R with bobs of m = 0.5 (a sweep case)",
+              measured=1.753e-5, headroom=2,
+              measured_at=f"{SWEEP}, case 7 (m = 0.5; {RUN}: 1.0e-5, single_reduced)"),
     Tolerance("energy_drift", "drake", 1.5e-3,
               "first-order stepping at dt 1e-4, free rolling: measured <= 6.2e-4 (paper_free up "
-              "to 0.426 s)", case="free"),
+              "to 0.42 s)", case="free",
+              measured=6.227e-4, headroom=5,
+              measured_at=f"{RUN}: paper_free, 0-0.42 s (until N < 0.1 weight)"),
     Tolerance("energy_drift", "drake", 5e-4,
-              "first-order stepping at dt 1e-4 with torques: measured <= 1.7e-4 (paper_double)",
-              case="torque"),
+              "first-order stepping at dt 1e-4 with torques: measured <= 1.7e-4 (paper_double), "
+              "1.9e-4 in a sweep case (m = 0.5)",
+              case="torque", measured=1.880e-4, headroom=5,
+              measured_at=f"{SWEEP}, case 7 ({RUN}: 1.6e-4, paper_double)"),
     Tolerance("lift_off_time", "drake", 3e-2,
               "height rising 1e-5 R above R, as MuJoCo: measured 0.012 s late (paper_free) and "
-              "0.010 s early (paper_single), plus one sample spacing"),
+              "0.010 s early (paper_single), plus one sample spacing",
+              measured=0.012, headroom=5,
+              measured_at=f"{RUN}: paper_free (samples 0.006 s apart)"),
     Tolerance("energy_drift", "lagrangian", 1e-9,
               "DOP853 at rtol 1e-12, no damping: |E - E0 - W| / ((M + 4m) g R + max|W|) measured "
-              "<= 3.9e-12 (the paper's MATLAB run: 3.2 %); the bound is the issue's 1e-9"),
+              "<= 3.9e-12 (the paper's MATLAB run: 3.2 %); the bound is the issue's 1e-9",
+              measured=3.868e-12, headroom=500,
+              measured_at=f"{RUN}: paper_double, 0-5 s"),
     Tolerance("energy_drift", "pinocchio", 1e-8,
-              "RKMK4 at dt 5e-4 with velocity projection: measured <= 4.0e-12"),
+              "RKMK4 at dt 5e-4 with velocity projection: measured <= 4.0e-12",
+              measured=4.008e-12, headroom=5000,
+              measured_at=f"{RUN}: paper_free, 0-0.426 s (until lift-off)"),
     Tolerance("energy_drift", "mujoco", 1e-6,
-              "soft contact dissipates a little; RK4 at dt 1e-4: measured <= 2.0e-8"),
+              "soft contact dissipates a little; RK4 at dt 1e-4: measured <= 2.0e-8",
+              measured=1.965e-8, headroom=100,
+              measured_at=f"{SWEEP}, case 7 ({RUN}: 2.0e-8, paper_free up to 0.42 s)"),
     Tolerance("energy_drift", "pybullet", 2e-3,
               "first-order stepping with impulse contact at dt 1e-4: measured <= 6.1e-4 "
-              "(paper_free up to lift-off)"),
+              "(paper_free up to 0.42 s; 1.7e-4 with torques, paper_double)",
+              measured=6.122e-4, headroom=5,
+              measured_at=f"{RUN}: paper_free, 0-0.42 s (until N < 0.1 weight)"),
     Tolerance("constraint_residual", "lagrangian", 1e-9,
               "the index-1 formulation keeps A qd = 0 to the integrator's tolerance (rtol 1e-12); "
-              "measured <= 7.1e-12 (R/s); at rtol 1e-10 it reached 8.9e-10 in a sweep"),
+              "measured <= 7.1e-12 (R/s); at rtol 1e-10 it reached 8.9e-10 in a sweep",
+              measured=7.143e-12, headroom=200,
+              measured_at=f"{RUN}: paper_free, 0-3 s"),
     Tolerance("lift_off_time", "pinocchio", 1.1e-2,
               "first sample with N < 0; N agrees with the Lagrangian's to 1e-6, so the same sample "
-              "unless N is within that of 0 there: at most one sample spacing (0.01 s); measured 0"),
+              "unless N is within that of 0 there: at most one sample spacing (0.01 s); measured "
+              "0 (paper_free, paper_single), so the ratio is taken to the 0.006-s spacing of "
+              "paper_free's samples, the smallest nonzero error",
+              measured=0.0, resolution=0.006, headroom=2,
+              measured_at=f"{RUN}: paper_free and paper_single (resolution: one sample, "
+                          f"0.006 s)"),
     Tolerance("lift_off_time", "mujoco", 3e-2,
               "height rising 1e-5 R above R: separation grows ~ t^3 once N crosses 0, so it shows "
-              "~0.01 s late (measured 0.012 s), plus one sample spacing"),
+              "~0.01 s late (measured 0.012 s), plus one sample spacing",
+              measured=0.012, headroom=5,
+              measured_at=f"{RUN}: paper_free (samples 0.006 s apart)"),
     Tolerance("lift_off_time", "pybullet", 3e-2,
-              "as MuJoCo, from PyBullet's 1e-5 R resting penetration; measured 0.020 s"),
-    Tolerance("lint_problems", "*", 0, "a count: any physically invalid inertia or missing inertial fails"),
+              "as MuJoCo, from PyBullet's 1e-5 R resting penetration; measured 0.020 s",
+              measured=0.020, headroom=2,
+              measured_at=f"{RUN}: paper_single (samples 0.01 s apart)"),
+    Tolerance("lint_problems", "*", 0, "a count: any physically invalid inertia or missing inertial fails",
+              measured=0, measured_at=f"{RUN}: all model files"),
     Tolerance("stale_model_files", "*", 0,
-              "a count: a committed model file must be exactly what the generator writes"),
+              "a count: a committed model file must be exactly what the generator writes",
+              measured=0, measured_at=f"{RUN}: models/"),
     Tolerance("engine_warnings", "*", 0,
               "a count: engine warning counters (MuJoCo's data.warning) must stay 0, at rest and "
-              "in every run"),
-    Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail"),
+              "in every run",
+              measured=0, measured_at=f"{RUN}: 1 s at rest and every scenario (mujoco)"),
+    Tolerance("mutations_missed", "*", 0, "a count: every planted bug must make a check fail",
+              measured=0, measured_at=f"{RUN}: 7 planted bugs"),
     # Table 1 (crossval/studies/table1/)
     Tolerance("table1_engine_crosscheck", "*", 1e-12,
               "exact: the four-pendulum column's CoM (/R), inertia (/4 m R^2) and e^2 through "
-              "every engine's model facts vs the geometry; measured <= 1.0e-15"),
+              "every engine's model facts vs the geometry; measured <= 1.4e-15",
+              measured=1.332e-15, headroom=1000,
+              measured_at=f"{RUN}: four pendulums, 30 angle sets (mujoco)"),
     Tolerance("table1_support_closed_form", "*", 1e-9,
               "closed-form support function vs seeded multi-start optimiser over the actuators "
-              "(L-BFGS-B / SLSQP, converged to ~1e-13); measured <= 1e-12, 1e-9 catches any wrong "
-              "term (errors of order 1e-2 and up)"),
+              "(L-BFGS-B / SLSQP, converged to ~1e-13); measured <= 6.2e-14, 1e-9 catches any "
+              "wrong term (errors of order 1e-2 and up)",
+              measured=6.173e-14, headroom=20000,
+              measured_at=f"{PY} tests/test_table1.py::test_optimiser_matches_closed_form_"
+                          f"support[cable_mass]"),
     Tolerance("table1_engine_geometry", "*", 1e-12,
               "exact: moving-mass CoM and inertia from Pinocchio/MuJoCo facts (static mass and bob "
-              "self-inertia removed) vs table1's geometry, same doubles; measured ~1e-16"),
+              "self-inertia removed) vs table1's geometry, same doubles; measured <= 1.7e-15",
+              measured=1.665e-15, headroom=1000,
+              measured_at=f"{PY} tests/test_table1.py::test_engine_crosscheck_prototype "
+                          f"(e^2 with the static mass)"),
     Tolerance("table1_sampling_bound", "*", 1e-12,
               "exact ordering: a sampled eccentricity can never lie outside the optimised "
-              "[min, max]; 1e-12 allows the rounding of eigvalsh"),
+              "[min, max]; 1e-12 allows the rounding of eigvalsh. Measured 0 (no sample outside; "
+              "the closest lies 3.6e-8 inside), so the ratio is taken to one rounding unit of an "
+              "eccentricity (<= 1), 2.2e-16",
+              measured=0.0, resolution=ULP_1, headroom=5000,
+              measured_at=f"{PY} tests/test_table1.py::test_eccentricity_extremes_bound_dense_"
+                          f"sampling and ::test_prototype_figures"),
     Tolerance("table1_isotropic", "*", 1e-7,
               "optimised minimum eccentricity where an isotropic configuration exists: e = "
-              "sqrt(1 - r^2) amplifies eigvalsh rounding ~1e-16 to ~1e-8"),
+              "sqrt(1 - r^2) amplifies eigvalsh rounding ~1e-16 to ~1e-8; measured <= 4.0e-8",
+              measured=3.942e-8, headroom=5,
+              measured_at=f"{PY} tests/test_table1.py::test_eccentricity_extremes_bound_dense_"
+                          f"sampling[four_sliders]"),
     # the reference oracle (crossval/oracle/)
     Tolerance("oracle_mass_matrix", "*", 1e-10,
               "exact: |M_impl - M_ref|_F / |M_ref|_F at the oracle's configurations (near-singular "
-              "ones included: M itself is not inverted); the suite's engines measure <= 2e-15; "
-              "1e-10 admits another language's summation order and 17-digit I/O"),
+              "ones included: M itself is not inverted); the suite's engines measure <= 9e-16; "
+              "1e-10 admits another language's summation order and 17-digit I/O",
+              measured=8.913e-16, headroom=2e5,
+              measured_at=f"{ORACLE} (mujoco, quick and full)"),
     Tolerance("oracle_bias", "*", 1e-10,
-              "exact: |b_impl - b_ref| / (|b_ref| + |G_ref|), b = V + G; engines measure <= 4e-15"),
+              "exact: |b_impl - b_ref| / (|b_ref| + |G_ref|), b = V + G; engines measure <= 1.4e-15",
+              measured=1.380e-15, headroom=1e5,
+              measured_at=f"{ORACLE} (pinocchio, full)"),
     Tolerance("oracle_gravity", "*", 1e-10,
               "exact: |G_impl - G_ref| / (|G_ref| + m g r_p) (the offset keeps the bound meaningful "
-              "where G is nearly 0); engines measure <= 1e-15"),
+              "where G is nearly 0); engines measure <= 1.2e-15",
+              measured=1.140e-15, headroom=1e5,
+              measured_at=f"{ORACLE} (pinocchio, full)"),
     Tolerance("oracle_energy", "*", 1e-10,
               "exact: max |E_impl - E_ref - c| / ((M + 4m) g R + max |E_ref|), c the median offset "
-              "(the zero of potential energy is the implementation's choice)"),
+              "(the zero of potential energy is the implementation's choice); engines measure "
+              "<= 1.5e-16",
+              measured=1.493e-16, headroom=1e6,
+              measured_at=f"{ORACLE} (mujoco, full)"),
     Tolerance("oracle_constraint", "*", 1e-10,
               "exact: distance between the row spaces of A_impl and A_ref (A qd = 0 is unchanged "
-              "by any invertible row combination); Pinocchio's contact Jacobian measures ~1e-16"),
+              "by any invertible row combination); Pinocchio's contact Jacobian measures <= 9.7e-16",
+              measured=9.693e-16, headroom=2e5,
+              measured_at=f"{ORACLE} (pinocchio, full)"),
     Tolerance("oracle_trajectory", "*", 1e-4,
               "max over time of contact path (R), orientation angle (rad) and pendulum angles (rad) "
               "against the Lagrangian (DOP853 rtol 1e-12) until its normal force falls below 0.1 "
               "weight: admits MuJoCo's soft contact (measured <= 8.8e-6, single_reduced over 5 s) "
-              "with a factor 10; exact models measure <= 5e-9; every diagnosable mistake is "
-              ">= 1e-2 within 0.1 s"),
+              "with a factor 10; exact models measure <= 1.7e-9; every diagnosable mistake is "
+              ">= 1e-2 within 0.1 s",
+              measured=8.811e-6, headroom=20,
+              measured_at=f"{ORACLE_TRAJ}: mujoco, single_reduced, full 5 s"),
     Tolerance("oracle_diagnosis", "*", 1e-6,
               "a suspected mistake is named when the implementation matches the reference "
               "transformed by it this closely (matrices; numeric Christoffel symbols of the "
-              "transformed M by central differences, h = 1e-5: error ~1e-10)"),
+              "transformed M by central differences, h = 1e-5: error ~1e-10); the fakes' mistakes "
+              "match to <= 7.8e-16, the closest wrong hypothesis is 4.8e-2 off",
+              measured=7.774e-16, headroom=2e9,
+              measured_at=f"{FAKES}: DegreesModel, constraint (the worst match of a named "
+                          f"mistake; the closest wrong hypothesis: 4.8e-2)"),
     Tolerance("oracle_diagnosis_trajectory", "*", 1e-3,
               "a suspected mistake is named for a trajectory when it matches the transformed "
-              "reference this closely and 100 times closer than the reference itself"),
+              "reference this closely and 100 times closer than the reference itself; the fakes' "
+              "mistakes match exactly (0), the closest wrong transform is 0.14 off",
+              measured=0.0, resolution=ULP_1, headroom=5e12,
+              measured_at=f"{FAKES}: every named trajectory mistake matched exactly (the "
+                          f"closest wrong transform: 0.14); resolution one rounding unit"),
     # the hand-derived Lagrangian's own tests (tests/test_lagrangian.py, test_symbolic.py,
     # test_scenarios.py): same double-precision formulas evaluated two ways, a few ulps x O(10) terms
     Tolerance("lagrangian_M_independent", "lagrangian", 1e-12,
-              "max |M_gen - M_ref| / max |M_ref| against bob Jacobians by complex step: exact"),
+              "max |M_gen - M_ref| / max |M_ref| against bob Jacobians by complex step: exact; "
+              "measured <= 5.6e-16",
+              measured=5.551e-16, headroom=2000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_mass_matrix_against_bob_"
+                          f"jacobians[paper_literal-paper]"),
     Tolerance("lagrangian_V_independent", "lagrangian", 1e-12,
-              "max |V_gen - V_ref| / (max |V_ref| + 1), V_ref from exact derivatives of that M"),
+              "max |V_gen - V_ref| / (max |V_ref| + 1), V_ref from exact derivatives of that M; "
+              "measured <= 2.5e-15",
+              measured=2.434e-15, headroom=500,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_coriolis_against_christoffel_of_"
+                          f"independent_M[corrected-prototype]"),
     Tolerance("lagrangian_G_independent", "lagrangian", 1e-12,
-              "max |G_gen - G_ref| / max |G_ref| (complex step: exact)"),
+              "max |G_gen - G_ref| / max |G_ref| (complex step: exact); measured <= 1.3e-15",
+              measured=1.295e-15, headroom=1000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_gravity_and_potential_against_"
+                          f"bob_heights"),
     Tolerance("lagrangian_power_identity", "lagrangian", 1e-12,
-              "|qd.V - qd.Mdot.qd/2| / (|qd| |V| + |qd|^2 |Mdot|): the skew identity, exact"),
+              "|qd.V - qd.Mdot.qd/2| / (|qd| |V| + |qd|^2 |Mdot|): the skew identity, exact; "
+              "measured <= 1.7e-16",
+              measured=1.637e-16, headroom=10000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_power_identity[corrected]"),
     Tolerance("lagrangian_kinetic_identity", "lagrangian", 1e-12,
-              "|K - qd.M.qd/2| / K (paper_literal: tensor form vs cross form)"),
+              "|K - qd.M.qd/2| / K (paper_literal: tensor form vs cross form); measured <= 7.8e-16",
+              measured=7.703e-16, headroom=2000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_kinetic_energy_is_quadratic_"
+                          f"form_of_M[corrected]"),
     Tolerance("lagrangian_kkt_vs_elimination", "lagrangian", 1e-12,
-              "max |qdd_kkt - qdd_elim| / max(1, max |qdd|): two solves of cond ~1e3; measured 1.1e-14"),
+              "max |qdd_kkt - qdd_elim| / max(1, max |qdd|): two solves of cond ~1e3; measured "
+              "1.3e-14",
+              measured=1.230e-14, headroom=100,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_kkt_and_elimination_agree"
+                          f"[paper_literal] (100 configs)"),
     Tolerance("lagrangian_eom_residual", "lagrangian", 1e-11,
-              "|M qdd + V + G - A^T lam - F| / scale after a solve of cond ~1e3"),
+              "|M qdd + V + G - A^T lam - F| / scale after a solve of cond ~1e3; measured "
+              "<= 8.0e-16",
+              measured=7.985e-16, headroom=20000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_accelerations_satisfy_the_"
+                          f"equations_of_motion"),
     Tolerance("lagrangian_normal_force", "lagrangian", 1e-12,
-              "normal force two ways (Newton on the CoM vs multipliers), relative to the weight"),
+              "normal force two ways (Newton on the CoM vs multipliers), relative to the weight; "
+              "measured <= 1.9e-16",
+              measured=1.811e-16, headroom=10000,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_contact_normal_force_against_"
+                          f"bob_accelerations (and ::test_multipliers_are_the_horizontal_"
+                          f"ground_force)"),
     Tolerance("lagrangian_energy_free", "lagrangian", 1e-9,
-              "the issue's bound on |E - E0| / E0 over the free response; measured <= 2.2e-12 at "
-              "rtol 1e-12"),
+              "the issue's bound on |E - E0| / E0 over the free response; measured <= 5.3e-12 at "
+              "rtol 1e-12 (paper_literal variant, free_slow over 2 s; corrected: <= 3.1e-12)",
+              measured=5.211e-12, headroom=200,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_variant_paper_literal_also_"
+                          f"conserves_energy"),
     Tolerance("lagrangian_energy_torque", "lagrangian", 1e-9,
-              "the issue's bound on |E - E0 - W| / max|E| (E0 = 0 at the paper pose)"),
+              "the issue's bound on |E - E0 - W| / max|E| (E0 = 0 at the paper pose); measured "
+              "<= 8.7e-12",
+              measured=8.618e-12, headroom=200,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_energy_and_constraint_along_"
+                          f"scenarios[paper_double]"),
     Tolerance("lagrangian_constraint_residual", "lagrangian", 1e-9,
-              "the issue's bound on max |A qd| (speed units; |qd| up to ~20)"),
+              "the issue's bound on max |A qd| (speed units; |qd| up to ~20); measured <= 7.2e-12",
+              measured=7.143e-12, headroom=200,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_energy_and_constraint_along_"
+                          f"scenarios[paper_free]"),
     Tolerance("lagrangian_rk4_order_deviation", "lagrangian", 0.3,
-              "|fitted slope - 4| for the classical RK4 on paper_free, 25-200 steps: measured 3.99"),
+              "|fitted slope - 4| for the classical RK4 on paper_free, 25-200 steps: measured 3.99",
+              measured=0.01275, headroom=50,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_rk4_converges_at_fourth_order "
+                          f"(slope 3.987, 0.5 s)"),
     Tolerance("lagrangian_symmetry_x", "lagrangian", 1e-9,
-              "|x| / max|y| on a mirror-symmetric motion: exactly 0 in exact arithmetic"),
+              "|x| / max|y| on a mirror-symmetric motion: exactly 0 in exact arithmetic; measured "
+              "1.1e-15",
+              measured=1.045e-15, headroom=1e6,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_mirror_symmetric_torques_roll_"
+                          f"straight (1.2 s)"),
     Tolerance("lagrangian_kkt_vs_elim_trajectory", "lagrangian", 1e-7,
               "two acceleration solves differ by ~1e-14 per step; the motion's sensitivity "
-              "amplifies it over the horizon"),
+              "amplifies it over the horizon (measured: not over paper_double's first second, "
+              "8.5e-15)",
+              measured=8.438e-15, headroom=2e7,
+              measured_at=f"{PY} tests/test_lagrangian.py::test_elimination_trajectory_matches_"
+                          f"kkt (paper_double, 1 s)"),
     Tolerance("symbolic_structured_vs_brute_force", "lagrangian", 1e-12,
-              "two exact formulas for V (Christoffel structure vs literal Eq. 18), double precision"),
+              "two exact formulas for V (Christoffel structure vs literal Eq. 18), double precision",
+              measured=1.997e-16, headroom=10000,
+              measured_at=f"{PY} tests/test_symbolic.py::test_structured_V_and_M_equal_the_"
+                          f"literal_formulas[paper_literal]"),
     Tolerance("symbolic_literal_vs_terms_M", "lagrangian", 1e-13,
-              "Hessian of the printed K vs sum of c J^T J: the same numbers"),
+              "Hessian of the printed K vs sum of c J^T J: the same numbers",
+              measured=2.220e-16, headroom=500,
+              measured_at=f"{PY} tests/test_symbolic.py::test_structured_V_and_M_equal_the_"
+                          f"literal_formulas[paper_literal]"),
     Tolerance("symbolic_regeneration_s", "*", 120.0,
               "the issue's limit: regenerating the code from scratch in < 2 min on 2 cores "
-              "(measured ~4 s)"),
+              "(measured 31 s wall with the machine otherwise lightly loaded, 51 s with other "
+              "test runs sharing the two cores)",
+              measured=51.46, headroom=5,
+              measured_at=f"{PY} tests/test_symbolic.py::test_generated_code_is_fresh (python "
+                          f"-m crossval.lagrangian.symbolic --check, PYTHONHASHSEED=4242; load "
+                          f"average ~8 on 2 cores; 31 s at load ~3)"),
     Tolerance("scenarios_constraint_qd0", "*", 1e-15,
-              "qd0 built from exact multiples of pi: A qd0 = 0 to round-off"),
+              "qd0 built from exact multiples of pi: A qd0 = 0 to round-off; measured exactly 0 in "
+              "every scenario, so the ratio is taken to one rounding unit of 2 pi (8.9e-16), the "
+              "smallest nonzero residual",
+              measured=0.0, resolution=math.ulp(2 * math.pi), headroom=2,
+              measured_at=f"{PY} tests/test_scenarios.py::test_initial_velocity_satisfies_"
+                          f"rolling_constraint (all six)"),
     Tolerance("scenarios_lift_off_s", "*", 0.005,
-              "lift-off time resolution: 1-ms samples plus integration error"),
+              "lift-off time resolution: 1-ms samples plus integration error; measured 0.001 s "
+              "(one sample: paper_free 0.432 s vs the recorded 0.431 s; paper_single 1.405 s "
+              "exactly)",
+              measured=0.001, headroom=5,
+              measured_at=f"{PY} tests/test_scenarios.py::test_contact_safety_as_measured"
+                          f"[paper_free] and [paper_single]"),
 ]
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
@@ -222,8 +548,9 @@ TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
 def register(rows, engine: str) -> None:
     """Add the rows an engine adapter declares (a plugin's ``TOLERANCES``) to the one table.
 
-    Each row must name that engine and carry a reason; a row may not replace an existing one
-    (so a plugin cannot loosen a built-in bound)."""
+    Each row must name that engine, carry a reason and follow the table's rule (a measured
+    value, where, and the headroom it allows: :func:`problems`); a row may not replace an
+    existing one (so a plugin cannot loosen a built-in bound)."""
     from crossval.errors import ParameterError
 
     for row in rows:
@@ -231,6 +558,10 @@ def register(rows, engine: str) -> None:
             raise ParameterError(f"engine {engine!r}: tolerance row {row!r} must be a Tolerance "
                                  f"for engine {engine!r} with a reason")
         key = (row.quantity, row.engine, row.case)
+        found = problems(row)
+        if found:
+            raise ParameterError(f"engine {engine!r}: tolerance row {key} must record measured, "
+                                 f"measured_at and headroom: {'; '.join(found)}")
         if key in TOLERANCES and TOLERANCES[key] != row:
             raise ParameterError(f"engine {engine!r}: tolerance row {key} already exists")
         TOLERANCES[key] = row

@@ -16,14 +16,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crossval import models
+from crossval.checks.tolerances import bound
 from crossval.engines import available_engines, get_engine
 from crossval.engines.base import expected_facts
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import PRESETS, RobotParams
 from crossval.foundations.sampling import random_paper_q
 
-#: Largest allowed disagreement of a model fact with the parameters (exact arithmetic).
-PARITY_BOUND = 1e-12
+#: Largest allowed disagreement of a model fact with the parameters (exact arithmetic): the
+#: tolerance table's ``model_parity`` entry, so the command and the suite share one bound.
+PARITY_BOUND = bound("model_parity")
 DEFAULT_SEED = 20161
 
 

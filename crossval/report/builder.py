@@ -204,12 +204,16 @@ def finite(obj):
     no such numbers, and dropping them would hide a failure."""
     import math
 
+    import numpy as np
+
     if isinstance(obj, float) and not math.isfinite(obj):
         return str(obj)
     if isinstance(obj, dict):
         return {k: finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [finite(v) for v in obj]
+    if isinstance(obj, (np.ndarray, np.generic)):  # e.g. an array or np.float32 holding a NaN
+        return finite(obj.tolist())
     return obj
 
 

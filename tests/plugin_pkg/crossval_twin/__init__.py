@@ -23,14 +23,24 @@ class TwinEngine(AdapterBase):
     capabilities = Capabilities(exact_rolling=True, energy=True, constraint_matrix=True,
                                 color="#9467bd", linestyle="--",
                                 notes=("the Lagrangian again, through the plugin interface",))
+    #: Each row records what it was set from (crossval.checks.tolerances' rule: measured, where,
+    #: and the 1-2-5 headroom of bound over measurement), measured with this plugin on every
+    #: scenario of the paper preset (crossval.checks.pipeline.run_scenario, 501 samples).
     TOLERANCES = (
         Tolerance("trajectory_state", NAME, 1e-12,
                   "the same DOP853 integration as the reference (identical arithmetic): "
-                  "measured 0"),
+                  "measured 0, so the ratio is taken to one rounding unit of an O(1) "
+                  "coordinate, 2.2e-16",
+                  measured=0.0, resolution=2.0 ** -52, headroom=5000,
+                  measured_at="run_scenario on all six scenarios, paper preset"),
         Tolerance("energy_drift", NAME, 1e-9,
-                  "DOP853 at rtol 1e-12, as the reference's own row: measured <= 4e-12"),
-        Tolerance("lift_off_time", NAME, 1e-12,
-                  "the same normal force on the same grid: the same sample, measured 0"),
+                  "DOP853 at rtol 1e-12, as the reference's own row: measured <= 3.9e-12",
+                  measured=3.868e-12, headroom=500,
+                  measured_at="run_scenario, paper_double, 0-5 s"),
+        Tolerance("lift_off_time", NAME, 0,
+                  "the same normal force on the same grid: the same sample, so exactly 0 "
+                  "(measured 0)",
+                  measured=0.0, measured_at="run_scenario, paper_free and paper_single"),
     )
 
     def __init__(self, params=lagrangian.PAPER, files=None):

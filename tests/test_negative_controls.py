@@ -1,0 +1,871 @@
+"""Negative controls: every entry of the one tolerance table makes its check fail just above it.
+
+For each key (quantity, engine, case) of :data:`crossval.checks.tolerances.TOLERANCES`,
+:data:`CONTROLS` holds a control that feeds the check the suite really uses for that entry an
+input whose measured value is a factor times the bound. The control must make the check fail
+at ``bad`` (1.5 x the bound; for ``paper_literal_disagreement``, whose check demands a
+disagreement, 0.5 x; for counts, a count of 1) and pass at ``good`` (0.5 x, 1.5 x, 0): the check
+sees the perturbation, and the unperturbed part of the input passes it.
+
+* Checks that return :class:`~crossval.checks.results.CheckResult` (trajectories, lift-off,
+  matrices, models, mutations, Table 1's engine cross-check) are read through ``.passed``; the
+  result must carry this very entry's bound and reason, and every other result of the same call
+  must pass (the perturbation hits one check only).
+* The oracle's checks are read through :class:`~crossval.oracle.checks.OracleCheck` (a
+  diagnosis bound: whether the mistake is still named).
+* Entries compared inside tests (tests/test_lagrangian.py, test_scenarios.py,
+  test_conventions.py, test_table1.py) are controlled by running that test function itself
+  with the implementation under test (or the test's input data) perturbed; the failing
+  assertion must be the one that names the entry.
+* tests/test_symbolic.py is not run (importing it derives the equations with sympy, ~10 s):
+  its comparisons are reproduced here (:func:`_symbolic_control`).
+
+Contact-engine trajectories are synthetic: a short Lagrangian run copied as the engine's
+trajectory with one quantity perturbed, checked with the engine's declared capabilities; no
+engine simulates here. The one real engine is Pinocchio loaded from model files with a wrong
+bob mass (``model_parity``).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import linecache
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from crossval import lagrangian as L
+from crossval import models
+from crossval.checks import metrics
+from crossval.checks.matrices import DEFAULT_SEED, check_matrices
+from crossval.checks.results import CheckResult
+from crossval.checks.tolerances import TOLERANCES
+from crossval.checks.trajectories import (
+    REFERENCE,
+    check_lift_off,
+    check_reference_energy,
+    check_trajectory,
+)
+from crossval.engines import BUILTIN, capabilities
+from crossval.engines.base import Capabilities, expected_facts
+from crossval.foundations.conventions import euler_zxz_to_matrix
+from crossval.foundations.params import PAPER
+from crossval.foundations.scenarios import get_scenario
+from crossval.foundations.trajectory import Trajectory
+
+SEED = DEFAULT_SEED
+#: The measured value under a control, in units of the bound: must fail at BAD, pass at GOOD.
+BAD, GOOD = 1.5, 0.5
+
+
+def _bound(key) -> float:
+    return TOLERANCES[key].bound
+
+
+# -- shared inputs -------------------------------------------------------------------------------
+class _References:
+    """Short Lagrangian runs (0.1 s, 1-ms samples), computed on first use: the free and the
+    torque case of the contact engines' tolerance rows."""
+
+    @functools.cached_property
+    def free(self) -> Trajectory:
+        return L.simulate("free_slow", t_end=0.1, n_samples=101)
+
+    @functools.cached_property
+    def torque(self) -> Trajectory:
+        return L.simulate("single_reduced", t_end=0.1, n_samples=101)
+
+    def case(self, case: str) -> Trajectory:
+        return self.torque if case == "torque" else self.free
+
+
+@pytest.fixture(scope="module")
+def references() -> _References:
+    return _References()
+
+
+@dataclass
+class _Context:
+    refs: _References
+    tmp_path: Path
+
+
+def _engine_copy(ref: Trajectory, engine: str) -> Trajectory:
+    """The reference, copied as if ``engine`` had produced it."""
+    tr = copy.deepcopy(ref)
+    tr.source, tr.settings, tr.meta = engine, {}, {}
+    return tr
+
+
+def _synthetic(t, *, q=None, energy=None, work=None, residual=None, normal=None,
+               source=REFERENCE, settings=None) -> Trajectory:
+    """A trajectory with the given columns (the others at rest on the ground)."""
+    t = np.asarray(t, dtype=float)
+    n = t.size
+
+    def col(x, fill=0.0):
+        return np.full(n, fill) if x is None else np.asarray(x, dtype=float)
+
+    return Trajectory(source=source, scenario="custom", t=t,
+                      q=np.zeros((n, 9)) if q is None else q, qd=np.zeros((n, 9)),
+                      energy=col(energy), work=col(work), constraint_residual=col(residual),
+                      normal_force=col(normal, PAPER.total_mass * PAPER.g),
+                      height=np.full(n, PAPER.R), settings=dict(settings or {}))
+
+
+def _result(results: list[CheckResult], key, *, others_pass: bool = True) -> CheckResult:
+    """The one result for key's quantity; it must apply exactly this entry, and (by default)
+    every other result of the same check must pass."""
+    found = [r for r in results if r.quantity == key[0]]
+    assert len(found) == 1, [r.quantity for r in results]
+    r = found[0]
+    entry = TOLERANCES[key]
+    assert (r.bound, r.reason) == (entry.bound, entry.reason), \
+        f"the check applied another row than {key}: bound {r.bound:g}"
+    if others_pass:
+        assert all(x.passed for x in results if x is not r), \
+            [x.message for x in results if x is not r and not x.passed]
+    return r
+
+
+def _test_passes(test_fn, *args, token: str) -> bool:
+    """Run a test function: True when it passes, False when it fails at an assertion whose
+    statement mentions ``token`` (the entry's name); a failure anywhere else is an error."""
+    try:
+        test_fn(*args)
+    except AssertionError as exc:
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        text = "".join(linecache.getline(frame.filename, frame.lineno + i) for i in range(3))
+        assert token in text, (f"{test_fn.__name__} failed at another assertion "
+                               f"({frame.filename}:{frame.lineno}): {exc}")
+        return False
+    return True
+
+
+def _cached(fn: Callable) -> Callable:
+    """``fn`` memoised on its arguments, returning copies (a control runs a real simulation
+    once for both of its factors)."""
+    memo: dict[str, object] = {}
+
+    def wrapper(*args, **kwargs):
+        key = repr((args, sorted(kwargs.items())))
+        if key not in memo:
+            memo[key] = fn(*args, **kwargs)
+        return copy.deepcopy(memo[key])
+
+    return wrapper
+
+
+_real_simulate = _cached(L.simulate)
+
+
+class _LagrangianEngine:
+    """An "engine" that is the Lagrangian, with one of M, V + G, G off by ``rel`` (in the units
+    of :func:`crossval.checks.metrics.relative_error`) at every configuration."""
+
+    name = "negative_control"
+
+    def __init__(self, kind: str, rel: float, variant: str = "corrected"):
+        self.kind, self.rel, self.variant = kind, rel, variant
+
+    def mass_matrix(self, q):
+        M = L.mass_matrix(q, PAPER, self.variant)
+        if self.kind == "mass_matrix":
+            M[0, 0] += self.rel * np.linalg.norm(M)
+        return M
+
+    def bias(self, q, qd):
+        G = L.gravity(q, PAPER)
+        b = L.coriolis(q, qd, PAPER) + G
+        if self.kind == "bias":
+            b[0] += self.rel * (np.linalg.norm(b) + np.linalg.norm(G))
+        return b
+
+    def gravity(self, q):
+        G = L.gravity(q, PAPER)
+        if self.kind == "gravity":
+            G[0] += self.rel * (np.linalg.norm(G) + PAPER.m * PAPER.g * PAPER.r_p)
+        return G
+
+
+class _FactsEngine:
+    """An adapter whose model facts are exactly the parameters', except the centre of mass
+    shifted by ``com_offset`` along body x; ``rest`` = its warning counters after rest."""
+
+    name = "negative_control"
+
+    def __init__(self, com_offset: float = 0.0, rest: dict | None = None):
+        self.params, self.com_offset, self.rest = PAPER, com_offset, dict(rest or {})
+        self.capabilities = Capabilities(exact_rolling=True, warning_counters=rest is not None)
+
+    def facts(self, alpha):
+        f = expected_facts(self.params, np.asarray(alpha, dtype=float))
+        return dataclasses.replace(f, com=f.com + np.array([self.com_offset, 0.0, 0.0]))
+
+    def shell_pose(self, q):
+        return np.array([q[3], q[4], self.params.R]), euler_zxz_to_matrix(*q[:3])
+
+    def rest_warnings(self, seconds: float = 1.0) -> dict:
+        return dict(self.rest)
+
+    def versions(self) -> dict:
+        return {}
+
+    def close(self) -> None:
+        pass
+
+
+def _moving_com_offset(rel: float) -> float:
+    """A facts.com shift that moves the four bobs' own CoM by rel * R (Table 1's units)."""
+    return rel * PAPER.R * 4 * PAPER.m / PAPER.total_mass
+
+
+def _models_phase(mp, engines=(), get_engine=None) -> list[CheckResult]:
+    """The models area of ``crossval run`` (parity, lint, freshness, warnings at rest)."""
+    from crossval.models import check as modelcheck
+    from crossval.studies import run as run_module
+
+    if get_engine is not None:
+        mp.setattr(modelcheck, "get_engine", get_engine)
+    checks: list[CheckResult] = []
+    run_module._models_phase(PAPER, tuple(engines), SimpleNamespace(quick=True, seed=SEED),
+                             checks)
+    return checks
+
+
+# -- controls ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Control:
+    """``run(key, factor, ctx)`` -> one bool per route into the check (True = passed)."""
+
+    run: Callable[[tuple, float, _Context], list[bool]]
+    bad: float = BAD
+    good: float = GOOD
+    how: str = ""
+
+
+CONTROLS: dict[tuple[str, str, str], Control] = {}
+
+
+def _register(keys, run, **kw) -> None:
+    for key in keys:
+        assert key not in CONTROLS, key
+        CONTROLS[key] = Control(run, **kw)
+
+
+# engine trajectories: a reference copy with one quantity perturbed ------------------------------
+def _perturb(tr: Trajectory, quantity: str, d: float) -> None:
+    """Make ``quantity`` of tr measure d (it measured ~0 as an exact copy of the reference)."""
+    k = len(tr.t) // 2
+    if quantity == "trajectory_state":
+        tr.q[k, 5] += d  # pendulum angle a1 (rad)
+    elif quantity == "contact_path":
+        tr.q[k, 3] += d  # x (R)
+    elif quantity == "orientation":
+        tr.q[k, 0] += d  # phi: W_R_B turned by d about world z, a geodesic angle of d
+    elif quantity in ("slip", "constraint_residual"):
+        tr.constraint_residual[k] = d
+    elif quantity == "penetration":
+        tr.height[k] = PAPER.R - d
+    elif quantity == "energy_drift":  # in the unit the reasons state, written out here
+        tr.energy[k] += d * (PAPER.total_mass * PAPER.g * PAPER.R + np.max(np.abs(tr.work)))
+    else:
+        raise KeyError(quantity)
+
+
+def _trajectory_control(key, factor, ctx) -> list[bool]:
+    quantity, engine, case = key
+    ref = ctx.refs.case(case)
+    tr = _engine_copy(ref, engine)
+    _perturb(tr, quantity, factor * _bound(key))
+    if engine == REFERENCE:
+        results = check_reference_energy(tr, PAPER)
+    else:
+        results = check_trajectory(tr, ref, capabilities(engine), PAPER,
+                                   case=None if case == "*" else case)
+    return [_result(results, key).passed]
+
+
+_register([
+    ("trajectory_state", "pinocchio", "*"),
+    ("contact_path", "mujoco", "*"), ("orientation", "mujoco", "*"),
+    ("contact_path", "pybullet", "free"), ("contact_path", "pybullet", "torque"),
+    ("orientation", "pybullet", "free"), ("orientation", "pybullet", "torque"),
+    ("contact_path", "drake", "free"), ("contact_path", "drake", "torque"),
+    ("orientation", "drake", "free"), ("orientation", "drake", "torque"),
+    ("slip", "mujoco", "*"), ("slip", "pybullet", "*"), ("slip", "drake", "*"),
+    ("penetration", "mujoco", "*"), ("penetration", "pybullet", "*"),
+    ("penetration", "drake", "*"),
+    ("energy_drift", "drake", "free"), ("energy_drift", "drake", "torque"),
+    ("energy_drift", "lagrangian", "*"), ("energy_drift", "pinocchio", "*"),
+    ("energy_drift", "mujoco", "*"), ("energy_drift", "pybullet", "*"),
+    ("constraint_residual", "lagrangian", "*"),
+], _trajectory_control, how="check_trajectory / check_reference_energy on a perturbed copy")
+
+
+def _lift_off_control(key, factor, ctx) -> list[bool]:
+    """The reference lifts off (N < 0) at 0.03 s; the engine's lift-off, detected as its
+    capabilities say, comes at the first sample >= factor x bound later."""
+    engine = key[1]
+    caps = capabilities(engine)
+    base = ctx.refs.free
+    ref, tr = copy.deepcopy(base), _engine_copy(base, engine)
+    t, t_ref = base.t, 0.03
+    ref.normal_force[t >= t_ref - 1e-9] = -1.0
+    late = t >= t_ref + factor * _bound(key) - 1e-9
+    assert late.any()
+    if caps.lift_off_by == "height":
+        tr.height[late] = PAPER.R * (1.0 + 2.0 * metrics.LIFT_OFF_HEIGHT)
+    else:
+        tr.normal_force[late] = -1.0
+    return [_result([check_lift_off(tr, ref, caps, PAPER)], key).passed]
+
+
+_register([("lift_off_time", e, "*") for e in ("drake", "pinocchio", "mujoco", "pybullet")],
+          _lift_off_control, how="check_lift_off, lift-off moved by factor x bound")
+
+
+def _engine_warnings_control(key, count, ctx) -> list[bool]:
+    """A counter at ``count`` in a MuJoCo trajectory's meta, and in an engine's rest check."""
+    count = int(count)
+    counters = {"mjWARN_CNSTRFULL": count} if count else {}
+    tr = _engine_copy(ctx.refs.free, "mujoco")
+    tr.meta["warnings"] = counters
+    in_run = check_trajectory(tr, ctx.refs.free, capabilities("mujoco"), PAPER)
+    with pytest.MonkeyPatch.context() as mp:
+        at_rest = _models_phase(mp, ["negative_control"],
+                                lambda name, params: _FactsEngine(rest=counters))
+    return [_result(in_run, key).passed, _result(at_rest, key).passed]
+
+
+_register([("engine_warnings", "*", "*")], _engine_warnings_control, bad=1, good=0,
+          how="meta['warnings'] through check_trajectory; rest_warnings through run's models phase")
+
+
+# matrices -----------------------------------------------------------------------------------------
+def _matrix_control(key, factor, ctx) -> list[bool]:
+    quantity = key[0]
+    rel = factor * _bound(key)
+    if quantity == "paper_literal_disagreement":  # an engine that agrees with the erratum
+        results = check_matrices(_LagrangianEngine("mass_matrix", rel, "paper_literal"), PAPER,
+                                 n=4, variant="paper_literal")
+    else:
+        results = check_matrices(_LagrangianEngine(quantity, rel), PAPER, n=4)
+    return [_result(results, key).passed]
+
+
+_register([("mass_matrix", "*", "*"), ("bias", "*", "*"), ("gravity", "*", "*")],
+          _matrix_control, how="check_matrices on the Lagrangian with one entry off")
+_register([("paper_literal_disagreement", "*", "*")], _matrix_control, bad=GOOD, good=BAD,
+          how="check_matrices(variant='paper_literal') on an engine close to Eq. 22-24")
+
+
+# models, mutations ---------------------------------------------------------------------------------
+def _model_parity_control(key, factor, ctx) -> list[bool]:
+    """Known-bad model files: Pinocchio loads files written with each bob mass off by
+    factor x bound / 4 (total mass off by factor x bound)."""
+    from crossval.engines import get_engine
+    from crossval.engines.base import ModelFiles
+
+    bad = PAPER.replace(m=PAPER.m + factor * _bound(key) / 4)
+    files = ModelFiles.written(bad, ctx.tmp_path / f"parity_{factor:g}")
+    with pytest.MonkeyPatch.context() as mp:
+        checks = _models_phase(mp, ["pinocchio"],
+                               lambda name, params: get_engine("pinocchio", params, files))
+    return [_result(checks, key).passed]
+
+
+_register([("model_parity", "*", "*")], _model_parity_control,
+          how="known-bad model files (bob mass) through run's models phase")
+
+
+def _model_files_control(key, count, ctx) -> list[bool]:
+    """``count`` model files edited after ``models build`` (in a temporary models folder)."""
+    directory = ctx.tmp_path / f"models_{key[0]}_{count:g}"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(models, "MODELS_DIR", directory)
+        models.build()
+        if count:
+            if key[0] == "stale_model_files":  # lint-clean, but not what the generator writes
+                path, old, new = models.model_path("mjcf", "paper"), 'mass="0.25"', 'mass="0.250001"'
+            else:  # one physically invalid inertial
+                path, old, new = (models.model_path("urdf", "paper"), '<mass value="0.25" />',
+                                  '<mass value="-0.25" />')
+            text = path.read_text()
+            assert old in text
+            path.write_text(text.replace(old, new, 1))
+        checks = _models_phase(mp)
+    r = _result(checks, key, others_pass=key[0] != "lint_problems")  # a bad file is stale too
+    assert r.value == count
+    return [r.passed]
+
+
+_register([("lint_problems", "*", "*"), ("stale_model_files", "*", "*")], _model_files_control,
+          bad=1, good=0, how="an edited model file through run's models phase")
+
+
+def _mutations_control(key, count, ctx) -> list[bool]:
+    from crossval.checks import mutations
+    from crossval.studies import run as run_module
+
+    ran = [mutations.MutationResult("caught", "a planted bug", caught=True),
+           mutations.MutationResult("missed", "a planted bug", caught=not count),
+           mutations.MutationResult("skipped", "engine missing", caught=False, skipped="no")]
+    checks: list[CheckResult] = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(mutations, "mutation_score", lambda params, n=20: (0.5, ran))
+        run_module._mutations_phase(PAPER, checks)
+    return [_result(checks, key).passed]
+
+
+_register([("mutations_missed", "*", "*")], _mutations_control, bad=1, good=0,
+          how="run's mutations phase with one planted bug not caught")
+
+
+# Table 1 --------------------------------------------------------------------------------------------
+def _table1_crosscheck_control(key, factor, ctx) -> list[bool]:
+    """run's Table 1 step, its engine cross-check through an engine whose bobs' CoM is off by
+    factor x bound x R (the table itself replaced: computing it takes ~20 s)."""
+    import crossval.engines
+    from crossval.studies import run as run_module
+    from crossval.studies import table1
+
+    def compute_table(params, seed, engines):
+        alphas = np.random.default_rng(seed).uniform(0, 2 * np.pi, (5, 4))
+        return {"designs": {"four_pendulums": {
+            "engines": table1.engine_crosscheck(params, alphas, engines)}}}
+
+    checks: list[CheckResult] = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(table1, "compute_table", compute_table)
+        mp.setattr(crossval.engines, "get_engine", lambda name, params, files=None: _FactsEngine(
+            com_offset=_moving_com_offset(factor * _bound(key))))
+        run_module._table1(SimpleNamespace(quick=False, preset="paper", seed=SEED), checks,
+                           ("negative_control",))
+    return [_result(checks, key).passed]
+
+
+_register([("table1_engine_crosscheck", "*", "*")], _table1_crosscheck_control,
+          how="run's Table 1 step with an engine whose CoM is off")
+
+
+def _table1_test_control(key, factor, ctx) -> list[bool]:
+    """Test functions of tests/test_table1.py with an input off by factor x bound."""
+    from crossval.studies import table1
+    from tests import test_table1 as tt
+
+    rel = factor * _bound(key)
+    rng = np.random.default_rng(SEED)
+    with pytest.MonkeyPatch.context() as mp:
+        if key[0] == "table1_support_closed_form":  # the closed-form reference moved
+            ref = tt.REF_SUPPORT["four_sliders"]
+            mp.setitem(tt.REF_SUPPORT, "four_sliders", lambda d: ref(d) + rel)
+            return [_test_passes(tt.test_optimiser_matches_closed_form_support, "four_sliders",
+                                 rng, token='TOL["table1_support_closed_form"]')]
+        if key[0] == "table1_engine_geometry":  # an engine whose bobs' CoM is off
+            mp.setattr(tt, "engine_for", lambda name, preset="paper": _FactsEngine(
+                com_offset=_moving_com_offset(rel)))
+            return [_test_passes(tt.test_engine_facts_match_table1_geometry, "pinocchio", rng,
+                                 token="bound * p.R")]
+        # table1_sampling_bound, table1_isotropic: the dense-sampling test against a table whose
+        # optimised minimum lies above the samples' (or away from its own configuration);
+        # 3000 samples instead of 100 000 (speed; the comparison is unchanged)
+        designs = table1.make_designs(PAPER)
+        mp.setattr(table1, "make_designs", lambda params: {
+            n: _CappedSampling(d, 3000) for n, d in designs.items()})
+        design = table1.make_designs(PAPER)["four_pendulums"]
+        qs = design.sample(np.random.default_rng(SEED), 100_000)
+        e = tt.ref_ecc(design.points(qs))
+        lo, hi = int(np.argmin(e)), int(np.argmax(e))
+        ec = {"min": e[lo], "max": e[hi], "min_config": qs[lo].tolist(),
+              "max_config": qs[hi].tolist()}
+        if key[0] == "table1_sampling_bound":
+            ec["min"], token = e[lo] + rel, 'TOL["table1_sampling_bound"]'
+        else:
+            ec["min"], token = e[lo] - rel, 'TOL["table1_isotropic"]'
+        table = {"designs": {"four_pendulums": {"eccentricity": ec}}}
+        return [_test_passes(tt.test_eccentricity_extremes_bound_dense_sampling,
+                             "four_pendulums", table, np.random.default_rng(SEED), token=token)]
+
+
+class _CappedSampling:
+    """A Table 1 design that draws at most ``cap`` samples."""
+
+    def __init__(self, design, cap: int):
+        self._design, self._cap = design, cap
+
+    def __getattr__(self, name):
+        return getattr(self._design, name)
+
+    def sample(self, rng, n):
+        return self._design.sample(rng, min(n, self._cap))
+
+
+_register([("table1_support_closed_form", "*", "*"), ("table1_engine_geometry", "*", "*"),
+           ("table1_sampling_bound", "*", "*"), ("table1_isotropic", "*", "*")],
+          _table1_test_control, how="tests/test_table1.py functions with an input off")
+
+
+# the oracle -----------------------------------------------------------------------------------------
+class _OracleImplementation:
+    """An implementation for crossval.oracle: the reference, with ``kind`` off by ``rel`` in
+    the oracle's error units (energy: at one configuration, with its own zero of U)."""
+
+    def __init__(self, kind: str, rel: float):
+        from crossval.oracle import reference as ref
+
+        self.kind, self.rel = kind, rel
+        configs = ref.configurations(quick=True)
+        self.target = configs[0]
+        self.energy_unit = (PAPER.total_mass * PAPER.g * PAPER.R
+                            + max(abs(L.energy(c.q, c.qd)) for c in configs))
+
+    def mass_matrix(self, q):
+        M = L.mass_matrix(q)
+        if self.kind == "mass_matrix":
+            M[0, 0] += self.rel * np.linalg.norm(M)
+        return M
+
+    def bias(self, q, qd):
+        from crossval.oracle import reference as ref
+
+        b, G = ref.bias(q, qd), L.gravity(q)
+        if self.kind == "bias":
+            b[0] += self.rel * (np.linalg.norm(b) + np.linalg.norm(G))
+        return b
+
+    def gravity(self, q):
+        G = L.gravity(q)
+        if self.kind == "gravity":
+            G[0] += self.rel * (np.linalg.norm(G) + PAPER.m * PAPER.g * PAPER.r_p)
+        return G
+
+    def energy(self, q, qd):
+        E = L.energy(q, qd) + 3.0  # another zero of potential energy: not an error
+        if (self.kind == "energy" and np.array_equal(q, self.target.q)
+                and np.array_equal(qd, self.target.qd)):
+            E += self.rel * self.energy_unit
+        return E
+
+    def constraint_matrix(self, q):
+        A = L.constraint_matrix(q)
+        if self.kind == "constraint":  # the first row turned out of the reference's row space
+            normal = np.linalg.svd(A)[2][2]
+            A[0] += self.rel * np.linalg.norm(A[0]) * normal
+        return A
+
+
+def _oracle_matrix_control(key, factor, ctx) -> list[bool]:
+    from crossval.oracle import checks as oracle
+
+    kind = key[0][len("oracle_"):]
+    chk = oracle.run_matrix_check(_OracleImplementation(kind, factor * _bound(key)), kind,
+                                  quick=True)
+    assert (chk.tolerance_name, chk.tolerance) == (key[0], _bound(key))
+    return [chk.passed]
+
+
+_register([("oracle_mass_matrix", "*", "*"), ("oracle_bias", "*", "*"),
+           ("oracle_gravity", "*", "*"), ("oracle_energy", "*", "*"),
+           ("oracle_constraint", "*", "*")], _oracle_matrix_control,
+          how="crossval.oracle's run_matrix_check on the reference with one entry off")
+
+
+def _oracle_trajectory_control(key, factor, ctx) -> list[bool]:
+    """trajectory_check (what run_trajectory_check compares with) on the reference's samples
+    with a pendulum angle off, over 0.1 s."""
+    from crossval.oracle import checks as oracle
+    from crossval.oracle import reference as ref
+
+    traj = ref.reference_trajectory("free_slow", 0.1)
+    Q = traj.q.copy()
+    Q[len(Q) // 2, 5] += factor * _bound(key)
+    chk = oracle.trajectory_check("free_slow", traj.t, Q, None, traj, len(traj.t))
+    assert (chk.tolerance_name, chk.tolerance) == (key[0], _bound(key))
+    return [chk.passed]
+
+
+_register([("oracle_trajectory", "*", "*")], _oracle_trajectory_control,
+          how="crossval.oracle's trajectory_check with a pendulum angle off")
+
+
+def _oracle_diagnosis_control(key, factor, ctx) -> list[bool]:
+    """A wrong implementation (x and y exchanged) further than factor x bound from the
+    exchanged reference: past the bound the oracle must no longer name the mistake."""
+    from crossval.oracle import checks as oracle
+    from crossval.oracle import diagnose
+    from crossval.oracle import reference as ref
+
+    rel = factor * _bound(key)
+    if key[0] == "oracle_diagnosis":
+        swap = next(h for h in diagnose.matrix_hypotheses() if h.name == "xy_swap")
+        configs = ref.configurations(quick=True)
+        values = []
+        for c in configs:
+            H = swap.mass_matrix(np.array(c.q)).copy()
+            H[0, 0] += rel * np.linalg.norm(H)
+            values.append(H)
+        chk = oracle.matrix_check("mass_matrix", values, configs)
+    else:
+        traj = ref.reference_trajectory("paper_free", 0.1)
+        Q = traj.q[:, [0, 1, 2, 4, 3, 5, 6, 7, 8]].copy()
+        Q[len(Q) // 2, 5] += rel
+        chk = oracle.trajectory_check("paper_free", traj.t, Q, None, traj, len(traj.t))
+    assert chk.status == "fail"  # x and y exchanged: wrong either way
+    return [diagnose.TEXT["xy_swap"] in chk.diagnosis]
+
+
+_register([("oracle_diagnosis", "*", "*"), ("oracle_diagnosis_trajectory", "*", "*")],
+          _oracle_diagnosis_control, how="the x/y-swap diagnosis, matrices and trajectories")
+
+
+# tests/test_lagrangian.py ---------------------------------------------------------------------------
+def _bumped(orig: Callable, change: Callable) -> Callable:
+    """orig with its result passed through change(result, *args, **kwargs)."""
+    return lambda *a, **k: change(orig(*a, **k), *a, **k)
+
+
+def _add_at(x, index, amount):
+    x = np.array(x, dtype=float)
+    x[index] += amount
+    return x
+
+
+def _lagrangian_control(key, factor, ctx) -> list[bool]:
+    """The test of tests/test_lagrangian.py that compares against this entry, with
+    crossval.lagrangian (or the test's trajectories) off by factor x bound in the test's own
+    units."""
+    from tests import test_lagrangian as tl
+
+    name = key[0][len("lagrangian_"):]
+    d = factor * _bound(key)
+    token = f'TOL["{name}"]'
+    with pytest.MonkeyPatch.context() as mp:
+        def patch(attr, change):
+            mp.setattr(L, attr, _bumped(getattr(L, attr), change))
+
+        if name == "M_independent":
+            patch("mass_matrix", lambda M, *a, **k: _add_at(M, (0, 0), d * np.max(np.abs(M))))
+            return [_test_passes(tl.test_mass_matrix_against_bob_jacobians, PAPER, "corrected",
+                                 token=token)]
+        if name == "V_independent":
+            patch("coriolis", lambda V, *a, **k: _add_at(V, 0, d * (np.max(np.abs(V)) + 1.0)))
+            return [_test_passes(tl.test_coriolis_against_christoffel_of_independent_M, PAPER,
+                                 "corrected", token=token)]
+        if name == "G_independent":
+            patch("gravity", lambda G, *a, **k: _add_at(G, 0, d * np.max(np.abs(G))))
+            return [_test_passes(tl.test_gravity_and_potential_against_bob_heights, token=token)]
+        if name == "power_identity":  # qd . V off by d x the test's scale
+            mass = L.mass_matrix
+
+            def change(V, q, qd, *a, **k):
+                h = 1e-6
+                Mdot = (mass(q + h * qd) - mass(q - h * qd)) / (2 * h)
+                scale = np.linalg.norm(qd) * np.linalg.norm(V) + qd @ qd * np.abs(Mdot).max()
+                return V + d * scale * qd / (qd @ qd)
+
+            patch("coriolis", change)
+            return [_test_passes(tl.test_power_identity, "corrected", token=token)]
+        if name == "kinetic_identity":
+            patch("kinetic_energy", lambda K, *a, **k: K * (1.0 + d))
+            return [_test_passes(tl.test_kinetic_energy_is_quadratic_form_of_M, "corrected",
+                                 token=token)]
+        if name == "kkt_vs_elimination":
+            def change(qdd, *a, **k):
+                if k.get("method") != "elimination":
+                    return qdd
+                return _add_at(qdd, 0, d * max(1.0, np.max(np.abs(qdd))))
+
+            patch("accelerations", change)
+            return [_test_passes(tl.test_kkt_and_elimination_agree, "corrected", token=token)]
+        if name == "eom_residual":  # multipliers off: residual d x the test's scale
+            def change(out, q, qd, tau, params, *a, **k):
+                qdd, lam = out
+                M, V, G = L.mass_matrix(q, params), L.coriolis(q, qd, params), L.gravity(q, params)
+                A = L.constraint_matrix(q, params)
+                scale = (np.abs(M @ qdd).max() + np.abs(V).max() + np.abs(G).max() + 1.0)
+                return qdd, lam + np.array([d * scale / np.abs(A[0]).max(), 0.0])
+
+            patch("accelerations", change)
+            return [_test_passes(tl.test_accelerations_satisfy_the_equations_of_motion,
+                                 token=token)]
+        if name == "normal_force":
+            weight = PAPER.total_mass * PAPER.g
+            patch("contact_normal_force",
+                  lambda N, q, qd, qdd, *a, **k: N + d * weight if np.any(qdd) else N)
+            return [_test_passes(tl.test_contact_normal_force_against_bob_accelerations,
+                                 token=token)]
+        if name in ("energy_free", "energy_torque", "constraint_residual"):
+            return [_test_passes(tl.test_energy_and_constraint_along_scenarios,
+                                 *_scenario_run(name, d), token=token)]
+        if name == "rk4_order_deviation":  # errors ~ dt^(4 - d): fitted order off by d
+            def simulate(initial, t_end=None, *a, integrator="DOP853", dt=None, n_samples=501,
+                         **k):
+                n = round(t_end / dt) + 1 if integrator == "rk4" else n_samples
+                q = np.zeros((n, 9))
+                if integrator == "rk4":
+                    q[-1, 0] = dt ** (4.0 - d)
+                return _synthetic(np.linspace(0.0, t_end, n), q=q,
+                                  settings={"integrator": integrator})
+
+            mp.setattr(L, "simulate", simulate)
+            return [_test_passes(tl.test_rk4_converges_at_fourth_order, token=token)]
+        if name == "kkt_vs_elim_trajectory":
+            def change(tr, *a, **k):
+                if k.get("method") == "elimination":
+                    tr.q[len(tr.t) // 2, 5] += d
+                return tr
+
+            mp.setattr(L, "simulate", _bumped(_real_simulate, change))
+            return [_test_passes(tl.test_elimination_trajectory_matches_kkt, None, token=token)]
+        if name == "symmetry_x":
+            def change(tr, *a, **k):
+                tr.q[len(tr.t) // 2, 3] = d * np.max(np.abs(tr.q[:, 4]))
+                return tr
+
+            mp.setattr(L, "simulate", _bumped(_real_simulate, change))
+            return [_test_passes(tl.test_mirror_symmetric_torques_roll_straight, token=token)]
+    raise KeyError(key)
+
+
+def _scenario_run(name: str, d: float) -> tuple[dict, str]:
+    """(runs, scenario) for test_energy_and_constraint_along_scenarios: a synthetic 11-sample
+    run over the scenario's horizon whose energy balance or constraint residual is off by d."""
+    scenario = "single_reduced" if name == "energy_torque" else "free_slow"
+    sc = get_scenario(scenario)
+    t = np.linspace(0.0, sc.t_end, 11)
+    E0 = L.energy(sc.q0, sc.qd0)
+    work = np.zeros_like(t) if name != "energy_torque" else 2.0 * t / sc.t_end
+    energy, residual = E0 + work, np.zeros_like(t)
+    if name == "energy_free":
+        energy[5] += d * abs(E0)
+    elif name == "energy_torque":
+        energy[5] += d * np.max(np.abs(energy))
+    else:
+        residual[5] = d
+    return {scenario: _synthetic(t, energy=energy, work=work, residual=residual)}, scenario
+
+
+_register([(f"lagrangian_{n}", "lagrangian", "*") for n in (
+    "M_independent", "V_independent", "G_independent", "power_identity", "kinetic_identity",
+    "kkt_vs_elimination", "eom_residual", "normal_force", "energy_free", "energy_torque",
+    "constraint_residual", "rk4_order_deviation", "symmetry_x", "kkt_vs_elim_trajectory")],
+    _lagrangian_control, how="tests/test_lagrangian.py functions with crossval.lagrangian off")
+
+
+# tests/test_scenarios.py, tests/test_conventions.py ---------------------------------------------------
+def _scenarios_control(key, factor, ctx) -> list[bool]:
+    from tests import test_scenarios as ts
+
+    d = factor * _bound(key)
+    with pytest.MonkeyPatch.context() as mp:
+        if key[0] == "scenarios_constraint_qd0":  # paper_single starts at rest: A qd0 = (d, 0)
+            sc = get_scenario("paper_single")
+            qd0 = _add_at(sc.qd0, 3, d)
+            mp.setattr(ts, "get_scenario", lambda name: dataclasses.replace(sc, qd0=qd0))
+            return [_test_passes(ts.test_initial_velocity_satisfies_rolling_constraint,
+                                 "paper_single", token='TOL["constraint_qd0"]')]
+        # scenarios_lift_off_s: the simulation lifts off d after the measured time
+        t_lift = ts.MEASURED_LIFT_OFF["paper_free"] + d
+
+        def simulate(sc, *a, n_samples=501, **k):
+            t = np.linspace(0.0, sc.t_end, n_samples)
+            weight = PAPER.total_mass * PAPER.g
+            return _synthetic(t, normal=np.where(t < t_lift - 1e-9, weight, -weight))
+
+        mp.setattr(L, "simulate", simulate)
+        return [_test_passes(ts.test_contact_safety_as_measured, "paper_free",
+                             token='TOL["lift_off_s"]')]
+
+
+_register([("scenarios_constraint_qd0", "*", "*"), ("scenarios_lift_off_s", "*", "*")],
+          _scenarios_control, how="tests/test_scenarios.py functions with the scenario off")
+
+
+def _conventions_control(key, factor, ctx) -> list[bool]:
+    from crossval.foundations import conventions as C
+    from tests import test_conventions as tc
+
+    d = factor * _bound(key)
+    rng = np.random.default_rng(SEED)
+    with pytest.MonkeyPatch.context() as mp:
+        if key[0] == "conventions_roundtrip":
+            mp.setattr(C, "matrix_to_quat_wxyz",
+                       _bumped(C.matrix_to_quat_wxyz, lambda q, *a, **k: _add_at(q, 1, d)))
+            return [_test_passes(tc.test_quaternion_roundtrip, rng, token="EXACT")]
+        mp.setattr(C, "paper_velocity_jacobian_dot", _bumped(
+            C.paper_velocity_jacobian_dot, lambda T, *a, **k: _add_at(T, (0, 0), d)))
+        return [_test_passes(tc.test_velocity_jacobian_and_its_derivative, rng, token="< FD")]
+
+
+_register([("conventions_roundtrip", "*", "*"), ("conventions_finite_difference", "*", "*")],
+          _conventions_control, how="tests/test_conventions.py functions with a map off")
+
+
+# tests/test_symbolic.py (reproduced) ------------------------------------------------------------------
+def _symbolic_control(key, factor, ctx) -> list[bool]:
+    """The comparisons of tests/test_symbolic.py, reproduced on the generated numeric M and V
+    (the test itself derives the equations with sympy: ~10 s)."""
+    b = _bound(key)
+    if key[0] == "symbolic_regeneration_s":  # test_generated_code_is_fresh
+        elapsed = factor * b
+        return [elapsed < b]
+    rng = np.random.default_rng(SEED)
+    q, qd = rng.normal(size=9), rng.normal(size=9)
+    q[1] = 1.2  # away from gimbal lock
+    if key[0] == "symbolic_literal_vs_terms_M":
+        Ml = L.mass_matrix(q)
+        Mt = _add_at(Ml, (0, 0), factor * b * np.max(np.abs(Ml)))
+        return [np.max(np.abs(Ml - Mt)) <= b * np.max(np.abs(Ml))]
+    Vb = L.coriolis(q, qd)  # symbolic_structured_vs_brute_force
+    Vs = _add_at(Vb, 0, factor * b * (np.max(np.abs(Vb)) + 1.0))
+    return [np.max(np.abs(Vb - Vs)) <= b * (np.max(np.abs(Vb)) + 1.0)]
+
+
+_register([("symbolic_structured_vs_brute_force", "lagrangian", "*"),
+           ("symbolic_literal_vs_terms_M", "lagrangian", "*"),
+           ("symbolic_regeneration_s", "*", "*")], _symbolic_control,
+          how="tests/test_symbolic.py's comparisons, reproduced")
+
+
+# -- the tests ---------------------------------------------------------------------------------------
+def _builtin(key) -> bool:
+    """A row of the table as committed (plugin engines register rows of their own at run time,
+    tests/test_plugins.py and test_sweep.py)."""
+    return key[1] in BUILTIN or key[1] in ("*", REFERENCE)
+
+
+def test_every_entry_has_a_negative_control():
+    table = {k for k in TOLERANCES if _builtin(k)}
+    missing = sorted(table - set(CONTROLS))
+    unknown = sorted(set(CONTROLS) - table)
+    assert not missing, f"tolerance entries without a negative control: {missing}"
+    assert not unknown, f"negative controls for entries that do not exist: {unknown}"
+
+
+def test_the_controls_helper_sees_a_failure_elsewhere():
+    """_test_passes does not count a failure at another assertion as the entry's."""
+    def fake_test():
+        assert [] == [1]
+
+    with pytest.raises(AssertionError, match="another assertion"):
+        _test_passes(fake_test, token='TOL["x"]')
+
+
+@pytest.mark.parametrize("key", sorted(CONTROLS), ids=lambda k: "-".join(k))
+def test_negative_control(key, references, tmp_path):
+    control = CONTROLS[key]
+    ctx = _Context(references, tmp_path)
+    bad = control.run(key, control.bad, ctx)
+    assert bad and not any(bad), (f"{key}: the check PASSED with the value at {control.bad:g} x "
+                                  f"its bound ({control.how}): {bad}")
+    good = control.run(key, control.good, ctx)
+    assert good and all(good), (f"{key}: the check failed at {control.good:g} x its bound "
+                                f"({control.how}): the control perturbs more than it says")

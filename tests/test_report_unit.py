@@ -1,0 +1,916 @@
+"""Unit tests of the report builder (crossval/report/builder.py) on a small synthetic results dict.
+
+No engine runs and no ``crossval run``: the results dict below has the structure of
+``run_validation``'s (crossval/studies/run.py) and satisfies report/schema.json, with six
+checks (two failing, one near its bound, a zero bound, an ``expect_above`` one, one with a
+non-finite value), two scenarios, three mutations and an optional sweep. The figure functions
+are replaced by stubs that record what they were given (matplotlib would take ~10 s; the real
+figures are tested by test_run.py), so the whole file runs in a few seconds. It is the fast test selection of mutation testing of
+builder.py: every formatted string is pinned exactly, every default and every branch is taken
+both ways, and the file writes are checked for atomicity (the previous report survives every
+failure, and no temporary file is left behind).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import locale
+import math
+import os
+import stat
+import sys
+from html.parser import HTMLParser
+from importlib import resources
+from pathlib import Path
+
+import jinja2
+import jsonschema
+import numpy as np
+import pytest
+from markupsafe import Markup, escape
+
+from crossval.checks.results import CheckResult, summarize
+from crossval.report import builder, figures
+
+NAN, INF = float("nan"), float("inf")
+
+# ---------------------------------------------------------------------------------------------
+# The synthetic results dict
+
+
+def _series(lift_off, n=3, scale=1.0):
+    t = [0.5 * k for k in range(n)]
+    return {
+        "t": t,
+        "q": [[0.1 * k + 0.01 * i * scale for i in range(9)] for k in range(n)],
+        "energy_minus_e0": [0.0, 1e-9 * scale, 2e-9 * scale][:n],
+        "work": [0.0, 0.5e-9, 1e-9][:n],
+        "path_error": [1e-12, 2e-12 * scale, 4e-12][:n],
+        "normal_force": [30.0, None, 10.0][:n],
+        "slip": [1e-10, 2e-10, 3e-10][:n],
+        "height_minus_r": [0.0, 0.0, 0.0][:n],
+        "lift_off_time": lift_off,
+        "settings": {"dt": 0.001},
+        "wall_time_s": 0.25,
+    }
+
+
+def _check(area, quantity, engine, where, value, bound, reason, expect_above=False, details=None):
+    return CheckResult(area=area, quantity=quantity, engine=engine, where=where, value=value,
+                       bound=bound, reason=reason, expect_above=expect_above,
+                       details=details or {}).as_dict()
+
+
+#: In this order on purpose: a pass before the near one, the near one before a failure (the
+#: rows are sorted failures first, then near, then pass; ties keep this order).
+CHECKS = [
+    _check("matrices", "mass_matrix", "pinocchio", "paper, 20 configurations", 2.5e-15, 1e-12,
+           "round-off of the assembly", details={"entrywise_max_abs": [[1e-16] * 9] * 9}),
+    _check("trajectory", "contact_path", "pinocchio", "free_slow, 0-1 s", 7e-4, 1e-3,
+           "integrator <tolerance> & step"),
+    _check("energy", "energy_drift", "lagrangian", "double_half, 0-1 s (until lift-off)", 3e-6,
+           1e-6, "DOP853 at rtol 1e-10"),
+    _check("matrices", "paper_literal", "pinocchio", "paper, min at config 3", 0.25, 0.05,
+           "the erratum must show", expect_above=True),
+    _check("models", "lint_problems", "*", "all model files", 0.0, 0.0, "no problem allowed"),
+    _check("contact", "lift_off_time", "pinocchio", "free_slow", INF, 0.01,
+           "one-sided lift-off"),
+]
+
+#: _check_rows of CHECKS, in the order the report shows them.
+ROWS = [
+    {"area": "energy", "quantity": "energy_drift", "engine": "lagrangian",
+     "where": "double_half, 0-1 s (until lift-off)", "value": "3.00e-06", "bound": "<= 1.00e-06",
+     "margin": "3", "severity": "fail", "reason": "DOP853 at rtol 1e-10"},
+    {"area": "contact", "quantity": "lift_off_time", "engine": "pinocchio", "where": "free_slow",
+     "value": "inf", "bound": "<= 0.01", "margin": "inf", "severity": "fail",
+     "reason": "one-sided lift-off"},
+    {"area": "trajectory", "quantity": "contact_path", "engine": "pinocchio",
+     "where": "free_slow, 0-1 s", "value": "7.00e-04", "bound": "<= 0.001", "margin": "0.7",
+     "severity": "near", "reason": "integrator <tolerance> & step"},
+    {"area": "matrices", "quantity": "mass_matrix", "engine": "pinocchio",
+     "where": "paper, 20 configurations", "value": "2.50e-15", "bound": "<= 1.00e-12",
+     "margin": "0.0025", "severity": "pass", "reason": "round-off of the assembly"},
+    {"area": "matrices", "quantity": "paper_literal", "engine": "pinocchio",
+     "where": "paper, min at config 3", "value": "0.25", "bound": "> 0.05", "margin": "5",
+     "severity": "pass", "reason": "the erratum must show"},
+    {"area": "models", "quantity": "lint_problems", "engine": "*", "where": "all model files",
+     "value": "0", "bound": "<= 0", "margin": "-", "severity": "pass",
+     "reason": "no problem allowed"},
+]
+
+ANIMATION = {"scenario": "double_half", "source": "lagrangian</script><script>alert(1)</script>",
+             "t": [0.0, 0.5], "centre": [[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]],
+             "bobs": [[[0.0, 0.0, 0.6]] * 4] * 2, "R": 0.5}
+
+SWEEP = {
+    "source": "/data/sweep/sweep_summary.json",
+    "summary": {
+        "distributions": {
+            "pinocchio": {
+                "contact_path": {
+                    "free": {"n": 8, "median": 1e-9, "p90": 2.5e-8, "max": 0.5, "bound": 1e-6,
+                             "holds": False},
+                    "torque": {"n": 7, "median": 0.0, "p90": 0.002, "max": 0.004, "bound": 0.01,
+                               "holds": True},
+                },
+                "orientation": {"free": {"n": 8, "median": 3.0, "p90": 12345.0, "max": INF,
+                                         "bound": [1e-6, 1e-5], "holds": False}},
+            },
+            "mujoco": {"slip": {"free": {"n": 1, "median": 0.125, "p90": 0.125, "max": 0.125,
+                                         "bound": 1.0, "holds": True}}},
+        },
+        "settings": {"n": 16, "seed": 7, "t_end": 2.0},
+        "execution": {"scheduler": "processes", "wall_s": 61.25},
+        "worst": [
+            {"engine": "pinocchio", "seed": 11, "status": "fail", "worst_ratio": 500000.0,
+             "command": "crossval sweep --seed 11 --n 1"},
+            {"engine": "mujoco", "seed": 3, "status": "error", "command": "crossval sweep --seed 3"},
+        ],
+    },
+}
+
+SWEEP_ROWS = [
+    {"engine": "pinocchio", "quantity": "contact_path", "kind": "free", "n": 8,
+     "median": "1.00e-09", "p90": "2.50e-08", "max": "0.5", "bound": "1.00e-06", "holds": False},
+    {"engine": "pinocchio", "quantity": "contact_path", "kind": "torque", "n": 7,
+     "median": "0", "p90": "0.002", "max": "0.004", "bound": "0.01", "holds": True},
+    {"engine": "pinocchio", "quantity": "orientation", "kind": "free", "n": 8,
+     "median": "3", "p90": "1.23e+04", "max": "inf", "bound": "[1e-06, 1e-05]", "holds": False},
+    {"engine": "mujoco", "quantity": "slip", "kind": "free", "n": 1,
+     "median": "0.125", "p90": "0.125", "max": "0.125", "bound": "1", "holds": True},
+]
+
+
+def make_results() -> dict:
+    """A fresh synthetic results dict (tests may change it)."""
+    return {
+        "schema_version": "1.1",
+        "created": "2026-01-02T03:04:05+00:00",
+        "options": {"engines": ["pinocchio"], "scenarios": ["free_slow", "double_half"],
+                    "preset": "paper", "jobs": 1, "quick": True, "seed": 20161, "n_configs": 20},
+        "versions": {"crossval": "0.1.0", "python": "3.11.9", "numpy": "2.0.2"},
+        "engines": {
+            "lagrangian": {"ran": True, "reason": "", "kind": "reference", "color": "#222222",
+                           "linestyle": "-", "notes": ["the exact reference"]},
+            "pinocchio": {"ran": True, "reason": "", "kind": "exact", "color": "#1f77b4",
+                          "linestyle": "--", "notes": ["rolling as a constraint", "no friction"]},
+            "drake": {"ran": False, "reason": "import failed: no module named pydrake",
+                      "kind": "contact"},
+            "twin": {"ran": False, "reason": "not selected"},
+        },
+        "machine": {"platform": "Linux-6.1-x86_64", "cpu_count": 2},
+        "params": {"R": 0.5, "M": 3.0, "m": 0.25, "r_m": 0.0, "r_p": 0.4, "g": 9.81,
+                   "I_s": 0.00123, "bob_inertia": 1e-5, "n_bobs": 4},
+        "model_hashes": {"models/robot.urdf": "0123456789abcdef" * 4},
+        "engine_settings": {"lagrangian": {"integrator": "DOP853", "rtol": 1e-10},
+                            "pinocchio": {"dt": 0.001}},
+        "tolerances": [{"quantity": "mass_matrix", "engine": "*", "bound": 1e-12,
+                        "reason": "round-off of the assembly", "case": "*"}],
+        "checks": copy.deepcopy(CHECKS),
+        "summary": {
+            "areas": {"matrices": {"passed": 2, "failed": 0, "near": 0},
+                      "trajectory": {"passed": 1, "failed": 0, "near": 1},
+                      "energy": {"passed": 0, "failed": 1, "near": 0},
+                      "models": {"passed": 1, "failed": 0, "near": 0},
+                      "contact": {"passed": 0, "failed": 1, "near": 0}},
+            "total": {"passed": 4, "failed": 2, "near": 1},
+            "ok": False,
+            "engines_run": ["pinocchio"],
+            "engines_missing": {"drake": "import failed: no module named pydrake"},
+        },
+        "matrices": {"entrywise_max_abs": {"pinocchio": [[1e-16] * 9] * 9},
+                     "paper_literal_min_rel": {"pinocchio": 0.25, "mujoco": 0.1234},
+                     "n_configs": 20},
+        "scenarios": {
+            "free_slow": {"scenario": "free_slow",
+                          "series": {"lagrangian": _series(0.5), "pinocchio": _series(None, scale=2)},
+                          "wall_time_s": 1.23456, "t_end": 1.0, "friction_ratio_max": 0.0456},
+            "double_half": {"scenario": "double_half", "series": {"lagrangian": _series(None)},
+                            "wall_time_s": 12345.6, "t_end": 0.5,
+                            "animation": copy.deepcopy(ANIMATION)},
+        },
+        "mutations": [
+            {"name": "sign_of_gravity", "description": "g -> -g", "caught": True,
+             "failing": ["energy_drift", "contact_path"], "checks_run": 12},
+            {"name": "no_coriolis", "description": "drop V(q, qd)", "caught": False,
+             "failing": [], "checks_run": 9},
+            {"name": "drake_friction", "description": "mu x 10", "caught": False, "failing": [],
+             "checks_run": 0, "skipped": "engine drake missing"},
+        ],
+        "table1": None,
+        "timings_s": {"models": 0.04, "total": 12.345},
+        "findings": [{"id": "energy_error", "title": "Energy <drift>", "verdict": "not reproduced",
+                      "evidence": "E - E0 = 3e-6 & more", "figures": ["energy"]}],
+    }
+
+
+def _schema() -> dict:
+    return json.loads((resources.files("crossval.report") / "schema.json").read_text())
+
+
+# ---------------------------------------------------------------------------------------------
+# Figure stubs: the real ones (matplotlib) are slow; these record their arguments.
+
+FIGURES = ("path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure",
+           "heatmap_figure")
+
+
+@pytest.fixture(autouse=True)
+def calls(monkeypatch):
+    """The figure functions replaced by stubs; the list of (figure, args) they were called with."""
+    made = []
+
+    def stub(name):
+        def fig(*args):
+            made.append((name, args))
+            return f'<svg class="stub" data-figure="{name}" data-of="{" ".join(args[0])}"></svg>'
+        return fig
+
+    for name in FIGURES:
+        monkeypatch.setattr(figures, name, stub(name))
+    return made
+
+
+@pytest.fixture
+def umask_022():
+    old = os.umask(0o022)
+    yield
+    os.umask(old)
+
+
+def test_synthetic_results_are_consistent():
+    """The dict satisfies the schema and its summary is the one summarize() derives."""
+    r = make_results()
+    jsonschema.validate(json.loads(json.dumps(builder.finite(r))), _schema())
+    cks = [CheckResult.from_dict(c) for c in r["checks"]]
+    assert summarize(cks) == {k: r["summary"][k] for k in ("areas", "total", "ok")}
+    assert [c["severity"] for c in r["checks"]] == ["pass", "near", "fail", "pass", "pass", "fail"]
+
+
+# ---------------------------------------------------------------------------------------------
+# _fmt
+
+
+@pytest.mark.parametrize(("value", "text"), [
+    (None, "-"),
+    (0.0, "0"), (-0.0, "0"), (0, "0"), (1.0, "1"), (-2.5, "-2.5"), (0.5, "0.5"),
+    (3.14159265, "3.142"), (-3.14159265, "-3.142"), (1234.5678, "1235"), (9999.0, "9999"),
+    (1e4, "1.00e+04"), (-1e4, "-1.00e+04"), (12345.678, "1.23e+04"), (-98765.4, "-9.88e+04"),
+    (1e300, "1.00e+300"),
+    (1e-3, "0.001"), (-1e-3, "-0.001"), (0.0011, "0.0011"), (0.000999, "9.99e-04"),
+    (-2.5e-7, "-2.50e-07"), (5e-324, "4.94e-324"),
+    (NAN, "nan"), (INF, "inf"), (-INF, "-inf"),
+    (np.float64(0.25), "0.25"), (np.float64(1e5), "1.00e+05"), (np.float64(0.0), "0"),
+    (12345, "12345"), (-7, "-7"), (10**20, "100000000000000000000"), (True, "True"),
+    ("abc", "abc"), ("", ""), ("nan", "nan"), ([1e-06, 2.0], "[1e-06, 2.0]"),
+])
+def test_fmt(value, text):
+    assert builder._fmt(value) == text
+
+
+# ---------------------------------------------------------------------------------------------
+# _json_script
+
+
+def test_json_script_is_compact_json():
+    out = builder._json_script({"a": [1, 2.5], "b": None, "c": {"d": True}, "θ": "é"})
+    assert isinstance(out, Markup)
+    assert str(out) == '{"a":[1,2.5],"b":null,"c":{"d":true},"\\u03b8":"\\u00e9"}'
+    assert str(builder._json_script(None)) == "null"
+    assert str(builder._json_script([])) == "[]"
+
+
+def test_json_script_escapes_every_closing_tag():
+    out = builder._json_script({"s": "a</script><script>x</b></"})
+    assert "</" not in out
+    assert str(out) == '{"s":"a<\\/script><script>x<\\/b><\\/"}'
+    assert json.loads(out) == {"s": "a</script><script>x</b></"}
+    assert escape(out) == out  # Markup: placed into the page as it is, never re-escaped
+
+
+# ---------------------------------------------------------------------------------------------
+# _check_rows
+
+
+def test_check_rows_failures_first_then_near_then_pass_stable():
+    assert builder._check_rows(make_results()) == ROWS
+
+
+def test_check_rows_margin_and_bound_text():
+    r = {"checks": [
+        _check("table1", "q", "e", "w", 3.0, 2.0, "why", expect_above=True),
+        _check("table1", "q", "e", "w", -6.0, 4.0, "why"),
+        _check("table1", "q", "e", "w", 5.0, 0.0, "why", expect_above=True),
+        _check("table1", "q", "e", "w", NAN, 2.0, "why"),
+    ]}
+    rows = builder._check_rows(r)
+    assert [(x["severity"], x["value"], x["bound"], x["margin"]) for x in rows] == [
+        ("fail", "nan", "<= 2", "nan"),
+        ("near", "3", "> 2", "1.5"),
+        ("pass", "-6", "<= 4", "-1.5"),
+        ("pass", "5", "> 0", "-"),
+    ]
+
+
+def test_check_rows_empty():
+    assert builder._check_rows({"checks": []}) == []
+
+
+# ---------------------------------------------------------------------------------------------
+# context
+
+
+def test_context_every_key(calls):
+    r = make_results()
+    ctx = builder.context(r)
+    assert set(ctx) == {
+        "title", "ok", "summary_areas", "summary_total", "engines", "engines_missing", "checks",
+        "params", "model_hashes", "versions", "machine", "engine_settings", "options", "seed",
+        "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
+        "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
+        "timings", "sweep", "sections"}
+    assert ctx["title"] == "crossval report: four-pendulum spherical robot"
+    assert ctx["ok"] is False
+    assert ctx["summary_areas"] == [
+        {"area": "matrices", "passed": 2, "failed": 0, "near": 0},
+        {"area": "trajectory", "passed": 1, "failed": 0, "near": 1},
+        {"area": "energy", "passed": 0, "failed": 1, "near": 0},
+        {"area": "models", "passed": 1, "failed": 0, "near": 0},
+        {"area": "contact", "passed": 0, "failed": 1, "near": 0}]
+    assert ctx["summary_total"] == {"passed": 4, "failed": 2, "near": 1}
+    assert ctx["engines"] == [
+        {"name": "lagrangian", "kind": "reference", "ran": True, "reason": "",
+         "notes": "the exact reference"},
+        {"name": "pinocchio", "kind": "exact", "ran": True, "reason": "",
+         "notes": "rolling as a constraint; no friction"},
+        {"name": "drake", "kind": "contact", "ran": False,
+         "reason": "import failed: no module named pydrake", "notes": ""},
+        {"name": "twin", "kind": "-", "ran": False, "reason": "not selected", "notes": ""}]
+    assert ctx["engines_missing"] == {"drake": "import failed: no module named pydrake"}
+    assert ctx["checks"] == ROWS
+    assert ctx["params"] == [
+        {"name": "R", "value": "0.5"}, {"name": "M", "value": "3"}, {"name": "m", "value": "0.25"},
+        {"name": "r_m", "value": "0"}, {"name": "r_p", "value": "0.4"},
+        {"name": "g", "value": "9.81"}, {"name": "I_s", "value": "0.00123"},
+        {"name": "bob_inertia", "value": "1.00e-05"}, {"name": "n_bobs", "value": "4"}]
+    assert ctx["model_hashes"] == {"models/robot.urdf": "0123456789abcdef" * 4}
+    assert ctx["versions"] == {"crossval": "0.1.0", "python": "3.11.9", "numpy": "2.0.2"}
+    assert ctx["machine"] == {"platform": "Linux-6.1-x86_64", "cpu_count": 2}
+    assert ctx["engine_settings"] == {"lagrangian": '{"integrator": "DOP853", "rtol": 1e-10}',
+                                      "pinocchio": '{"dt": 0.001}'}
+    assert ctx["options"] == ('{"engines": ["pinocchio"], "scenarios": ["free_slow", '
+                              '"double_half"], "preset": "paper", "jobs": 1, "quick": true, '
+                              '"seed": 20161, "n_configs": 20}')
+    assert ctx["seed"] == 20161
+    assert ctx["created"] == "2026-01-02T03:04:05+00:00"
+    assert ctx["schema_version"] == "1.1"
+    assert ctx["matrix_rows"] == [
+        {"engine": "pinocchio", "quantity": "mass_matrix", "value": "2.50e-15",
+         "bound": "1.00e-12", "severity": "pass", "where": "paper, 20 configurations"},
+        {"engine": "pinocchio", "quantity": "paper_literal", "value": "0.25", "bound": "0.05",
+         "severity": "pass", "where": "paper, min at config 3"}]
+    assert ctx["matrix_n"] == 20
+    assert ctx["literal"] == {"pinocchio": "25.0%", "mujoco": "12.3%"}
+    assert ctx["table1_rows"] == [] and ctx["table1_text"] == ""
+    assert ctx["findings"] == [{"title": "Energy <drift>", "verdict": "not reproduced",
+                                "evidence": "E - E0 = 3e-6 & more", "id": "energy_error"}]
+    assert ctx["mutations"] == [
+        {"name": "sign_of_gravity", "description": "g -> -g", "caught": "caught",
+         "first": "energy_drift", "n_failing": 2, "checks_run": 12},
+        {"name": "no_coriolis", "description": "drop V(q, qd)", "caught": "MISSED",
+         "first": "-", "n_failing": 0, "checks_run": 9},
+        {"name": "drake_friction", "description": "mu x 10",
+         "caught": "NOT RUN: engine drake missing", "first": "-", "n_failing": 0,
+         "checks_run": 0}]
+    assert isinstance(ctx["animation_json"], Markup)
+    assert json.loads(ctx["animation_json"]) == ANIMATION
+    assert "</" not in ctx["animation_json"]
+    assert ctx["timings"] == {"models": "0.0 s", "total": "12.3 s"}
+    assert ctx["sweep"] is None
+    assert ctx["sections"] == ("summary", "robot", "matrices", "scenarios", "table1", "findings",
+                               "mutations", "animation", "provenance")
+    assert ctx["sections"] == builder.SECTIONS
+
+
+def test_context_scenarios_and_their_figures(calls):
+    r = make_results()
+    ctx = builder.context(r)
+    s1, s2 = ctx["scenarios"]
+    n_fig = 5
+    assert [c[0] for c in calls] == (
+        ["path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure"] * 2
+        + ["heatmap_figure"])
+    for k, name in enumerate(["free_slow", "double_half"]):
+        for name_fig, args in calls[k * n_fig:(k + 1) * n_fig]:
+            assert len(args) == 2, name_fig
+            assert args[0] is r["scenarios"][name]["series"] and args[1] is r["engines"]
+    assert calls[-1] == ("heatmap_figure", (r["matrices"]["entrywise_max_abs"],))
+    assert calls[-1][1][0] is r["matrices"]["entrywise_max_abs"]
+    stub = '<svg class="stub" data-figure="{}" data-of="{}"></svg>'.format
+    two, one = "lagrangian pinocchio", "lagrangian"
+    assert s1 == {
+        "name": "free_slow", "t_end": "1", "wall_time": "1.235",
+        "path_svg": stub("path_figure", two), "states_svg": stub("states_figure", two),
+        "energy_svg": stub("energy_figure", two), "error_svg": stub("error_figure", two),
+        "contact_svg": stub("contact_figure", two),
+        "lift_off": {"lagrangian": "0.5", "pinocchio": "-"},
+        "friction_ratio_max": "0.0456",
+        "checks": [ROWS[1], ROWS[2]],  # "free_slow" and "free_slow, ...": failures first
+    }
+    assert s2 == {
+        "name": "double_half", "t_end": "0.5", "wall_time": "1.23e+04",
+        "path_svg": stub("path_figure", one), "states_svg": stub("states_figure", one),
+        "energy_svg": stub("energy_figure", one), "error_svg": stub("error_figure", one),
+        "contact_svg": stub("contact_figure", one),
+        "lift_off": {"lagrangian": "-"},
+        "friction_ratio_max": "-",  # no such key: "-"
+        "checks": [ROWS[0]],
+    }
+    for s in (s1, s2):
+        for key in ("path_svg", "states_svg", "energy_svg", "error_svg", "contact_svg"):
+            assert isinstance(s[key], Markup)
+    assert ctx["heatmap_svg"] == stub("heatmap_figure", "pinocchio")
+    assert isinstance(ctx["heatmap_svg"], Markup)
+
+
+def test_context_scenario_checks_match_the_name_exactly():
+    r = make_results()
+    r["checks"] = [
+        _check("trajectory", "q", "e", "free_slow", 1.0, 2.0, ""),
+        _check("trajectory", "q", "e", "free_slow, 0-1 s", 1.5, 2.0, ""),
+        _check("trajectory", "q", "e", "free_slowest, 0-1 s", 0.5, 2.0, ""),
+        _check("trajectory", "q", "e", "free_slowest", 0.25, 2.0, ""),
+        _check("trajectory", "q", "e", "in free_slow, 0-1 s", 0.75, 2.0, ""),
+        _check("trajectory", "q", "e", "double_half,", 0.125, 2.0, ""),
+    ]
+    s1, s2 = builder.context(r)["scenarios"]
+    assert [c["value"] for c in s1["checks"]] == ["1.5", "1"]  # near first
+    assert [c["value"] for c in s2["checks"]] == ["0.125"]
+
+
+def test_context_defaults_and_empty_parts(calls):
+    r = make_results()
+    del r["summary"]["engines_missing"]
+    r["matrices"]["entrywise_max_abs"] = {}
+    for out in r["scenarios"].values():
+        out.pop("animation", None)
+    r["summary"]["ok"] = True
+    ctx = builder.context(r)
+    assert ctx["engines_missing"] == {}
+    assert ctx["heatmap_svg"] == ""
+    assert "heatmap_figure" not in [c[0] for c in calls]
+    assert str(ctx["animation_json"]) == "null"
+    assert ctx["ok"] is True
+
+
+def test_context_animation_from_the_first_scenario_that_has_one():
+    r = make_results()
+    r["scenarios"]["free_slow"]["animation"] = {"first": 1}
+    assert json.loads(builder.context(r)["animation_json"]) == {"first": 1}
+
+
+def test_context_table1(monkeypatch):
+    seen = []
+    monkeypatch.setattr(builder, "table1_cells", lambda t: seen.append(("cells", t)) or [{"c": 1}])
+    monkeypatch.setattr(builder, "table1_format", lambda t: seen.append(("text", t)) or "TEXT")
+    r = make_results()
+    assert builder.context(r)["table1_rows"] == [] and seen == []
+    r["table1"] = table = {"designs": {}}
+    ctx = builder.context(r)
+    assert ctx["table1_rows"] == [{"c": 1}] and ctx["table1_text"] == "TEXT"
+    assert seen == [("cells", table), ("text", table)]
+    assert seen[0][1] is table and seen[1][1] is table
+
+
+def test_context_with_a_sweep():
+    r = make_results()
+    r["sweep"] = copy.deepcopy(SWEEP)
+    ctx = builder.context(r)
+    assert ctx["sweep"] == builder._sweep(SWEEP)
+    assert ctx["sweep"]["rows"] == SWEEP_ROWS
+    assert ctx["sections"] == builder.SECTIONS + ("sweep",)
+    r["sweep"] = None
+    ctx = builder.context(r)
+    assert ctx["sweep"] is None and ctx["sections"] == builder.SECTIONS
+
+
+# ---------------------------------------------------------------------------------------------
+# _sweep
+
+
+def test_sweep_none_or_empty():
+    assert builder._sweep(None) is None
+    assert builder._sweep({}) is None
+
+
+def test_sweep_rows_and_header():
+    assert builder._sweep(copy.deepcopy(SWEEP)) == {
+        "source": "/data/sweep/sweep_summary.json", "n_cases": 16, "seed": 7, "t_end": 2.0,
+        "scheduler": "processes", "wall": "61.25 s wall", "rows": SWEEP_ROWS,
+        "worst": [{"engine": "pinocchio", "seed": 11, "status": "fail", "ratio": "5.00e+05",
+                   "command": "crossval sweep --seed 11 --n 1"},
+                  {"engine": "mujoco", "seed": 3, "status": "error", "ratio": "-",
+                   "command": "crossval sweep --seed 3"}],
+    }
+
+
+def test_sweep_without_settings_execution_or_worst():
+    assert builder._sweep({"source": "s.json", "summary": {"distributions": {}}}) == {
+        "source": "s.json", "n_cases": None, "seed": None, "t_end": None, "scheduler": "?",
+        "wall": "", "rows": [], "worst": []}
+    sw = {"source": "s.json", "summary": {"distributions": {},
+                                          "execution": {"wall_s": 0.0, "scheduler": "dask"}}}
+    out = builder._sweep(sw)
+    assert out["wall"] == "0 s wall" and out["scheduler"] == "dask"
+
+
+# ---------------------------------------------------------------------------------------------
+# _env and build_html
+
+
+class _Page(HTMLParser):
+    """Section ids, table rows by id, the verdict's text and the animation data."""
+
+    def __init__(self, html):
+        super().__init__(convert_charrefs=True)
+        self.sections, self.tables, self.texts = [], {}, {}
+        self._table = self._row = self._cell = self._text = None
+        self.feed(html)
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section" and "data-section" in attrs:
+            self.sections.append(attrs["id"])
+        if tag == "table" and "id" in attrs:
+            self._table = attrs["id"]
+            self.tables[self._table] = []
+        if tag == "tr" and self._table:
+            self._row = []
+        if tag in ("td", "th") and self._row is not None:
+            self._cell = ""
+        if attrs.get("id") in ("verdict", "anim-data"):
+            self._text = attrs["id"]
+            self.texts[self._text] = ""
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell += data
+        if self._text is not None:
+            self.texts[self._text] += data
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._row.append(self._cell.strip())
+            self._cell = None
+        if tag == "tr" and self._row is not None and self._table:
+            self.tables[self._table].append(self._row)
+            self._row = None
+        if tag == "table":
+            self._table = None
+        if tag in ("p", "script"):
+            self._text = None
+
+
+def test_env_is_strict_escaping_and_trims_blocks():
+    env = builder._env()
+    with pytest.raises(jinja2.UndefinedError):
+        env.from_string("{{ nope }}").render()
+    assert env.from_string("<p>\n  {% if 1 %}\nyes\n  {% endif %}\n</p>").render() == "<p>\nyes\n</p>"
+    assert {"report.html.j2", "sections/summary.html.j2", "report.js"} <= set(env.list_templates())
+    assert env.get_template("sections/findings.html.j2").render(
+        findings=[{"id": "x", "title": "<b>", "verdict": "v", "evidence": "&"}]).count("&lt;b&gt;") == 1
+
+
+def test_build_html_every_section_and_the_verdict():
+    p = _Page(builder.build_html(make_results()))
+    assert p.sections == ["summary", "robot", "matrices", "scenarios", "table1", "findings",
+                          "mutations", "animation", "provenance"]
+    assert " ".join(p.texts["verdict"].split()) == (
+        "FAIL: 4 passed, 2 failed (1 near their bound); NOT RUN: drake "
+        "(a missing engine is not a pass)")
+    r = make_results()
+    r["summary"]["ok"] = True
+    r["summary"]["engines_missing"] = {}
+    assert " ".join(_Page(builder.build_html(r)).texts["verdict"].split()) == (
+        "PASS: 4 passed, 2 failed (1 near their bound)")
+
+
+def test_build_html_tables_show_each_check():
+    html = builder.build_html(make_results())
+    p = _Page(html)
+    keys = ("severity", "area", "quantity", "engine", "where", "value", "bound", "margin", "reason")
+    assert p.tables["checks"][1:] == [[row[k] for k in keys] for row in ROWS]
+    assert p.tables["summary-areas"][1:] == [["matrices", "2", "0", "0"], ["trajectory", "1", "0", "1"],
+                                             ["energy", "0", "1", "0"], ["models", "1", "0", "0"],
+                                             ["contact", "0", "1", "0"]]
+    assert p.tables["engines"][1:] == [
+        ["lagrangian", "reference", "yes", "the exact reference"],
+        ["pinocchio", "exact", "yes", "rolling as a constraint; no friction"],
+        ["drake", "contact", "NOT RUN: import failed: no module named pydrake", ""],
+        ["twin", "-", "NOT RUN: not selected", ""]]
+    assert p.tables["matrix-checks"][1:] == [
+        ["pinocchio", "mass_matrix", "2.50e-15", "1.00e-12", "paper, 20 configurations"],
+        ["pinocchio", "paper_literal", "0.25", "0.05", "paper, min at config 3"]]
+    assert p.tables["mutation-table"][1:] == [
+        ["sign_of_gravity", "g -> -g", "caught", "energy_drift", "2 / 12"],
+        ["no_coriolis", "drop V(q, qd)", "MISSED", "-", "0 / 9"],
+        ["drake_friction", "mu x 10", "NOT RUN: engine drake missing", "-", "0 / 0"]]
+    assert p.tables["params"][1:] == [[d["name"], d["value"]] for d in builder.context(
+        make_results())["params"]]
+    assert "sweep" not in p.tables and "sweep-distributions" not in p.tables
+    assert "12.3%" in html and "25.0%" in html and "time: total" in html and "12.3 s" in html
+
+
+def test_build_html_escapes_text_but_not_figures_or_data():
+    html = builder.build_html(make_results())
+    assert "integrator &lt;tolerance&gt; &amp; step" in html
+    assert "<tolerance>" not in html
+    assert "Energy &lt;drift&gt;" in html and "E - E0 = 3e-6 &amp; more" in html
+    assert '<svg class="stub" data-figure="path_figure" data-of="lagrangian pinocchio"></svg>' in html
+    assert html.count('<svg class="stub"') == 11
+    assert "</script><script>alert(1)" not in html
+    p = _Page(html)
+    assert json.loads(p.texts["anim-data"]) == ANIMATION
+
+
+def test_build_html_sweep_section():
+    r = make_results()
+    r["sweep"] = copy.deepcopy(SWEEP)
+    p = _Page(builder.build_html(r))
+    assert p.sections[-3:] == ["sweep", "animation", "provenance"]
+    assert p.tables["sweep-distributions"][1:] == [
+        [x["engine"], x["quantity"], x["kind"], str(x["n"]), x["median"], x["p90"], x["max"],
+         x["bound"], "yes" if x["holds"] else "NO"] for x in SWEEP_ROWS]
+    assert p.tables["sweep-worst"][1:] == [
+        ["pinocchio", "11", "fail", "5.00e+05", "crossval sweep --seed 11 --n 1"],
+        ["mujoco", "3", "error", "-", "crossval sweep --seed 3"]]
+
+
+# ---------------------------------------------------------------------------------------------
+# _write_temp and _remove
+
+
+def test_write_temp_beside_the_path_utf8_and_shared_mode(tmp_path, umask_022, monkeypatch):
+    synced = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd) or real_fsync(fd))
+    target = tmp_path / "a" / "b" / "index.html"  # parents created
+    tmp = builder._write_temp(target, "θ <p>\n")
+    assert isinstance(tmp, str)
+    p = Path(tmp)
+    assert p.parent == target.parent
+    assert p.name.startswith(".index.html.") and p.name.endswith(".tmp")
+    assert len(p.name) > len(".index.html..tmp")
+    assert p.read_bytes() == "θ <p>\n".encode()
+    assert stat.S_IMODE(p.stat().st_mode) == 0o644
+    assert os.umask(0o022) == 0o022  # restored
+    assert len(synced) == 1 and isinstance(synced[0], int)
+    assert not target.exists()
+    tmp2 = builder._write_temp(target, "")  # the folder exists already
+    assert tmp2 != tmp and Path(tmp2).read_bytes() == b""
+    assert sorted(x.name for x in target.parent.iterdir()) == sorted([p.name, Path(tmp2).name])
+
+
+def test_write_temp_mode_follows_the_umask(tmp_path):
+    old = os.umask(0o077)
+    try:
+        tmp = builder._write_temp(tmp_path / "x.json", "{}")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(tmp).st_mode) == 0o600
+
+
+def test_write_temp_is_utf8_whatever_the_locale(tmp_path):
+    old = locale.setlocale(locale.LC_CTYPE)
+    try:
+        locale.setlocale(locale.LC_CTYPE, "C")  # an ASCII locale (unless Python's UTF-8 mode)
+        tmp = builder._write_temp(tmp_path / "x.html", "θ")
+    finally:
+        locale.setlocale(locale.LC_CTYPE, old)
+    assert Path(tmp).read_bytes() == b"\xce\xb8"
+
+
+def test_write_temp_failure_leaves_nothing(tmp_path):
+    with pytest.raises(UnicodeEncodeError):
+        builder._write_temp(tmp_path / "index.html", "a\ud800b")  # a lone surrogate
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_remove(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    builder._remove(str(f))
+    assert not f.exists()
+    builder._remove(str(f))  # already gone: no error
+    (tmp_path / "d").mkdir()
+    with pytest.raises(OSError):
+        builder._remove(str(tmp_path / "d"))  # any other error is raised
+
+
+# ---------------------------------------------------------------------------------------------
+# write_outputs
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture
+def previous(tmp_path):
+    """A folder holding a previous report."""
+    (tmp_path / "index.html").write_text("<p>old report</p>")
+    (tmp_path / "results.json").write_text('{"old": true}\n')
+    return tmp_path
+
+
+def test_write_outputs_writes_both_files(tmp_path, umask_022):
+    r = make_results()
+    out = tmp_path / "new" / "run"
+    paths = builder.write_outputs(r, str(out))  # a str folder, created
+    assert paths == (out / "results.json", out / "index.html")
+    assert all(isinstance(p, Path) for p in paths)
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "results.json"]
+    text = (out / "results.json").read_text()
+    assert text == json.dumps(builder.finite(r), indent=1, allow_nan=False) + "\n"
+    assert (out / "index.html").read_text() == builder.build_html(r)
+    for p in paths:
+        assert stat.S_IMODE(p.stat().st_mode) == 0o644
+
+
+def test_written_json_validates_and_round_trips(tmp_path):
+    r = make_results()
+    r["checks"][0]["details"]["array"] = np.array([[0.5, 1.0], [2.0, 4.0]])
+    r["checks"][0]["details"]["scalars"] = [np.float32(0.5), np.int64(-3)]
+    builder.write_outputs(r, tmp_path)
+    data = json.loads((tmp_path / "results.json").read_text())
+    jsonschema.validate(data, _schema())
+    assert data["checks"][5]["value"] == "inf"
+    assert [c["value"] for c in data["checks"][:5]] == [c["value"] for c in CHECKS[:5]]
+    assert data["checks"][0]["details"]["array"] == [[0.5, 1.0], [2.0, 4.0]]
+    assert data["checks"][0]["details"]["scalars"] == [0.5, -3]
+    assert data["scenarios"]["double_half"]["animation"] == ANIMATION
+    assert data["scenarios"]["free_slow"]["series"]["lagrangian"]["normal_force"] == [30.0, None, 10.0]
+    expected = builder.finite(make_results())
+    for key in expected:
+        if key != "checks":
+            assert data[key] == expected[key], key
+
+
+def test_write_outputs_replaces_the_previous_report(previous):
+    builder.write_outputs(make_results(), previous)
+    assert sorted(p.name for p in previous.iterdir()) == ["index.html", "results.json"]
+    assert json.loads((previous / "results.json").read_text())["schema_version"] == "1.1"
+    assert "old report" not in (previous / "index.html").read_text()
+
+
+def test_unserialisable_results_keep_the_previous_report(previous):
+    before = _snapshot(previous)
+    r = make_results()
+    r["checks"][0]["details"]["bad"] = {1, 2}
+    with pytest.raises(TypeError, match="not JSON serialisable: set"):
+        builder.write_outputs(r, previous)
+    assert _snapshot(previous) == before
+
+
+def test_non_finite_number_the_encoder_sees_is_refused(previous, monkeypatch):
+    """JSON has no NaN: one that reaches the encoder (here through a numpy value finite()
+    leaves alone) is refused, never written as the non-standard NaN."""
+    before = _snapshot(previous)
+    monkeypatch.setattr(builder, "finite", lambda obj: obj)
+    r = make_results()
+    r["checks"][5]["value"] = np.float32("nan")
+    with pytest.raises(ValueError, match="Out of range float"):
+        builder.write_outputs(r, previous)
+    assert _snapshot(previous) == before
+
+
+def test_failed_html_write_keeps_both_previous_files(previous):
+    before = _snapshot(previous)
+    r = make_results()
+    r["checks"][1]["reason"] = "bad \ud800 text"  # fine in JSON (escaped), unwritable in UTF-8
+    with pytest.raises(UnicodeEncodeError):
+        builder.write_outputs(r, previous)
+    assert _snapshot(previous) == before  # the JSON's temporary file is removed too
+
+
+def test_interrupt_before_the_renames_keeps_both_previous_files(previous, monkeypatch):
+    before = _snapshot(previous)
+    real_fsync, n = os.fsync, []
+
+    def fsync(fd):
+        n.append(fd)
+        if len(n) == 2:  # while the HTML's temporary file is written
+            raise KeyboardInterrupt
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    with pytest.raises(KeyboardInterrupt):
+        builder.write_outputs(make_results(), previous)
+    assert len(n) == 2
+    assert _snapshot(previous) == before
+
+
+def test_unwritable_folder_keeps_both_previous_files(previous, monkeypatch):
+    """As a read-only folder does (root ignores the mode bits, so the refusal is simulated)."""
+    import tempfile
+
+    before = _snapshot(previous)
+    real, n = tempfile.mkstemp, []
+
+    def mkstemp(**kw):
+        n.append(kw)
+        if len(n) == 2:
+            raise PermissionError(13, "Permission denied", kw["dir"])
+        return real(**kw)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    with pytest.raises(PermissionError):
+        builder.write_outputs(make_results(), previous)
+    assert _snapshot(previous) == before
+    assert [k["prefix"] for k in n] == [".results.json.", ".index.html."]
+
+
+@pytest.mark.skipif(sys.platform == "win32" or os.geteuid() == 0,
+                    reason="needs POSIX permissions that apply (not root)")
+def test_read_only_folder_keeps_both_previous_files(previous):
+    before = _snapshot(previous)
+    previous.chmod(0o555)
+    try:
+        with pytest.raises(PermissionError):
+            builder.write_outputs(make_results(), previous)
+    finally:
+        previous.chmod(0o755)
+    assert _snapshot(previous) == before
+
+
+# ---------------------------------------------------------------------------------------------
+# finite and _json_default
+
+
+@pytest.mark.parametrize(("value", "expected"), [
+    (NAN, "nan"), (INF, "inf"), (-INF, "-inf"), (np.float64("nan"), "nan"),
+    (np.float64("-inf"), "-inf"), (np.float32("inf"), "inf"), (np.float16("nan"), "nan"),
+])
+def test_finite_names_non_finite_floats(value, expected):
+    assert builder.finite(value) == expected
+
+
+@pytest.mark.parametrize("value", [1.5, 0.0, -0.0, -2.5e-300, 1e308, 5e-324, 0, -3, True, False,
+                                   None, "nan", "", "inf"])
+def test_finite_keeps_everything_else(value):
+    out = builder.finite(value)
+    assert out == value and type(out) is type(value)
+
+
+def test_finite_recurses_and_copies():
+    data = {"a": [1.0, NAN, (INF, {"b": -INF, "c": 2})], "d": {"e": {"f": NAN}}, "g": (),
+            "h": "x", 3: [None]}
+    before = copy.deepcopy(data)
+    out = builder.finite(data)
+    assert out == {"a": [1.0, "nan", ["inf", {"b": "-inf", "c": 2}]], "d": {"e": {"f": "nan"}},
+                   "g": [], "h": "x", 3: [None]}
+    assert isinstance(out["a"][2], list) and isinstance(out["g"], list)
+    assert out is not data and out["a"] is not data["a"]
+    assert math.isnan(data["a"][1]) and data["a"][2][0] == INF  # the input is not changed
+    assert json.dumps(data, default=str) == json.dumps(before, default=str)
+
+
+def test_finite_numpy_values():
+    out = builder.finite({"arr": np.array([1.0, np.nan, np.inf, -np.inf]),
+                          "mat": np.array([[0.5, np.nan], [2.0, 3.0]]),
+                          "ints": np.arange(3), "f32": np.float32(0.5), "i64": np.int64(-3),
+                          "b": np.bool_(True)})
+    assert out == {"arr": [1.0, "nan", "inf", "-inf"], "mat": [[0.5, "nan"], [2.0, 3.0]],
+                   "ints": [0, 1, 2], "f32": 0.5, "i64": -3, "b": True}
+    assert json.dumps(out, allow_nan=False)  # strict JSON now
+    assert type(out["ints"][0]) is int and type(out["f32"]) is float and type(out["b"]) is bool
+
+
+@pytest.mark.parametrize(("value", "expected", "kind"), [
+    (np.float64(0.25), 0.25, float), (np.float32(-0.5), -0.5, float), (np.int64(-3), -3, int),
+    (np.uint8(255), 255, int), (np.int32(0), 0, int),
+    (np.array([[1, 2], [3, 4]]), [[1, 2], [3, 4]], list), (np.array([0.5]), [0.5], list),
+    (np.array([]), [], list),
+])
+def test_json_default_numpy(value, expected, kind):
+    out = builder._json_default(value)
+    assert out == expected and type(out) is kind
+    assert json.dumps(out) == json.dumps(expected)  # plain Python values
+
+
+@pytest.mark.parametrize(("value", "name"), [({1, 2}, "set"), (object(), "object"),
+                                              (1 + 2j, "complex"), (np.bool_(True), "bool"),
+                                              (b"x", "bytes"), (Path("p"), "PosixPath")])
+def test_json_default_refuses_the_rest(value, name):
+    if name == "PosixPath" and sys.platform == "win32":
+        name = "WindowsPath"
+    with pytest.raises(TypeError) as exc:
+        builder._json_default(value)
+    assert str(exc.value) == f"not JSON serialisable: {name}"
+
+
+def test_json_default_in_json_dumps():
+    assert json.dumps({"a": np.float64(1.5), "b": np.array([1, 2])},
+                      default=builder._json_default) == '{"a": 1.5, "b": [1, 2]}'
