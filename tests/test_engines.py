@@ -4,6 +4,7 @@ velocity maps between the engines' free-body conventions are right."""
 import numpy as np
 import pytest
 
+from crossval.checks.metrics import relative_error
 from crossval.checks.tolerances import bound
 from crossval.foundations.conventions import euler_zxz_to_matrix, paper_velocity_jacobian
 from tests.conftest import engine_for, random_paper_q
@@ -11,26 +12,23 @@ from tests.conftest import engine_for, random_paper_q
 N_CONFIGS = 200
 
 
-def _rel(a, b, scale=None):
-    scale = np.linalg.norm(b) if scale is None else scale
-    return float(np.linalg.norm(a - b) / scale)
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
 @pytest.mark.parametrize("other", ["mujoco", "pybullet"])
 def test_mass_bias_gravity_agree_with_pinocchio(other, preset, rng):
+    """Errors as the suite defines them (metrics.relative_error), Pinocchio as the reference."""
     ref, eng = engine_for("pinocchio", preset), engine_for(other, preset)
     for k in range(N_CONFIGS):
         q, qd = random_paper_q(rng), rng.normal(size=9)
-        M_ref = ref.mass_matrix(q)
-        err = _rel(eng.mass_matrix(q), M_ref)
-        assert err <= bound("mass_matrix", other), f"M mismatch ({other}, {preset}, config {k}): {err:.1e}"
         g_ref = ref.gravity(q)
-        b_ref = ref.bias(q, qd)
-        scale = np.linalg.norm(b_ref) + np.linalg.norm(g_ref)
-        err = _rel(eng.bias(q, qd), b_ref, scale)
-        assert err <= bound("bias", other), f"bias mismatch ({other}, {preset}, config {k}): {err:.1e}"
-        err = _rel(eng.gravity(q), g_ref, np.linalg.norm(g_ref) + 1e-300)
-        assert err <= bound("gravity", other), f"G mismatch ({other}, {preset}, config {k}): {err:.1e}"
+        for kind, got, want in (("mass_matrix", eng.mass_matrix(q), ref.mass_matrix(q)),
+                                ("bias", eng.bias(q, qd), ref.bias(q, qd)),
+                                ("gravity", eng.gravity(q), g_ref)):
+            err = relative_error(kind, got, want, g_ref, ref.params)
+            assert err <= bound(kind, other), \
+                f"{kind} mismatch ({other}, {preset}, config {k}): {err:.1e}"
 
 
 def test_mass_matrix_symmetric_positive_definite(engine_name, rng):

@@ -181,14 +181,14 @@ _ENTRIES = [
                           f"pinocchio[paper-mujoco] ({MATRICES}: 1.1e-15, mujoco)"),
     Tolerance("bias", "*", 1e-12,
               "exact: V + G relative to |V + G| + |G| scale; measured <= 2.4e-15 against the "
-              "Lagrangian, <= 1.6e-14 between engines (PyBullet vs Pinocchio, prototype preset)",
-              measured=1.513e-14, headroom=100,
+              "Lagrangian, <= 2.5e-14 between engines (PyBullet vs Pinocchio, prototype preset)",
+              measured=2.424e-14, headroom=50,
               measured_at=f"{PY} tests/test_engines.py::test_mass_bias_gravity_agree_with_"
                           f"pinocchio[prototype-pybullet] ({MATRICES}: 2.4e-15, pinocchio)"),
     Tolerance("gravity", "*", 1e-12,
               "exact: G relative; measured <= 1.3e-15 against the Lagrangian (relative to "
-              "|G| + m g r_p), <= 2.5e-14 between engines relative to |G| alone (prototype)",
-              measured=2.414e-14, headroom=50,
+              "|G| + m g r_p), <= 1.4e-14 between engines (PyBullet vs Pinocchio, prototype)",
+              measured=1.303e-14, headroom=100,
               measured_at=f"{PY} tests/test_engines.py::test_mass_bias_gravity_agree_with_"
                           f"pinocchio[prototype-pybullet] ({MATRICES}: 1.3e-15, pinocchio)"),
     Tolerance("paper_literal_disagreement", "*", 1e-3,
