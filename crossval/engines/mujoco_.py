@@ -188,6 +188,7 @@ class MujocoEngine(AdapterBase):
         return {"dt": float(m.opt.timestep), "integrator": integrators[int(m.opt.integrator)],
                 "cone": "elliptic" if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
                 "impratio": float(m.opt.impratio), "tolerance": float(m.opt.tolerance),
+                "iterations": int(m.opt.iterations),
                 "solver": {int(v): k[6:] for k, v in mujoco.mjtSolver.__members__.items()}[int(m.opt.solver)],
                 "solref": m.geom_solref[0].tolist(), "solimp": m.geom_solimp[0].tolist(),
                 "condim": int(m.geom_condim[0]), "friction": float(m.geom_friction[0][0]),

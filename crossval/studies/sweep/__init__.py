@@ -38,7 +38,9 @@ Execution (:mod:`.cluster`). Each case is one task, :func:`run_case_task`: a mod
 function that takes the case and returns a plain dict. It catches every exception, and a
 per-case wall-clock limit (:mod:`.deadline`: a watchdog thread raising :class:`CaseTimeout` in
 the task's thread) turns a stuck case into ``timeout`` rows. A task whose worker dies leaves
-``error`` rows with that case's seed. A worker process loads each engine once per model
+``error`` rows with that case's seed; on Dask, a task stuck in C code past its deadline (which
+the exception cannot interrupt) leaves ``timeout`` rows with its seed and its worker restarted
+(:mod:`.cluster`, which also keeps at most one task per worker thread in flight). A worker process loads each engine once per model
 parameters (:func:`get_cached_engine`). ``scheduler=None`` starts a
 ``dask.distributed.LocalCluster`` (processes, one thread per worker). An address uses an
 existing scheduler unchanged, and ``"serial"`` runs the same task function in this process.

@@ -18,7 +18,8 @@ from crossval.foundations.params import PAPER, RobotParams
 #: Default sweep seed and horizon (s).
 DEFAULT_SEED = 20161
 DEFAULT_T_END = 1.0
-#: Sample spacing of every trajectory (s); n_samples = t_end / spacing + 1.
+#: Nominal sample spacing of every trajectory (s): n_samples = round(t_end / spacing) + 1 (at
+#: least 3), so the spacing is t_end / (n_samples - 1), this one when t_end is a multiple of it.
 SAMPLE_SPACING = 0.01
 #: Rejection bound on |sin theta| of the random initial orientation.
 MIN_SIN_THETA = 0.3

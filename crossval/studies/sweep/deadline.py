@@ -3,6 +3,7 @@ task's thread (signal.alarm cannot be used in a Dask worker's executor thread)."
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import threading
 
@@ -25,12 +26,16 @@ class Deadline:
     that swallows it (a gc callback, a __del__) is lost, so the watchdog raises it again every
     ``REARM_S`` until the block exits. The exit clears any exception still pending, under the
     same lock, so nothing fires after the block.
+
+    ``on_fire``: called once (from the watchdog thread) when the limit passes, so that someone
+    else can tell a task that never returns from C code (:mod:`.cluster`); its errors are ignored.
     """
 
     REARM_S = 0.05
 
-    def __init__(self, seconds: float | None):
+    def __init__(self, seconds: float | None, on_fire=None):
         self.seconds = seconds
+        self.on_fire = on_fire
         self._lock = threading.Lock()
         self._done = threading.Event()
         self.fired = False
@@ -42,6 +47,9 @@ class Deadline:
     def _watch(self) -> None:
         if self._done.wait(self.seconds):
             return
+        if self.on_fire is not None:
+            with contextlib.suppress(Exception):  # a notice only: the timeout fires regardless
+                self.on_fire()
         while True:
             with self._lock:
                 if self._done.is_set():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 
 import numpy as np
@@ -19,6 +20,25 @@ from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT, CaseTimeout, Deadli
 from crossval.studies.sweep.engines import drop_cached, get_cached_engine, resolve_engines
 from crossval.studies.sweep.mutations import check_mutation
 from crossval.studies.sweep.rows import error_rows, fill_row, make_row, one_line
+
+#: Topic of the Dask event a task sends when its deadline passes (:mod:`.cluster` watches it to
+#: tell a task stuck in C code, which the deadline cannot interrupt).
+DEADLINE_TOPIC = "crossval-sweep-deadline"
+
+
+def _deadline_notice():
+    """In a Dask worker, a callback that logs this task's key and worker under DEADLINE_TOPIC
+    (called by the Deadline's watchdog thread); None elsewhere."""
+    if "distributed" not in sys.modules:  # serial: Dask is not even imported
+        return None
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+        msg = {"key": worker.get_current_task(), "worker": worker.address}
+    except Exception:  # noqa: BLE001 - not in a task of a Dask worker
+        return None
+    return lambda: worker.log_event(DEADLINE_TOPIC, msg)
 
 
 def _flag(capabilities, t_stop: float | None, why: str) -> str:
@@ -72,6 +92,11 @@ def _load(case: Case, engines, mutation) -> tuple[dict, dict]:
 
     Loading (imports included) happens before the clock starts: an asynchronous CaseTimeout in
     the middle of an import would leave a half-initialized module behind for later cases."""
+    # the reference's and the checks' modules too (imported lazily by _reference and
+    # _engine_row): the Lagrangian's import (scipy, generated code) takes seconds in a fresh worker
+    import crossval.checks.pipeline  # noqa: F401
+    import crossval.lagrangian  # noqa: F401
+
     loaded, failed = {}, {}
     for name in engines:
         try:
@@ -97,7 +122,7 @@ def run_case(case: Case, engines=None, *, mutation: str | None = None,
     t0 = time.perf_counter()
     current = REFERENCE
     try:
-        with Deadline(timeout):
+        with Deadline(timeout, on_fire=_deadline_notice()):
             ref = _reference(case, params)
             row = make_row(case, REFERENCE, "pass", wall_s=time.perf_counter() - t0,
                            horizon=case.t_end)
@@ -129,9 +154,10 @@ def task_output(case: Case, rows: list[dict], case_wall_s: float = math.nan,
             "pid": pid}
 
 
-def lost_task_output(case: Case, engines, exc: BaseException) -> dict:
-    """Error rows, with the case's seed, for a task that never returned (its worker died)."""
-    return task_output(case, error_rows(case, (REFERENCE, *engines), one_line(exc)))
+def lost_task_output(case: Case, engines, exc: BaseException, status: str = "error") -> dict:
+    """Rows with the case's seed for a task that never returned: ``error`` (its worker died, the
+    task itself raised) or ``timeout`` (stuck past its deadline, :mod:`.cluster`)."""
+    return task_output(case, error_rows(case, (REFERENCE, *engines), one_line(exc), status))
 
 
 def run_case_task(case: Case, engines=None, mutation: str | None = None,

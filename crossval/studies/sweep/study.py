@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from crossval.errors import ParameterError
-from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, SAMPLE_SPACING, make_cases
+from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, make_cases
 from crossval.studies.sweep.cluster import run_cases
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT
 from crossval.studies.sweep.engines import resolve_engines
@@ -61,10 +61,13 @@ def run_sweep(n: int, *, seed: int = DEFAULT_SEED, engines=None, scheduler: str 
     outs, info = run_cases(cases, engines=engines, scheduler=scheduler, n_workers=n_workers,
                            mutation=mutation, timeout=timeout, progress=progress)
     rows = sort_rows([r for o in outs for r in o["rows"]])
+    # the samples every case ran with (one horizon for all): SAMPLE_SPACING is the nominal
+    # spacing, exact only when t_end is a multiple of it (t_end 0.125: 13 samples, 0.0104 s)
+    n_samples = cases[0].n_samples
     results = {
         "settings": {"n": n, "seed": seed, "engines": list(engines), "t_end": t_end,
-                     "timeout_s": timeout, "mutation": mutation,
-                     "sample_spacing_s": SAMPLE_SPACING},
+                     "timeout_s": timeout, "mutation": mutation, "n_samples": n_samples,
+                     "sample_spacing_s": t_end / (n_samples - 1)},
         "execution": {**info, "cases_per_s": n / info["wall_s"] if info["wall_s"] > 0 else math.nan,
                       "case_wall_s": [o["case_wall_s"] for o in outs]},
         "rows": rows,

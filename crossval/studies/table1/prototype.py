@@ -28,6 +28,10 @@ from crossval.studies.table1.designs import FourPendulums
 from crossval.studies.table1.optimise import eccentricity, support_range
 from crossval.studies.table1.sampling import eccentricity_of, inertia_tensors
 
+#: Caps on the sample count (``n_samples``) of the four variants' eccentricity and of the common
+#: sample the r_p / k searches average over; each result records the count it used.
+VARIANT_MAX_SAMPLES = 50_000
+COMMON_MAX_SAMPLES = 20_000
 #: the printed targets as fractions
 TORQUE_ARM_TARGET = paper.PROTOTYPE["torque_arm"]["max"] / 100
 MEAN_ECCENTRICITY_TARGET = paper.PROTOTYPE["eccentricity"]["mean"] / 100
@@ -42,11 +46,12 @@ def _variants(p: RobotParams, ideal: RobotParams, rng: np.random.Generator, n_sa
                        ("rp_ideal_solid_sphere", ideal.replace(static_inertia="solid_sphere")),
                        ("rp_ideal_thin_shell", ideal.replace(static_inertia="thin_shell"))):
         d = FourPendulums(prm)
-        ev = eccentricity(d, rng, min(n_samples, 50_000), static=prm.I_s, n_starts=4)
+        ev = eccentricity(d, rng, min(n_samples, VARIANT_MAX_SAMPLES), static=prm.I_s, n_starts=4)
         variants[label] = {
             "r_p": prm.r_p, "static_inertia": prm.static_inertia, "k": prm.I_s / (prm.M * prm.R**2),
             "min": ev["min"], "max": ev["max"], "mean": ev["mean"], "std_error": ev["std_error"],
-            "effective_torque_arm_max": frac * float(d.support(max_direction)[0]) / prm.R}
+            "effective_torque_arm_max": frac * float(d.support(max_direction)[0]) / prm.R,
+            "n_samples": ev["n_samples"]}
     return variants
 
 
@@ -85,11 +90,13 @@ def prototype_figures(prototype: RobotParams, rng: np.random.Generator,
     ecc = eccentricity(design, rng, n_samples, static=p.I_s)
     ideal_rp = p.R * math.sqrt(2.0 / 3.0)
     ideal = p.replace(r_p=ideal_rp, r_m=p.R / math.sqrt(3.0))
-    q_common = design.sample(np.random.default_rng(rng.integers(2**32)), min(n_samples, 20_000))
+    q_common = design.sample(np.random.default_rng(rng.integers(2**32)),
+                             min(n_samples, COMMON_MAX_SAMPLES))
     max_direction = np.array(sr["max_direction"])
     variants = _variants(p, ideal, rng, n_samples, frac, max_direction)
     need = _what_it_takes(p, ideal_rp, frac, max_direction, q_common)
     return {"power_factor": p.power_factor, "effective_torque_arm": eff, "eccentricity": ecc,
-            "variants": variants, "what_it_takes": need, "ideal_r_p": ideal_rp,
+            "variants": variants, "what_it_takes": need,
+            "what_it_takes_n_samples": int(len(q_common)), "ideal_r_p": ideal_rp,
             "static_model": f"static mass {p.M} as {p.static_inertia} (I_s = {p.I_s:.6g}); bobs "
                             f"{p.m} at r_p = {p.r_p}, r_m = R/sqrt(3) = {p.r_m:.6g}"}
