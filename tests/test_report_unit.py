@@ -330,7 +330,7 @@ def test_context_every_key(calls):
         "params", "model_hashes", "versions", "machine", "engine_settings", "options", "seed",
         "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
         "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
-        "timings", "sweep", "sections"}
+        "timings", "sweep", "sections", "checking_mutation"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot"
     assert ctx["ok"] is False
     assert ctx["summary_areas"] == [
@@ -550,7 +550,7 @@ class _Page(HTMLParser):
             self._row = []
         if tag in ("td", "th") and self._row is not None:
             self._cell = ""
-        if attrs.get("id") in ("verdict", "anim-data"):
+        if attrs.get("id") in ("verdict", "anim-data", "mutation-scores"):
             self._text = attrs["id"]
             self.texts[self._text] = ""
 
@@ -914,3 +914,37 @@ def test_json_default_refuses_the_rest(value, name):
 def test_json_default_in_json_dumps():
     assert json.dumps({"a": np.float64(1.5), "b": np.array([1, 2])},
                       default=builder._json_default) == '{"a": 1.5, "b": [1, 2]}'
+
+
+# ---------------------------------------------------------------------------------------------
+# both mutation scores (issue 13): the physics mutants of this run and the checking code's
+
+
+CHECKING = {"date": "2026-12-16", "command": "python mutation/run.py", "tool": "mutmut 3.8.1",
+            "total": 200, "killed": 187, "score": 0.935, "target": 0.9, "unexplained": 0,
+            "survivors": 13}
+
+
+def _scores_text(results) -> str:
+    return " ".join(_Page(builder.build_html(results)).texts["mutation-scores"].split())
+
+
+def test_both_mutation_scores_are_shown_with_date_and_command():
+    r = make_results()
+    r["checking_code_mutation"] = dict(CHECKING)
+    text = _scores_text(r)
+    caught = sum(bool(m["caught"]) for m in r["mutations"])
+    assert f"Physics mutants: {caught}/{len(r['mutations'])} caught in this run (2026-01-02, " \
+           "crossval run)" in text
+    assert ("Checking code: 187/200 mutants killed (93.5 %, target 90 %; 13 survivors, 0 "
+            "unexplained) on 2026-12-16, python mutation/run.py (mutmut 3.8.1)") in text
+    jsonschema.validate(r, _schema())
+
+
+def test_checking_score_not_recorded_is_said():
+    r = make_results()
+    r["checking_code_mutation"] = None
+    assert "Checking code: not recorded" in _scores_text(r)
+    jsonschema.validate(r, _schema())
+    del r["checking_code_mutation"]  # results of an older run: the same words
+    assert "Checking code: not recorded" in _scores_text(r)

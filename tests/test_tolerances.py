@@ -64,6 +64,7 @@ def test_specific_entries_win():
     assert tolerance("mass_matrix", "mujoco").engine == "*"
 
 
+@pytest.mark.source_scan
 def test_every_quantity_the_checks_name_has_an_entry():
     """Quantities passed to the table by compare/run/mutations exist (no KeyError at run time)."""
     names = set()
@@ -130,6 +131,7 @@ def test_loosening_the_entry_10x_breaks_the_rule(key):
         assert problems(loosened(t, 2.0)) == [], key
 
 
+@pytest.mark.source_scan
 def test_above_entries_are_the_checks_built_with_expect_above():
     """``direction="above"`` entries and the ``expect_above=True`` results are the same set, and
     an entry's own measured value passes the check built from it."""

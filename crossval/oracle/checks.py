@@ -212,7 +212,8 @@ def compare_values(kind: str, configs, values, refs) -> tuple[float, int, str]:
                                                        + params.m * params.g * params.r_p)))
         else:
             errs.append(_rowspace_distance(v, r))
-    k = int(np.nanargmax(errs)) if not all(math.isnan(e) for e in errs) else 0
+    errs = [math.inf if math.isnan(e) else e for e in errs]  # a NaN error never passes
+    k = int(np.argmax(errs))
     v, r = np.asarray(values[k], dtype=float), refs[k]
     if kind == "mass_matrix":
         i, j = np.unravel_index(int(np.argmax(np.abs(v - r))), (9, 9))

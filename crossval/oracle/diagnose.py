@@ -152,7 +152,7 @@ def _reorder_orientation(Q: np.ndarray, which: str) -> np.ndarray:
     prev = None
     for k in range(len(Q)):
         w, x, y, z = matrix_to_quat_wxyz(euler_zxz_to_matrix(*Q[k, :3]))
-        quat = np.array([x, y, z, w]) if which == "xyzw_as_wxyz" else np.array([y, z, w, x])
+        quat = np.array([x, y, z, w]) if which == "xyzw_as_wxyz" else np.array([z, w, x, y])
         e = euler_robust(quat_wxyz_to_matrix(quat))
         if prev is not None:
             e = e + 2 * np.pi * np.round((prev - e) / (2 * np.pi))

@@ -166,7 +166,7 @@ def _array(path, row, column, value, shape):
     if arr.shape != shape:
         raise _err(path, row, column, f"expected shape {shape}, got {arr.shape}")
     bad = np.argwhere(~np.isfinite(arr))
-    if bad.size:
+    if len(bad):  # not bad.size: a 0-d array's hit has no coordinates (shape (1, 0))
         raise _err(path, row, column, f"NaN or infinity at index {tuple(int(i) for i in bad[0])}")
     return arr
 
@@ -208,8 +208,9 @@ def read_matrices_json(path) -> list[dict]:
 
 
 def check_matrices_file(path) -> Report:
-    """Check M, bias, G (and energy, constraint_matrix where every configuration has them) of a
-    matrices JSON file (format above) against the reference at the file's configurations."""
+    """Check M, bias, G (and energy, constraint_matrix where every configuration has them;
+    energy only with at least 2 configurations) of a matrices JSON file (format above) against
+    the reference at the file's configurations."""
     entries = read_matrices_json(path)
     configs = [_Config(e["name"], e["q"], e["qd"], f"row {k} of {Path(path).name}")
                for k, e in enumerate(entries)]
@@ -218,6 +219,10 @@ def check_matrices_file(path) -> Report:
                       ("energy", "energy"), ("constraint", "constraint_matrix")):
         if not all(fld in e for e in entries):
             checks.append(OracleCheck(kind, "skip", note=f"'{fld}' not in every configuration"))
+            continue
+        if kind == "energy" and len(entries) < 2:  # one offset c would absorb any error
+            checks.append(OracleCheck(kind, "skip", note="energy is compared up to a constant: "
+                                      "it needs at least 2 configurations"))
             continue
         checks.append(matrix_check(kind, [e[fld] for e in entries], configs))
     return Report(implementation=str(path), checks=checks)

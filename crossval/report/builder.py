@@ -110,6 +110,7 @@ def context(results: dict) -> dict:
                                                                if m.get("skipped") else "MISSED"),
                        "first": (m["failing"] or ["-"])[0], "n_failing": len(m["failing"]),
                        "checks_run": m["checks_run"]} for m in results["mutations"]],
+        "checking_mutation": results.get("checking_code_mutation"),
         "animation_json": _json_script(next((o["animation"] for o in results["scenarios"].values()
                                              if "animation" in o), None)),
         "timings": {k: f"{v:.1f} s" for k, v in results["timings_s"].items()},

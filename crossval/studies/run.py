@@ -21,12 +21,14 @@ import dataclasses
 import datetime as _dt
 import hashlib
 import importlib.metadata
+import json
 import math
 import os
 import platform
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -38,7 +40,7 @@ from crossval.checks.results import CheckResult, make_result, summarize
 from crossval.checks.tolerances import TOLERANCES
 from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.engines import available_engines, engine_class, engine_names, get_engine
-from crossval.errors import ParameterError
+from crossval.errors import DataFileError, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import bob_positions, get_preset
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
@@ -298,6 +300,25 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult])
     return scen_out
 
 
+#: The committed mutation result of the checking code (written by ``python mutation/run.py``).
+CHECKING_MUTATION_RESULT = Path(__file__).resolve().parents[2] / "mutation" / "result.json"
+
+
+def checking_code_mutation(path: Path = CHECKING_MUTATION_RESULT) -> dict | None:
+    """The checking code's committed mutation score, for the report beside the physics mutants:
+    date, command, tool, killed / total, survivors. None when crossval runs from an installed
+    copy without the repository's ``mutation/`` folder; DataFileError if that file is broken."""
+    if not path.exists():
+        return None
+    try:
+        res = json.loads(path.read_text())
+        out = {k: res[k] for k in ("date", "command", "tool", "total", "killed", "score",
+                                   "target", "unexplained")}
+        return {**out, "survivors": len(res["survivors"])}
+    except (ValueError, KeyError, TypeError) as exc:
+        raise DataFileError(f"{path}: not a mutation result ({type(exc).__name__}: {exc})") from None
+
+
 def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
     score, mres = mutations.mutation_score(params, n=20)
     ran = [r for r in mres if not r.skipped]
@@ -356,6 +377,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
         "scenarios": {s: {k: v for k, v in out.items() if k != "results"}
                       for s, out in scen_out.items()},
         "mutations": mutation_rows,
+        "checking_code_mutation": checking_code_mutation(),
         "table1": table,
         "timings_s": timings,
     }
@@ -366,11 +388,6 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
 def load_sweep(out_dir) -> dict | None:
     """The summary of an earlier ``crossval sweep --out DIR`` in the same folder, if any, for
     the report's sweep section (its figures are the sweep's own, with their settings)."""
-    import json
-    from pathlib import Path
-
-    from crossval.errors import DataFileError
-
     path = Path(out_dir) / "sweep_summary.json"
     if not path.exists():
         return None

@@ -1,0 +1,187 @@
+"""Mutation testing of crossval's checking code (issue 13): run mutmut, score, explain survivors.
+
+    python mutation/run.py            # fresh run (removes mutants/), writes mutation/result.json
+                                      # and mutation/RESULT.md; exit 1 if the score is below the
+                                      # target or a survivor is unexplained
+    python mutation/run.py --collect  # re-score an existing mutants/ run without running again
+
+Which modules are mutated and which (fast) tests run against each mutant are set in
+pyproject.toml's ``[tool.mutmut]``. Every surviving mutant must be explained in
+``mutation/survivors.toml``, keyed by its module and its diff (mutant numbers change whenever
+a function changes; a diff only when its line does, and then the explanation is stale and the
+survivor shows as unexplained):
+
+    [[survivor]]
+    module = "crossval/checks/metrics.py"
+    diff = '''
+    -    sl = slice(0, until)
+    +    sl = slice(None, until)'''
+    kind = "equivalent"     # or "accepted": a real change no test sees, and why that is safe
+    why = "slice(0, n) and slice(None, n) select the same samples"
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from collections import Counter
+from datetime import UTC, datetime
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+HERE = ROOT / "mutation"
+TARGET = 0.90  #: the issue's goal: >= 90 % of the mutants killed over the named modules
+KILLED = {"killed", "timeout"}  #: a timeout is a detected change (the mutant loops), as mutmut counts
+COMMAND = "python mutation/run.py"
+
+
+def _mutmut() -> list[str]:
+    return [str(Path(sys.executable).with_name("mutmut"))]
+
+
+def _config() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def run_mutmut(max_children: int) -> float:
+    """A fresh mutmut run; its (very chatty) output goes to mutants-run.log. Wall seconds."""
+    shutil.rmtree(ROOT / "mutants", ignore_errors=True)
+    t0 = time.perf_counter()
+    with open(ROOT / "mutants-run.log", "w") as log:
+        proc = subprocess.run(_mutmut() + ["run", "--max-children", str(max_children)],
+                              cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    wall = time.perf_counter() - t0
+    if proc.returncode not in (0, 1):
+        sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
+    return wall
+
+
+def statuses() -> dict[str, str]:
+    """{mutant name: mutmut status} for every generated mutant."""
+    out = subprocess.run(_mutmut() + ["results", "--all", "true"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    result = {}
+    for line in out.splitlines():
+        name, sep, status = line.strip().rpartition(": ")
+        if sep and name.startswith("crossval."):
+            result[name] = status
+    return result
+
+
+def diff_of(name: str) -> str:
+    """The changed lines of one mutant ('-' old, '+' new), without the diff headers."""
+    out = subprocess.run(_mutmut() + ["show", name], cwd=ROOT, capture_output=True,
+                         text=True).stdout
+    return "\n".join(l for l in out.splitlines()
+                     if l[:1] in "+-" and not l.startswith(("+++", "---")))
+
+
+def module_of(name: str) -> str:
+    """'crossval.checks.metrics.x_f__mutmut_3' -> 'crossval/checks/metrics.py'."""
+    dotted = name.split("__mutmut_")[0].rsplit(".", 1)[0]
+    parts = dotted.split(".")
+    while parts and not (ROOT / Path(*parts)).with_suffix(".py").exists():
+        parts.pop()  # methods: 'module.xǁClassǁmethod' keeps the module's dotted prefix
+    return str(Path(*parts).with_suffix(".py"))
+
+
+def _explanations() -> dict[tuple[str, str], dict]:
+    """{(module, diff): entry} from mutation/survivors.toml."""
+    path = HERE / "survivors.toml"
+    rows = tomllib.loads(path.read_text()).get("survivor", []) if path.exists() else []
+    return {(r["module"], r["diff"].strip()): r for r in rows}
+
+
+def collect(wall: float | None) -> dict:
+    """Score per module and overall; every survivor with its diff and explanation."""
+    explained = _explanations()
+    by_status = statuses()
+    per_module: dict[str, Counter] = {}
+    survivors = []
+    for name, status in sorted(by_status.items()):
+        mod = module_of(name)
+        per_module.setdefault(mod, Counter())[status] += 1
+        if status in KILLED:
+            continue
+        diff = diff_of(name)
+        note = explained.get((mod, diff.strip()), {})
+        ok = note.get("kind") in ("equivalent", "accepted") and note.get("why", "").strip()
+        survivors.append({"name": name, "module": mod, "status": status, "diff": diff,
+                          "kind": note.get("kind", "") if ok else "UNEXPLAINED",
+                          "why": note.get("why", "") if ok else ""})
+    total = sum(sum(c.values()) for c in per_module.values())
+    killed = sum(c[s] for c in per_module.values() for s in KILLED)
+    cfg = _config()
+    return {
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "command": COMMAND,
+        "tool": "mutmut " + subprocess.run(_mutmut() + ["--version"], capture_output=True,
+                                           text=True).stdout.split()[-1],
+        "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "python": platform.python_version()},
+        "wall_s": None if wall is None else round(wall, 1),
+        "modules": sorted(cfg["only_mutate"]),
+        "tests": cfg["pytest_add_cli_args_test_selection"],
+        "total": total, "killed": killed, "score": killed / total if total else 0.0,
+        "target": TARGET,
+        "per_module": {m: dict(sorted(c.items())) for m, c in sorted(per_module.items())},
+        "survivors": survivors,
+        "unexplained": sum(s["kind"] == "UNEXPLAINED" for s in survivors),
+    }
+
+
+def write_markdown(res: dict) -> str:
+    lines = [f"# Mutation score of the checking code: {res['killed']}/{res['total']} killed "
+             f"({100 * res['score']:.1f} %, target {100 * res['target']:.0f} %)", "",
+             f"{res['date']}, `{res['command']}`, {res['tool']}, {res['machine']['cpu']} "
+             f"({res['machine']['cores']} cores), Python {res['machine']['python']}, "
+             f"wall {res['wall_s']} s. Generated by mutation/run.py: do not edit.", "",
+             "| module | killed | survived | other |", "|---|---:|---:|---:|"]
+    for mod, c in res["per_module"].items():
+        k = sum(v for s, v in c.items() if s in KILLED)
+        other = ", ".join(f"{s} {v}" for s, v in c.items() if s not in KILLED | {"survived"})
+        lines.append(f"| {mod} | {k} | {c.get('survived', 0)} | {other} |")
+    lines += ["", f"## Surviving mutants ({len(res['survivors'])}; "
+              f"{res['unexplained']} unexplained)", ""]
+    for s in res["survivors"]:
+        lines += [f"### {s['name']} ({s['status']}): {s['kind']}", "", "```diff", s["diff"],
+                  "```", "", s["why"] or "**no explanation in mutation/survivors.toml**", ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--collect", action="store_true", help="score an existing mutants/ run")
+    ap.add_argument("--max-children", type=int, default=os.cpu_count() or 2)
+    args = ap.parse_args(argv)
+    wall = None if args.collect else run_mutmut(args.max_children)
+    res = collect(wall)
+    if args.collect:  # keep the wall time of the run that produced mutants/
+        old = HERE / "result.json"
+        res["wall_s"] = json.loads(old.read_text()).get("wall_s") if old.exists() else None
+    (HERE / "result.json").write_text(json.dumps(res, indent=1) + "\n")
+    (HERE / "RESULT.md").write_text(write_markdown(res))
+    print(f"mutation score {res['killed']}/{res['total']} = {100 * res['score']:.1f} % "
+          f"(target {100 * TARGET:.0f} %); {len(res['survivors'])} survivors, "
+          f"{res['unexplained']} unexplained; see mutation/RESULT.md")
+    return 0 if res["score"] >= TARGET and not res["unexplained"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""The committed mutation result of the checking code (mutation/result.json, written by
+``python mutation/run.py``) meets the target, explains every survivor, and is the result of the
+configuration in pyproject.toml (the module list and the test selection), not of another."""
+
+import json
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULT = ROOT / "mutation" / "result.json"
+
+
+def _result():
+    return json.loads(RESULT.read_text())
+
+
+def _config():
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
+
+
+def test_score_meets_the_target():
+    res = _result()
+    assert res["target"] == 0.90
+    assert res["total"] > 0 and res["killed"] / res["total"] == res["score"]
+    assert res["score"] >= res["target"], f"{res['killed']}/{res['total']} killed"
+
+
+def test_every_survivor_is_explained():
+    res = _result()
+    survivors = list(res["survivors"])
+    assert len(survivors) == res["total"] - res["killed"]
+    bad = [s["name"] for s in survivors if s["kind"] not in ("equivalent", "accepted")
+           or not s["why"].strip() or not s["diff"].strip()]
+    assert not bad and res["unexplained"] == 0, bad
+
+
+def test_result_is_of_the_configured_modules_and_tests():
+    res, cfg = _result(), _config()
+    assert res["modules"] == sorted(cfg["only_mutate"])
+    assert res["tests"] == cfg["pytest_add_cli_args_test_selection"]
+    assert set(res["per_module"]) == set(cfg["only_mutate"]), "a module produced no mutants"
+    for path in cfg["only_mutate"] + cfg["pytest_add_cli_args_test_selection"]:
+        assert (ROOT / path).is_file(), path
+
+
+def test_per_module_counts_add_up():
+    res = _result()
+    assert sum(sum(c.values()) for c in res["per_module"].values()) == res["total"]
+    assert sum(c.get("killed", 0) + c.get("timeout", 0)
+               for c in res["per_module"].values()) == res["killed"]
+    assert res["date"] and res["command"] == "python mutation/run.py"
+    assert res["tool"].startswith("mutmut ")
+
+
+def test_the_run_reads_the_committed_score(tmp_path):
+    """``crossval run`` records the committed score for the report; none from a copy without the
+    folder; a broken file is a one-line DataFileError naming it."""
+    import pytest
+
+    from crossval.errors import DataFileError
+    from crossval.studies.run import CHECKING_MUTATION_RESULT, checking_code_mutation
+
+    assert CHECKING_MUTATION_RESULT == RESULT
+    got, res = checking_code_mutation(), _result()
+    assert got == {**{k: res[k] for k in ("date", "command", "tool", "total", "killed", "score",
+                                          "target", "unexplained")},
+                   "survivors": len(res["survivors"])}
+    assert checking_code_mutation(tmp_path / "absent.json") is None
+    bad = tmp_path / "result.json"
+    bad.write_text('{"date": "2026-12-16"}')
+    with pytest.raises(DataFileError, match=r"result\.json: not a mutation result \(KeyError"):
+        checking_code_mutation(bad)
