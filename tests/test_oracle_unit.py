@@ -99,8 +99,8 @@ def test_bounds_are_the_oracle_entries_of_the_one_table():
 # == schema.py ==================================================================================
 class _StandInVerifier:
     """The export's verifier replaced by the Lagrangian itself (matrices only): the schema
-    tests need the document, not Pinocchio. (build(verify=False) cannot be used: it looks up
-    the 'trajectory_state' bound for engine '*', which has no entry.)"""
+    tests need the document, not Pinocchio, and a verified document carries the verifier's
+    ``trajectory_state`` bound."""
 
     name = "pinocchio"
     capabilities = SimpleNamespace(exact_rolling=False)
@@ -123,6 +123,14 @@ def oracle_doc():
     doc = json.loads(json.dumps(doc))
     doc["scenarios"]["paper_free"]["rows"] = doc["scenarios"]["paper_free"]["rows"][:2]  # speed
     return doc
+
+
+def test_unverified_export_records_no_verifier_bound():
+    """build(verify=False) works (it looked up a 'trajectory_state' bound for engine '*', which
+    has none) and says it is unverified instead of quoting a verifier's bound."""
+    doc, _ = export_mod.build(quick=True, verify=False, scenarios=("free_slow",), table1=False)
+    assert "trajectory_state" not in doc["tolerances"]
+    assert doc["generator"]["source"].endswith("unverified")
 
 
 @pytest.fixture

@@ -163,7 +163,9 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
                  "oracle_diagnosis_trajectory"]
     tols = {n: {"name": n, "bound": tolerance(n).bound, "reason": tolerance(n).reason}
             for n in tol_names}
-    for n in ("trajectory_state", "table1_support_closed_form", "table1_isotropic"):
+    # the verifier's bound on the exported samples; an unverified export has none to record
+    for n in (("trajectory_state",) if pin is not None else ()) + (
+            "table1_support_closed_form", "table1_isotropic"):
         t = table_tolerance(n, pin.name if pin is not None else "*")
         tols[n] = {"name": n, "bound": t.bound, "reason": t.reason}
     doc = {
