@@ -110,6 +110,13 @@ def blocked(request, tmp_path) -> tuple[str, Path]:
     return request.param, pkg.parent
 
 
+#: One blocked engine in the default run; the other three behind the slow marker (a full quick
+#: run of the command line each, ~30 s on 2 cores); CI runs both.
+_BLOCKED_RUNS = [pytest.param(n, marks=() if n == "drake" else pytest.mark.slow)
+                 for n in sorted(BUILTIN)]
+
+
+@pytest.mark.parametrize("blocked", _BLOCKED_RUNS, indirect=True)
 def test_missing_engine_never_breaks_the_others(blocked, tmp_path):
     name, path = blocked
     rest = [n for n in BUILTIN if n != name]

@@ -70,6 +70,7 @@ def test_initial_velocity_satisfies_rolling_constraint(name):
     assert res <= TOL["constraint_qd0"], f"{name}: |A qd0| = {res:.2e}"
 
 
+@pytest.mark.slow  # 5-s references at 1-ms samples (~10 s each on 2 cores)
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_contact_safety_as_measured(name):
     """contact_safe <=> N > 0 over [0, t_end] (g = 9.81), at 1 ms resolution."""

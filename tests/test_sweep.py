@@ -112,6 +112,7 @@ def test_summary_and_outputs(serial_results, tmp_path):
     assert summary["counts"]["pinocchio"]["total"] == N_CASES
 
 
+@pytest.mark.slow  # a 1-D shrinking study over many sweep cases (~30 s)
 def test_planted_bug_is_found_and_shrunk():
     mutation = "flipped_rolling_sign"
     res = sweep.run_sweep(10, seed=5, t_end=T_END, engines=("pinocchio",), scheduler="serial",

@@ -33,6 +33,7 @@ def _run(*args, env=None, timeout=300):
                           text=True, env=env, timeout=timeout)
 
 
+@pytest.mark.slow  # regenerates from the sympy derivation (~1 min on 2 cores)
 def test_generated_code_is_fresh():
     """`python -m crossval.lagrangian.symbolic --check` regenerates everything in memory and compares,
     under a different hash seed (the output must not depend on set/dict ordering)."""
@@ -44,6 +45,7 @@ def test_generated_code_is_fresh():
     assert elapsed < TOL["regeneration_s"], f"regeneration took {elapsed:.0f} s"
 
 
+@pytest.mark.slow  # regenerates from the sympy derivation (~1 min on 2 cores)
 def test_check_fails_on_a_stale_file(tmp_path):
     target = tmp_path / "gen"
     shutil.copytree(GENERATED, target, ignore=shutil.ignore_patterns("__pycache__"))
@@ -101,6 +103,7 @@ def test_exact_tetrahedral_mounting():
             assert sp.nsimplify(tf.B_axis[i].dot(tf.B_axis[j])) == sp.Rational(-1, 3)
 
 
+@pytest.mark.slow  # the full derivation and a brute-force Eq. 18 (~25 s each on 2 cores)
 @pytest.mark.parametrize("variant", derivation.VARIANTS)
 def test_structured_V_and_M_equal_the_literal_formulas(variant):
     """Generated V (sum c J^T (Jdot qd + B_w x u)) = Eq. 18's Mdot qd - dK/dq computed by brute
