@@ -23,10 +23,22 @@ def _finite(x) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x)
 
 
+def _number(x) -> bool:
+    return isinstance(x, (int, float))
+
+
+def _as_compared(x: float) -> float:
+    """A compared value; NaN (a failed, diverged check) as +inf."""
+    return math.inf if math.isnan(x) else x
+
+
 def _stats(values: list[float]) -> dict:
     a = np.asarray(values, dtype=float)
-    return {"n": int(a.size), "min": float(a.min()), "median": float(np.median(a)),
-            "p90": float(np.quantile(a, 0.9)), "max": float(a.max())}
+    with np.errstate(invalid="ignore"):  # inf - inf between two +inf (failed) values: nan
+        median, p90 = float(np.median(a)), float(np.quantile(a, 0.9))
+    return {"n": int(a.size), "min": float(a.min()),
+            "median": math.inf if math.isnan(median) else median,
+            "p90": math.inf if math.isnan(p90) else p90, "max": float(a.max())}
 
 
 def reproduce_command(row_or_case, settings: dict, engine: str | None = None) -> str:
@@ -49,9 +61,14 @@ def _counts(rows: list[dict]) -> dict:
 
 
 def _distribution(rows: list[dict], quantity: str, kind: str) -> dict | None:
-    """Stats of one quantity over the compared (pass or fail) rows of one case kind."""
-    vals = [(r[quantity], r[f"bound_{quantity}"]) for r in rows if r["kind"] == kind
-            and r["status"] in ("pass", "fail") and _finite(r.get(quantity))]
+    """Stats of one quantity over the compared rows of one case kind: pass or fail, and the
+    check ran (its bound is set; make_row leaves value and bound NaN otherwise). A value
+    that is not finite (NaN: the engine diverged; inf: an event seen on one side only) failed
+    its check, so it counts as +inf: it exceeds the bound and the bound does not hold (it must
+    not drop out and leave "holds yes" behind)."""
+    vals = [(_as_compared(r[quantity]), r[f"bound_{quantity}"]) for r in rows
+            if r["kind"] == kind and r["status"] in ("pass", "fail")
+            and _number(r.get(quantity)) and _finite(r.get(f"bound_{quantity}"))]
     if not vals:
         return None
     st = _stats([v for v, _ in vals])
@@ -137,7 +154,7 @@ def _distribution_lines(summary: dict) -> list[str]:
                          else f"NO ({st['exceed']} over, max {st['max_over_bound']:.3g}x)")
                 lines.append(f"{e:<11}{q:<20}{kind:<7}{st['n']:>4}{st['min']:>10.2e}"
                              f"{st['median']:>10.2e}{st['p90']:>10.2e}{st['max']:>10.2e}"
-                             f"{bstr:>9}  {holds}")
+                             f" {bstr:>8}  {holds}")  # a space: a list of bounds is wider
     return lines
 
 
@@ -183,8 +200,7 @@ def write_outputs(results: dict, out_dir) -> tuple[Path, Path]:
     with csv_path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols, restval="nan")
         w.writeheader()
-        for r in rows:
-            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+        w.writerows(rows)  # str(float) is its shortest round-trip repr, numpy's floats too
     json_path = out / JSON_NAME
     json_path.write_text(jsonio.dumps(results["summary"], indent=1) + "\n")
     return csv_path, json_path
