@@ -12,8 +12,10 @@ from __future__ import annotations
 import functools
 import importlib
 import json
+import locale
 import math
 import time
+from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
 from types import SimpleNamespace
@@ -431,6 +433,33 @@ def test_compare_nan_never_passes(no_diagnosis, kind):
     assert chk.status == "fail"
     values = [v * np.nan for v in values]  # all NaN
     assert checks.matrix_check(kind, values, CFG3).status == "fail"
+
+
+
+_DECIMAL = np.frompyfunc(lambda x: Decimal(repr(float(x))), 1, 1)
+
+
+@pytest.mark.parametrize("kind", ["mass_matrix", "bias", "gravity", "constraint"])
+def test_compare_values_converts_any_real_numbers_to_float(kind):
+    """Values are taken as floats, for the error and for locating the worst entry: Decimal
+    numbers (which do not mix with numpy floats) are compared like the floats they equal."""
+    refs = [_reference(kind, c) for c in CFG3]
+    floats = [np.array(r, dtype=float) for r in refs]
+    floats[1][(2, 6) if kind == "mass_matrix" else (1, 6) if kind == "constraint" else 6] += 0.5
+    decimals = [_DECIMAL(v) for v in floats]
+    assert decimals[1].dtype == object and isinstance(decimals[1].flat[0], Decimal)
+    got = checks.compare_values(kind, CFG3, decimals, refs)
+    assert got == checks.compare_values(kind, CFG3, floats, refs)
+    assert got[1] == 1 and got[0] > 1e-3
+    assert got[2] == {"mass_matrix": "M[2,6] (psi, a2)", "bias": "b[6] (a2)",
+                      "gravity": "G[6] (a2)", "constraint": "row space of A"}[kind]
+
+
+def test_compare_energy_rejects_complex_values():
+    """An energy is a real number: complex values are refused, not cut to their real part."""
+    refs = [L.energy(c.q, c.qd) for c in CFG3]
+    with pytest.raises(TypeError, match="not 'complex'"):
+        checks.compare_values("energy", CFG3, [complex(r + 1.0) for r in refs], refs)
 
 
 # == checks.py: matrix_check / run_matrix_check ================================================
@@ -1090,6 +1119,25 @@ def test_diagnose_trajectory_signature_failure_and_non_finite(monkeypatch):
     assert checks.diagnose_trajectory("no_such_scenario", tr.t, tr.q, None, tr.q, 1.0) == ""
 
 
+def test_diagnose_trajectory_simulates_paper_literal_over_the_window_only(monkeypatch):
+    """The paper-literal hypothesis is integrated to the last checked time, not the scenario's
+    whole horizon (slower, and a gimbal lock or lift-off after the window would lose it)."""
+    tr = _synthetic(6)
+    monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [])
+    _no_signature(monkeypatch)
+    seen = []
+
+    def simulate(scenario, **kwargs):
+        seen.append((scenario, kwargs))
+        return SimpleNamespace(q=tr.q)
+    monkeypatch.setattr(L, "simulate", simulate)
+    got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0)
+    assert got == diagnose.TEXT["paper_literal"]
+    ((scenario, kwargs),) = seen
+    assert scenario == "paper_free" and kwargs["variant"] == "paper_literal"
+    assert kwargs["t_end"] == tr.t[-1] == 0.05 and kwargs["t_eval"] is tr.t
+
+
 def test_trajectory_check_passes_rates_to_the_diagnosis(monkeypatch, free_ref):
     tr, _ = free_ref
     t = tr.t[:N_DIAG]
@@ -1406,6 +1454,30 @@ def test_read_trajectory_csv_unreadable(tmp_path):
     p = tmp_path / "latin1.csv"
     p.write_bytes(b"# units: rad, R, s\n\xff\xfe\n")
     assert _raises(p) == f"{p}: row -, column -: cannot read the file (UnicodeDecodeError)"
+
+
+
+@pytest.fixture
+def ascii_locale():
+    """The C locale (ASCII) as the locale encoding, which reading a file without an explicit
+    encoding would use (unless Python runs in UTF-8 mode)."""
+    old = locale.setlocale(locale.LC_CTYPE)
+    locale.setlocale(locale.LC_CTYPE, "C")
+    try:
+        yield
+    finally:
+        locale.setlocale(locale.LC_CTYPE, old)
+
+
+def test_data_files_are_read_as_utf8_whatever_the_locale(ascii_locale, tmp_path):
+    p = _write(tmp_path, [UNITS + "; Kugel \u00f8 1 R", HEADER + ",\u0394x", _row(0) + ",1.5"])
+    d = files.read_trajectory_csv(p, "paper_free")
+    assert list(d["columns"]["\u0394x"]) == [1.5] and d["scenario"] == "paper_free"
+    doc = _doc(configs=CFG3[:1])
+    doc["configurations"][0]["name"] = "Pose \u00fc"
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
+    assert files.read_matrices_json(p)[0]["name"] == "Pose \u00fc"
 
 
 # -- check_trajectory_file ---------------------------------------------------------------------

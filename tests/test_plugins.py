@@ -81,6 +81,7 @@ def test_plugin_engine_runs_through_run_and_report(plugin_site, tmp_path):
     assert ">twin<" in html and "the Lagrangian again" in html
 
 
+@pytest.mark.slow  # a Dask sweep with the plugin (~40 s on 2 cores; the run and the oracle take it by default)
 def test_plugin_engine_runs_through_the_sweep(plugin_site, tmp_path):
     out = _crossval(["sweep", "-n", "2", "--engines", "twin", "--t-end", "0.2",
                      "--workers", "1", "--out", str(tmp_path)], plugin_site)
@@ -142,6 +143,7 @@ def test_missing_engine_named_explicitly_is_one_line(blocked, tmp_path):
     assert len(lines) == 1 and lines[0].startswith(f"crossval: {name}") and "blocked" in lines[0]
 
 
+@pytest.mark.slow  # a sweep and an oracle check in subprocesses (~35 s)
 def test_sweep_and_oracle_work_without_one_engine(tmp_path):
     """MuJoCo blocked: the sweep runs the others; the oracle checks an implementation."""
     pkg = tmp_path / "blocked" / "mujoco"

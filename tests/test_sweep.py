@@ -68,6 +68,7 @@ def test_cases_are_seeded_valid_and_picklable():
     assert {k[1] for k in kinds} == {True, False} and {k[2] for k in kinds} == {True, False}
 
 
+@pytest.mark.slow  # a two-worker LocalCluster sweep (~50 s; test_sweep_bookkeeping runs Dask by default)
 def test_dask_local_cluster_equals_serial(serial_results):
     pytest.importorskip("dask.distributed")
     dask_results = sweep.run_sweep(N_CASES, seed=SEED, t_end=T_END, n_workers=2, progress=False)
