@@ -76,15 +76,21 @@ def run_mutmut(max_children: int) -> float:
 
 
 def rerun_survivors(max_children: int) -> float:
-    """``mutmut run NAMES`` on every mutant of mutants/ not killed (mutmut first collects which
-    new tests reach which function). Wall seconds."""
-    names = [n for n, st in statuses().items() if st not in KILLED]
+    """Two mutmut runs on mutants/: a plain one, which regenerates the mutants of every function
+    whose source changed and runs those (and collects which new tests reach which function);
+    then ``mutmut run NAMES`` on every mutant still not killed. Wall seconds."""
     t0 = time.perf_counter()
-    with open(ROOT / "mutants-run.log", "a") as log:
-        proc = subprocess.run(_mutmut() + ["run", "--max-children", str(max_children), *names],
-                              cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-    if proc.returncode not in (0, 1):
-        sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
+    for names in ([], None):
+        if names is None:
+            names = [n for n, st in statuses().items() if st not in KILLED]
+            if not names:
+                break
+        with open(ROOT / "mutants-run.log", "a") as log:
+            proc = subprocess.run(_mutmut() + ["run", "--max-children", str(max_children),
+                                               *names],
+                                  cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        if proc.returncode not in (0, 1):
+            sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
     return time.perf_counter() - t0
 
 

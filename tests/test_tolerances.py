@@ -188,3 +188,152 @@ def test_the_plugin_packages_rows_follow_the_rule(monkeypatch):
     assert rows and all(problems(r) == [] for r in rows), [problems(r) for r in rows]
     for r in rows:
         assert problems(loosened(r)), r
+
+
+# -- problems() and register() messages, exactly -------------------------------------------------
+#: A "below" entry that follows the rule: ratio 1.5, headroom 2.
+BASE = Tolerance("q", "mine", 1.5, "a reason long enough to read", measured=1.0,
+                 measured_at="here", headroom=2)
+#: A count (bound 0) that follows the rule.
+COUNT = Tolerance("c", "mine", 0, "a reason long enough to read", measured=0.0, measured_at="here")
+#: An "above" entry that follows the rule: ratio 270, headroom 500.
+ABOVE = Tolerance("a", "mine", 1e-3, "a reason long enough to read", direction="above",
+                  measured=0.27, measured_at="here", headroom=500)
+
+
+def _raises_exactly(exc, text):
+    return pytest.raises(exc, match="^" + re.escape(text) + "$")
+
+
+def test_the_message_fixtures_follow_the_rule():
+    assert problems(BASE) == problems(COUNT) == problems(ABOVE) == []
+    assert ratio(BASE) == 1.5 and ratio(ABOVE) == 270.0
+
+
+def test_series_ceil_refuses_non_positive_and_non_finite_exactly():
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with _raises_exactly(ValueError, f"series_ceil: {bad!r} must be positive and finite"):
+            series_ceil(bad)
+
+
+def test_series_ceil_counts_a_value_exactly_1e_9_above_a_series_value_as_that_value():
+    x = 2.000000002
+    assert x * (1 - 1e-9) == 2.0  # the boundary itself, in floating point
+    assert series_ceil(x) == 2.0
+    assert series_ceil(math.nextafter(x, math.inf)) == 5.0
+
+
+def test_ratio_of_counts_unmeasured_and_zero_entries():
+    assert ratio(COUNT) is None
+    assert ratio(dataclasses.replace(BASE, measured=None)) is None
+    assert ratio(dataclasses.replace(BASE, measured=0.0)) == math.inf
+    assert ratio(dataclasses.replace(BASE, measured=0.0, resolution=0.5)) == 3.0
+    assert ratio(dataclasses.replace(ABOVE, bound=0.0)) == math.inf
+
+
+def test_problems_direction_and_bound_messages():
+    assert problems(dataclasses.replace(BASE, direction="sideways")) == [
+        "direction 'sideways' must be 'below' or 'above'"]
+    for bad in (-1.0, math.inf, math.nan, "1", None):
+        assert problems(dataclasses.replace(BASE, bound=bad)) == [
+            f"bound {bad!r} must be finite and >= 0"], bad
+
+
+def test_problems_measured_measured_at_and_resolution_messages():
+    for bad in (None, -1.0, math.inf, math.nan):
+        assert problems(dataclasses.replace(BASE, measured=bad)) == [
+            f"measured {bad!r} must be a finite value >= 0"], bad
+    assert problems(dataclasses.replace(BASE, measured_at="  ")) == [
+        "measured_at must say where it was measured"]
+    for bad in (0.0, -1e-16, math.inf, math.nan):
+        assert problems(dataclasses.replace(BASE, resolution=bad)) == [
+            f"resolution {bad!r} must be positive"], bad
+    assert problems(dataclasses.replace(BASE, measured=None, measured_at="", resolution=0.0)) == [
+        "measured None must be a finite value >= 0", "measured_at must say where it was measured",
+        "resolution 0.0 must be positive"]
+
+
+def test_problems_count_messages():
+    assert problems(dataclasses.replace(COUNT, measured=1.0)) == ["a count must measure 0, not 1.0"]
+    assert problems(dataclasses.replace(COUNT, headroom=1)) == ["a count (bound 0) has no headroom"]
+    assert problems(dataclasses.replace(COUNT, measured=2.0, headroom=1)) == [
+        "a count must measure 0, not 2.0", "a count (bound 0) has no headroom"]
+
+
+def test_problems_above_messages_and_boundary():
+    assert problems(dataclasses.replace(ABOVE, bound=0.0)) == ["an 'above' entry needs a bound > 0"]
+    # measured exactly at the bound: the demanded disagreement is missing
+    assert problems(dataclasses.replace(ABOVE, measured=1e-3)) == [
+        "measured 0.001 does not exceed the bound 0.001"]
+
+
+def test_problems_below_boundary_and_resolution_messages():
+    # measured exactly at the bound passes, with headroom 1 (the ratio is 1)
+    assert problems(dataclasses.replace(BASE, bound=1.0, headroom=1)) == []
+    assert problems(dataclasses.replace(BASE, bound=1.0, headroom=None)) == [
+        "no headroom: the bound is 1x its measurement (headroom 1)"]
+    assert problems(dataclasses.replace(BASE, bound=1.0, measured=1.5, headroom=1)) == [
+        "measured 1.5 EXCEEDS the bound 1"]
+    assert problems(dataclasses.replace(BASE, measured=0.0)) == [
+        "measured 0 with a bound > 0 needs a resolution"]
+    assert problems(dataclasses.replace(BASE, measured=0.0, resolution=1.0)) == []
+
+
+def test_problems_headroom_messages_and_boundary():
+    # a ratio exactly at headroom * (1 + 1e-9) still follows the rule
+    assert problems(dataclasses.replace(BASE, bound=2 * (1 + 1e-9), headroom=2)) == []
+    # a ratio between the headroom and twice it
+    assert problems(dataclasses.replace(BASE, headroom=1)) == [
+        "the bound is 1.5x its measurement, above the stated headroom 1"]
+    # a headroom above the smallest series value at or above the ratio
+    assert problems(dataclasses.replace(BASE, headroom=5)) == [
+        "headroom 5 must be 2, the smallest 1-2-5 value >= the ratio 1.5"]
+
+
+def test_register_refuses_foreign_rows_exactly(table):
+    for row in ("not a row", dataclasses.replace(BASE, engine="other"),
+                dataclasses.replace(BASE, reason="   ")):
+        with _raises_exactly(ParameterError, f"engine 'mine': tolerance row {row!r} must be a "
+                                             f"Tolerance for engine 'mine' with a reason"):
+            register([row], engine="mine")
+    assert ("q", "mine", "*") not in table and ("q", "other", "*") not in table
+
+
+def test_register_joins_every_problem_exactly(table):
+    bare = Tolerance("q", "mine", 1e-3, "a reason long enough to read")
+    with _raises_exactly(ParameterError, "engine 'mine': tolerance row ('q', 'mine', '*') must "
+                                         "record measured, measured_at and headroom: measured "
+                                         "None must be a finite value >= 0; measured_at must say "
+                                         "where it was measured"):
+        register([bare], engine="mine")
+
+
+def test_register_is_idempotent_but_never_replaces_a_row(table):
+    register([BASE], engine="mine")
+    register([BASE], engine="mine")  # the same row again: no change, no error
+    assert table[("q", "mine", "*")] is BASE
+    other = dataclasses.replace(BASE, bound=1.2)
+    assert problems(other) == []
+    with _raises_exactly(ParameterError, "engine 'mine': tolerance row ('q', 'mine', '*') "
+                                         "already exists"):
+        register([other], engine="mine")
+    assert table[("q", "mine", "*")] is BASE
+    # nor a built-in one, even with a row that follows the rule
+    builtin = table[("slip", "mujoco", "*")]
+    looser = dataclasses.replace(builtin, bound=builtin.bound * 1.9)
+    assert problems(looser) == []
+    with _raises_exactly(ParameterError, "engine 'mujoco': tolerance row ('slip', 'mujoco', '*') "
+                                         "already exists"):
+        register([looser], engine="mujoco")
+    assert table[("slip", "mujoco", "*")] is builtin
+
+
+def test_bound_defaults_and_the_missing_entry_message():
+    assert tolerances.bound("mass_matrix") == 1e-12
+    assert tolerances.bound("contact_path", "mujoco") == 1e-5
+    for args, text in ((("nope",), "no tolerance for quantity 'nope', engine '*', case '*'"),
+                       (("contact_path",),
+                        "no tolerance for quantity 'contact_path', engine '*', case '*'")):
+        with pytest.raises(KeyError) as err:
+            tolerances.bound(*args)
+        assert err.value.args == (text,)
