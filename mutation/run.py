@@ -174,6 +174,7 @@ def collect(wall: float | None) -> dict:
         "modules": sorted(cfg["only_mutate"]),
         "tests": cfg["pytest_add_cli_args_test_selection"],
         "total": total, "killed": killed, "score": killed / total if total else 0.0,
+        "not_checked": sum(c["not checked"] for c in per_module.values()),
         "target": TARGET,
         "per_module": {m: dict(sorted(c.items())) for m, c in sorted(per_module.items())},
         "survivors": survivors,
@@ -183,7 +184,9 @@ def collect(wall: float | None) -> dict:
 
 def write_markdown(res: dict) -> str:
     lines = [f"# Mutation score of the checking code: {res['killed']}/{res['total']} killed "
-             f"({100 * res['score']:.1f} %, target {100 * res['target']:.0f} %)", "",
+             f"({100 * res['score']:.1f} %, target {100 * res['target']:.0f} %)"
+             + (f"; {res['not_checked']} not checked (the run was stopped), counted as not killed"
+                if res["not_checked"] else ""), "",
              f"{res['date']}, `{res['command']}`, {res['tool']}, {res['machine']['cpu']} "
              f"({res['machine']['cores']} cores), Python {res['machine']['python']}, "
              f"full run {res.get('full_run_date')}: wall {res['wall_s']} s"

@@ -337,3 +337,14 @@ def test_bound_defaults_and_the_missing_entry_message():
         with pytest.raises(KeyError) as err:
             tolerances.bound(*args)
         assert err.value.args == (text,)
+
+
+def test_lookup_falls_back_to_any_engine_and_any_case():
+    """A case with no row of its own falls back to the engine's row, then to any engine's:
+    (mass_matrix, mujoco, free) -> (mass_matrix, *, *)."""
+    from crossval.checks.tolerances import tolerance
+
+    assert tolerance("mass_matrix", "mujoco", "free") is TOLERANCES[("mass_matrix", "*", "*")]
+    assert tolerance("contact_path", "drake", "free") is TOLERANCES[("contact_path", "drake",
+                                                                      "free")]
+    assert tolerance("slip", "drake", "torque") is TOLERANCES[("slip", "drake", "*")]
