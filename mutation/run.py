@@ -53,13 +53,11 @@ def _config() -> dict:
 
 
 def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+    """The CPU model, as the benchmarks print it (benchmarks/_env.py)."""
+    sys.path.insert(0, str(ROOT))
+    from benchmarks._env import cpu_model
+
+    return cpu_model()
 
 
 def run_mutmut(max_children: int) -> float:
