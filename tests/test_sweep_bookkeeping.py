@@ -277,3 +277,39 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
                                         "skipped": 0, "flagged": 0, "total": 4}
     assert not summary["ok"]
     assert {w["seed"] for w in summary["worst"][:6]} == {seeds[0], seeds[1], seeds[3]}
+
+
+# --- the row values, by hand (serial, no simulation: rows.fill_row / make_row / error_rows) ----
+def test_fill_row_writes_each_value_bound_and_verdict_exactly():
+    from crossval.checks.results import CheckResult
+    from crossval.studies.sweep import rows as R
+    from crossval.studies.sweep.cases import make_case
+
+    case = make_case(7)
+    row = R.make_row(case, "mujoco", "pass")
+    assert row["engine"] == "mujoco" and row["status"] == "pass" and row["seed"] == case.seed
+    assert all(math.isnan(row[q]) and math.isnan(row[f"bound_{q}"]) for q in R.QUANTITIES)
+    dist = {d: float(i + 1) for i, d in enumerate(R.DISTANCES)}
+    results = [
+        CheckResult("trajectory", "contact_path", "mujoco", "w", 2e-6, 1e-5,
+                    details={"distances": dist, "horizon": 0.75}),
+        CheckResult("contact", "slip", "mujoco", "w", 3e-6, 1e-6),
+        CheckResult("energy", "energy_drift", "mujoco", "w", math.nan, 1e-6),
+    ]
+    out = R.fill_row(row, results)
+    assert out is row
+    assert (row["contact_path"], row["bound_contact_path"]) == (2e-6, 1e-5)
+    assert (row["slip"], row["bound_slip"]) == (3e-6, 1e-6)
+    assert math.isnan(row["energy_drift"]) and row["bound_energy_drift"] == 1e-6
+    assert [row[f"d_{d}"] for d in R.DISTANCES] == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert row["horizon"] == 0.75
+    assert row["failing"] == "slip energy_drift" and row["status"] == "fail"
+    assert row["worst_ratio"] == math.inf  # the diverged (NaN) check sorts first
+    ok = R.fill_row(R.make_row(case, "mujoco", "pass"), results[:1])
+    assert ok["status"] == "pass" and ok["failing"] == "" and ok["worst_ratio"] == 2e-6 / 1e-5
+    assert math.isnan(R.fill_row(R.make_row(case, "x", "pass"), [])["worst_ratio"])
+    errs = R.error_rows(case, ["a", "b"], "boom", status="timeout", flag="f")
+    assert [(r["engine"], r["status"], r["message"], r["flag"], r["seed"]) for r in errs] == [
+        ("a", "timeout", "boom", "f", case.seed), ("b", "timeout", "boom", "f", case.seed)]
+    assert (R.ratio(1.0, 4.0), R.ratio(0.0, 0.0), R.ratio(1.0, 0.0), R.ratio(math.nan, 1.0)) == (
+        0.25, 0.0, math.inf, math.inf)

@@ -39,7 +39,10 @@ def error_rows(case: Case, engines, message: str, status: str = "error", **extra
 
 
 def ratio(value: float, bound: float) -> float:
-    """value / bound; for a zero bound 0 when the value is 0 too, else inf."""
+    """value / bound; for a zero bound 0 when the value is 0 too, else inf; inf for a NaN value
+    (a diverged check failed: it must sort first, not vanish from max())."""
+    if math.isnan(value):
+        return math.inf
     if bound > 0:
         return value / bound
     return 0.0 if value == 0 else math.inf
