@@ -8,7 +8,9 @@
     crossval check --trajectory F.csv --scenario NAME | --matrices F.json | --impl mod:obj
     crossval sweep -n N [--scheduler ADDRESS]   randomized cases on Dask
 
-Errors the user can cause print one line ``crossval: <message>`` and exit with status 2.
+Errors the user can cause (a bad argument, an unwritable output folder, bad input data) print
+one line ``crossval: <message>`` and exit with status 2; output folders are checked before any
+work. Ctrl-C stops with one line and status 130, leaving earlier output as it was.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import os
 import sys
 
 from crossval.errors import CrossvalError
+from crossval.foundations.progress import ProgressBar
 
 
 def _models_build(args: argparse.Namespace) -> int:
@@ -48,9 +51,13 @@ def _models_check(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
-def _run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+#: Where ``crossval run --quick`` writes unless ``--out`` says otherwise (never over the full
+#: report in reports/).
+QUICK_OUT = "reports/quick"
 
+
+def _run(args: argparse.Namespace) -> int:
+    from crossval.foundations.outputs import writable_folder
     from crossval.report import write_outputs
     from crossval.studies import run as run_module
 
@@ -60,18 +67,22 @@ def _run(args: argparse.Namespace) -> int:
         preset=args.preset, jobs=args.jobs, quick=args.quick, seed=args.seed,
     )
     options.validate()
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        from crossval.errors import ParameterError
+    out = writable_folder(args.out or (QUICK_OUT if args.quick else "reports"), "--out")
+    bar = ProgressBar(sys.stderr)
+    last = [0, 1]
 
-        raise ParameterError(f"--out: {out} exists and is not a folder")
-    bar = _ProgressBar(sys.stderr)
-    results = run_module.run_validation(options, progress=bar)
-    bar.close()
+    def progress(label: str, done: int, total: int) -> None:  # one more step: the report
+        last[:] = [done, total]
+        bar(label, done, total + 1)
+
+    results = run_module.run_validation(options, progress=progress)
     results["sweep"] = run_module.load_sweep(out)
+    bar("report: figures, index.html, results.json", last[1], last[1] + 1)
     json_path, html_path = write_outputs(results, out)
-    areas = results["summary"]["areas"]
-    print("; ".join(f"{a}: {v['passed']} passed, {v['failed']} failed" for a, v in areas.items()))
+    bar("report written", last[1] + 1, last[1] + 1)
+    bar.close()
+    for area, v in results["summary"]["areas"].items():
+        print(f"{area}: {v['passed']} passed, {v['failed']} failed")
     for name, why in results["summary"]["engines_missing"].items():
         print(f"NOT RUN: {name} ({why})")
     total = results["summary"]["total"]
@@ -80,30 +91,27 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if results["summary"]["ok"] else 1
 
 
-class _ProgressBar:
-    """A one-line progress bar on a terminal; plain lines elsewhere (CI logs)."""
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``crossval <command>: <message>`` on stderr, status 2
+    (argparse's own print the whole usage first)."""
 
-    def __init__(self, stream, width: int = 28):
-        self.stream, self.width = stream, width
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
-    def __call__(self, label: str, done: int, total: int) -> None:
-        filled = int(self.width * done / max(total, 1))
-        line = f"[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {label}"
-        if self.tty:
-            self.stream.write("\r" + line.ljust(78)[:78])
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
 
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+SEED_HELP = "seed of every random draw (default %(default)s): the same seed, the same numbers"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="crossval", description=__doc__.splitlines()[0])
+    from crossval import __version__
+    from crossval.foundations.params import PRESETS
+    from crossval.foundations.scenarios import SCENARIOS
+
+    parser = _Parser(prog="crossval", description="crossval: cross-validation of multibody "
+                     "dynamics libraries on the four-pendulum spherical robot of DeJong et al. "
+                     "(2016)", epilog=f"presets: {', '.join(PRESETS)}. scenarios: "
+                     f"{', '.join(SCENARIOS)}.")
+    parser.add_argument("--version", action="version", version=f"crossval {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     models_p = sub.add_parser("models", help="model files: build, check")
     msub = models_p.add_subparsers(dest="models_command", required=True)
@@ -111,21 +119,27 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--check", action="store_true", help="write nothing; exit 1 if any file is stale")
     b.set_defaults(func=_models_build)
     c = msub.add_parser("check", help="engine parity with params, lint, freshness")
-    c.add_argument("-n", type=int, default=50, help="random pendulum-angle sets per engine (default 50)")
-    c.add_argument("--seed", type=int, default=20161)
-    c.add_argument("--preset", action="append", help="preset to check (repeatable; default all)")
+    c.add_argument("-n", type=int, default=50,
+                   help="random pendulum-angle sets per engine (default 50)")
+    c.add_argument("--seed", type=int, default=20161, help=SEED_HELP)
+    c.add_argument("--preset", action="append",
+                   help=f"preset to check ({', '.join(PRESETS)}; repeatable; default all)")
     c.set_defaults(func=_models_check)
     r = sub.add_parser("run", help="the whole validation; writes reports/index.html and results.json")
     r.add_argument("--engines", nargs="+", metavar="NAME",
                    help="registered engines to run (default: every one that loads; one that does "
                         "not is named in the report and never counted as a pass)")
-    r.add_argument("--scenarios", nargs="+", metavar="NAME", help="subset of the named scenarios")
-    r.add_argument("--preset", default="paper", help="robot preset (default paper)")
-    r.add_argument("--out", default="reports", help="output folder (default reports/)")
+    r.add_argument("--scenarios", nargs="+", metavar="NAME",
+                   help=f"subset of the named scenarios ({', '.join(SCENARIOS)})")
+    r.add_argument("--preset", default="paper",
+                   help=f"robot preset ({', '.join(PRESETS)}; default paper)")
+    r.add_argument("--out", default=None, help=f"output folder (default reports/; {QUICK_OUT}/ "
+                   "with --quick), checked before any work")
     r.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                    help="scenarios in N parallel processes (default: 2, or 1 on a 1-core machine)")
-    r.add_argument("--quick", action="store_true", help="1-s horizons, 20 configurations")
-    r.add_argument("--seed", type=int, default=20161)
+    r.add_argument("--quick", action="store_true",
+                   help=f"1-s horizons, 20 configurations, no Table 1; into {QUICK_OUT}/")
+    r.add_argument("--seed", type=int, default=20161, help=SEED_HELP)
     r.set_defaults(func=_run)
     from crossval.oracle.cli import add_cli as oracle_cli
     from crossval.studies import sweep, table1
@@ -144,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     except CrossvalError as exc:
         print(f"crossval: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("crossval: interrupted; earlier output left as it was", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

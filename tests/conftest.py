@@ -61,7 +61,12 @@ def quick_report(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def table1_result():
-    """Table 1 computed once per session (20k samples, 20 engine angle sets)."""
+    """Table 1 computed once per session (20k samples, 20 engine angle sets), with the progress
+    calls it made recorded in TABLE1_PROGRESS."""
     from crossval.studies import table1
 
-    return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20)
+    return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20,
+                                progress=lambda *call: TABLE1_PROGRESS.append(call))
+
+
+TABLE1_PROGRESS: list = []

@@ -50,10 +50,27 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
     kinds = {f["what"] for f in st["figures"]}
     assert {"heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
     assert all(f["w"] > 0 and f["h"] > 0 for f in st["figures"]), [f for f in st["figures"] if not f["w"] * f["h"]]
+    svgs = [f for f in st["figures"] if "texts" in f]
+    assert len(svgs) == 1 + 5 * 2  # the heat map, five figures per scenario
+    assert all(f["texts"] >= 5 for f in svgs), [(f["what"], f["texts"]) for f in svgs]  # text as text
+    assert all(len(f["label"]) > 40 for f in svgs), [f["what"] for f in svgs if len(f["label"]) <= 40]
+    assert sum(f["legends"] for f in svgs) >= 2 * 5  # every scenario figure has a legend
+    assert [f["overlaps"] for f in svgs if f["overlaps"]] == []  # no legend over data
     assert st["frame_after"] > st["frame_before"], "the animation did not advance when played"
-    # screenshot as a test artifact under reports/
-    shot = ROOT / "reports" / "browser-screenshot.png"
-    shot.parent.mkdir(exist_ok=True)
-    out = _run(browser, tmp_path, "--window-size=1200,2400", "--virtual-time-budget=3000",
-               f"--screenshot={shot}", url)
-    assert out.returncode == 0 and shot.stat().st_size > 20_000
+    # screenshots as test artifacts under reports/screenshots/ (the README shows copies of them
+    # from docs/screenshots/): the first screen, and one scenario as a page of its own (a
+    # fragment URL cannot be screenshot headless)
+    shots = ROOT / "reports" / "screenshots"
+    shots.mkdir(parents=True, exist_ok=True)
+    out = _run(browser, tmp_path, "--window-size=1200,1500", "--virtual-time-budget=3000",
+               f"--screenshot={shots / 'first-screen.png'}", url)
+    assert out.returncode == 0 and (shots / "first-screen.png").stat().st_size > 20_000
+    page = (folder / "index.html").read_text()
+    head = page[:page.index("<body>") + len("<body>")]
+    start = page.index('<h3 id="scenario-double_half"')
+    end = page.index("</section>", start)
+    one = tmp_path / "scenario.html"
+    one.write_text(head + page[start:end] + "</body></html>")
+    out = _run(browser, tmp_path, "--window-size=1200,1500", "--virtual-time-budget=3000",
+               f"--screenshot={shots / 'scenario.png'}", one.as_uri())
+    assert out.returncode == 0 and (shots / "scenario.png").stat().st_size > 20_000

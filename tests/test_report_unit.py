@@ -330,15 +330,41 @@ def test_context_every_key(calls):
         "params", "model_hashes", "versions", "machine", "engine_settings", "options", "seed",
         "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
         "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
-        "timings", "sweep", "sections", "checking_mutation"}
-    assert ctx["title"] == "crossval report: four-pendulum spherical robot"
+        "timings", "sweep", "sections", "checking_mutation", "quick", "verdict_text",
+        "agreement", "lift_off_table", "table1_counts"}
+    assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
+    assert ctx["quick"] is True
     assert ctx["ok"] is False
     assert ctx["summary_areas"] == [
-        {"area": "matrices", "passed": 2, "failed": 0, "near": 0},
-        {"area": "trajectory", "passed": 1, "failed": 0, "near": 1},
-        {"area": "energy", "passed": 0, "failed": 1, "near": 0},
-        {"area": "models", "passed": 1, "failed": 0, "near": 0},
-        {"area": "contact", "passed": 0, "failed": 1, "near": 0}]
+        {"area": "matrices", "passed": 2, "failed": 0, "near": 0, "meaning": ""},
+        {"area": "trajectory", "passed": 1, "failed": 0, "near": 1, "meaning": ""},
+        {"area": "energy", "passed": 0, "failed": 1, "near": 0, "meaning": ""},
+        {"area": "models", "passed": 1, "failed": 0, "near": 0, "meaning": ""},
+        {"area": "contact", "passed": 0, "failed": 1, "near": 0, "meaning": ""}]
+    assert ctx["verdict_text"] == (
+        "No: 2 of 6 checks fail, in energy_drift (lagrangian), lift_off_time (pinocchio), each "
+        "against the hand-derived Lagrangian within a bound that gives its reason (the table "
+        "below: the check nearest its bound per engine and quantity). Not run, and not counted "
+        "as passing: drake. The checks caught 1 of 2 planted physics bugs. 1 finding on the "
+        "paper, with its evidence, below. This is a quick run: shorter horizons and fewer "
+        "configurations.")
+    assert ctx["agreement"] == {"engines": ["lagrangian", "pinocchio"], "rows": [
+        {"quantity": "mass_matrix", "cells": [None, {
+            "value": "2.50e-15", "bound": "<= 1.00e-12", "ratio": "0.0025", "severity": "pass",
+            "where": "paper, 20 configurations"}]},
+        {"quantity": "contact_path", "cells": [None, {
+            "value": "7.00e-04", "bound": "<= 0.001", "ratio": "0.7", "severity": "near",
+            "where": "free_slow, 0-1 s"}]},
+        {"quantity": "energy_drift", "cells": [{
+            "value": "3.00e-06", "bound": "<= 1.00e-06", "ratio": "3", "severity": "fail",
+            "where": "double_half, 0-1 s (until lift-off)"}, None]},
+        {"quantity": "lift_off_time", "cells": [None, {
+            "value": "inf", "bound": "<= 0.01", "ratio": "inf", "severity": "fail",
+            "where": "free_slow"}]}]}
+    assert ctx["lift_off_table"] == {"engines": ["lagrangian", "pinocchio"], "rows": [
+        {"scenario": "free_slow", "t_end": "1", "times": ["0.5", "-"]},
+        {"scenario": "double_half", "t_end": "0.5", "times": ["-", "not run"]}]}
+    assert ctx["table1_counts"] is None
     assert ctx["summary_total"] == {"passed": 4, "failed": 2, "near": 1}
     assert ctx["engines"] == [
         {"name": "lagrangian", "kind": "reference", "ran": True, "reason": "",
@@ -375,7 +401,8 @@ def test_context_every_key(calls):
     assert ctx["literal"] == {"pinocchio": "25.0%", "mujoco": "12.3%"}
     assert ctx["table1_rows"] == [] and ctx["table1_text"] == ""
     assert ctx["findings"] == [{"title": "Energy <drift>", "verdict": "not reproduced",
-                                "evidence": "E - E0 = 3e-6 & more", "id": "energy_error"}]
+                                "evidence": "E - E0 = 3e-6 & more", "id": "energy_error",
+                                "links": []}]
     assert ctx["mutations"] == [
         {"name": "sign_of_gravity", "description": "g -> -g", "caught": "caught",
          "first": "energy_drift", "n_failing": 2, "checks_run": 12},
@@ -403,9 +430,14 @@ def test_context_scenarios_and_their_figures(calls):
         ["path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure"] * 2
         + ["heatmap_figure"])
     for k, name in enumerate(["free_slow", "double_half"]):
+        window = {"t_end": r["scenarios"][name]["t_end"],
+                  "horizon": {e: None for e in r["scenarios"][name]["series"]}}
         for name_fig, args in calls[k * n_fig:(k + 1) * n_fig]:
-            assert len(args) == 2, name_fig
+            assert len(args) == (4 if name_fig == "contact_figure" else 3), name_fig
             assert args[0] is r["scenarios"][name]["series"] and args[1] is r["engines"]
+            assert args[2] == window
+            if name_fig == "contact_figure":
+                assert args[3] is None  # no setup recorded: no weight line
     assert calls[-1] == ("heatmap_figure", (r["matrices"]["entrywise_max_abs"],))
     assert calls[-1][1][0] is r["matrices"]["entrywise_max_abs"]
     stub = '<svg class="stub" data-figure="{}" data-of="{}"></svg>'.format
@@ -418,7 +450,14 @@ def test_context_scenarios_and_their_figures(calls):
         "lift_off": {"lagrangian": "0.5", "pinocchio": "-"},
         "friction_ratio_max": "0.0456",
         "checks": [ROWS[1], ROWS[2]],  # "free_slow" and "free_slow, ...": failures first
+        "description": "", "paper_ref": "", "setup": "",
+        "window": "every model is compared over the whole horizon, 0-1 s",
+        "captions": s1["captions"],
     }
+    assert s1["captions"]["path"].startswith("Path of the contact point (lagrangian, pinocchio)")
+    assert all(s1["captions"][f].endswith("every model is compared over the whole horizon, "
+                                          "0-1 s.") for f in ("states", "energy", "error",
+                                                              "contact"))
     assert s2 == {
         "name": "double_half", "t_end": "0.5", "wall_time": "1.23e+04",
         "path_svg": stub("path_figure", one), "states_svg": stub("states_figure", one),
@@ -427,6 +466,9 @@ def test_context_scenarios_and_their_figures(calls):
         "lift_off": {"lagrangian": "-"},
         "friction_ratio_max": "-",  # no such key: "-"
         "checks": [ROWS[0]],
+        "description": "", "paper_ref": "", "setup": "",
+        "window": "every model is compared over the whole horizon, 0-0.5 s",
+        "captions": s2["captions"],
     }
     for s in (s1, s2):
         for key in ("path_svg", "states_svg", "energy_svg", "error_svg", "contact_svg"):
@@ -473,13 +515,19 @@ def test_context_animation_from_the_first_scenario_that_has_one():
 
 def test_context_table1(monkeypatch):
     seen = []
-    monkeypatch.setattr(builder, "table1_cells", lambda t: seen.append(("cells", t)) or [{"c": 1}])
+    rows = [{"c": 1, "verdict": "reproduced"}, {"c": 2, "verdict": "not reproduced"},
+            {"c": 3, "verdict": "reproduced"}]
+    monkeypatch.setattr(builder, "table1_cells", lambda t: seen.append(("cells", t)) or rows)
     monkeypatch.setattr(builder, "table1_format", lambda t: seen.append(("text", t)) or "TEXT")
     r = make_results()
-    assert builder.context(r)["table1_rows"] == [] and seen == []
+    ctx = builder.context(r)
+    assert ctx["table1_rows"] == [] and seen == [] and ctx["table1_counts"] is None
+    assert "Table 1" not in ctx["verdict_text"]
     r["table1"] = table = {"designs": {}}
     ctx = builder.context(r)
-    assert ctx["table1_rows"] == [{"c": 1}] and ctx["table1_text"] == "TEXT"
+    assert ctx["table1_rows"] == rows and ctx["table1_text"] == "TEXT"
+    assert ctx["table1_counts"] == {"reproduced": 2, "not_reproduced": 1, "total": 3}
+    assert "The paper's Table 1: 2 of 3 cells reproduced, 1 not." in ctx["verdict_text"]
     assert seen == [("cells", table), ("text", table)]
     assert seen[0][1] is table and seen[1][1] is table
 
@@ -550,7 +598,7 @@ class _Page(HTMLParser):
             self._row = []
         if tag in ("td", "th") and self._row is not None:
             self._cell = ""
-        if attrs.get("id") in ("verdict", "anim-data", "mutation-scores"):
+        if attrs.get("id") in ("verdict", "anim-data", "mutation-scores", "quick-note"):
             self._text = attrs["id"]
             self.texts[self._text] = ""
 
@@ -580,7 +628,8 @@ def test_env_is_strict_escaping_and_trims_blocks():
     assert env.from_string("<p>\n  {% if 1 %}\nyes\n  {% endif %}\n</p>").render() == "<p>\nyes\n</p>"
     assert {"report.html.j2", "sections/summary.html.j2", "report.js"} <= set(env.list_templates())
     assert env.get_template("sections/findings.html.j2").render(
-        findings=[{"id": "x", "title": "<b>", "verdict": "v", "evidence": "&"}]).count("&lt;b&gt;") == 1
+        findings=[{"id": "x", "title": "<b>", "verdict": "v", "evidence": "&", "links": []}]
+    ).count("&lt;b&gt;") == 1
 
 
 def test_build_html_every_section_and_the_verdict():
@@ -597,14 +646,121 @@ def test_build_html_every_section_and_the_verdict():
         "PASS: 4 passed, 2 failed (1 near their bound)")
 
 
+def test_a_quick_run_says_so_and_a_full_one_does_not():
+    r = make_results()
+    p = _Page(builder.build_html(r))
+    assert " ".join(p.texts["quick-note"].split()) == (
+        "Quick run (crossval run --quick): 1-s horizons, 20 configurations, no Table 1. "
+        "A smoke test, not the full validation.")
+    r["options"]["quick"] = False
+    html = builder.build_html(r)
+    assert "quick-note" not in _Page(html).texts and "(quick run)" not in html
+    ctx = builder.context(r)
+    assert ctx["quick"] is False and ctx["title"] == \
+        "crossval report: four-pendulum spherical robot"
+    del r["options"]["quick"]
+    assert builder.context(r)["quick"] is False
+
+
+def test_window_setup_and_links():
+    r = make_results()
+    r["checks"] = [
+        _check("trajectory", "contact_path", "pinocchio", "free_slow, 0-0.42 s", 1.0, 2.0, "",
+               details={"horizon": 0.42}),
+        _check("contact", "slip", "pinocchio", "free_slow, 0-0.4 s", 1.0, 2.0, "",
+               details={"horizon": 0.4}),
+        _check("contact", "slip", "lagrangian", "free_slowest, 0-0.1 s", 1.0, 2.0, "",
+               details={"horizon": 0.1}),
+        _check("contact", "slip", "mujoco", "free_slow, 0-0.2 s", 1.0, 2.0, "",
+               details={"horizon": 0.2}),
+    ]
+    series = r["scenarios"]["free_slow"]["series"]
+    w = builder._windows(r, "free_slow", series)
+    assert w == {"t_end": 1.0, "horizon": {"lagrangian": None, "pinocchio": 0.4}}
+    assert builder._window_text(w) == ("compared over 0-1 s except pinocchio to 0.4 s (after "
+                                       "lift-off or once the contact is unsafe; shaded)")
+    assert builder._window_text({"t_end": 1.0, "horizon": {"a": 1.0, "b": None}}) == (
+        "every model is compared over the whole horizon, 0-1 s")
+    setup = {"q0": [0.0, 1.5, 0.25, 0, 0, 0, 0, 0, 1.0], "qd0": [0, 0, 0, 0.5, 0, 0, 0, 0, 0],
+             "tau": [0.0, -0.5, 0.0, 0.0], "b_motor": 0.0, "b_roll": 0.0}
+    assert builder._setup_text(setup) == (
+        "Start: phi = 0, theta = 1.5, psi = 0.25, x = 0, y = 0, a1 = 0, a2 = 0, a3 = 0, a4 = 1 "
+        "(rad, m); initial rates: dx/dt = 0.5 (rad/s, m/s); constant torques tau2 = -0.5 N m; "
+        "no damping.")
+    still = {**setup, "qd0": [0] * 9, "tau": [0] * 4, "b_roll": 0.01}
+    assert builder._setup_text(still).endswith(
+        "initial rates: at rest (rad/s, m/s); no motor torque; damping b_motor = 0, "
+        "b_roll = 0.01.")
+    assert builder._setup_text(None) == ""
+    f = {"id": "contact_loss", "title": "Lift-off", "evidence": "at paper_free: t = 0.44 s",
+         "figures": {"double_half": {"x": 1}}}
+    assert builder.evidence_links(f, ["paper_free", "double_half", "free_slow"]) == [
+        ("scenario paper_free", "#scenario-paper_free"),
+        ("scenario double_half", "#scenario-double_half")]
+    f = {"id": "eq22", "title": "Eq. 22", "evidence": "the mass matrix", "figures": {}}
+    assert builder.evidence_links(f, ["a"]) == [("mass matrices", "#matrices")]
+    f = {"id": "table1_cells", "title": "x", "evidence": "", "figures": {"paper_literal": 1}}
+    assert builder.evidence_links(f, []) == [("mass matrices", "#matrices"),
+                                             ("Table 1", "#table1")]
+    assert builder.evidence_links({"id": "y", "title": "Table 1 cells"}, []) == [
+        ("Table 1", "#table1")]
+
+
+@pytest.mark.parametrize("check, ratio", [
+    ({"value": 1.0, "bound": 4.0, "expect_above": False}, 0.25),
+    ({"value": 4.0, "bound": 1.0, "expect_above": True}, 0.25),
+    ({"value": 0.0, "bound": 1.0, "expect_above": True}, math.inf),
+    ({"value": 0.0, "bound": 0.0, "expect_above": False}, 0.0),
+    ({"value": 1.0, "bound": 0.0, "expect_above": False}, math.inf),
+    ({"value": math.nan, "bound": 1.0, "expect_above": False}, math.inf),
+    ({"value": None, "bound": 1.0, "expect_above": False}, math.inf),
+    ({"value": "inf", "bound": 1.0, "expect_above": False}, math.inf),
+])
+def test_ratio(check, ratio):
+    assert builder._ratio(check) == ratio
+
+
+def test_agreement_keeps_the_check_nearest_its_bound():
+    r = make_results()
+    r["checks"] = [
+        _check("trajectory", "contact_path", "pinocchio", "a, 0-1 s", 1.0, 4.0, ""),
+        _check("trajectory", "contact_path", "pinocchio", "b, 0-1 s", 3.0, 4.0, ""),
+        _check("trajectory", "contact_path", "pinocchio", "c, 0-1 s", 2.0, 4.0, ""),
+        _check("trajectory", "not_in_the_table", "pinocchio", "c", 9.0, 1.0, ""),
+        _check("models", "mass_matrix", "*", "all", 9.0, 1.0, ""),
+    ]
+    a = builder.agreement(r)
+    assert a == {"engines": ["pinocchio"], "rows": [{"quantity": "contact_path", "cells": [{
+        "value": "3", "bound": "<= 4", "ratio": "0.75", "severity": "near",
+        "where": "b, 0-1 s"}]}]}
+
+
+def test_area_rows_say_what_mutations_count():
+    r = make_results()
+    r["summary"]["areas"]["mutations"] = {"passed": 0, "failed": 1, "near": 0}
+    rows = {a["area"]: a["meaning"] for a in builder.area_rows(r)}
+    assert rows["mutations"] == "1/2 planted physics bugs caught (1 not run: engine missing)"
+    r["mutations"] = [m for m in r["mutations"] if not m.get("skipped")]
+    assert builder.area_rows(r)[-1]["meaning"] == "1/2 planted physics bugs caught"
+
+
 def test_build_html_tables_show_each_check():
     html = builder.build_html(make_results())
     p = _Page(html)
     keys = ("severity", "area", "quantity", "engine", "where", "value", "bound", "margin", "reason")
     assert p.tables["checks"][1:] == [[row[k] for k in keys] for row in ROWS]
-    assert p.tables["summary-areas"][1:] == [["matrices", "2", "0", "0"], ["trajectory", "1", "0", "1"],
-                                             ["energy", "0", "1", "0"], ["models", "1", "0", "0"],
-                                             ["contact", "0", "1", "0"]]
+    assert p.tables["summary-areas"][1:] == [
+        ["matrices", "2", "0", "0", ""], ["trajectory", "1", "0", "1", ""],
+        ["energy", "0", "1", "0", ""], ["models", "1", "0", "0", ""], ["contact", "0", "1", "0", ""]]
+    assert p.tables["agreement"] == [
+        ["quantity", "lagrangian", "pinocchio"],
+        ["mass_matrix", "-", "2.50e-15 <= 1.00e-12"],
+        ["contact_path", "-", "7.00e-04 <= 0.001"],
+        ["energy_drift", "3.00e-06 <= 1.00e-06", "-"],
+        ["lift_off_time", "-", "inf <= 0.01"]]
+    assert p.tables["lift-off"] == [["lift-off time (s)", "lagrangian", "pinocchio"],
+                                    ["free_slow (0-1 s)", "0.5", "-"],
+                                    ["double_half (0-0.5 s)", "-", "not run"]]
     assert p.tables["engines"][1:] == [
         ["lagrangian", "reference", "yes", "the exact reference"],
         ["pinocchio", "exact", "yes", "rolling as a constraint; no friction"],

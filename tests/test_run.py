@@ -148,8 +148,7 @@ def test_interrupted_run_keeps_the_previous_report(quick_report, tmp_path, monke
         raise KeyboardInterrupt
 
     monkeypatch.setattr(run_module, "run_scenario", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        _cli_run(tmp_path)
+    assert _cli_run(tmp_path) == 130  # one line, no traceback (tests/test_cli.py: a real Ctrl-C)
     assert _snapshot(tmp_path) == before
 
 

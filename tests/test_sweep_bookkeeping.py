@@ -215,6 +215,7 @@ def test_raising_and_hanging_cases_are_rows_with_their_seed(monkeypatch):
     assert not summary["ok"] and [r["status"] for r in rows[:3]] == ["error"] * 3
 
 
+@pytest.mark.dask_cluster
 def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch):
     """On a LocalCluster: a case whose process is SIGKILLed, a case stuck in a C call (which the
     in-task deadline cannot interrupt), and a task that raises each leave rows with their seed,

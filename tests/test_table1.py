@@ -350,8 +350,9 @@ def test_cli_handler(table, monkeypatch, capsys):
     table1.add_cli(parser.add_subparsers(dest="command"))
     seen = {}
 
-    def fake(seed, n_samples):
+    def fake(seed, n_samples, progress):
         seen.update(seed=seed, n_samples=n_samples)
+        progress("Table 1: a step", 0, 1)
         return table
 
     monkeypatch.setattr(table1, "compute_table", fake)
@@ -359,9 +360,22 @@ def test_cli_handler(table, monkeypatch, capsys):
     assert args.func(args) == 0
     assert json.loads(capsys.readouterr().out)["meta"]["seed"] == SEED
     assert seen["seed"] == 7
+    assert capsys.readouterr().err.splitlines() == [
+        "[............................] 0/1 Table 1: a step"]  # progress on stderr, not in the JSON
     args = parser.parse_args(["table"])
     assert args.func(args) == 0
     assert "four_pendulums" in capsys.readouterr().out
+
+
+def test_progress_reports_every_step_in_order(table):
+    from tests.conftest import TABLE1_PROGRESS
+
+    designs = list(table["designs"])
+    n = len(designs) + 2
+    assert TABLE1_PROGRESS == (
+        [(f"Table 1: {d.replace('_', ' ')}", k, n) for k, d in enumerate(designs)]
+        + [("Table 1: engine cross-check", n - 2, n), ("Table 1: prototype", n - 1, n),
+           ("Table 1: done", n, n)])
 
 
 @pytest.mark.parametrize("kwargs", [dict(n_samples=0), dict(n_samples=-5), dict(n_samples=True),

@@ -9,11 +9,18 @@ import argparse
 
 
 def _export(args: argparse.Namespace) -> int:
+    import sys
+
+    from crossval.foundations.progress import ProgressBar
     from crossval.oracle.export import export
 
-    files = export(args.directory, quick=args.quick, table1=False if args.no_table1 else None)
+    bar = ProgressBar(sys.stderr)
+    files = export(args.directory, quick=args.quick, table1=False if args.no_table1 else None,
+                   progress=bar)
+    bar.close()
     total = sum(p.stat().st_size for p in files)
-    print(f"wrote {len(files)} files ({total / 1e6:.2f} MB) to {args.directory}")
+    print(f"wrote {len(files)} files ({total / 1e6:.2f} MB) to {args.directory}: oracle.json, "
+          "oracle.schema.json and trajectories/<scenario>.csv")
     return 0
 
 

@@ -146,11 +146,20 @@ def reference_rows(traj, n: int) -> np.ndarray:
                             traj.normal_force])[:n]
 
 
+def _no_progress(label: str, done: int, total: int) -> None:
+    pass
+
+
 def build(*, quick: bool = False, table1: bool | None = None, verify: bool = True,
-          table1_samples: int = TABLE1_SAMPLES, scenarios=None) -> tuple[dict, dict[str, str]]:
+          table1_samples: int = TABLE1_SAMPLES, scenarios=None,
+          progress=_no_progress) -> tuple[dict, dict[str, str]]:
     """(oracle.json document, {csv name: text}). ``quick``: 10 configurations, horizons capped
-    at 0.5 s, no Table 1 (unless table1=True)."""
+    at 0.5 s, no Table 1 (unless table1=True). ``progress(label, done, total)`` is called
+    before and after each step (the matrices, each scenario, Table 1)."""
     table1 = (not quick) if table1 is None else table1
+    names = [n for n in SCENARIOS if scenarios is None or n in scenarios]
+    total, done = 1 + len(names) + int(table1), 0
+    progress("matrices at the configurations", done, total)
     pin = verifier_engine() if verify else None
     if verify and pin is None:
         raise CrossvalError("oracle export: no engine loads to verify the data "
@@ -192,10 +201,11 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
             "M": lagrangian.mass_matrix(c.q).tolist(), "V": V.tolist(), "gravity": G.tolist(),
             "bias": (V + G).tolist(), "energy": lagrangian.energy(c.q, c.qd),
             "constraint_matrix": lagrangian.constraint_matrix(c.q).tolist()})
+    done += 1
     csvs = {}
-    for name, sc in SCENARIOS.items():
-        if scenarios is not None and name not in scenarios:
-            continue
+    for name in names:
+        sc = SCENARIOS[name]
+        progress(f"scenario {name}", done, total)
         t_end = min(sc.t_end, ref.QUICK_HORIZON) if quick else sc.t_end
         tr, n, n_check, rows, state_err = _scenario_data(name, t_end, pin)
         fname = f"trajectories/{name}.csv"
@@ -207,18 +217,26 @@ def build(*, quick: bool = False, table1: bool | None = None, verify: bool = Tru
             "lift_off_time": tr.lift_off_time, "csv": fname, "columns": COLUMNS,
             "tolerance": "oracle_trajectory", "pinocchio_max_state_error": state_err,
             "rows": rows.tolist()}
+        done += 1
     if table1:
+        progress("Table 1", done, total)
         doc["table1"] = _table1(table1_samples)
+        done += 1
+    progress("done", done, total)
     return doc, csvs
 
 
 def export(directory, *, quick: bool = False, table1: bool | None = None,
-           verify: bool = True, scenarios=None) -> list[Path]:
-    """Write the reference data into ``directory`` (created); returns the files written.
-    ``scenarios``: a subset of the named scenarios (default all)."""
-    doc, csvs = build(quick=quick, table1=table1, verify=verify, scenarios=scenarios)
-    out = Path(directory)
-    (out / "trajectories").mkdir(parents=True, exist_ok=True)
+           verify: bool = True, scenarios=None, progress=_no_progress) -> list[Path]:
+    """Write the reference data into ``directory`` (created, and checked writable before any
+    work: ParameterError naming it); returns the files written. ``scenarios``: a subset of the
+    named scenarios (default all)."""
+    from crossval.foundations.outputs import writable_folder
+
+    out = writable_folder(directory, "oracle export DIRECTORY")
+    writable_folder(out / "trajectories", "oracle export DIRECTORY")
+    doc, csvs = build(quick=quick, table1=table1, verify=verify, scenarios=scenarios,
+                      progress=progress)
     written = []
     files = {"oracle.json": json.dumps(doc, indent=1) + "\n",
              "oracle.schema.json": json.dumps(SCHEMA, indent=1) + "\n", **csvs}

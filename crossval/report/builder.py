@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -54,34 +55,247 @@ def _check_rows(results: dict) -> list[dict]:
     return sorted(rows, key=lambda r: order[r["severity"]])
 
 
+#: The agreement table's columns, in order (those no check measured are left out).
+AGREEMENT_QUANTITIES = ("mass_matrix", "bias", "gravity", "trajectory_state", "contact_path",
+                        "orientation", "slip", "penetration", "energy_drift",
+                        "constraint_residual", "lift_off_time")
+COORDS = ("phi", "theta", "psi", "x", "y", "a1", "a2", "a3", "a4")
+
+
+def _ratio(c: dict) -> float:
+    """How close a check came to its bound: value / bound (bound / value for a check that must
+    stay above it); inf for a non-finite value or a zero bound with a non-zero value."""
+    import math
+
+    v, b = c["value"], c["bound"]
+    if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return math.inf
+    if c["expect_above"]:
+        return math.inf if v <= 0 else b / v
+    if b:
+        return v / b
+    return 0.0 if v == 0 else math.inf
+
+
+def _scenario_of(where: str, names) -> str | None:
+    head = where.split(",", 1)[0]
+    return head if head in names else None
+
+
+def agreement(results: dict) -> dict:
+    """The first screen's table: per quantity (rows) and engine (columns) the check nearest its
+    bound (value, bound, value/bound, severity, where), over every scenario and
+    configuration."""
+    worst: dict[tuple[str, str], dict] = {}
+    for c in results["checks"]:
+        if c["quantity"] not in AGREEMENT_QUANTITIES or c["engine"] == "*":
+            continue
+        key = (c["engine"], c["quantity"])
+        if key not in worst or _ratio(c) > _ratio(worst[key]):
+            worst[key] = c
+    quantities = [q for q in AGREEMENT_QUANTITIES if any(k[1] == q for k in worst)]
+    engines = [e for e in results["engines"] if any(k[0] == e for k in worst)]
+    rows = []
+    for q in quantities:
+        cells = []
+        for e in engines:
+            c = worst.get((e, q))
+            cells.append(None if c is None else {
+                "value": _fmt(c["value"]), "bound": ("> " if c["expect_above"] else "<= ")
+                + _fmt(c["bound"]), "ratio": f"{_ratio(c):.2g}", "severity": c["severity"],
+                "where": c["where"]})
+        rows.append({"quantity": q, "cells": cells})
+    return {"engines": engines, "rows": rows}
+
+
+def lift_off_rows(results: dict) -> dict:
+    """Lift-off time of every model in every scenario ("-": none within the horizon)."""
+    engines = [e for e in results["engines"]
+               if any(e in out["series"] for out in results["scenarios"].values())]
+    rows = [{"scenario": name, "t_end": _fmt(out["t_end"]),
+             "times": [_fmt(out["series"][e].get("lift_off_time")) if e in out["series"]
+                       else "not run" for e in engines]}
+            for name, out in results["scenarios"].items()]
+    return {"engines": engines, "rows": rows}
+
+
+def _table1_counts(rows: list[dict]) -> dict | None:
+    """Reproduced and not-reproduced cells of Table 1's rows (None without a table)."""
+    if not rows:
+        return None
+    verdicts = [c["verdict"] for c in rows]
+    n_ok = sum(v == "reproduced" for v in verdicts)
+    return {"reproduced": n_ok, "not_reproduced": len(verdicts) - n_ok, "total": len(verdicts)}
+
+
+def _mutation_counts(results: dict) -> dict:
+    ran = [m for m in results["mutations"] if not m.get("skipped")]
+    return {"caught": sum(bool(m["caught"]) for m in ran), "planted": len(ran),
+            "not_run": len(results["mutations"]) - len(ran)}
+
+
+def area_rows(results: dict) -> list[dict]:
+    """The per-area counts, each with what it means in words (the mutations area holds one
+    check that counts the missed mutants; Table 1's cells are findings, not checks)."""
+    rows = []
+    mut = _mutation_counts(results)
+    for a, v in results["summary"]["areas"].items():
+        meaning = ""
+        if a == "mutations":
+            meaning = f"{mut['caught']}/{mut['planted']} planted physics bugs caught"
+            if mut["not_run"]:
+                meaning += f" ({mut['not_run']} not run: engine missing)"
+        elif a == "table1":
+            meaning = "the engines' cross-check of the Table 1 geometry"
+        rows.append({"area": a, **v, "meaning": meaning})
+    return rows
+
+
+def verdict_paragraph(results: dict, table1_counts: dict | None = None) -> str:
+    """A plain-language answer to "do the engines agree?", from the results alone
+    (``table1_counts``: :func:`_table1_counts` of the results' Table 1, if it has one)."""
+    summary, total = results["summary"], results["summary"]["total"]
+    n = total["passed"] + total["failed"]
+    ran = [e for e in summary.get("engines_run", [])]
+    parts = []
+    if total["failed"] == 0:
+        parts.append(f"Yes: all {n} checks pass for {', '.join(ran) or 'no engine'}")
+    else:
+        failing = sorted({f"{c['quantity']} ({c['engine']})" for c in results["checks"]
+                          if c["severity"] == "fail"})
+        parts.append(f"No: {total['failed']} of {n} checks fail, in "
+                     + ", ".join(failing[:6]) + (", ..." if len(failing) > 6 else ""))
+    parts[-1] += (", each against the hand-derived Lagrangian within a bound that gives its "
+                  "reason (the table below: the check nearest its bound per engine and "
+                  "quantity).")
+    missing = summary.get("engines_missing", {})
+    if missing:
+        parts.append("Not run, and not counted as passing: " + ", ".join(missing) + ".")
+    mut = _mutation_counts(results)
+    if mut["planted"]:
+        parts.append(f"The checks caught {mut['caught']} of {mut['planted']} planted physics "
+                     "bugs.")
+    t1 = table1_counts
+    if t1:
+        parts.append(f"The paper's Table 1: {t1['reproduced']} of {t1['total']} cells "
+                     f"reproduced, {t1['not_reproduced']} not.")
+    if results["findings"]:
+        n_f = len(results["findings"])
+        parts.append(f"{n_f} finding{'s' if n_f != 1 else ''} on the paper, with "
+                     f"{'their' if n_f != 1 else 'its'} evidence, below.")
+    if results["options"].get("quick"):
+        parts.append("This is a quick run: shorter horizons and fewer configurations.")
+    return " ".join(parts)
+
+
+def evidence_links(finding: dict, scenarios) -> list[tuple[str, str]]:
+    """(label, #anchor) of the report's parts a finding's evidence comes from: the scenarios it
+    names, the matrices for the mass-matrix findings, Table 1 for its own."""
+    text = json.dumps(finding.get("figures", {})) + " " + finding.get("evidence", "")
+    links = [(f"scenario {s}", f"#scenario-{s}") for s in scenarios
+             if re.search(rf"(?<![A-Za-z0-9_]){re.escape(s)}(?![A-Za-z0-9_])", text)]
+    if "paper_literal" in text or "mass matrix" in text.lower():
+        links.insert(0, ("mass matrices", "#matrices"))
+    if "table1" in finding.get("id", "") or "Table 1" in finding.get("title", ""):
+        links.append(("Table 1", "#table1"))
+    return links
+
+
+def _windows(results: dict, name: str, series: dict) -> dict:
+    """The compared window of each model in a scenario: the end of its checks' horizon."""
+    horizon: dict[str, float | None] = {e: None for e in series}
+    for c in results["checks"]:
+        h = c.get("details", {}).get("horizon")
+        if h is None or _scenario_of(c["where"], [name]) is None or c["engine"] not in horizon:
+            continue
+        horizon[c["engine"]] = h if horizon[c["engine"]] is None else min(h, horizon[c["engine"]])
+    return {"t_end": results["scenarios"][name]["t_end"], "horizon": horizon}
+
+
+def _window_text(window: dict) -> str:
+    cut = {e: h for e, h in window["horizon"].items() if h is not None and h < window["t_end"]}
+    whole = f"0-{_fmt(window['t_end'])} s"
+    if not cut:
+        return f"every model is compared over the whole horizon, {whole}"
+    ends = ", ".join(f"{e} to {_fmt(h)} s" for e, h in cut.items())
+    return (f"compared over {whole} except {ends} (after lift-off or once the contact is "
+            "unsafe; shaded)")
+
+
+def _setup_text(setup: dict | None) -> str:
+    if not setup:
+        return ""
+    q0 = ", ".join(f"{c} = {_fmt(float(v))}" for c, v in zip(COORDS, setup["q0"]))
+    nz = [(c, v) for c, v in zip(COORDS, setup["qd0"]) if v]
+    qd0 = ", ".join(f"d{c}/dt = {_fmt(float(v))}" for c, v in nz) or "at rest"
+    tau = setup["tau"]
+    torques = ("no motor torque" if not any(tau) else
+               "constant torques " + ", ".join(f"tau{i + 1} = {_fmt(float(v))} N m"
+                                              for i, v in enumerate(tau) if v))
+    damping = ("no damping" if not (setup["b_motor"] or setup["b_roll"]) else
+               f"damping b_motor = {_fmt(setup['b_motor'])}, b_roll = {_fmt(setup['b_roll'])}")
+    return f"Start: {q0} (rad, m); initial rates: {qd0} (rad/s, m/s); {torques}; {damping}."
+
+
+def _scenario(results: dict, name: str, out: dict, engines: dict) -> dict:
+    series = out["series"]
+    window = _windows(results, name, series)
+    setup = out.get("setup")
+    weight = setup["weight"] if setup else None
+    checks = [r for r in _check_rows(results)
+              if r["where"].startswith(name + ",") or r["where"] == name]
+    models = ", ".join(series)
+    w = _window_text(window)
+    return {
+        "name": name, "t_end": _fmt(out["t_end"]), "wall_time": _fmt(out["wall_time_s"]),
+        "description": setup["description"] if setup else "",
+        "paper_ref": setup["paper_ref"] if setup else "",
+        "setup": _setup_text(setup), "window": w,
+        "path_svg": Markup(figures.path_figure(series, engines, window)),
+        "states_svg": Markup(figures.states_figure(series, engines, window)),
+        "energy_svg": Markup(figures.energy_figure(series, engines, window)),
+        "error_svg": Markup(figures.error_figure(series, engines, window)),
+        "contact_svg": Markup(figures.contact_figure(series, engines, window, weight)),
+        "captions": {
+            "path": f"Path of the contact point ({models}); each engine's against the "
+                    "Lagrangian's, the whole horizon drawn.",
+            "states": f"The nine coordinates against time, every model overlaid; {w}.",
+            "energy": "Energy change E - E0 and the motors' work W; below, the balance error "
+                      f"|E - E0 - W| that the energy_drift check bounds; {w}.",
+            "error": "Distance of each engine's contact point from the Lagrangian's (the "
+                     f"contact_path check); {w}.",
+            "contact": "Ground normal force, on the Lagrangian's scale (a contact engine's bounce "
+                       "after lift-off can leave it; the reference lifts off where it reaches 0) "
+                       f"and the contact engines' slip speed (the slip check); {w}.",
+        },
+        "lift_off": {k: _fmt(v.get("lift_off_time")) for k, v in series.items()},
+        "friction_ratio_max": _fmt(out.get("friction_ratio_max")),
+        "checks": checks,
+    }
+
+
 def context(results: dict) -> dict:
     """Everything the templates show, computed from the results."""
     engines = results["engines"]
-    scen = []
-    for name, out in results["scenarios"].items():
-        series = out["series"]
-        checks = [r for r in _check_rows(results) if r["where"].startswith(name + ",") or r["where"] == name]
-        scen.append({
-            "name": name, "t_end": _fmt(out["t_end"]), "wall_time": _fmt(out["wall_time_s"]),
-            "path_svg": Markup(figures.path_figure(series, engines)),
-            "states_svg": Markup(figures.states_figure(series, engines)),
-            "energy_svg": Markup(figures.energy_figure(series, engines)),
-            "error_svg": Markup(figures.error_figure(series, engines)),
-            "contact_svg": Markup(figures.contact_figure(series, engines)),
-            "lift_off": {k: _fmt(v.get("lift_off_time")) for k, v in series.items()},
-            "friction_ratio_max": _fmt(out.get("friction_ratio_max")),
-            "checks": checks,
-        })
+    scen = [_scenario(results, name, out, engines) for name, out in results["scenarios"].items()]
     mat = results["matrices"]
     mat_rows = [{"engine": c["engine"], "quantity": c["quantity"], "value": _fmt(c["value"]),
                  "bound": _fmt(c["bound"]), "severity": c["severity"], "where": c["where"]}
                 for c in results["checks"] if c["area"] == "matrices"]
     summary = results["summary"]
     table = results.get("table1")
+    t1_rows = table1_cells(table) if table else []
+    t1_counts = _table1_counts(t1_rows)
     return {
-        "title": "crossval report: four-pendulum spherical robot",
+        "title": "crossval report: four-pendulum spherical robot"
+                 + (" (quick run)" if results["options"].get("quick") else ""),
+        "quick": bool(results["options"].get("quick")),
         "ok": summary["ok"],
-        "summary_areas": [{"area": a, **v} for a, v in summary["areas"].items()],
+        "summary_areas": area_rows(results),
+        "verdict_text": verdict_paragraph(results, t1_counts),
+        "agreement": agreement(results),
+        "lift_off_table": lift_off_rows(results),
+        "table1_counts": t1_counts,
         "summary_total": summary["total"],
         "engines": [{"name": k, "kind": v.get("kind", "-"), "ran": v["ran"], "reason": v["reason"],
                      "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
@@ -101,9 +315,10 @@ def context(results: dict) -> dict:
         "heatmap_svg": Markup(figures.heatmap_figure(mat["entrywise_max_abs"])) if mat["entrywise_max_abs"] else "",
         "literal": {k: f"{v:.1%}" for k, v in mat["paper_literal_min_rel"].items()},
         "scenarios": scen,
-        "table1_rows": table1_cells(table) if table else [],
+        "table1_rows": t1_rows,
         "table1_text": table1_format(table) if table else "",
-        "findings": [{"title": f["title"], "verdict": f["verdict"], "evidence": f["evidence"], "id": f["id"]}
+        "findings": [{"title": f["title"], "verdict": f["verdict"], "evidence": f["evidence"],
+                      "id": f["id"], "links": evidence_links(f, list(results["scenarios"]))}
                      for f in results["findings"]],
         "mutations": [{"name": m["name"], "description": m["description"],
                        "caught": "caught" if m["caught"] else ("NOT RUN: " + m["skipped"]

@@ -1,7 +1,21 @@
-"""Figures as inline SVG strings (matplotlib, Agg backend). Pure functions of the results dict."""
+"""Figures as inline SVG strings (matplotlib, Agg backend). Pure functions of the results dict.
+
+In the style of a paper's figures: SI units on every axis (the parameters are SI: the paper's
+preset has R = 1 m, M = 1 kg); every line named in a legend placed beside the axes, never over
+the data; the part of the horizon that is not compared shaded and each lift-off marked, both
+named in the legend; text kept as text (``svg.fonttype: none``: searchable, selectable) and an
+``aria-label`` with the figure's alt text on the root ``<svg>``.
+
+Each axes background carries the SVG id ``cv-axes-<k>`` and each legend ``cv-legend-<k>``, so
+that the browser test can measure that no legend overlaps an axes area.
+
+``window``: ``{"t_end": s, "horizon": {engine: s or None}}``, the compared window of each engine
+(None: the whole horizon); figures without it shade nothing.
+"""
 
 from __future__ import annotations
 
+import html
 import io
 import re
 
@@ -9,6 +23,14 @@ import numpy as np
 
 #: Colour and line style of an engine the results do not describe.
 DEFAULT_STYLE = ("#7f7f7f", "-")
+#: Line styles of the engines in the states figure, where colour names the coordinate.
+ENGINE_DASHES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
+#: Colours of the coordinates in the states figure (colour-blind-safe, Okabe-Ito).
+COORD_COLOURS = ("#0072b2", "#d55e00", "#009e73", "#cc79a7")
+SHADE = "#000000"
+SHADE_ALPHA = 0.07
+LIFT_OFF_DASH = (0, (2, 2))
+WIDTH = 5.6  # inches: every time-series figure has the same width, so their time axes align
 
 
 def _style(engines: dict, name: str) -> tuple[str, str]:
@@ -29,115 +51,218 @@ def _plt():
     import matplotlib.pyplot as plt
 
     plt.rcParams.update({"svg.hashsalt": "crossval", "font.size": 8, "axes.grid": True,
-                         "grid.alpha": 0.3, "svg.fonttype": "path"})
+                         "grid.alpha": 0.3, "svg.fonttype": "none", "legend.fontsize": 7,
+                         "legend.frameon": False, "axes.titlesize": 8,
+                         "font.family": "DejaVu Sans"})
     return plt
 
 
-def _svg(fig) -> str:
+def _svg(fig, alt: str) -> str:
+    """The figure as an SVG string: no comments, no date, ``role="img"`` and the alt text as
+    ``aria-label`` and ``<title>`` (what a screen reader and a search see)."""
+    for k, ax in enumerate(fig.axes):
+        ax.patch.set_gid(f"cv-axes-{k}")
+        leg = ax.get_legend()
+        if leg is not None:
+            leg.set_gid(f"cv-legend-{k}")
     buf = io.StringIO()
     fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
     _plt().close(fig)
     text = buf.getvalue()
-    text = text[text.index("<svg"):]
-    return re.sub(r"<!--.*?-->", "", text, flags=re.S)
+    text = re.sub(r"<!--.*?-->", "", text[text.index("<svg"):], flags=re.S)
+    alt = html.escape(alt, quote=True)
+    return re.sub(r"<svg\b", f'<svg role="img" aria-label="{alt}"', text, count=1).replace(
+        ">", f"><title>{alt}</title>", 1)
 
 
-def _lines(ax, series: dict, engines: dict, key, ylabel, transform=lambda a: a, log=False,
-           label=True):
+def _legend(ax, handles=None, **kw):
+    """A legend beside the axes (right of them), so that it never covers data."""
+    if handles is None:
+        handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  borderaxespad=0.0, handlelength=2.6, **kw)
+
+
+def _array(values) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _window(ax, window: dict | None, series: dict, engines: dict, label: bool) -> None:
+    """Shade what is not compared (after the earliest end of a compared window) and mark each
+    model's lift-off (a dotted line in its colour); both named in the legend when ``label``."""
+    if window:
+        ends = [h for h in window.get("horizon", {}).values() if h is not None]
+        t_end = window["t_end"]
+        if ends and min(ends) < t_end:
+            ax.axvspan(min(ends), t_end, color=SHADE, alpha=SHADE_ALPHA, lw=0,
+                       label="not compared" if label else None)
+    marked = False
     for name, s in series.items():
-        y = np.array([np.nan if v is None else v for v in s[key]], dtype=float) if not callable(key) else key(s)
+        t = s.get("lift_off_time")
+        if t is not None:
+            color, _ = _style(engines, name)
+            ax.axvline(t, color=color, lw=0.9, ls=LIFT_OFF_DASH)
+            marked = True
+    if marked and label:
+        ax.plot([], [], color="k", lw=0.9, ls=LIFT_OFF_DASH, label="lift-off (model's colour)")
+
+
+def _lines(ax, series: dict, engines: dict, key, transform=lambda a: a, log=False, label=True):
+    for name, s in series.items():
+        y = key(s) if callable(key) else _array(s[key])
         y = transform(y)
         if log:
             y = np.where(y > 0, y, np.nan)
         color, ls = _style(engines, name)
-        ax.plot(s["t"], y, ls, color=color, lw=1.2, label=name if label else None)
-    ax.set_ylabel(ylabel)
+        ax.plot(s["t"], y, ls=ls, color=color, lw=1.2, label=name if label else None)
     if log:
         ax.set_yscale("log")
 
 
-def path_figure(series: dict, engines: dict) -> str:
-    """Path of the contact point in the plane (as the paper's Fig. 4a-6a)."""
+def path_figure(series: dict, engines: dict, window: dict | None = None) -> str:
+    """Path of the contact point in the plane (as the paper's Fig. 4a-6a), equal scales, the
+    figure sized to the path; start and lift-off marked."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(3.6, 3.2))
+    xy = np.concatenate([np.array(s["q"], dtype=float)[:, 3:5] for s in series.values()])
+    span = np.ptp(xy, axis=0) if xy.size else np.ones(2)
+    span = np.maximum(span, 0.05 * max(span.max(), 1e-9))
+    aspect = float(np.clip(span[1] / span[0], 0.35, 1.3))
+    fig, ax = plt.subplots(figsize=(3.4, 0.6 + 3.0 * aspect))
     for name, s in series.items():
-        q = np.array(s["q"])
+        q = np.array(s["q"], dtype=float)
         color, ls = _style(engines, name)
-        ax.plot(q[:, 3], q[:, 4], ls, color=color, lw=1.2, label=name)
-    ax.set_xlabel("x (R)")
-    ax.set_ylabel("y (R)")
+        ax.plot(q[:, 3], q[:, 4], ls=ls, color=color, lw=1.2, label=name)
+        t = s.get("lift_off_time")
+        if t is not None:
+            k = int(np.searchsorted(np.asarray(s["t"]), t))
+            if k < len(q):
+                ax.plot(q[k, 3], q[k, 4], "x", color=color, ms=6, mew=1.4)
+    first = next(iter(series.values()), None)
+    handles = ax.get_legend_handles_labels()[0]
+    if first is not None:
+        q0 = np.array(first["q"], dtype=float)[0]
+        handles.append(ax.plot(q0[3], q0[4], "o", color="k", ms=4, ls="none", label="start")[0])
+    if any(s.get("lift_off_time") is not None for s in series.values()):
+        handles.append(ax.plot([], [], "x", color="k", ms=6, ls="none", label="lift-off")[0])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=7)
-    ax.set_title("path in the plane")
-    return _svg(fig)
+    _legend(ax, handles)
+    return _svg(fig, "Path of the contact point in the plane, x against y in metres, one line "
+                     "per model; start and lift-off marked.")
 
 
-def states_figure(series: dict, engines: dict) -> str:
-    """States vs time (as Fig. 4b-6b): position, Euler angles and pendulum angles."""
+def states_figure(series: dict, engines: dict, window: dict | None = None) -> str:
+    """States against time (as Fig. 4b-6b): position, Euler angles and pendulum angles. Colour
+    names the coordinate, line style the model."""
+    from matplotlib.lines import Line2D
+
     plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(5.2, 5.0), sharex=True)
-    names = [("x, y (R)", (3, 4)), ("phi, theta, psi (rad)", (0, 1, 2)), ("a1..a4 (rad)", (5, 6, 7, 8))]
-    for ax, (label, idx) in zip(axes, names):
+    fig, axes = plt.subplots(3, 1, figsize=(WIDTH, 5.0), sharex=True)
+    groups = [("position (m)", (3, 4), ("x", "y")),
+              ("Euler angles (rad)", (0, 1, 2), ("phi", "theta", "psi")),
+              ("pendulum angles (rad)", (5, 6, 7, 8), ("a1", "a2", "a3", "a4"))]
+    names = list(series)
+    dashes = {n: ENGINE_DASHES[k % len(ENGINE_DASHES)] for k, n in enumerate(names)}
+    for ax, (ylabel, idx, coords) in zip(axes, groups):
+        _window(ax, window, series, engines, label=False)
         for name, s in series.items():
-            q = np.array(s["q"])
+            q = np.array(s["q"], dtype=float)
             for k, i in enumerate(idx):
-                color, ls = _style(engines, name)
-                ax.plot(s["t"], q[:, i], ls, color=color, lw=1.0, label=name if k == 0 else None)
-        ax.set_ylabel(label)
-    axes[0].legend(fontsize=7, ncol=4)
+                ax.plot(s["t"], q[:, i], ls=dashes[name], color=COORD_COLOURS[k], lw=1.0)
+        ax.set_ylabel(ylabel)
+        handles = [Line2D([], [], color=COORD_COLOURS[k], lw=1.6, label=c)
+                   for k, c in enumerate(coords)]
+        if ax is axes[0]:
+            handles += [Line2D([], [], color="k", ls=dashes[n], lw=1.0, label=n) for n in names]
+            if window and any(h is not None and h < window["t_end"]
+                              for h in window.get("horizon", {}).values()):
+                from matplotlib.patches import Patch
+
+                handles.append(Patch(color=SHADE, alpha=SHADE_ALPHA * 2, label="not compared"))
+        _legend(ax, handles)
     axes[-1].set_xlabel("t (s)")
-    return _svg(fig)
+    return _svg(fig, "States against time: position in metres, Euler angles and pendulum "
+                     "angles in radians; colour names the coordinate, line style the model.")
 
 
-def energy_figure(series: dict, engines: dict) -> str:
-    """E(t) - E(0) and applied work W(t) (as Fig. 5c); their difference is the drift."""
+def energy_figure(series: dict, engines: dict, window: dict | None = None) -> str:
+    """E(t) - E(0) and the motors' work W(t) (as Fig. 5c); below, their difference, the drift."""
+    from matplotlib.lines import Line2D
+
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(5.2, 3.6), sharex=True)
-    _lines(axes[0], series, engines, "energy_minus_e0", "E - E0")
+    fig, axes = plt.subplots(2, 1, figsize=(WIDTH, 3.8), sharex=True)
+    _window(axes[0], window, series, engines, label=True)
+    _lines(axes[0], series, engines, "energy_minus_e0")
     for s in series.values():
-        axes[0].plot(s["t"], s["work"], color="#999999", lw=0.8)
-    axes[0].legend(fontsize=7, ncol=4)
-    _lines(axes[1], series, engines, lambda s: np.abs(np.array(s["energy_minus_e0"]) - np.array(s["work"])),
-           "|E - E0 - W|", log=True, label=False)
+        axes[0].plot(s["t"], s["work"], color="#999999", lw=0.8, zorder=1)
+    axes[0].set_ylabel("E - E0 (J)")
+    handles = axes[0].get_legend_handles_labels()[0]
+    handles.append(Line2D([], [], color="#999999", lw=0.8, label="W, motors' work (each model)"))
+    _legend(axes[0], handles)
+    _window(axes[1], window, series, engines, label=False)
+    _lines(axes[1], series, engines,
+           lambda s: np.abs(_array(s["energy_minus_e0"]) - _array(s["work"])), log=True,
+           label=False)
+    axes[1].set_ylabel("|E - E0 - W| (J)")
     axes[1].set_xlabel("t (s)")
-    return _svg(fig)
+    return _svg(fig, "Energy change and motor work against time in joules, and below the "
+                     "energy balance error |E - E0 - W| on a log scale, one line per model.")
 
 
-def error_figure(series: dict, engines: dict) -> str:
+def error_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     """Contact-path error against the Lagrangian, per engine, log scale."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.2, 2.4))
-    _lines(ax, _of_kind(series, engines, "exact", "contact"), engines, "path_error",
-           "|xy - xy_ref| (R)", log=True)
-    ax.legend(fontsize=7)
+    fig, ax = plt.subplots(figsize=(WIDTH, 2.4))
+    _window(ax, window, series, engines, label=True)
+    _lines(ax, _of_kind(series, engines, "exact", "contact"), engines, "path_error", log=True)
+    ax.set_ylabel("|xy - xy_ref| (m)")
     ax.set_xlabel("t (s)")
-    return _svg(fig)
+    _legend(ax)
+    return _svg(fig, "Distance between each engine's contact point and the Lagrangian's, in "
+                     "metres on a log scale, against time; the part not compared shaded.")
 
 
-def contact_figure(series: dict, engines: dict) -> str:
-    """Normal force and slip speed, lift-off times marked."""
+def contact_figure(series: dict, engines: dict, window: dict | None = None,
+                   weight: float | None = None) -> str:
+    """Normal force (with zero and the contact-safe threshold, 10 % of the weight) and the
+    contact engines' slip speed; lift-off marked."""
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(5.2, 3.6), sharex=True)
-    _lines(axes[0], series, engines, "normal_force", "normal force")
+    fig, axes = plt.subplots(2, 1, figsize=(WIDTH, 3.8), sharex=True)
+    _window(axes[0], window, series, engines, label=True)
+    _lines(axes[0], series, engines, "normal_force")
     axes[0].axhline(0.0, color="k", lw=0.6)
-    _lines(axes[1], _of_kind(series, engines, "contact"), engines, "slip",
-           "slip speed", log=True, label=False)
-    for name, s in series.items():
-        if s.get("lift_off_time") is not None:
-            for ax in axes:
-                color, ls = _style(engines, name)
-                ax.axvline(s["lift_off_time"], color=color, lw=0.8, ls=ls)
-    axes[0].legend(fontsize=7, ncol=4)
+    if weight:
+        axes[0].axhline(0.1 * weight, color="k", lw=0.6, ls=(0, (4, 2)),
+                        label="10 % of the weight")
+    ref = next((s for n, s in series.items() if engines.get(n, {}).get("kind") == "reference"),
+               None)
+    if ref is not None:  # the reference's range: a contact engine's bounce goes off the scale
+        n_ref = _array(ref["normal_force"])
+        lo, hi = np.nanmin(np.append(n_ref, 0.0)), np.nanmax(np.append(n_ref, 0.0))
+        pad = 0.25 * max(hi - lo, 1e-9)
+        axes[0].set_ylim(lo - pad, hi + pad)
+    axes[0].set_ylabel("normal force (N)")
+    _legend(axes[0])
+    contact = _of_kind(series, engines, "contact")
+    _window(axes[1], window, contact, engines, label=False)
+    _lines(axes[1], contact, engines, "slip", log=True, label=False)
+    axes[1].set_ylabel("slip speed (m/s)")
     axes[1].set_xlabel("t (s)")
-    return _svg(fig)
+    if not contact:
+        axes[1].text(0.5, 0.5, "no contact engine ran", ha="center", va="center",
+                     transform=axes[1].transAxes)
+    return _svg(fig, "Ground normal force in newtons and, below, the contact engines' slip "
+                     "speed in metres per second on a log scale, against time.")
 
 
 def heatmap_figure(matrices: dict) -> str:
     """log10 of the worst entry-wise |M_engine - M_lagrangian| over the configurations."""
     plt = _plt()
     names = list(matrices)
-    fig, axes = plt.subplots(1, len(names), figsize=(2.4 * len(names) + 0.6, 2.4), squeeze=False)
-    labels = ["phi", "th", "psi", "x", "y", "a1", "a2", "a3", "a4"]
+    fig, axes = plt.subplots(1, len(names), figsize=(2.3 * len(names) + 0.9, 2.5), squeeze=False)
+    labels = ["phi", "theta", "psi", "x", "y", "a1", "a2", "a3", "a4"]
     im = None
     for ax, name in zip(axes[0], names):
         E = np.array(matrices[name], dtype=float)
@@ -147,5 +272,7 @@ def heatmap_figure(matrices: dict) -> str:
         ax.set_yticks(range(9), labels, fontsize=6)
         ax.grid(False)
     if im is not None:
-        fig.colorbar(im, ax=list(axes[0]), shrink=0.8, label="log10 max |dM|")
-    return _svg(fig)
+        fig.colorbar(im, ax=list(axes[0]), shrink=0.8,
+                     label="log10 max |M_engine - M_Lagrangian|\n(SI units of each entry)")
+    return _svg(fig, "Heat maps of the largest entry-wise difference between each engine's "
+                     "mass matrix and the Lagrangian's, log10, one panel per engine.")

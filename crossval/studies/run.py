@@ -213,6 +213,10 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: b
                       for name, tr in outcome.trajectories.items()}},
         "wall_time_s": time.perf_counter() - start,
         "t_end": sc.t_end,
+        "setup": {"description": sc.description, "paper_ref": sc.paper_ref,
+                  "q0": sc.q0.tolist(), "qd0": sc.qd0.tolist(), "tau": sc.tau.tolist(),
+                  "b_motor": params.b_motor, "b_roll": params.b_roll,
+                  "weight": params.total_mass * params.g},
     }
     ok = ref.normal_force > MIN_NORMAL_FRACTION * params.total_mass * params.g
     ratio = ref.friction_ratio[ok]
@@ -277,18 +281,41 @@ def _matrices_phase(params, engines, n_configs, seed, checks: list[CheckResult])
     return out
 
 
+def _ignore_sigint() -> None:
+    """Pool initializer: Ctrl-C is the parent's to handle (a worker would print a traceback)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a process pool at once: pending jobs cancelled, running ones killed (Python 3.11
+    has no public terminate_workers; the pool's process table is read for it)."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(2.0)
+
+
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult]) -> dict:
     """Every scenario on every engine, in ``options.jobs`` processes."""
     scen_out = {}
     args = [(s, engines, options.preset, options.quick, s == options.animation_scenario)
             for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
-        with cf.ProcessPoolExecutor(max_workers=options.jobs) as pool:
+        pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
+        try:
             futures = {pool.submit(_scenario_job, *a): a[0] for a in args}
             for fut in cf.as_completed(futures):
                 out = fut.result()
                 scen_out[out["scenario"]] = out
                 steps.done(f"scenario {out['scenario']}")
+        except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
+            _terminate(pool)
+            raise
+        pool.shutdown()
     else:
         for a in args:
             steps.start(f"scenario {a[0]}")

@@ -58,7 +58,25 @@
     play.click();
     setTimeout(function () {
       var figs = Array.prototype.map.call(document.querySelectorAll("[data-figure] svg, canvas"), function (el) {
-        var r = el.getBoundingClientRect(); return { w: r.width, h: r.height, what: el.closest("[data-figure]") ? el.closest("[data-figure]").getAttribute("data-figure") : el.id };
+        var r = el.getBoundingClientRect();
+        var f = { w: r.width, h: r.height, what: el.closest("[data-figure]") ? el.closest("[data-figure]").getAttribute("data-figure") : el.id };
+        if (el.tagName.toLowerCase() === "svg") {
+          // text kept as text, an alt text, and no legend over any axes area (ids set in figures.py)
+          f.texts = el.querySelectorAll("text").length;
+          f.label = el.getAttribute("aria-label") || "";
+          f.overlaps = [];
+          var axes = el.querySelectorAll("[id^='cv-axes-']"), legends = el.querySelectorAll("[id^='cv-legend-']");
+          f.legends = legends.length;
+          Array.prototype.forEach.call(legends, function (lg) {
+            var a = lg.getBoundingClientRect();
+            Array.prototype.forEach.call(axes, function (ax) {
+              var b = ax.getBoundingClientRect();
+              var w = Math.min(a.right, b.right) - Math.max(a.left, b.left), h = Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top);
+              if (w > 1 && h > 1) { f.overlaps.push(lg.id + " over " + ax.id); }
+            });
+          });
+        }
+        return f;
       });
       var out = document.createElement("pre");
       out.id = "selftest";

@@ -32,7 +32,9 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("-n", type=int, default=200, help="number of random cases (default 200)")
     p.add_argument("--out", default="reports", help="output folder (default reports/, where "
                    "`crossval run` finds the summary for its report)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help="sweep seed (default %(default)s): case k's seed is "
+                        "SeedSequence(seed).spawn(n)[k]")
     p.add_argument("--engines", nargs="+", metavar="NAME", default=None,
                    help="registered engine names (default: every registered engine that loads; "
                         "a named engine that does not load is an error row per case)")
@@ -81,6 +83,9 @@ def _run_seeds(args: argparse.Namespace) -> int:
 def _cli(args: argparse.Namespace) -> int:
     if args.cases:
         return _run_seeds(args)
+    from crossval.foundations.outputs import writable_folder
+
+    writable_folder(args.out, "--out")  # before any case runs
     results = run_sweep(args.n, seed=args.seed, engines=args.engines, scheduler=args.scheduler,
                         n_workers=args.workers, out_dir=None, t_end=args.t_end,
                         timeout=args.timeout, mutation=args.mutation, shrink_failures=args.shrink)

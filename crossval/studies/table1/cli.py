@@ -16,9 +16,14 @@ from crossval.studies.table1.table import DEFAULT_N_SAMPLES, DEFAULT_SEED, forma
 def _cli_table(args: argparse.Namespace) -> int:
     # compute_table is looked up on the package when the command runs, so that a replacement
     # there (tests monkeypatch crossval.studies.table1.compute_table) is the one called
+    import sys
+
+    from crossval.foundations.progress import ProgressBar
     from crossval.studies import table1
 
-    result = table1.compute_table(seed=args.seed, n_samples=args.n_samples)
+    bar = ProgressBar(sys.stderr)
+    result = table1.compute_table(seed=args.seed, n_samples=args.n_samples, progress=bar)
+    bar.close()
     print(dumps(result, indent=2) if args.json else format_table(result))
     return 0
 
@@ -27,7 +32,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     """Register ``crossval table [--json] [--seed N] [--n-samples N]`` on an argparse subparsers."""
     p = subparsers.add_parser("table", help="the paper's Table 1, computed and checked")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help="seed of the Monte-Carlo samples (default %(default)s)")
     p.add_argument("--n-samples", type=int, default=DEFAULT_N_SAMPLES, dest="n_samples")
     p.set_defaults(func=_cli_table)
     return p

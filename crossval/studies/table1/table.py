@@ -190,16 +190,24 @@ def _design_cells(design: _Design, rng: np.random.Generator, n_samples: int) -> 
 
 def compute_table(params: RobotParams = PAPER, seed: int = DEFAULT_SEED,
                   n_samples: int = DEFAULT_N_SAMPLES, prototype: RobotParams = PROTOTYPE,
-                  engines: tuple[str, ...] | None = None, n_engine: int = 20) -> dict:
+                  engines: tuple[str, ...] | None = None, n_engine: int = 20,
+                  progress=None) -> dict:
     """Every Table 1 cell and the Sect. 5.4 prototype figures, with verdicts (JSON-serialisable).
 
     ``engines``: the engines of the four-pendulum cross-check; None = every registered engine
     (those whose adapter does not load are recorded as skipped). ``n_engine``: uniform angle sets
-    in that cross-check (on top of the optimised configurations)."""
+    in that cross-check (on top of the optimised configurations). ``progress(label, done,
+    total)``: called before each design, the engine cross-check and the prototype, and at the
+    end (it does not touch the random stream: the numbers are the same with or without it)."""
     _validate(params, seed, n_samples, prototype, n_engine)
     rng = np.random.default_rng(seed)
     designs = make_designs(params)
-    D = {name: _design_cells(design, rng, n_samples) for name, design in designs.items()}
+    total = len(designs) + 2
+    step = progress or (lambda label, done, total: None)
+    D = {}
+    for k, (name, design) in enumerate(designs.items()):
+        step(f"Table 1: {name.replace('_', ' ')}", k, total)
+        D[name] = _design_cells(design, rng, n_samples)
     result: dict[str, Any] = {"meta": _meta(params, prototype, seed, n_samples), "designs": D}
     _directionality_verdicts(D)
     _torque_arm_verdicts(D, params)
@@ -208,14 +216,17 @@ def compute_table(params: RobotParams = PAPER, seed: int = DEFAULT_SEED,
                                                           fp["torque_arm"], rng)
     D["four_sliders"]["torque_arm"]["readings"] = slider_readings(designs["four_sliders"])
     _eccentricity_verdicts(D)
+    step("Table 1: engine cross-check", len(designs), total)
     fp["engines"] = engine_column(params, fp["torque_arm"], fp["eccentricity"], rng, n_engine,
                                   engines)
     fp["singular_rest_configuration"] = four_pendulum_singular_rest(params, rng)
     D["single_pendulum"]["directionality"]["gimbal_variant_at_hanging_rest"] = \
         gimbal_hanging_note(params.R)
+    step("Table 1: prototype", len(designs) + 1, total)
     pr = prototype_figures(prototype, rng, n_samples)
     _prototype_verdicts(pr)
     result["prototype"] = pr
+    step("Table 1: done", total, total)
     return jsonable(result)
 
 

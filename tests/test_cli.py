@@ -1,0 +1,217 @@
+"""The command line as a user meets it: one-line errors with status 2 before any work, Ctrl-C
+within about 2 s with one line and the previous output intact, --version, help that names the
+presets and scenarios, progress on the long steps, and --quick in its own folder."""
+
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from crossval import __version__, cli
+from crossval.errors import ParameterError
+from crossval.foundations.outputs import writable_folder
+from crossval.foundations.params import PRESETS
+from crossval.foundations.scenarios import SCENARIOS
+
+ROOT = Path(__file__).resolve().parents[1]
+INTERRUPTED = "crossval: interrupted; earlier output left as it was"
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "crossval.cli", *args], capture_output=True,
+                          text=True, cwd=kw.pop("cwd", ROOT), timeout=kw.pop("timeout", 120), **kw)
+
+
+# -- version and help -------------------------------------------------------------------------
+def test_version():
+    out = _cli("--version")
+    assert out.returncode == 0 and out.stdout == f"crossval {__version__}\n" and out.stderr == ""
+
+
+def test_help_names_the_presets_and_scenarios(capsys):
+    for argv in (["--help"], ["run", "--help"]):
+        with pytest.raises(SystemExit) as exc:
+            cli.main(argv)
+        assert exc.value.code == 0
+        text = " ".join(capsys.readouterr().out.split())
+        assert all(p in text for p in PRESETS) and all(s in text for s in SCENARIOS), argv
+        assert "``" not in text
+    with pytest.raises(SystemExit):
+        cli.main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--seed SEED seed of every random draw" in text
+    assert "reports/quick/ with --quick" in text
+
+
+# -- bad arguments ----------------------------------------------------------------------------
+@pytest.mark.parametrize("argv, message", [
+    ([], "the following arguments are required: command"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["run", "--jobs", "x"], "argument --jobs: invalid int value: 'x'"),
+    (["run", "--frobnicate"], "unrecognized arguments: --frobnicate"),
+    (["sweep", "-n", "many"], "argument -n: invalid int value: 'many'"),
+    (["models", "check", "-n", "1.5"], "argument -n: invalid int value: '1.5'"),
+    (["oracle", "export"], "the following arguments are required: directory"),
+    (["sweep", "--mutation", "nonsense"], "argument --mutation: mutation"),
+])
+def test_bad_arguments_are_one_line_and_status_2(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("crossval") and message in err[0], err
+    assert err[0].endswith("--help)") and "usage:" not in err[0]
+
+
+def test_bad_argument_in_a_fresh_process():
+    out = _cli("run", "--jobs", "two")
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.splitlines() == [
+        "crossval run: argument --jobs: invalid int value: 'two' (see crossval run --help)"]
+
+
+def test_models_check_with_no_samples_is_one_line(capsys):
+    assert cli.main(["models", "check", "-n", "0"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "crossval: -n: 0 must be an integer >= 1"]
+
+
+# -- output folders, before any work ----------------------------------------------------------
+def test_writable_folder_creates_and_leaves_nothing_behind(tmp_path):
+    p = writable_folder(tmp_path / "a" / "b", "--out")
+    assert p == tmp_path / "a" / "b" and p.is_dir() and list(p.iterdir()) == []
+    assert writable_folder(str(p), "--out") == p  # an existing folder is fine
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ParameterError, match=rf"^--out: cannot write to {f} \(it exists and is "
+                                             r"not a folder\)$"):
+        writable_folder(f, "--out")
+    with pytest.raises(ParameterError, match=rf"^DIR: cannot write to {f / 'sub'} \(Not a "
+                                             r"directory\)$"):
+        writable_folder(f / "sub", "DIR")
+    assert f.read_text() == "x"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_writable_folder_refuses_a_read_only_folder(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        with pytest.raises(ParameterError, match="Permission denied"):
+            writable_folder(ro, "--out")
+        with pytest.raises(ParameterError, match="Permission denied"):
+            writable_folder(ro / "new", "--out")
+    finally:
+        ro.chmod(0o700)
+
+
+def _no_work(*args, **kwargs):
+    raise AssertionError("the work started before the output folder was checked")
+
+
+@pytest.mark.parametrize("command", ["run", "sweep", "export"])
+def test_unwritable_output_fails_at_once(command, tmp_path, monkeypatch, capsys):
+    export = importlib.import_module("crossval.oracle.export")
+    from crossval.studies import run as run_module
+    from crossval.studies.sweep import cli as sweep_cli
+
+    monkeypatch.setattr(run_module, "run_validation", _no_work)
+    monkeypatch.setattr(sweep_cli, "run_sweep", _no_work)
+    monkeypatch.setattr(export, "build", _no_work)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    bad = blocker / "out"
+    argv = {"run": ["run", "--out", str(bad)], "sweep": ["sweep", "-n", "2", "--out", str(bad)],
+            "export": ["oracle", "export", str(bad)]}[command]
+    option = "oracle export DIRECTORY" if command == "export" else "--out"
+    t0 = time.perf_counter()
+    assert cli.main(argv) == 2
+    assert time.perf_counter() - t0 < 5.0
+    assert capsys.readouterr().err.splitlines() == [
+        f"crossval: {option}: cannot write to {bad} (Not a directory)"]
+
+
+# -- Ctrl-C -----------------------------------------------------------------------------------
+def test_ctrl_c_stops_within_2_s_with_one_line_and_the_previous_report_intact(tmp_path):
+    """A real SIGINT to the whole process group (as a terminal's Ctrl-C sends it) while the
+    scenarios run in two worker processes."""
+    out = tmp_path / "reports"
+    out.mkdir()
+    before = {"index.html": b"<p>the previous report</p>", "results.json": b"{}\n"}
+    for name, data in before.items():
+        (out / name).write_bytes(data)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "crossval.cli", "run", "--quick", "--jobs", "2", "--engines",
+         "pinocchio", "mujoco", "--scenarios", "paper_free", "double_half", "free_slow",
+         "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+    lines = []
+    try:
+        for line in proc.stderr:  # progress, one plain line per step (not a terminal)
+            lines.append(line)
+            if "M, V, G against the Lagrangian" in line and line.startswith("[") and \
+                    "2/" in line:
+                break  # the matrices are done: the scenarios are running in the pool
+        else:
+            pytest.fail(f"no progress seen: {lines}")
+        time.sleep(1.0)
+        t0 = time.perf_counter()
+        os.killpg(proc.pid, signal.SIGINT)
+        rest, stdout = proc.stderr.read(), proc.stdout.read()
+        proc.wait(timeout=30)
+        stopped = time.perf_counter() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+    assert proc.returncode == 130, (rest, stdout)
+    assert rest.splitlines() == [INTERRUPTED], rest
+    assert "Traceback" not in "".join(lines) + rest + stdout
+    assert stopped < 2.5, stopped
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+# -- --quick, the printed summary, progress ---------------------------------------------------
+def test_quick_run_has_its_own_folder_and_prints_one_line_per_area(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "reports" / "index.html").write_text("the full report")
+    code = cli.main(["run", "--quick", "--engines", "pinocchio", "--scenarios", "free_slow"])
+    assert code == 0
+    assert (tmp_path / "reports" / "index.html").read_text() == "the full report"
+    assert sorted(p.name for p in (tmp_path / "reports" / "quick").iterdir()) == [
+        "index.html", "results.json"]
+    import json
+
+    res = json.loads((tmp_path / "reports" / "quick" / "results.json").read_text())
+    assert res["options"]["quick"] is True and res["options"]["n_configs"] == 20
+    assert res["matrices"]["n_configs"] == 20
+    html = (tmp_path / "reports" / "quick" / "index.html").read_text()
+    assert 'id="quick-note"' in html and "20 configurations" in html
+    out = capsys.readouterr().out.splitlines()
+    areas = list(res["summary"]["areas"])
+    assert out[:len(areas)] == [f"{a}: {v['passed']} passed, {v['failed']} failed"
+                                for a, v in res["summary"]["areas"].items()]
+
+
+def test_export_reports_progress_for_every_step(tmp_path):
+    export = importlib.import_module("crossval.oracle.export")
+
+    calls = []
+    files = export.export(tmp_path / "oracle", quick=True, scenarios=["free_slow", "paper_free"],
+                          progress=lambda *c: calls.append(c))
+    assert calls == [("matrices at the configurations", 0, 3), ("scenario paper_free", 1, 3),
+                     ("scenario free_slow", 2, 3), ("done", 3, 3)]  # in SCENARIOS order
+    assert {p.name for p in files} == {"oracle.json", "oracle.schema.json", "free_slow.csv",
+                                       "paper_free.csv"}
