@@ -214,7 +214,7 @@ def _schema() -> dict:
 # Figure stubs: the real ones (matplotlib) are slow; these record their arguments.
 
 FIGURES = ("path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure",
-           "heatmap_figure")
+           "heatmap_figure", "robot_figure")
 
 
 @pytest.fixture(autouse=True)
@@ -225,7 +225,8 @@ def calls(monkeypatch):
     def stub(name):
         def fig(*args):
             made.append((name, args))
-            return f'<svg class="stub" data-figure="{name}" data-of="{" ".join(args[0])}"></svg>'
+            of = " ".join(args[0]) if isinstance(args[0], dict) else type(args[0]).__name__
+            return f'<svg class="stub" data-figure="{name}" data-of="{of}"></svg>'
         return fig
 
     for name in FIGURES:
@@ -331,7 +332,7 @@ def test_context_every_key(calls):
         "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
         "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
         "timings", "sweep", "sections", "checking_mutation", "quick", "verdict_text",
-        "agreement", "lift_off_table", "table1_counts"}
+        "agreement", "lift_off_table", "table1_counts", "robot_svg"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
     assert ctx["quick"] is True
     assert ctx["ok"] is False
@@ -377,10 +378,24 @@ def test_context_every_key(calls):
     assert ctx["engines_missing"] == {"drake": "import failed: no module named pydrake"}
     assert ctx["checks"] == ROWS
     assert ctx["params"] == [
-        {"name": "R", "value": "0.5"}, {"name": "M", "value": "3"}, {"name": "m", "value": "0.25"},
-        {"name": "r_m", "value": "0"}, {"name": "r_p", "value": "0.4"},
-        {"name": "g", "value": "9.81"}, {"name": "I_s", "value": "0.00123"},
-        {"name": "bob_inertia", "value": "1.00e-05"}, {"name": "n_bobs", "value": "4"}]
+        {"name": "R", "value": "0.5", "unit": "m", "description": "shell radius"},
+        {"name": "M", "value": "3", "unit": "kg",
+         "description": "static mass: shell, frame, electronics and motors"},
+        {"name": "m", "value": "0.25", "unit": "kg",
+         "description": "mass of one pendulum bob (there are four)"},
+        {"name": "r_m", "value": "0", "unit": "m",
+         "description": "centre of the shell to each motor, along its axis"},
+        {"name": "r_p", "value": "0.4", "unit": "m",
+         "description": "pendulum rod length, motor axis to bob"},
+        {"name": "g", "value": "9.81", "unit": "m/s^2",
+         "description": "gravitational acceleration, along -z"},
+        {"name": "I_s", "value": "0.00123", "unit": "kg m^2",
+         "description": "static body's inertia about the centre"},
+        {"name": "bob_inertia", "value": "1.00e-05", "unit": "kg m^2",
+         "description": "each bob's own isotropic inertia (a point mass, nearly)"},
+        {"name": "n_bobs", "value": "4", "unit": "", "description": ""}]  # not a known field
+    assert ctx["robot_svg"] == ""  # these parameters have no name: not a RobotParams
+    assert "robot_figure" not in [c[0] for c in calls]
     assert ctx["model_hashes"] == {"models/robot.urdf": "0123456789abcdef" * 4}
     assert ctx["versions"] == {"crossval": "0.1.0", "python": "3.11.9", "numpy": "2.0.2"}
     assert ctx["machine"] == {"platform": "Linux-6.1-x86_64", "cpu_count": 2}
@@ -706,6 +721,17 @@ def test_window_setup_and_links():
         ("Table 1", "#table1")]
 
 
+def test_robot_drawing_from_the_results_parameters(calls):
+    from crossval.foundations.params import PAPER
+
+    svg = builder._robot_svg(PAPER.as_dict())
+    assert calls == [("robot_figure", (PAPER,))] and svg == (
+        '<svg class="stub" data-figure="robot_figure" data-of="RobotParams"></svg>')
+    assert isinstance(svg, Markup)
+    assert builder._robot_svg({**PAPER.as_dict(), "R": -1.0}) == ""  # invalid: no drawing
+    assert len(calls) == 1
+
+
 @pytest.mark.parametrize("check, ratio", [
     ({"value": 1.0, "bound": 4.0, "expect_above": False}, 0.25),
     ({"value": 4.0, "bound": 1.0, "expect_above": True}, 0.25),
@@ -773,8 +799,8 @@ def test_build_html_tables_show_each_check():
         ["sign_of_gravity", "g -> -g", "caught", "energy_drift", "2 / 12"],
         ["no_coriolis", "drop V(q, qd)", "MISSED", "-", "0 / 9"],
         ["drake_friction", "mu x 10", "NOT RUN: engine drake missing", "-", "0 / 0"]]
-    assert p.tables["params"][1:] == [[d["name"], d["value"]] for d in builder.context(
-        make_results())["params"]]
+    assert p.tables["params"][1:] == [[d["name"], d["value"], d["unit"], d["description"]]
+                                      for d in builder.context(make_results())["params"]]
     assert "sweep" not in p.tables and "sweep-distributions" not in p.tables
     assert "12.3%" in html and "25.0%" in html and "time: total" in html and "12.3 s" in html
 

@@ -531,3 +531,37 @@ def test_case_properties():
         "roll_speed": PAPER.R * math.hypot(0.2, -0.6), "m": PAPER.m, "r_p": PAPER.r_p,
         "bob_inertia": PAPER.bob_inertia, "b_motor": 0.0, "b_roll": 0.0, "varied": False}
     assert cols == want and list(cols) == list(want)  # the values, in this column order
+
+
+def test_zero_torques_are_positive_zeros():
+    """A masked torque is 0.0, never -0.0 (which would print as "-0" in the results table)."""
+    zeros = [v for c in sweep.make_cases(400, 3, 0.5) for v in c.tau if v == 0.0]
+    assert len(zeros) > 300 and all(math.copysign(1.0, v) == 1.0 for v in zeros)
+
+
+def test_the_deadline_notice_reaches_the_deadline(monkeypatch):
+    """run_case hands the Dask notice to its Deadline: when a case hangs, the notice fires."""
+    fired = []
+    monkeypatch.setattr(runner, "_deadline_notice", lambda: lambda: fired.append("notice"))
+
+    def hang(case, params):
+        _spin(60.0)
+
+    monkeypatch.setattr(runner, "_reference", hang)
+    rows = runner.run_case(CASE, ("pinocchio",), timeout=0.2)
+    assert [r["status"] for r in rows] == ["timeout", "timeout"] and fired == ["notice"]
+
+
+def test_status_rank_and_one_line():
+    from crossval.studies.sweep import rows as R
+
+    assert [R._status_rank(s) for s in R.STATUSES] == [0, 1, 2, 3, 4]
+    assert R._status_rank("from a plugin") == 0  # an unknown status sorts with the errors
+    case = sweep.make_case(1, T_END, index=0)
+    rows = [make_row(case, "a", "pass", worst_ratio=0.5), make_row(case, "b", "odd"),
+            make_row(case, "c", "fail", worst_ratio=2.0)]
+    assert [r["engine"] for r in R.sort_rows(rows)] == ["b", "c", "a"]
+    assert R.one_line(ValueError()) == "ValueError: "
+    assert R.one_line(ValueError("  \n  ")) == "ValueError: "
+    long = R.one_line(RuntimeError("x" * 500))
+    assert long == ("RuntimeError: " + "x" * 500)[:300] and len(long) == 300

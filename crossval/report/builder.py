@@ -55,6 +55,39 @@ def _check_rows(results: dict) -> list[dict]:
     return sorted(rows, key=lambda r: order[r["severity"]])
 
 
+#: Unit and meaning of each robot parameter (crossval.foundations.params.RobotParams; the
+#: parameters are SI, the paper's preset normalized to R = 1 m, M = 1 kg).
+PARAM_INFO = {
+    "name": ("", "preset name"),
+    "R": ("m", "shell radius"),
+    "M": ("kg", "static mass: shell, frame, electronics and motors"),
+    "m": ("kg", "mass of one pendulum bob (there are four)"),
+    "r_m": ("m", "centre of the shell to each motor, along its axis"),
+    "r_p": ("m", "pendulum rod length, motor axis to bob"),
+    "g": ("m/s^2", "gravitational acceleration, along -z"),
+    "static_inertia": ("", "model of the static body's inertia I_s = k M R^2"),
+    "bob_inertia": ("kg m^2", "each bob's own isotropic inertia (a point mass, nearly)"),
+    "b_roll": ("N s/m", "rolling damping (paper Eq. 30)"),
+    "b_motor": ("N m s/rad", "motor damping (paper Eq. 30)"),
+    "I_s": ("kg m^2", "static body's inertia about the centre"),
+}
+
+
+def _robot_svg(params: dict) -> Markup:
+    """The drawing of the robot, from the results' parameters ("" if they are not a robot's)."""
+    import dataclasses
+
+    from crossval.errors import CrossvalError
+    from crossval.foundations.params import RobotParams
+
+    fields = {f.name for f in dataclasses.fields(RobotParams)}
+    try:
+        robot = RobotParams(**{k: v for k, v in params.items() if k in fields})
+    except (CrossvalError, TypeError):
+        return Markup("")
+    return Markup(figures.robot_figure(robot))
+
+
 #: The agreement table's columns, in order (those no check measured are left out).
 AGREEMENT_QUANTITIES = ("mass_matrix", "bias", "gravity", "trajectory_state", "contact_path",
                         "orientation", "slip", "penetration", "energy_drift",
@@ -301,7 +334,10 @@ def context(results: dict) -> dict:
                      "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
         "engines_missing": summary.get("engines_missing", {}),
         "checks": _check_rows(results),
-        "params": [{"name": k, "value": _fmt(v)} for k, v in results["params"].items()],
+        "params": [{"name": k, "value": _fmt(v), "unit": PARAM_INFO.get(k, ("", ""))[0],
+                    "description": PARAM_INFO.get(k, ("", ""))[1]}
+                   for k, v in results["params"].items()],
+        "robot_svg": _robot_svg(results["params"]),
         "model_hashes": results["model_hashes"],
         "versions": results["versions"],
         "machine": results["machine"],
