@@ -76,8 +76,13 @@ def run_mutmut(max_children: int) -> float:
 def rerun_survivors(max_children: int) -> float:
     """Two mutmut runs on mutants/: a plain one, which regenerates the mutants of every function
     whose source changed and runs those (and collects which new tests reach which function);
-    then ``mutmut run NAMES`` on every mutant still not killed. Wall seconds."""
+    then ``mutmut run NAMES`` on every mutant still not killed. Wall seconds.
+
+    mutmut regenerates only the mutated modules; every other file of the source folders
+    (templates, data, modules not mutated) is copied into mutants/ first, so that the tests run
+    against today's versions of them."""
     t0 = time.perf_counter()
+    sync_unmutated()
     for names in ([], None):
         if names is None:
             names = [n for n, st in statuses().items() if st not in KILLED]
@@ -90,6 +95,25 @@ def rerun_survivors(max_children: int) -> float:
         if proc.returncode not in (0, 1):
             sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
     return time.perf_counter() - t0
+
+
+def sync_unmutated() -> list[Path]:
+    """Copy into mutants/ every file of the source paths and ``also_copy`` that is not a mutated
+    module and differs from (or is missing in) its copy there; returns the files copied."""
+    cfg = _config()
+    mutated = {Path(p) for p in cfg["only_mutate"]}
+    copied = []
+    for top in [*cfg["source_paths"], *cfg.get("also_copy", [])]:
+        for src in sorted((ROOT / top).rglob("*")):
+            rel = src.relative_to(ROOT)
+            if not src.is_file() or rel in mutated or "__pycache__" in rel.parts:
+                continue
+            dst = ROOT / "mutants" / rel
+            if not dst.exists() or dst.read_bytes() != src.read_bytes():
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, dst)
+                copied.append(rel)
+    return copied
 
 
 def statuses() -> dict[str, str]:

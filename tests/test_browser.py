@@ -48,15 +48,19 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
     assert set(st["sections"]) == {"summary", "robot", "matrices", "scenarios", "table1", "findings",
                                    "mutations", "animation", "provenance"}
     kinds = {f["what"] for f in st["figures"]}
-    assert {"heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
+    assert {"robot", "heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
     assert all(f["w"] > 0 and f["h"] > 0 for f in st["figures"]), [f for f in st["figures"] if not f["w"] * f["h"]]
     svgs = [f for f in st["figures"] if "texts" in f]
-    assert len(svgs) == 1 + 5 * 2  # the heat map, five figures per scenario
+    assert len(svgs) == 2 + 5 * 2  # the robot, the heat map, five figures per scenario
     assert all(f["texts"] >= 5 for f in svgs), [(f["what"], f["texts"]) for f in svgs]  # text as text
     assert all(len(f["label"]) > 40 for f in svgs), [f["what"] for f in svgs if len(f["label"]) <= 40]
     assert sum(f["legends"] for f in svgs) >= 2 * 5  # every scenario figure has a legend
     assert [f["overlaps"] for f in svgs if f["overlaps"]] == []  # no legend over data
     assert st["frame_after"] > st["frame_before"], "the animation did not advance when played"
+    # the animation offers every scenario and, in each, the reference and every engine
+    assert st["anim_scenarios"] == ["paper_free", "double_half"]
+    assert st["anim_models"] == ["lagrangian", "pinocchio", "mujoco", "pybullet", "drake"]
+    assert st["anim_label_after_select"].endswith("(drake over the reference, double_half)")
     # screenshots as test artifacts under reports/screenshots/ (the README shows copies of them
     # from docs/screenshots/): the first screen, and one scenario as a page of its own (a
     # fragment URL cannot be screenshot headless)

@@ -427,7 +427,13 @@ def test_context_every_key(calls):
          "caught": "NOT RUN: engine drake missing", "first": "-", "n_failing": 0,
          "checks_run": 0}]
     assert isinstance(ctx["animation_json"], Markup)
-    assert json.loads(ctx["animation_json"]) == ANIMATION
+    assert json.loads(ctx["animation_json"]) == {  # an older result: the reference's frames only
+        "default": "double_half", "colors": {"lagrangian": "#222222", "pinocchio": "#1f77b4",
+                                             "drake": "#7f7f7f", "twin": "#7f7f7f"},
+        "scenarios": {"double_half": {
+            "t": ANIMATION["t"], "R": ANIMATION["R"], "source": ANIMATION["source"],
+            "models": {ANIMATION["source"]: {"centre": ANIMATION["centre"],
+                                             "bobs": ANIMATION["bobs"]}}}}}
     assert "</" not in ctx["animation_json"]
     assert ctx["timings"] == {"models": "0.0 s", "total": "12.3 s"}
     assert ctx["sweep"] is None
@@ -522,10 +528,25 @@ def test_context_defaults_and_empty_parts(calls):
     assert ctx["ok"] is True
 
 
-def test_context_animation_from_the_first_scenario_that_has_one():
+def test_animation_of_every_scenario_and_model():
     r = make_results()
-    r["scenarios"]["free_slow"]["animation"] = {"first": 1}
-    assert json.loads(builder.context(r)["animation_json"]) == {"first": 1}
+    frames = {"centre": [[0.0, 0.0, 0.5]], "bobs": [[[0.0, 0.0, 0.6]] * 4]}
+    r["scenarios"]["free_slow"]["animation"] = {
+        "t": [0.0], "R": 0.5, "source": "lagrangian",
+        "models": {"lagrangian": frames, "pinocchio": frames}}
+    a = builder.animation(r)
+    assert list(a["scenarios"]) == ["free_slow", "double_half"]
+    assert a["scenarios"]["free_slow"] == {"t": [0.0], "R": 0.5, "source": "lagrangian",
+                                           "models": {"lagrangian": frames, "pinocchio": frames}}
+    assert a["default"] == "free_slow"  # no animation_scenario in the options: the first one
+    r["options"]["animation_scenario"] = "double_half"
+    assert builder.animation(r)["default"] == "double_half"
+    r["options"]["animation_scenario"] = "nowhere"
+    assert builder.animation(r)["default"] == "free_slow"
+    del r["scenarios"]["double_half"]["animation"]
+    assert list(builder.animation(r)["scenarios"]) == ["free_slow"]
+    r["scenarios"]["free_slow"]["animation"] = {}
+    assert builder.animation(r) is None
 
 
 def test_context_table1(monkeypatch):
@@ -814,7 +835,10 @@ def test_build_html_escapes_text_but_not_figures_or_data():
     assert html.count('<svg class="stub"') == 11
     assert "</script><script>alert(1)" not in html
     p = _Page(html)
-    assert json.loads(p.texts["anim-data"]) == ANIMATION
+    assert json.loads(p.texts["anim-data"]) == json.loads(
+        builder.context(make_results())["animation_json"])
+    assert json.loads(p.texts["anim-data"])["scenarios"]["double_half"]["source"] == \
+        ANIMATION["source"]  # the script-closing text survives, escaped
 
 
 def test_build_html_sweep_section():

@@ -234,6 +234,27 @@ def evidence_links(finding: dict, scenarios) -> list[tuple[str, str]]:
     return links
 
 
+def animation(results: dict) -> dict | None:
+    """The animation's data: every scenario's frames, each model's (older results hold the
+    reference's only, as ``centre`` and ``bobs``), the scenario shown first, each model's
+    colour. None when no scenario has frames."""
+    scenarios = {}
+    for name, out in results["scenarios"].items():
+        a = out.get("animation")
+        if not a:
+            continue
+        models = a.get("models") or {a.get("source", "reference"): {"centre": a["centre"],
+                                                                    "bobs": a["bobs"]}}
+        scenarios[name] = {"t": a["t"], "R": a["R"], "source": a.get("source", ""),
+                           "models": models}
+    if not scenarios:
+        return None
+    first = results["options"].get("animation_scenario")
+    colors = {e: v.get("color", figures.DEFAULT_STYLE[0]) for e, v in results["engines"].items()}
+    return {"default": first if first in scenarios else next(iter(scenarios)),
+            "scenarios": scenarios, "colors": colors}
+
+
 def _windows(results: dict, name: str, series: dict) -> dict:
     """The compared window of each model in a scenario: the end of its checks' horizon."""
     horizon: dict[str, float | None] = {e: None for e in series}
@@ -362,8 +383,7 @@ def context(results: dict) -> dict:
                        "first": (m["failing"] or ["-"])[0], "n_failing": len(m["failing"]),
                        "checks_run": m["checks_run"]} for m in results["mutations"]],
         "checking_mutation": results.get("checking_code_mutation"),
-        "animation_json": _json_script(next((o["animation"] for o in results["scenarios"].values()
-                                             if "animation" in o), None)),
+        "animation_json": _json_script(animation(results)),
         "timings": {k: f"{v:.1f} s" for k, v in results["timings_s"].items()},
         "sweep": _sweep(results.get("sweep")),
         "sections": SECTIONS + (("sweep",) if results.get("sweep") else ()),

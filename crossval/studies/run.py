@@ -170,18 +170,27 @@ def series(traj, ref, params, lift_off_by: str = "normal_force") -> dict:
     }
 
 
-def animation_frames(traj, params, n: int = 240) -> dict:
-    """World positions of the centre and the four bobs along a trajectory (for the canvas)."""
-    idx = np.unique(np.linspace(0, len(traj.t) - 1, min(n, len(traj.t))).round().astype(int))
+def _frames(traj, params, idx) -> dict:
     centre, bobs = [], []
     for k in idx:
         q = traj.q[k]
         c = np.array([q[3], q[4], params.R])
         W = euler_zxz_to_matrix(*q[:3])
-        centre.append(c.tolist())
-        bobs.append((c + bob_positions(params, q[5:]) @ W.T).tolist())
-    return {"scenario": traj.scenario, "source": traj.source, "t": traj.t[idx].tolist(),
-            "centre": centre, "bobs": bobs, "R": params.R}
+        centre.append(np.round(c, 5).tolist())
+        bobs.append(np.round(c + bob_positions(params, q[5:]) @ W.T, 5).tolist())
+    return {"centre": centre, "bobs": bobs}
+
+
+def animation_frames(ref, params, trajectories: dict | None = None, n: int = 120) -> dict:
+    """World positions (m, 5 decimals) of the centre and the four bobs at up to n samples of
+    the reference and of each engine's trajectory (same sample grid), for the report's canvas."""
+    idx = np.unique(np.linspace(0, len(ref.t) - 1, min(n, len(ref.t))).round().astype(int))
+    models = {REFERENCE: _frames(ref, params, idx)}
+    for name, tr in (trajectories or {}).items():
+        if len(tr.t) == len(ref.t):
+            models[name] = _frames(tr, params, idx)
+    return {"scenario": ref.scenario, "source": ref.source, "t": ref.t[idx].tolist(),
+            "R": params.R, "models": models}
 
 
 # -- scenario worker (runs in a subprocess with jobs > 1) -------------------------------------------
@@ -222,7 +231,7 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: b
     ratio = ref.friction_ratio[ok]
     out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
     if animate:
-        out["animation"] = animation_frames(ref, params)
+        out["animation"] = animation_frames(ref, params, outcome.trajectories)
     return out
 
 
@@ -302,8 +311,7 @@ def _terminate(pool: cf.ProcessPoolExecutor) -> None:
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult]) -> dict:
     """Every scenario on every engine, in ``options.jobs`` processes."""
     scen_out = {}
-    args = [(s, engines, options.preset, options.quick, s == options.animation_scenario)
-            for s in options.scenarios]
+    args = [(s, engines, options.preset, options.quick, True) for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
         try:
