@@ -83,6 +83,10 @@ def rerun_survivors(max_children: int) -> float:
     against today's versions of them."""
     t0 = time.perf_counter()
     sync_unmutated()
+    # mutmut records which tests reach which function once per test: a test that existed
+    # before keeps its old record, so a function it reaches only now would be run without it
+    # (and its mutants "survive"). The record is dropped so that every test is traced again.
+    (ROOT / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
     for names in ([], None):
         if names is None:
             names = [n for n, st in statuses().items() if st not in KILLED]

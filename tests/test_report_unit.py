@@ -756,6 +756,7 @@ def test_robot_drawing_from_the_results_parameters(calls):
 @pytest.mark.parametrize("check, ratio", [
     ({"value": 1.0, "bound": 4.0, "expect_above": False}, 0.25),
     ({"value": 4.0, "bound": 1.0, "expect_above": True}, 0.25),
+    ({"value": 0.5, "bound": 0.25, "expect_above": True}, 0.5),
     ({"value": 0.0, "bound": 1.0, "expect_above": True}, math.inf),
     ({"value": 0.0, "bound": 0.0, "expect_above": False}, 0.0),
     ({"value": 1.0, "bound": 0.0, "expect_above": False}, math.inf),
@@ -1154,3 +1155,157 @@ def test_checking_score_not_recorded_is_said():
     jsonschema.validate(r, _schema())
     del r["checking_code_mutation"]  # results of an older run: the same words
     assert "Checking code: not recorded" in _scores_text(r)
+
+
+# --- the first screen's words, the scenarios' captions (issue 14) -----------------------------
+TAIL = (", each against the hand-derived Lagrangian within a bound that gives its reason (the "
+        "table below: the check nearest its bound per engine and quantity).")
+
+
+def test_verdict_paragraph_when_everything_passes():
+    r = make_results()
+    r["summary"]["total"] = {"passed": 7, "failed": 0, "near": 1}
+    r["summary"]["engines_run"] = ["pinocchio", "mujoco"]
+    r["summary"]["engines_missing"] = {}
+    r["mutations"] = []
+    r["findings"] = []
+    r["options"]["quick"] = False
+    assert builder.verdict_paragraph(r) == "Yes: all 7 checks pass for pinocchio, mujoco" + TAIL
+    r["summary"]["engines_run"] = []
+    assert builder.verdict_paragraph(r) == "Yes: all 7 checks pass for no engine" + TAIL
+    del r["summary"]["engines_run"]
+    assert builder.verdict_paragraph(r).startswith("Yes: all 7 checks pass for no engine,")
+    r["findings"] = [{"id": "a"}, {"id": "b"}]
+    r["mutations"] = [{"caught": True}, {"caught": True, "skipped": ""}, {"caught": False}]
+    t1 = {"reproduced": 11, "not_reproduced": 4, "total": 15}
+    assert builder.verdict_paragraph(r, t1) == (
+        "Yes: all 7 checks pass for no engine" + TAIL + " The checks caught 2 of 3 planted "
+        "physics bugs. The paper's Table 1: 11 of 15 cells reproduced, 4 not. 2 findings on the "
+        "paper, with their evidence, below.")
+
+
+def test_verdict_paragraph_names_at_most_six_failures_sorted():
+    r = make_results()
+    r["checks"] = [_check("trajectory", f"q{k}", "e", "x", 2.0, 1.0, "") for k in (7, 1, 3, 5, 2,
+                                                                                   4, 6)]
+    r["checks"].append(_check("trajectory", "q1", "e", "y", 3.0, 1.0, ""))  # same name: once
+    r["checks"].append(_check("trajectory", "ok", "e", "y", 0.0, 1.0, ""))  # passes: not named
+    r["summary"]["total"] = {"passed": 1, "failed": 8, "near": 0}
+    text = builder.verdict_paragraph(r)
+    assert text.startswith("No: 8 of 9 checks fail, in q1 (e), q2 (e), q3 (e), q4 (e), q5 (e), "
+                           "q6 (e), ..." + TAIL)
+    r["checks"] = r["checks"][:6]
+    assert builder.verdict_paragraph(r).startswith(
+        "No: 8 of 9 checks fail, in q1 (e), q2 (e), q3 (e), q4 (e), q5 (e), q7 (e)" + TAIL)
+
+
+def test_scenario_parts_and_captions(calls):
+    r = make_results()
+    out = r["scenarios"]["free_slow"]
+    out["setup"] = {"description": "Rolls <slowly>.", "paper_ref": "Sect. 4.1",
+                    "q0": [0.0] * 9, "qd0": [0.0] * 9, "tau": [0.0] * 4, "b_motor": 0.0,
+                    "b_roll": 0.0, "weight": 19.62}
+    r["checks"] = [_check("trajectory", "contact_path", "pinocchio", "free_slow, 0-0.5 s", 1.0,
+                          2.0, "", details={"horizon": 0.5})]
+    s = builder._scenario(r, "free_slow", out, r["engines"])
+    w = ("compared over 0-1 s except pinocchio to 0.5 s (after lift-off or once the contact is "
+         "unsafe; shaded)")
+    assert (s["description"], s["paper_ref"], s["window"]) == ("Rolls <slowly>.", "Sect. 4.1", w)
+    assert s["setup"] == builder._setup_text(out["setup"])
+    assert s["captions"] == {
+        "path": "Path of the contact point (lagrangian, pinocchio); each engine's against the "
+                "Lagrangian's, the whole horizon drawn.",
+        "states": f"The nine coordinates against time, every model overlaid; {w}.",
+        "energy": "Energy change E - E0 and the motors' work W; below, the balance error "
+                  f"|E - E0 - W| that the energy_drift check bounds; {w}.",
+        "error": f"Distance of each engine's contact point from the Lagrangian's (the "
+                 f"contact_path check); {w}.",
+        "contact": "Ground normal force, on the Lagrangian's scale (a contact engine's bounce "
+                   "after lift-off can leave it; the reference lifts off where it reaches 0) "
+                   f"and the contact engines' slip speed (the slip check); {w}."}
+    window = {"t_end": 1.0, "horizon": {"lagrangian": None, "pinocchio": 0.5}}
+    assert calls[-1] == ("contact_figure", (out["series"], r["engines"], window, 19.62))
+    assert all(c[1][2] == window for c in calls[-5:])
+    html = builder.build_html({**r, "scenarios": {"free_slow": out}})
+    assert "Rolls &lt;slowly&gt;. (Sect. 4.1)" in html and f"Window: {w}." in html
+    assert html.count("<figcaption>") == 5
+
+
+def test_scenario_of():
+    names = ["free_slow", "double_half"]
+    assert builder._scenario_of("free_slow, 0-1 s", names) == "free_slow"
+    assert builder._scenario_of("free_slow", names) == "free_slow"
+    assert builder._scenario_of("free_slowest, 0-1 s", names) is None
+    assert builder._scenario_of("paper, 20 configurations", names) is None
+
+
+def test_scenario_of_takes_the_text_before_the_first_comma():
+    assert builder._scenario_of("free_slow, 0-1 s, until lift-off", ["free_slow"]) == "free_slow"
+
+
+def test_setup_and_window_texts_join_several_items():
+    setup = {"q0": [0.0] * 9, "qd0": [0, 0, 0, 0.5, -0.25, 0, 0, 0, 0],
+             "tau": [0.1, 0.0, 0.0, -0.2], "b_motor": 0.0, "b_roll": 0.0}
+    text = builder._setup_text(setup)
+    assert "initial rates: dx/dt = 0.5, dy/dt = -0.25 (rad/s, m/s)" in text
+    assert "constant torques tau1 = 0.1 N m, tau4 = -0.2 N m;" in text
+    w = {"t_end": 2.0, "horizon": {"a": 0.5, "b": None, "c": 1.25}}
+    assert builder._window_text(w) == ("compared over 0-2 s except a to 0.5 s, c to 1.25 s "
+                                       "(after lift-off or once the contact is unsafe; shaded)")
+
+
+def test_windows_take_the_earliest_end_over_all_checks_of_the_scenario():
+    r = make_results()
+    r["checks"] = [
+        _check("contact", "slip", "pinocchio", "double_half, 0-0.1 s", 1.0, 2.0, "",
+               details={"horizon": 0.1}),  # another scenario first: skipped, not the end
+        _check("contact", "slip", "pinocchio", "free_slow, 0-0.4 s", 1.0, 2.0, "",
+               details={"horizon": 0.4}),
+        _check("trajectory", "contact_path", "pinocchio", "free_slow, 0-0.42 s", 1.0, 2.0, "",
+               details={"horizon": 0.42}),  # later, longer: the earlier end stays
+    ]
+    w = builder._windows(r, "free_slow", r["scenarios"]["free_slow"]["series"])
+    assert w["horizon"] == {"lagrangian": None, "pinocchio": 0.4}
+
+
+def test_agreement_keeps_the_first_of_equal_margins_and_marks_lower_bounds():
+    r = make_results()
+    r["checks"] = [
+        _check("trajectory", "contact_path", "pinocchio", "first", 1.0, 2.0, ""),
+        _check("trajectory", "contact_path", "pinocchio", "second", 2.0, 4.0, ""),
+        _check("matrices", "mass_matrix", "pinocchio", "above", 4.0, 1.0, "",
+               expect_above=True),
+    ]
+    cells = {row["quantity"]: row["cells"][0] for row in builder.agreement(r)["rows"]}
+    assert cells["contact_path"]["where"] == "first"
+    assert cells["mass_matrix"]["bound"] == "> 1" and cells["mass_matrix"]["ratio"] == "0.25"
+
+
+def test_animation_of_an_older_result_without_a_source():
+    r = make_results()
+    a = {k: v for k, v in ANIMATION.items() if k != "source"}
+    r["scenarios"]["double_half"]["animation"] = a
+    sc = builder.animation(r)["scenarios"]["double_half"]
+    assert sc["source"] == "" and list(sc["models"]) == ["reference"]
+
+
+def test_area_rows_say_what_table1_counts():
+    r = make_results()
+    r["summary"]["areas"]["table1"] = {"passed": 2, "failed": 0, "near": 0}
+    assert builder.area_rows(r)[-1] == {"area": "table1", "passed": 2, "failed": 0, "near": 0,
+                                        "meaning": "the engines' cross-check of the Table 1 "
+                                                   "geometry"}
+
+
+def test_evidence_links_order_and_missing_fields():
+    f = {"id": "eq", "title": "t", "evidence": "double_half shows it",
+         "figures": {"paper_literal_min_rel": 1}}
+    assert builder.evidence_links(f, ["double_half"]) == [
+        ("mass matrices", "#matrices"), ("scenario double_half", "#scenario-double_half")]
+    assert builder.evidence_links({}, ["double_half"]) == []
+
+
+def test_verdict_paragraph_names_every_missing_engine():
+    r = make_results()
+    r["summary"]["engines_missing"] = {"drake": "x", "twin": "y"}
+    assert "Not run, and not counted as passing: drake, twin." in builder.verdict_paragraph(r)
