@@ -68,9 +68,25 @@ def run_mutmut(max_children: int) -> float:
         proc = subprocess.run(_mutmut() + ["run", "--max-children", str(max_children)],
                               cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
     wall = time.perf_counter() - t0
-    if proc.returncode not in (0, 1):
-        sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
+    _check_run(proc.returncode, 0)
     return wall
+
+
+#: What mutmut prints when it gives up before running the mutants (its exit status does not
+#: always say so): the unmutated tests fail, or tracing them does.
+MUTMUT_ABORTS = ("Failed to run clean test", "failed to collect stats")
+
+
+def _check_run(returncode: int, log_offset: int) -> None:
+    """Exit with the reason when a mutmut run failed or gave up (read from its log from
+    ``log_offset`` on): a half-done run must not be scored as if it had run."""
+    with open(ROOT / "mutants-run.log", "rb") as log:
+        log.seek(log_offset)
+        text = log.read().decode("utf-8", "replace")
+    gave_up = [m for m in MUTMUT_ABORTS if m in text]
+    if returncode not in (0, 1) or gave_up:
+        sys.exit(f"mutation/run.py: mutmut run exited {returncode}"
+                 + (f" ({gave_up[0]})" if gave_up else "") + "; see mutants-run.log")
 
 
 def rerun_survivors(max_children: int) -> float:
@@ -92,12 +108,12 @@ def rerun_survivors(max_children: int) -> float:
             names = [n for n, st in statuses().items() if st not in KILLED]
             if not names:
                 break
+        start = (ROOT / "mutants-run.log").stat().st_size if (ROOT / "mutants-run.log").exists() else 0
         with open(ROOT / "mutants-run.log", "a") as log:
             proc = subprocess.run(_mutmut() + ["run", "--max-children", str(max_children),
                                                *names],
                                   cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-        if proc.returncode not in (0, 1):
-            sys.exit(f"mutation/run.py: mutmut run exited {proc.returncode}; see mutants-run.log")
+        _check_run(proc.returncode, start)
     return time.perf_counter() - t0
 
 

@@ -1228,7 +1228,7 @@ def test_scenario_parts_and_captions(calls):
     assert all(c[1][2] == window for c in calls[-5:])
     html = builder.build_html({**r, "scenarios": {"free_slow": out}})
     assert "Rolls &lt;slowly&gt;. (Sect. 4.1)" in html and f"Window: {w}." in html
-    assert html.count("<figcaption>") == 5
+    assert html.count("<figcaption>") == 5 + 1  # five figures and the heat map
 
 
 def test_scenario_of():
