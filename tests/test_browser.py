@@ -71,8 +71,8 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
     assert out.returncode == 0 and (shots / "first-screen.png").stat().st_size > 20_000
     page = (folder / "index.html").read_text()
     head = page[:page.index("<body>") + len("<body>")]
-    start = page.index('<h3 id="scenario-double_half"')
-    end = page.index("</section>", start)
+    start = page.index('<h3 id="scenario-paper_free"')  # lifts off: the window is shaded
+    end = page.index('<h3 id="scenario-', start + 1)
     one = tmp_path / "scenario.html"
     one.write_text(head + page[start:end] + "</body></html>")
     out = _run(browser, tmp_path, "--window-size=1200,1500", "--virtual-time-budget=3000",
