@@ -358,9 +358,10 @@ def test_cli_handler(table, monkeypatch, capsys):
     monkeypatch.setattr(table1, "compute_table", fake)
     args = parser.parse_args(["table", "--json", "--seed", "7"])
     assert args.func(args) == 0
-    assert json.loads(capsys.readouterr().out)["meta"]["seed"] == SEED
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["meta"]["seed"] == SEED
     assert seen["seed"] == 7
-    assert capsys.readouterr().err.splitlines() == [
+    assert captured.err.splitlines() == [
         "[............................] 0/1 Table 1: a step"]  # progress on stderr, not in the JSON
     args = parser.parse_args(["table"])
     assert args.func(args) == 0
