@@ -222,3 +222,40 @@ def test_bad_sweep_summary_is_one_line(tmp_path):
     (tmp_path / "sweep_summary.json").write_text("{not json")
     with pytest.raises(DataFileError, match="sweep_summary.json: not a crossval sweep summary"):
         run.load_sweep(tmp_path)
+
+
+def _fake_table1_result(preset, seed, engines):
+    import os
+
+    return {"pid": os.getpid(), "args": [preset, seed, list(engines)]}
+
+
+def _fake_scenario_job(scenario, engines, preset, quick, animate):
+    import time
+
+    time.sleep(0.2)
+    return {"scenario": scenario, "results": []}
+
+
+def test_table1_runs_beside_the_scenarios_in_the_pool(monkeypatch):
+    """With two jobs, Table 1 is one more pool job (in another process), its result returned
+    with the scenarios' in their order; serially (one job, or --quick) it is not."""
+    import os
+
+    monkeypatch.setattr(run_module, "_table1_result", _fake_table1_result)
+    monkeypatch.setattr(run_module, "_scenario_job", _fake_scenario_job)
+    labels = []
+    steps = run_module._Steps(lambda label, done, total: labels.append((label, done)), 10)
+    options = run_module.RunOptions(scenarios=("double_half", "free_slow", "paper_free"), jobs=2,
+                                    seed=7)
+    checks = []
+    scen, table = run_module._scenarios_phase(("pinocchio",), options, steps, checks,
+                                              table1_job=True)
+    assert list(scen) == ["double_half", "free_slow", "paper_free"]
+    assert table["args"] == ["paper", 7, ["pinocchio"]] and table["pid"] != os.getpid()
+    assert sorted(label for label, _ in labels) == [
+        "scenario double_half", "scenario free_slow", "scenario paper_free",
+        "table 1 (beside the scenarios)"]
+    assert [d for _, d in labels] == [1, 2, 3, 4]
+    _, none = run_module._scenarios_phase(("pinocchio",), options, steps, checks)
+    assert none is None

@@ -308,16 +308,26 @@ def _terminate(pool: cf.ProcessPoolExecutor) -> None:
         p.join(2.0)
 
 
-def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult]) -> dict:
-    """Every scenario on every engine, in ``options.jobs`` processes."""
-    scen_out = {}
+def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
+                     table1_job: bool = False) -> tuple[dict, dict | None]:
+    """Every scenario on every engine, in ``options.jobs`` processes; with ``table1_job``,
+    Table 1 too, as one more job submitted first (the longest one: the pool packs the
+    scenarios around it). Returns (scenario outputs, Table 1 result or None)."""
+    scen_out, table = {}, None
     args = [(s, engines, options.preset, options.quick, True) for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
         try:
-            futures = {pool.submit(_scenario_job, *a): a[0] for a in args}
+            futures = {}
+            if table1_job:
+                futures[pool.submit(_table1_result, options.preset, options.seed, engines)] = None
+            futures.update({pool.submit(_scenario_job, *a): a[0] for a in args})
             for fut in cf.as_completed(futures):
                 out = fut.result()
+                if futures[fut] is None:
+                    table = out
+                    steps.done("table 1 (beside the scenarios)")
+                    continue
                 scen_out[out["scenario"]] = out
                 steps.done(f"scenario {out['scenario']}")
         except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
@@ -332,7 +342,7 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult])
     scen_out = {s: scen_out[s] for s in options.scenarios}
     for out in scen_out.values():
         checks += [CheckResult.from_dict(d) for d in out["results"]]
-    return scen_out
+    return scen_out, table
 
 
 #: The committed mutation result of the checking code (written by ``python mutation/run.py``).
@@ -383,16 +393,20 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     mat = _matrices_phase(params, engines, n_configs, options.seed, checks)
     steps.done("M, V, G against the Lagrangian", "matrices", t0)
     t0 = time.perf_counter()
-    scen_out = _scenarios_phase(engines, options, steps, checks)
-    steps.timings["scenarios"] = time.perf_counter() - t0
+    beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
+    scen_out, table = _scenarios_phase(engines, options, steps, checks, table1_job=beside)
+    steps.timings["scenarios" + (" and table1" if beside else "")] = time.perf_counter() - t0
     mutation_rows = []
     if options.mutations:
         t0 = steps.start("mutations")
         mutation_rows = _mutations_phase(params, checks)
         steps.done("mutations", "mutations", t0)
-    t0 = steps.start("table 1")
-    table = _table1(options, checks, engines)
-    steps.done("table 1", "table1", t0)
+    if beside:
+        _table1_checks(table, checks)
+    else:
+        t0 = steps.start("table 1")
+        table = _table1(options, checks, engines)
+        steps.done("table 1", "table1", t0)
     timings = {**steps.timings, "total": time.perf_counter() - started}
     results = {
         "schema_version": SCHEMA_VERSION,
@@ -439,13 +453,25 @@ def _table1(options: RunOptions, checks: list[CheckResult], engines: tuple[str, 
     whatever the sample count; ``crossval table`` computes it alone)."""
     if options.quick:
         return None
+    result = _table1_result(options.preset, options.seed, engines)
+    _table1_checks(result, checks)
+    return result
+
+
+def _table1_result(preset: str, seed: int, engines: tuple[str, ...]) -> dict:
+    """Table 1 of a preset (a pool job in ``crossval run``, or called in this process)."""
     from crossval.studies import table1
 
-    result = table1.compute_table(get_preset(options.preset), seed=options.seed, engines=engines)
+    return table1.compute_table(get_preset(preset), seed=seed, engines=engines)
+
+
+def _table1_checks(result: dict, checks: list[CheckResult]) -> None:
+    """The engines' cross-check of Table 1's geometry, as checks."""
+    from crossval.studies import table1
+
     for item in table1.engine_checks(result):
         checks.append(make_result("table1", "table1_engine_crosscheck", item["engine"],
                                   item["where"], item["value"]))
-    return result
 
 
 def reference_settings() -> dict:
