@@ -57,6 +57,9 @@ QUICK_OUT = "reports/quick"
 
 
 def _run(args: argparse.Namespace) -> int:
+    import time
+
+    started = time.perf_counter()
     from crossval.foundations.outputs import writable_folder
     from crossval.report import write_outputs
     from crossval.studies import run as run_module
@@ -86,7 +89,8 @@ def _run(args: argparse.Namespace) -> int:
     for name, why in results["summary"]["engines_missing"].items():
         print(f"NOT RUN: {name} ({why})")
     total = results["summary"]["total"]
-    print(f"wrote {html_path} and {json_path} in {results['timings_s']['total']:.1f} s")
+    print(f"wrote {html_path} and {json_path} in {time.perf_counter() - started:.1f} s "
+          f"(the checks {results['timings_s']['total']:.1f} s, then the report)")
     print(f"{total['passed']} passed, {total['failed']} failed")
     return 0 if results["summary"]["ok"] else 1
 
