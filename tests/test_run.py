@@ -230,7 +230,7 @@ def _fake_table1_result(preset, seed, engines):
     return {"pid": os.getpid(), "args": [preset, seed, list(engines)]}
 
 
-def _fake_scenario_job(scenario, engines, preset, quick, animate):
+def _fake_scenario_job(scenario, engines, preset, quick):
     import time
 
     time.sleep(0.2)

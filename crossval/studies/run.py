@@ -68,7 +68,7 @@ class RunOptions:
     seed: int = DEFAULT_SEED
     n_configs: int = 200
     mutations: bool = True
-    animation_scenario: str = "double_half"
+    animation_scenario: str = "double_half"  #: shown first by the report's animation
 
     def validate(self) -> None:
         get_preset(self.preset)
@@ -197,8 +197,7 @@ def animation_frames(ref, params, trajectories: dict | None = None, n: int = 120
 _WORKER_ENGINES: dict = {}
 
 
-def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool,
-                  animate: bool) -> dict:
+def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool) -> dict:
     params = get_preset(preset)
     loaded = {}
     for name in engines:
@@ -230,8 +229,7 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: b
     ok = ref.normal_force > MIN_NORMAL_FRACTION * params.total_mass * params.g
     ratio = ref.friction_ratio[ok]
     out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
-    if animate:
-        out["animation"] = animation_frames(ref, params, outcome.trajectories)
+    out["animation"] = animation_frames(ref, params, outcome.trajectories)
     return out
 
 
@@ -314,7 +312,7 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     Table 1 too, as one more job submitted first (the longest one: the pool packs the
     scenarios around it). Returns (scenario outputs, Table 1 result or None)."""
     scen_out, table = {}, None
-    args = [(s, engines, options.preset, options.quick, True) for s in options.scenarios]
+    args = [(s, engines, options.preset, options.quick) for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
         try:
