@@ -285,3 +285,33 @@ def wrap_angle(delta: np.ndarray) -> np.ndarray:
     """An angle difference mapped to [-pi, pi): (delta + pi) mod 2 pi - pi (elementwise). The one
     place where differences of Euler or pendulum angles are compared modulo 2 pi."""
     return (np.asarray(delta, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# -- other intrinsic Euler sequences (for diagnosing a convention mix-up) ---------------------
+_AXIS_ROT = {"x": rot_x, "y": rot_y, "z": rot_z}
+_AXIS_UNIT = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]),
+              "z": np.array([0.0, 0.0, 1.0])}
+
+
+def euler_to_matrix(axes: str, a: float, b: float, c: float) -> np.ndarray:
+    """W_R_B = R_axes[0](a) R_axes[1](b) R_axes[2](c) for an intrinsic sequence such as
+    ``"zyx"`` (yaw-pitch-roll), ``"zyz"`` or ``"xyz"``; ``"zxz"`` is :func:`euler_zxz_to_matrix`."""
+    r0, r1, r2 = (_AXIS_ROT[ax] for ax in axes)
+    return r0(a) @ r1(b) @ r2(c)
+
+
+def euler_rates_to_body_omega_matrix_axes(axes: str, a: float, b: float, c: float) -> np.ndarray:
+    """E with B_omega = E (a_d, b_d, c_d) for W_R_B = :func:`euler_to_matrix` (axes, a, b, c):
+    columns R2(c)^T R1(b)^T e0, R2(c)^T e1, e2 (e_i the unit vectors of the sequence's axes).
+    For ``"zxz"`` this is E_B of :func:`euler_rates_to_body_omega_matrix` (theta = b, psi = c)."""
+    e0, e1, e2 = (_AXIS_UNIT[ax] for ax in axes)
+    R1 = _AXIS_ROT[axes[1]](b)
+    R2 = _AXIS_ROT[axes[2]](c)
+    return np.column_stack([R2.T @ R1.T @ e0, R2.T @ e1, e2])
+
+
+def euler_to_zxz(axes: str, a: float, b: float, c: float, *, where: str = "") -> np.ndarray:
+    """The paper's z-x-z angles (phi, theta, psi) of the orientation that the sequence ``axes``
+    gives to (a, b, c); raises SingularConfiguration when that orientation is at gimbal lock of
+    the z-x-z angles."""
+    return matrix_to_euler_zxz(euler_to_matrix(axes, a, b, c), where=where)
