@@ -102,5 +102,6 @@ def drake():
 
 def pybullet():
     """PyBullet: exact M, bias, G; its first-order impulse contact (measured <= 5e-3 R over 5 s)
-    does not meet oracle_trajectory (1e-4), so its trajectory checks fail by design."""
+    holds oracle_tier_contact (1e-3) over paper_free and paper_single, leaving it after 1.4-2.1 s
+    of the 5-s runs: its trajectory checks fail at the default tier (exact) by design."""
     return EngineImplementation("pybullet")

@@ -1,6 +1,6 @@
 """pytest plugin: conformance tests against the oracle (entry point ``pytest11: crossval``).
 
-    pytest --crossval-impl=package.module:object [--crossval-quick]
+    pytest --crossval-impl=package.module:object [--crossval-quick] [--crossval-tier=NAME]
     pytest -p crossval.oracle.pytest_plugin --crossval-impl=...   (without the entry point)
 
 ``object`` is an :class:`crossval.oracle.Implementation` instance, or a class / factory called
@@ -8,7 +8,9 @@ with no arguments. One test item per named check (``crossval-oracle::mass_matrix
 ``crossval-oracle::trajectory:paper_free``) is added to whatever else is collected, so it works
 from any directory, an empty one included. A failure prints the check's one-line message (worst
 quantity, where, error and tolerance, likely cause); a missing optional method is a skip.
-Without ``--crossval-impl`` the plugin does nothing.
+Trajectory checks pass or fail at ``--crossval-tier`` (exact, tight_contact, contact,
+qualitative; default exact: :mod:`crossval.oracle.grading`); every message carries the grade
+and each tier's horizon. Without ``--crossval-impl`` the plugin does nothing.
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ def pytest_addoption(parser):
                     help="check this implementation against the crossval oracle")
     group.addoption("--crossval-quick", action="store_true", default=False,
                     help="oracle checks on 10 configurations and 0.5-s horizons")
+    group.addoption("--crossval-tier", action="store", default=None,
+                    choices=("exact", "tight_contact", "contact", "qualitative"),
+                    help="pass/fail tier of the oracle's trajectory checks (default: exact)")
 
 
 class OracleFailure(Exception):
@@ -38,7 +43,8 @@ class OracleItem(pytest.Item):
         from crossval.oracle.checks import run_check
 
         impl = _implementation(self.config)
-        result = run_check(impl, self.check_name, quick=self.config.getoption("crossval_quick"))
+        result = run_check(impl, self.check_name, quick=self.config.getoption("crossval_quick"),
+                           tier=self.config.getoption("crossval_tier"))
         self.user_properties.append(("oracle", result.message))
         if result.status == "skip":
             pytest.skip(result.note)
