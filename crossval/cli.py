@@ -19,14 +19,21 @@ import argparse
 import os
 import sys
 
-from crossval.errors import CrossvalError
+from crossval.errors import CrossvalError, ModelError
 from crossval.foundations.progress import ProgressBar
 
 
 def _models_build(args: argparse.Namespace) -> int:
     from crossval import models
+    from crossval.foundations.outputs import writable_folder
+    from crossval.foundations.params import resolve_params
 
-    stale = models.build(check=args.check)
+    params = None if args.params is None else resolve_params(params_file=args.params)
+    out = None if args.out is None else writable_folder(args.out, "--out")
+    if params is not None and out is None:
+        raise ModelError("--params: another robot's files go to a folder of their own: give "
+                         "--out DIR (models/ holds the presets' committed files)")
+    stale = models.build(check=args.check, params=params, out=out)
     if args.check:
         if stale:
             for p in stale:
@@ -67,7 +74,8 @@ def _run(args: argparse.Namespace) -> int:
     options = run_module.RunOptions(
         engines=tuple(args.engines) if args.engines else None,
         scenarios=tuple(args.scenarios) if args.scenarios else tuple(run_module.SCENARIOS),
-        preset=args.preset, jobs=args.jobs, quick=args.quick, seed=args.seed,
+        preset=args.preset, params_file=args.params, jobs=args.jobs, quick=args.quick,
+        seed=args.seed,
     )
     options.validate()
     out = writable_folder(args.out or (QUICK_OUT if args.quick else "reports"), "--out")
@@ -88,6 +96,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"{area}: {v['passed']} passed, {v['failed']} failed")
     for name, why in results["summary"]["engines_missing"].items():
         print(f"NOT RUN: {name} ({why})")
+    for name, why in results["summary"].get("scenarios_not_run", {}).items():
+        print(f"NOT RUN: scenario {name} ({why})")
     total = results["summary"]["total"]
     print(f"wrote {html_path} and {json_path} in {time.perf_counter() - started:.1f} s "
           f"(the checks {results['timings_s']['total']:.1f} s, then the report)")
@@ -103,6 +113,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
+PARAMS_HELP = ("a robot parameter file (TOML, the fields of RobotParams; see crossval/presets/"
+               "prototype.toml) instead of a preset")
 SEED_HELP = "seed of every random draw (default %(default)s): the same seed, the same numbers"
 
 
@@ -121,6 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
     msub = models_p.add_subparsers(dest="models_command", required=True)
     b = msub.add_parser("build", help="write the URDF/MJCF files from the parameter presets")
     b.add_argument("--check", action="store_true", help="write nothing; exit 1 if any file is stale")
+    b.add_argument("--params", metavar="FILE.toml", help=PARAMS_HELP)
+    b.add_argument("--out", metavar="DIR", help="write the robot's files into DIR/urdf/ and "
+                   "DIR/mjcf/ (default: every preset's committed files in models/)")
     b.set_defaults(func=_models_build)
     c = msub.add_parser("check", help="engine parity with params, lint, freshness")
     c.add_argument("-n", type=int, default=50,
@@ -135,8 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "not is named in the report and never counted as a pass)")
     r.add_argument("--scenarios", nargs="+", metavar="NAME",
                    help=f"subset of the named scenarios ({', '.join(SCENARIOS)})")
-    r.add_argument("--preset", default="paper",
-                   help=f"robot preset ({', '.join(PRESETS)}; default paper)")
+    robot = r.add_mutually_exclusive_group()
+    robot.add_argument("--preset", default="paper",
+                       help=f"robot preset ({', '.join(PRESETS)}; default paper)")
+    robot.add_argument("--params", metavar="FILE.toml", help=PARAMS_HELP)
     r.add_argument("--out", default=None, help=f"output folder (default reports/; {QUICK_OUT}/ "
                    "with --quick), checked before any work")
     r.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),

@@ -11,6 +11,7 @@ import pytest
 
 from crossval import cli
 from crossval.checks import tolerances
+from crossval.foundations.params import PAPER
 from crossval.report import builder
 from crossval.studies import run as run_module
 
@@ -224,13 +225,13 @@ def test_bad_sweep_summary_is_one_line(tmp_path):
         run.load_sweep(tmp_path)
 
 
-def _fake_table1_result(preset, seed, engines):
+def _fake_table1_result(params, seed, engines):
     import os
 
-    return {"pid": os.getpid(), "args": [preset, seed, list(engines)]}
+    return {"pid": os.getpid(), "args": [params, seed, list(engines)]}
 
 
-def _fake_scenario_job(scenario, engines, preset, quick):
+def _fake_scenario_job(scenario, engines, params, quick):
     import time
 
     time.sleep(0.2)
@@ -252,7 +253,7 @@ def test_table1_runs_beside_the_scenarios_in_the_pool(monkeypatch):
     scen, table = run_module._scenarios_phase(("pinocchio",), options, steps, checks,
                                               table1_job=True)
     assert list(scen) == ["double_half", "free_slow", "paper_free"]
-    assert table["args"] == ["paper", 7, ["pinocchio"]] and table["pid"] != os.getpid()
+    assert table["args"] == [PAPER, 7, ["pinocchio"]] and table["pid"] != os.getpid()
     assert sorted(label for label, _ in labels) == [
         "scenario double_half", "scenario free_slow", "scenario paper_free",
         "table 1 (beside the scenarios)"]

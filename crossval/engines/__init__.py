@@ -85,7 +85,8 @@ def engine_class(name: str):
 
 def get_engine(name: str, params: RobotParams = PAPER, files=None):
     """An adapter instance for ``name`` loaded with ``files``
-    (:class:`~crossval.engines.base.ModelFiles`; None = the committed files of ``params``)."""
+    (:class:`~crossval.engines.base.ModelFiles`; None = :meth:`~crossval.engines.base.ModelFiles.for_params`: a preset's committed
+    files, or files generated for any other ``params``)."""
     return engine_class(name)(params, files=files)
 
 

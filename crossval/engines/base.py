@@ -15,7 +15,7 @@ import numpy as np
 
 from crossval import models
 from crossval.errors import ModelError, ParameterError
-from crossval.foundations.params import RobotParams, bob_positions, motor_axes
+from crossval.foundations.params import PRESETS, RobotParams, bob_positions, motor_axes
 from crossval.foundations.validation import vector
 
 
@@ -128,6 +128,9 @@ class Capabilities:
         return ("contact_path", "orientation", "slip", "penetration")
 
 
+_WRITTEN: dict = {}  # model parameters -> ModelFiles written by this process
+
+
 @dataclass(frozen=True)
 class ModelFiles:
     """The model files an adapter loads; each adapter reads the ones it needs.
@@ -150,6 +153,27 @@ class ModelFiles:
                    mjcf=models.model_path("mjcf", params))
 
     @classmethod
+    def for_params(cls, params: RobotParams) -> ModelFiles:
+        """The files an engine loads for ``params``: a preset's committed files when ``params``
+        is that preset (damping aside: model files do not hold it), else files the generator
+        writes once per process into a folder of the temporary directory (removed at exit).
+        So any robot, a preset or a parameter file's, loads into every engine."""
+        plain = params.replace(b_motor=0.0, b_roll=0.0) if (params.b_motor or params.b_roll) \
+            else params
+        if PRESETS.get(plain.name) == plain:
+            return cls.committed(plain)
+        files = _WRITTEN.get(plain)
+        if files is None:
+            import atexit
+            import shutil
+            import tempfile
+
+            folder = Path(tempfile.mkdtemp(prefix=f"crossval-models-{plain.name}-"))
+            atexit.register(shutil.rmtree, folder, True)
+            files = _WRITTEN[plain] = cls.written(plain, folder)
+        return files
+
+    @classmethod
     def written(cls, params: RobotParams, directory: Path) -> ModelFiles:
         """Files for ``params`` written by the generator into ``directory`` (created)."""
         directory = Path(directory)
@@ -166,8 +190,8 @@ class ModelFiles:
 class Engine(Protocol):
     """An engine adapter. Shapes: q, qd (9,), alpha (4,); M (9, 9); bias, gravity (9,).
 
-    Constructed as ``cls(params, files=None)`` (None = the committed model files of
-    ``params``). ``simulate(initial, t_end=None, *, tau=None, dt=None, n_samples=501,
+    Constructed as ``cls(params, files=None)`` (None = :meth:`ModelFiles.for_params`: a preset's
+    committed files, or files generated for any other ``params``). ``simulate(initial, t_end=None, *, tau=None, dt=None, n_samples=501,
     **overrides)`` returns a :class:`~crossval.foundations.trajectory.Trajectory` whose
     ``source`` is the engine's name and whose ``settings`` are the ones that ran.
     """

@@ -343,7 +343,7 @@ class DrakeEngine(AdapterBase):
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        files = files or ModelFiles.committed(params)
+        files = files or ModelFiles.for_params(params)
         self.paper_path = files.paper_urdf
         self.floating_path = files.floating_urdf
         self.load_log: list[str] = []
@@ -493,7 +493,7 @@ class DrakeEngine(AdapterBase):
         the discrete scheme). Normal and tangential force: the shell-ground contact force on the
         robot (Drake's contact results at the sample's state).
         """
-        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
+        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         s = self._settings_for(dt, overrides)
         ts, steps, h = sample_grid(t_end, n_samples, s.dt)
         rig = self.contact_rig(dataclasses.replace(s, dt=h))

@@ -91,7 +91,7 @@ class MujocoEngine(AdapterBase):
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        self.path = (files or ModelFiles.committed(params)).mjcf
+        self.path = (files or ModelFiles.for_params(params)).mjcf
         self.model = load_model(self.path)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -251,7 +251,7 @@ class MujocoEngine(AdapterBase):
         from crossval.foundations.scenarios import resolve as resolve_run
         from crossval.foundations.trajectory import Trajectory
 
-        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
+        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         m = self.model
         saved = (m.opt.timestep, m.opt.integrator, m.opt.impratio, m.geom_solref.copy(),
                  m.dof_damping.copy())

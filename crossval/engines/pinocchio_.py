@@ -97,7 +97,7 @@ class PinocchioEngine(AdapterBase):
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        files = files or ModelFiles.committed(params)
+        files = files or ModelFiles.for_params(params)
         self.paper_path = files.paper_urdf
         self.floating_path = files.floating_urdf
         self.model = _load(self.paper_path)
@@ -261,7 +261,7 @@ class PinocchioEngine(AdapterBase):
         Raises SingularConfiguration if the state passes gimbal lock of the paper's Euler
         angles (the integration itself is singularity free; only the output map is not).
         """
-        name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau)
+        name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         tau_fn, tau_const = tau_function(tau)
         q, v = self.floating_state(q0p, qd0p)

@@ -135,7 +135,7 @@ class PybulletEngine(AdapterBase):
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
         self.params = params
-        files = files or ModelFiles.committed(params)
+        files = files or ModelFiles.for_params(params)
         self.paper_path = files.paper_urdf
         self.floating_path = files.floating_urdf
         self.cid = connect()
@@ -323,7 +323,7 @@ class PybulletEngine(AdapterBase):
         from crossval.foundations.scenarios import resolve as resolve_run
         from crossval.foundations.trajectory import Trajectory
 
-        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau)
+        name, q0, qd0, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         solver_iterations = solver_iterations or DEFAULT_SOLVER_ITERATIONS
         cid, body = self.cid, self.floating_body

@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -156,29 +159,103 @@ def bob_positions(params: RobotParams, alpha: np.ndarray) -> np.ndarray:
     return np.einsum("ijk,ik->ij", motor_rotations(), local)
 
 
-PAPER = RobotParams(
-    name="paper",
-    R=1.0,
-    M=1.0,
-    m=0.25,
-    r_m=1.0 / math.sqrt(3.0),
-    r_p=math.sqrt(2.0 / 3.0),
-)
-"""The paper's normalized robot (Sect. 4): R = 1, M = 1 homogeneous sphere, m = 0.25 per bob,
-r_m = R/sqrt(3) and r_p = R*sqrt(2/3) (the "circles touch at the shell" design), g = 9.81."""
+#: Each field of a parameter file: (unit, meaning). Units are SI for a real robot; any
+#: consistent system works (the paper preset is normalised: R = 1, M = 1, g = 9.81).
+FIELDS: dict[str, tuple[str, str]] = {
+    "name": ("-", "identifier, used in file names and reports"),
+    "R": ("m", "shell radius"),
+    "M": ("kg", "static mass: shell, frame, electronics, motors"),
+    "m": ("kg", "mass of ONE pendulum bob (there are four)"),
+    "r_m": ("m", "shell centre to each motor, along the motor axis"),
+    "r_p": ("m", "pendulum rod length, motor axis to bob"),
+    "g": ("m/s^2", "gravitational acceleration, along -z of the world"),
+    "static_inertia": ("-", "I_s = k M R^2: 'solid_sphere' (k = 2/5) or 'thin_shell' (k = 2/3)"),
+    "bob_inertia": ("kg m^2", "isotropic inertia of one bob about its own centre"),
+    "b_roll": ("N s/m", "rolling damping: force -b_roll * (xd, yd)"),
+    "b_motor": ("N m s/rad", "motor damping: torque -b_motor * a_i_dot"),
+}
+REQUIRED_FIELDS = ("name", "R", "M", "m", "r_m", "r_p")
 
-PROTOTYPE = RobotParams(
-    name="prototype",
-    R=0.165,
-    M=2.6,
-    m=0.4,
-    r_m=0.165 / math.sqrt(3.0),
-    r_p=0.10,
-)
-"""The built prototype (Sect. 2, 5.4): R = 0.165 m, static 2.6 kg, 0.4 kg per bob, effective rod
-0.10 m. Assumptions the paper does not print: the static mass is modelled as a homogeneous solid
-sphere (I_s = 2/5 M R^2, as the paper does for its simulations) and the motors stay at the ideal
-r_m = R/sqrt(3) (the frame is the ideal design's; only the effective rod is shorter)."""
+#: Folder of the preset parameter files shipped with crossval (``crossval/presets/*.toml``).
+PRESETS_DIR = Path(__file__).resolve().parents[1] / "presets"
+
+
+def load_params(path) -> RobotParams:
+    """A :class:`RobotParams` from a TOML parameter file.
+
+    The file holds the fields of :class:`RobotParams` at its top level, named as there (see
+    :data:`FIELDS` for units); ``name``, ``R``, ``M``, ``m``, ``r_m`` and ``r_p`` are required,
+    the others default as in the class. Numbers are TOML floats or integers. Anything wrong
+    (unreadable file, TOML syntax, unknown or missing field, a value the class rejects) raises
+    ParameterError with one line naming the file and the field.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{path}: cannot read the parameter file "
+                             f"({type(exc).__name__})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+    unknown = [k for k in data if k not in FIELDS]
+    if unknown:
+        raise ParameterError(f"{path}: field {unknown[0]!r}: unknown field (known: "
+                             f"{', '.join(FIELDS)})")
+    missing = [k for k in REQUIRED_FIELDS if k not in data]
+    if missing:
+        raise ParameterError(f"{path}: field {missing[0]!r}: missing (required: "
+                             f"{', '.join(REQUIRED_FIELDS)})")
+    for key, value in data.items():
+        want_str = key in ("name", "static_inertia")
+        if want_str != isinstance(value, str):
+            kind = "a string" if want_str else "a number"
+            raise ParameterError(f"{path}: field {key!r}: {value!r} is not {kind} "
+                                 f"({FIELDS[key][1]})")
+    try:
+        return RobotParams(**{k: (float(v) if isinstance(v, int) and not isinstance(v, bool)
+                                  else v) for k, v in data.items()})
+    except ParameterError as exc:
+        msg = str(exc)
+        m = re.match(r"params\.(\w+): (.*)", msg)
+        if m:
+            raise ParameterError(f"{path}: field {m.group(1)!r}: {m.group(2)}") from None
+        raise ParameterError(f"{path}: {msg}") from None
+
+
+def params_toml(params: RobotParams, comment: str = "") -> str:
+    """The TOML text of ``params`` (every field, numbers by ``repr``, each with its unit):
+    :func:`load_params` reads it back to the same doubles."""
+    lines = [f"# {line}".rstrip() for line in comment.splitlines()] if comment else []
+    lines.append("# crossval robot parameters (crossval.foundations.params.RobotParams); "
+                 "units per field")
+    for key, (unit, meaning) in FIELDS.items():
+        value = getattr(params, key)
+        text = f'"{value}"' if isinstance(value, str) else repr(float(value))
+        lines.append(f"{key} = {text}  # {unit}: {meaning}")
+    return "\n".join(lines) + "\n"
+
+
+def _load_preset(name: str) -> RobotParams:
+    params = load_params(PRESETS_DIR / f"{name}.toml")
+    if params.name != name:
+        raise ParameterError(f"{PRESETS_DIR / name}.toml: field 'name': {params.name!r} must be "
+                             f"the file's stem {name!r}")
+    return params
+
+
+PAPER = _load_preset("paper")
+"""The paper's normalized robot (Sect. 4), from ``crossval/presets/paper.toml``: R = 1, M = 1
+homogeneous sphere, m = 0.25 per bob, r_m = R/sqrt(3) and r_p = R*sqrt(2/3) (the "circles touch
+at the shell" design), g = 9.81."""
+
+PROTOTYPE = _load_preset("prototype")
+"""The built prototype (Sect. 2, 5.4), from ``crossval/presets/prototype.toml``: R = 0.165 m,
+static 2.6 kg, 0.4 kg per bob, effective rod 0.10 m. Assumptions the paper does not print: the
+static mass is modelled as a homogeneous solid sphere (I_s = 2/5 M R^2, as the paper does for its
+simulations) and the motors stay at the ideal r_m = R/sqrt(3) (the frame is the ideal design's;
+only the effective rod is shorter)."""
 
 PRESETS: dict[str, RobotParams] = {"paper": PAPER, "prototype": PROTOTYPE}
 
@@ -191,3 +268,11 @@ def get_preset(name: str) -> RobotParams:
         raise ParameterError(
             f"preset: unknown preset {name!r}; known presets: {', '.join(sorted(PRESETS))}"
         ) from None
+
+
+def resolve_params(preset: str | None = None, params_file=None) -> RobotParams:
+    """The robot of a command: ``params_file`` (a TOML file, :func:`load_params`) when given,
+    else the preset called ``preset`` (default ``paper``)."""
+    if params_file is not None:
+        return load_params(params_file)
+    return get_preset(preset or "paper")

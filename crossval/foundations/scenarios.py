@@ -50,8 +50,10 @@ class Scenario:
 
     Attributes:
         name: identifier.
-        q0: (9,) initial paper coordinates [phi, theta, psi, x, y, a1..a4], rad and R units.
-        qd0: (9,) initial rates; satisfies the rolling constraint A(q0) qd0 = 0 for R = 1.
+        q0: (9,) initial paper coordinates [phi, theta, psi, x, y, a1..a4], rad and R units
+            (x, y in shell radii: :func:`resolve` scales them to a robot's R).
+        qd0: (9,) initial rates, rad/s and R/s; satisfies the rolling constraint
+            A(q0) qd0 = 0 for R = 1, hence, scaled, for any R.
         tau: (4,) constant motor torques on a1..a4 (torque units).
         t_end: horizon (s).
         description: what happens, with measured figures.
@@ -186,18 +188,34 @@ def get_scenario(name: str) -> Scenario:
         ) from None
 
 
-def resolve(initial, t_end=None, tau=None):
+def scaled_state(q0, qd0, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """A named scenario's (q0, qd0) for a robot of shell radius R: the scenarios give x, y and
+    their rates in shell radii (R and R/s), so x = R * x_R, xd = R * xd_R; angles and angle
+    rates unchanged. A qd0 that rolls for R = 1 (xd = W_omega_y, yd = -W_omega_x) then rolls for
+    this R (xd = R W_omega_y, yd = -R W_omega_x)."""
+    q0, qd0 = np.array(q0, dtype=float), np.array(qd0, dtype=float)
+    q0[3:5] *= R
+    qd0[3:5] *= R
+    return q0, qd0
+
+
+def resolve(initial, t_end=None, tau=None, params=None):
     """(name, q0, qd0, tau, t_end) from a scenario name, a Scenario or a (q0, qd0) pair.
 
     ``t_end`` and ``tau`` override the scenario's; for a pair, ``t_end`` is required and ``tau``
     defaults to zero. ``tau`` may be a constant (4,) or a callable (t, q, qd) -> (4,) in paper
-    coordinates (returned as is). ParameterError names the bad argument.
+    coordinates (returned as is). ``params``: the robot; a named scenario's x, y and rates are
+    scaled to its shell radius (:func:`scaled_state`; a (q0, qd0) pair is taken as given, in the
+    robot's own units). Torques are taken as given (torque units). ParameterError names the bad
+    argument.
     """
     from crossval.foundations.validation import positive_time, vector
 
     if isinstance(initial, (str, Scenario)):
         sc = get_scenario(initial)
         name, q0, qd0 = sc.name, sc.q0.copy(), sc.qd0.copy()
+        if params is not None:
+            q0, qd0 = scaled_state(q0, qd0, params.R)
         tau = sc.tau.copy() if tau is None else tau
         t_end = sc.t_end if t_end is None else t_end
     else:

@@ -99,8 +99,10 @@ def fmtv(values) -> str:
     return " ".join(fmt(v) for v in values)
 
 
-def model_path(fmt_: str, params: RobotParams | str = "paper", coords: str = "floating") -> Path:
-    """Path of the committed model file for a format ("urdf"/"mjcf"), preset and coordinates."""
+def model_path(fmt_: str, params: RobotParams | str = "paper", coords: str = "floating",
+               root: Path | None = None) -> Path:
+    """Path of the model file for a format ("urdf"/"mjcf"), robot and coordinates, under
+    ``root`` (default the committed ``models/``)."""
     if fmt_ not in FORMATS:
         raise ModelError(f"model format: {fmt_!r} is not one of {FORMATS}")
     if coords not in COORDS:
@@ -114,7 +116,7 @@ def model_path(fmt_: str, params: RobotParams | str = "paper", coords: str = "fl
     if coords == "paper_coords":
         stem += "_paper_coords"
     ext = "urdf" if fmt_ == "urdf" else "xml"
-    return MODELS_DIR / fmt_ / f"{stem}.{ext}"
+    return (MODELS_DIR if root is None else Path(root)) / fmt_ / f"{stem}.{ext}"
 
 
 def _rpy(i: int, eps: float = TETRAHEDRAL_ANGLE) -> tuple[float, float, float]:
@@ -250,20 +252,39 @@ def mjcf_text(params: RobotParams, *, tetrahedral_angle: float = TETRAHEDRAL_ANG
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
+def generate(params: RobotParams, root: Path | None = None) -> dict[Path, str]:
+    """The model files of one robot under ``root`` (default ``models/``) and their text."""
+    out: dict[Path, str] = {}
+    for coords in COORDS:
+        out[model_path("urdf", params, coords, root)] = urdf_text(params, coords)
+    out[model_path("mjcf", params, root=root)] = mjcf_text(params)
+    return out
+
+
 def generate_all() -> dict[Path, str]:
     """Every committed model file and the text the generator writes for it."""
     out: dict[Path, str] = {}
     for params in PRESETS.values():
-        for coords in COORDS:
-            out[model_path("urdf", params, coords)] = urdf_text(params, coords)
-        out[model_path("mjcf", params)] = mjcf_text(params)
+        out.update(generate(params))
     return out
 
 
-def build(check: bool = False) -> list[Path]:
-    """Write every model file; with ``check``, write nothing and return the stale/missing ones."""
+def build(check: bool = False, params: RobotParams | None = None,
+          out: Path | None = None) -> list[Path]:
+    """Write the model files; with ``check``, write nothing and return the stale/missing ones.
+
+    Default: every preset's committed files in ``models/``. With ``params`` and/or ``out``: the
+    files of that robot (default the paper preset) in the same layout under ``out`` (default
+    ``models/``, which holds the presets only: another robot needs ``out``)."""
+    if params is not None and out is None and PRESETS.get(params.name) != params:
+        raise ModelError(f"models build: robot {params.name!r} is not a preset; models/ holds the "
+                         "presets' committed files only: give --out DIR")
+    if params is None and out is None:
+        files = generate_all()
+    else:
+        files = generate(params if params is not None else PRESETS["paper"], out)
     stale = []
-    for path, text in generate_all().items():
+    for path, text in files.items():
         current = path.read_text() if path.exists() else None
         if current != text:
             stale.append(path)

@@ -354,6 +354,7 @@ def context(results: dict) -> dict:
         "engines": [{"name": k, "kind": v.get("kind", "-"), "ran": v["ran"], "reason": v["reason"],
                      "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
         "engines_missing": summary.get("engines_missing", {}),
+        "scenarios_not_run": summary.get("scenarios_not_run", {}),
         "checks": _check_rows(results),
         "params": [{"name": k, "value": _fmt(v), "unit": PARAM_INFO.get(k, ("", ""))[0],
                     "description": PARAM_INFO.get(k, ("", ""))[1]}

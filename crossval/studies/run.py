@@ -42,7 +42,7 @@ from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.engines import available_engines, engine_class, engine_names, get_engine
 from crossval.errors import DataFileError, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
-from crossval.foundations.params import bob_positions, get_preset
+from crossval.foundations.params import RobotParams, bob_positions, resolve_params
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
 from crossval.models import check as modelcheck
 
@@ -63,6 +63,9 @@ class RunOptions:
     engines: tuple[str, ...] | None = None
     scenarios: tuple[str, ...] = tuple(SCENARIOS)
     preset: str = "paper"
+    #: a TOML parameter file (:func:`crossval.foundations.params.load_params`); replaces
+    #: ``preset`` when given
+    params_file: str | None = None
     jobs: int = 1
     quick: bool = False
     seed: int = DEFAULT_SEED
@@ -70,8 +73,12 @@ class RunOptions:
     mutations: bool = True
     animation_scenario: str = "double_half"  #: shown first by the report's animation
 
+    def robot(self) -> RobotParams:
+        """The robot this run checks: the parameter file's, else the preset's."""
+        return resolve_params(self.preset, self.params_file)
+
     def validate(self) -> None:
-        get_preset(self.preset)
+        self.robot()
         if self.engines is not None:
             known = engine_names()
             for e in self.engines:
@@ -139,11 +146,20 @@ def engine_table(ran: tuple[str, ...], missing: dict[str, str]) -> dict:
     return out
 
 
-def model_hashes(preset: str) -> dict[str, str]:
+def model_hashes(params: RobotParams) -> dict[str, str]:
+    """sha256 of each model file the engines load for ``params`` (named by its path in the
+    repository for a preset's committed files, by its file name for generated ones)."""
+    from crossval.engines.base import ModelFiles
+
+    files = ModelFiles.for_params(params)
     out = {}
-    for path in sorted(models.generate_all()):
-        if path.exists() and (preset == "paper") == ("_prototype" not in path.name):
-            out[str(path.relative_to(models.MODELS_DIR.parent))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    for path in (files.floating_urdf, files.paper_urdf, files.mjcf):
+        try:
+            name = str(path.relative_to(models.MODELS_DIR.parent))
+        except ValueError:
+            name = f"generated for {params.name!r}: {path.name}"
+        if path.exists():
+            out[name] = hashlib.sha256(path.read_bytes()).hexdigest()
     return out
 
 
@@ -197,11 +213,31 @@ def animation_frames(ref, params, trajectories: dict | None = None, n: int = 120
 _WORKER_ENGINES: dict = {}
 
 
-def _scenario_job(scenario: str, engines: tuple[str, ...], preset: str, quick: bool) -> dict:
-    params = get_preset(preset)
+def checkable_scenarios(names, params: RobotParams) -> tuple[tuple[str, ...], dict[str, str]]:
+    """(scenarios whose exact reference starts in contact, {other: why}): a scenario whose
+    normal force is below MIN_NORMAL_FRACTION of the weight at t = 0 for this robot (its
+    torques and speeds are the paper robot's) has no sample to compare; it is named in the
+    results and the report, never counted as a pass."""
+    from crossval import lagrangian
+
+    kept, not_run = [], {}
+    weight = params.total_mass * params.g
+    for name in names:
+        tr = lagrangian.simulate(name, t_end=1e-3, n_samples=2, params=params)
+        if tr.normal_force[0] < MIN_NORMAL_FRACTION * weight:
+            not_run[name] = (f"the exact reference's normal force at t = 0 is "
+                             f"{tr.normal_force[0]:.3g} < {MIN_NORMAL_FRACTION:g} weight for "
+                             f"robot {params.name!r}: no sample in contact to compare")
+        else:
+            kept.append(name)
+    return tuple(kept), not_run
+
+
+def _scenario_job(scenario: str, engines: tuple[str, ...], params: RobotParams,
+                  quick: bool) -> dict:
     loaded = {}
     for name in engines:
-        key = (name, preset)
+        key = (name, params)
         if key not in _WORKER_ENGINES:
             _WORKER_ENGINES[key] = get_engine(name, params)
         loaded[name] = _WORKER_ENGINES[key]
@@ -312,13 +348,13 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     Table 1 too, as one more job submitted first (the longest one: the pool packs the
     scenarios around it). Returns (scenario outputs, Table 1 result or None)."""
     scen_out, table = {}, None
-    args = [(s, engines, options.preset, options.quick) for s in options.scenarios]
+    args = [(s, engines, options.robot(), options.quick) for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
         try:
             futures = {}
             if table1_job:
-                futures[pool.submit(_table1_result, options.preset, options.seed, engines)] = None
+                futures[pool.submit(_table1_result, options.robot(), options.seed, engines)] = None
             futures.update({pool.submit(_scenario_job, *a): a[0] for a in args})
             for fut in cf.as_completed(futures):
                 out = fut.result()
@@ -377,7 +413,12 @@ def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
 def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     """Run every area; returns the results dict (see report/schema.json)."""
     options.validate()
-    params = get_preset(options.preset)
+    params = options.robot()
+    kept, not_run = checkable_scenarios(options.scenarios, params)
+    if not kept:
+        raise ParameterError("--scenarios: no scenario can be checked for robot "
+                             f"{params.name!r}: " + "; ".join(f"{k}: {v}" for k, v in not_run.items()))
+    options = dataclasses.replace(options, scenarios=kept)
     engines, missing = resolve_engines(options)
     n_configs = 20 if options.quick else options.n_configs
     started = time.perf_counter()
@@ -414,11 +455,12 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
         "engines": engine_table(engines, missing),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()},
         "params": params.as_dict(),
-        "model_hashes": model_hashes(options.preset),
+        "model_hashes": model_hashes(params),
         "engine_settings": {REFERENCE: reference_settings(), **mat["settings"]},
         "tolerances": [dataclasses.asdict(t) for t in TOLERANCES.values()],
         "checks": [c.as_dict() for c in checks],
-        "summary": {**summarize(checks), "engines_run": list(engines), "engines_missing": missing},
+        "summary": {**summarize(checks), "engines_run": list(engines), "engines_missing": missing,
+                    "scenarios_not_run": not_run},
         "matrices": {"entrywise_max_abs": mat["heatmaps"], "paper_literal_min_rel": mat["literal"],
                      "n_configs": n_configs},
         "scenarios": {s: {k: v for k, v in out.items() if k != "results"}
@@ -451,16 +493,16 @@ def _table1(options: RunOptions, checks: list[CheckResult], engines: tuple[str, 
     whatever the sample count; ``crossval table`` computes it alone)."""
     if options.quick:
         return None
-    result = _table1_result(options.preset, options.seed, engines)
+    result = _table1_result(options.robot(), options.seed, engines)
     _table1_checks(result, checks)
     return result
 
 
-def _table1_result(preset: str, seed: int, engines: tuple[str, ...]) -> dict:
-    """Table 1 of a preset (a pool job in ``crossval run``, or called in this process)."""
+def _table1_result(params: RobotParams, seed: int, engines: tuple[str, ...]) -> dict:
+    """Table 1 of a robot (a pool job in ``crossval run``, or called in this process)."""
     from crossval.studies import table1
 
-    return table1.compute_table(get_preset(preset), seed=seed, engines=engines)
+    return table1.compute_table(params, seed=seed, engines=engines)
 
 
 def _table1_checks(result: dict, checks: list[CheckResult]) -> None:

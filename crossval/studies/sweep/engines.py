@@ -7,7 +7,7 @@ with the reason. A name nobody registered is a :class:`~crossval.errors.Paramete
 
 The cache. A worker loads each (engine, model parameters, mutation) once: with the committed
 model files for a preset, with files written by the generator into this process's temporary
-folder (:meth:`~crossval.engines.base.ModelFiles.written`) otherwise, through the same
+folder (:meth:`~crossval.engines.base.ModelFiles.for_params`) otherwise, through the same
 :func:`crossval.engines.get_engine` for every engine. Model files do not hold the damping, so
 the key drops it; a case's damping reaches the adapter through ``with_params`` (a copy: the
 cached object is never changed). The copies share the loaded engine's world, so they are
@@ -16,22 +16,16 @@ chained and kept alive with it (:class:`_Loaded`).
 
 from __future__ import annotations
 
-import atexit
 import contextlib
-import shutil
-import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from crossval.errors import ParameterError
-from crossval.foundations.params import PRESETS, RobotParams
+from crossval.foundations.params import RobotParams
 from crossval.studies.sweep.mutations import file_params, is_adapter_mutant, mutated_engine
 
 _ENGINE_CACHE: OrderedDict[tuple, object] = OrderedDict()
 _ENGINE_CACHE_SIZE = 24
-_MODEL_FILES: dict = {}  # file parameters -> ModelFiles, per process
-_MODEL_DIR: list = []  # [Path] once created, per process
 
 
 def default_engines() -> tuple[str, ...]:
@@ -60,26 +54,12 @@ def resolve_engines(engines=None) -> tuple[str, ...]:
     return names
 
 
-def _model_dir() -> Path:
-    if not _MODEL_DIR:
-        d = Path(tempfile.mkdtemp(prefix="crossval-sweep-"))
-        atexit.register(shutil.rmtree, d, True)
-        _MODEL_DIR.append(d)
-    return _MODEL_DIR[0]
-
-
 def model_files(params: RobotParams):
     """The model files of ``params``: a preset's committed files, else files written once per
     process into a fresh folder of this process's temporary directory."""
     from crossval.engines.base import ModelFiles
 
-    if PRESETS.get(params.name) == params:
-        return ModelFiles.committed(params)
-    files = _MODEL_FILES.get(params)
-    if files is None:
-        files = ModelFiles.written(params, tempfile.mkdtemp(dir=_model_dir()))
-        _MODEL_FILES[params] = files
-    return files
+    return ModelFiles.for_params(params)
 
 
 def model_params(params: RobotParams) -> RobotParams:
