@@ -210,8 +210,18 @@ def test_export_reports_progress_for_every_step(tmp_path):
 
     calls = []
     files = export.export(tmp_path / "oracle", quick=True, scenarios=["free_slow", "paper_free"],
-                          progress=lambda *c: calls.append(c))
-    assert calls == [("matrices at the configurations", 0, 3), ("scenario paper_free", 1, 3),
-                     ("scenario free_slow", 2, 3), ("done", 3, 3)]  # in SCENARIOS order
+                          progress=lambda *c: calls.append(c), jobs=1)
+    assert calls == [("matrices at the configurations", 0, 3), ("scenarios (2)", 1, 3),
+                     ("scenario paper_free", 2, 3), ("scenario free_slow", 3, 3),
+                     ("done", 3, 3)]  # in SCENARIOS order, each after it is done
+    calls.clear()  # two processes: each scenario once, in the order they finish
+    export.export(tmp_path / "oracle2", quick=True, scenarios=["free_slow", "paper_free"],
+                  progress=lambda *c: calls.append(c), jobs=2)
+    assert calls[:2] == [("matrices at the configurations", 0, 3), ("scenarios (2)", 1, 3)]
+    assert sorted(calls[2:4]) == [("scenario free_slow", 2, 3), ("scenario paper_free", 3, 3)] \
+        or sorted(calls[2:4]) == [("scenario free_slow", 3, 3), ("scenario paper_free", 2, 3)]
+    assert calls[4:] == [("done", 3, 3)]
+    for name in ("oracle.json", "trajectories/free_slow.csv"):
+        assert (tmp_path / "oracle" / name).read_bytes() == (tmp_path / "oracle2" / name).read_bytes()
     assert {p.name for p in files} == {"oracle.json", "oracle.schema.json", "free_slow.csv",
                                        "paper_free.csv"}

@@ -447,7 +447,7 @@ def _table1_crosscheck_control(key, factor, ctx) -> list[bool]:
         mp.setattr(table1, "compute_table", compute_table)
         mp.setattr(crossval.engines, "get_engine", lambda name, params, files=None: _FactsEngine(
             com_offset=_moving_com_offset(factor * _bound(key))))
-        run_module._table1(SimpleNamespace(quick=False, preset="paper", seed=SEED), checks,
+        run_module._table1(SimpleNamespace(quick=False, robot=lambda: PAPER, seed=SEED), checks,
                            ("negative_control",))
     return [_result(checks, key).passed]
 
@@ -579,21 +579,80 @@ _register([("oracle_mass_matrix", "*", "*"), ("oracle_bias", "*", "*"),
 
 
 def _oracle_trajectory_control(key, factor, ctx) -> list[bool]:
-    """trajectory_check (what run_trajectory_check compares with) on the reference's samples
-    with a pendulum angle off, over 0.1 s."""
+    """trajectory_check (what run_trajectory_check compares with) at the entry's tier on the
+    reference's samples with a pendulum angle off, over 0.1 s; the check's grade and that
+    tier's horizon must say the same."""
     from crossval.oracle import checks as oracle
     from crossval.oracle import reference as ref
 
+    tier = key[0][len("oracle_tier_"):]
     traj = ref.reference_trajectory("free_slow", 0.1)
     Q = traj.q.copy()
     Q[len(Q) // 2, 5] += factor * _bound(key)
-    chk = oracle.trajectory_check("free_slow", traj.t, Q, None, traj, len(traj.t))
+    chk = oracle.trajectory_check("free_slow", traj.t, Q, None, traj, len(traj.t), tier=tier)
     assert (chk.tolerance_name, chk.tolerance) == (key[0], _bound(key))
+    held = chk.details["profile"]["tiers"][tier]["whole_horizon"]
+    assert held == chk.passed
     return [chk.passed]
 
 
-_register([("oracle_trajectory", "*", "*")], _oracle_trajectory_control,
-          how="crossval.oracle's trajectory_check with a pendulum angle off")
+_register([(f"oracle_tier_{t}", "*", "*") for t in ("exact", "tight_contact", "contact",
+                                                      "qualitative")],
+          _oracle_trajectory_control,
+          how="crossval.oracle's trajectory_check at that tier with a pendulum angle off")
+
+
+class _ExactVerifier:
+    """The export's verifier with the Lagrangian's own M and V + G (an exact-rolling engine)."""
+
+    name = "pinocchio"
+    capabilities = type("Caps", (), {"exact_rolling": True})()
+
+    def mass_matrix(self, q):
+        from crossval import lagrangian as L
+
+        return L.mass_matrix(q)
+
+    def bias(self, q, qd):
+        from crossval import lagrangian as L
+
+        return L.coriolis(q, qd) + L.gravity(q)
+
+
+def _oracle_export_control(key, factor, ctx) -> list[bool]:
+    """The export's per-sample verification (export._scenario_data) of a reference whose
+    accelerations are off by factor x bound (phi_dd, at every sample) from the verifier's."""
+    import importlib
+
+    from crossval import lagrangian as L
+    from crossval.errors import CrossvalError
+
+    export_mod = importlib.import_module("crossval.oracle.export")
+    rel = factor * _bound(key)
+    real = L.accelerations
+
+    def off(q, qd, tau=(0.0,) * 4, params=PAPER, *a, **k):
+        qdd = np.array(real(q, qd, tau, params, *a, **k))
+        w = np.ones(9)
+        w[3:5] = 1.0 / params.R
+        # |W (qdd_true - qdd_off)| / (|W qdd_off| + g/R) = rel: d = rel (|W qdd_off| + g/R)
+        s = params.g / params.R
+        d = rel * (np.linalg.norm(w * qdd) + s) / (1.0 - rel)
+        qdd[0] += d
+        return qdd
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(L, "accelerations", off)
+        try:
+            export_mod._scenario_data("free_slow", 0.1, _ExactVerifier(), PAPER, "samples")
+        except CrossvalError as exc:
+            assert "equations of motion" in str(exc)
+            return [False]
+    return [True]
+
+
+_register([("oracle_export_accelerations", "*", "*")], _oracle_export_control,
+          how="the export's per-sample check of a reference with phi_dd off")
 
 
 def _oracle_diagnosis_control(key, factor, ctx) -> list[bool]:

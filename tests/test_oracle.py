@@ -41,6 +41,9 @@ PLUGIN_RUNS = {
     "mujoco": "crossval.oracle.adapters:mujoco",
     "fake_degrees": "tests.oracle_fakes:DegreesModel",
 }
+#: Trajectory tiers of the plugin runs (default: exact): MuJoCo's soft contact measures up to
+#: 8.8e-6 (oracle_tier_tight_contact), above the exact tier's 1e-7.
+PLUGIN_TIERS = {"mujoco": "tight_contact"}
 
 
 
@@ -55,7 +58,8 @@ def plugin_runs(tmp_path_factory):
         procs[name] = subprocess.Popen(
             [sys.executable, "-m", "pytest",  # the plugin comes from the installed pytest11 entry point
              "-p", "no:cacheprovider", f"--crossval-impl={spec}", "--crossval-quick", "-q",
-             "-rA"], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             "-rA"] + ([f"--crossval-tier={PLUGIN_TIERS[name]}"] if name in PLUGIN_TIERS else []),
+            cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     yield procs
     for p in procs.values():
         if p.poll() is None:
@@ -176,21 +180,22 @@ def _edit(text: str, kind: str) -> str:
         cells = lines[hdr + 5].split(",")
         cells[4] = "nan"
         lines[hdr + 5] = ",".join(cells)
-    elif kind == "short":
-        lines = lines[:hdr + 11]
+    elif kind == "sparse":  # the rows 0.06 ... 0.11 s dropped: 0.05 -> 0.12 s
+        lines = lines[:hdr + 7] + lines[hdr + 13:]
     elif kind == "grid":
         cells = lines[hdr + 3].split(",")
-        cells[0] = "0.025"
+        cells[0] = "0.005"
         lines[hdr + 3] = ",".join(cells)
     return "\n".join(lines) + "\n"
 
 
 @pytest.mark.parametrize("kind,expected", [
-    ("missing_column", r"row 4, column theta: missing column"),
+    ("missing_column", r"row 5, column theta: missing column"),
     ("units", r"row 1, column -: units header says 'deg, m, s'; expected 'rad, R, s'"),
-    ("nan", r"row 9, column x: nan \(NaN or infinity\)"),
-    ("short", r"row 14, column t: the time grid ends at t = 0.09 s; the check needs 43 samples"),
-    ("grid", r"row 7, column t: t = 0.025, expected 0.02 \(samples every 0.01 s from 0\)"),
+    ("nan", r"row 10, column x: nan \(NaN or infinity\)"),
+    ("sparse", r"row 12, column t: t jumps from 0.05 to 0.12 s; samples must be at most "
+               r"0.05 s apart"),
+    ("grid", r"row 8, column t: t = 0.005 s does not increase \(the row before has t = 0.01 s\)"),
 ])
 def test_bad_trajectory_file_names_file_row_and_column(tmp_path, kind, expected):
     p = _valid_csv(tmp_path)
@@ -278,12 +283,12 @@ def test_export_is_deterministic_and_valid(tmp_path):
         assert (a / n).read_bytes() == (b / n).read_bytes(), n
     doc = json.loads((a / "oracle.json").read_text())
     jsonschema.validate(doc, json.loads((a / "oracle.schema.json").read_text()))
-    assert doc["data_version"] == 1 and sorted(doc["scenarios"]) == sorted(some)
+    assert doc["data_version"] == 2 and sorted(doc["scenarios"]) == sorted(some)
     assert sum(p.stat().st_size for p in files_a) < 2e6
     first = (a / "trajectories" / "paper_free.csv").read_text().splitlines()
-    assert first[0] == "# crossval oracle data v1; scenario=paper_free; units: rad, R, s"
-    assert first[3].startswith("t,phi,theta,psi,x,y,a1,a2,a3,a4,phi_d,")
-    assert first[3].endswith(",energy,work,normal_force")
+    assert first[0] == "# crossval oracle data v2; scenario=paper_free; units: rad, R, s"
+    assert first[4].startswith("t,phi,theta,psi,x,y,a1,a2,a3,a4,phi_d,")
+    assert first[4].endswith(",energy,work,normal_force")
     # the exported files check clean
     assert check_matrices_file(a / "oracle.json").passed
     assert check_trajectory_file(a / "trajectories" / "double_half.csv", "double_half",

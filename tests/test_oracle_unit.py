@@ -86,11 +86,15 @@ def _fixed_tolerance(monkeypatch, value):
 def test_bounds_are_the_oracle_entries_of_the_one_table():
     names = sorted(t.quantity for t in bounds.ORACLE_TOLERANCES)
     assert names == sorted(["oracle_mass_matrix", "oracle_bias", "oracle_gravity",
-                            "oracle_energy", "oracle_constraint", "oracle_trajectory",
+                            "oracle_energy", "oracle_constraint", "oracle_tier_exact",
+                            "oracle_tier_tight_contact", "oracle_tier_contact",
+                            "oracle_tier_qualitative", "oracle_export_accelerations",
                             "oracle_diagnosis", "oracle_diagnosis_trajectory"])
-    t = bounds.tolerance("oracle_trajectory")
-    assert t is TOLERANCES[("oracle_trajectory", "*", "*")]
-    assert (t.quantity, t.engine, t.case, t.bound) == ("oracle_trajectory", "*", "*", 1e-4)
+    t = bounds.tolerance("oracle_tier_exact")
+    assert t is TOLERANCES[("oracle_tier_exact", "*", "*")]
+    assert (t.quantity, t.engine, t.case, t.bound) == ("oracle_tier_exact", "*", "*", 1e-7)
+    assert [bounds.bound(f"oracle_tier_{n}") for n in ("tight_contact", "contact",
+                                                        "qualitative")] == [1e-5, 1e-3, 1e-1]
     assert bounds.bound("oracle_mass_matrix") == 1e-10
     assert bounds.bound("oracle_diagnosis") == 1e-6
     assert bounds.bound("oracle_diagnosis_trajectory") == 1e-3
@@ -106,6 +110,9 @@ class _StandInVerifier:
 
     name = "pinocchio"
     capabilities = SimpleNamespace(exact_rolling=False)
+
+    def __init__(self, params=None):
+        self.params = params
 
     def mass_matrix(self, q):
         return L.mass_matrix(q)
@@ -180,7 +187,7 @@ _DELETE = object()
     *[_set([k], _DELETE) for k in ("format", "data_version", "coordinates", "units", "params",
                                    "tolerances", "configurations", "scenarios", "table1")],
     _set(["format"], "other"),
-    _set(["data_version"], 2),
+    _set(["data_version"], 1),
     _set(["coordinates"], list(COORDS[:8])),
     _set(["configurations"], []),
     _set(["configurations", 0, "q"], [0.0] * 8),
@@ -267,7 +274,7 @@ def test_format_report_exactly():
                     "t = 0 s"),
     ], quick=True)
     assert checks.format_report(r).split("\n") == [
-        "crossval oracle v1: impl (quick): 3 passed, 2 failed, 1 skipped",
+        "crossval oracle v2: impl (quick): 3 passed, 2 failed, 1 skipped",
         "  PASS mass_matrix: worst M[0,0] (phi, phi) 1e-12 <= 1e-10 at config 'a' (n)",
         "  PASS gravity: worst G[1] (theta) 1e-10 <= 1e-10 at here",
         "  FAIL bias: worst b[3] (x) 0.5 > 1e-10 at config 'b' (n)",
@@ -281,7 +288,7 @@ def test_format_report_exactly():
     ]
     r.quick = False
     assert checks.format_report(r).split("\n")[0] == \
-        "crossval oracle v1: impl: 3 passed, 2 failed, 1 skipped"
+        "crossval oracle v2: impl: 3 passed, 2 failed, 1 skipped"
 
 
 def test_small_helpers():
@@ -493,8 +500,10 @@ def test_matrix_check_fields_and_source():
     assert (chk.tolerance, chk.tolerance_name) == (1e-10, "oracle_mass_matrix")
     assert chk.quantity == "M[0,4] (phi, y)"
     assert chk.where == _label(CFG3[0]) + " (m.json)"
-    assert chk.diagnosis == ""  # not a recognised mistake
-    assert chk.details == {"n_configurations": 3, "worst_config": "paper_pose"}
+    assert chk.diagnosis.startswith("no recognised pattern; error structure: M rows/columns 0, 4")
+    assert chk.details["diagnoses"] == [] and chk.details["error_structure"]["entries_off"] == [[0, 4]]
+    assert {k: chk.details[k] for k in ("n_configurations", "worst_config")} == \
+        {"n_configurations": 3, "worst_config": "paper_pose"}
 
 
 def test_matrix_check_energy_single_configuration():
@@ -702,7 +711,9 @@ def test_a_near_miss_is_not_diagnosed_as_a_hypothesis_equal_to_the_reference():
     # does, so it is not 100 times closer and is not named
     values = [L.gravity(c.q) + 1e-7 for c in CFG3]
     chk = checks.matrix_check("gravity", values, CFG3)
-    assert chk.status == "fail" and chk.value < 1e-6 and chk.diagnosis == ""
+    assert chk.status == "fail" and chk.value < 1e-6 and chk.details["diagnoses"] == []
+    assert chk.diagnosis.startswith("no recognised pattern; error structure: G rows 0..8")
+    assert "constant offset 1e-07" in chk.diagnosis
 
 
 def test_diagnose_matrices_control_flow(monkeypatch):
@@ -712,22 +723,24 @@ def test_diagnose_matrices_control_flow(monkeypatch):
             H("a", "A", gravity=L.gravity),
             H("a2", "A", gravity=L.gravity),                # same text: named once
             H("b", "B", gravity=L.gravity)]
-    monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda: hyps)
+    monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda *a: hyps)
     values = [L.gravity(c.q) for c in CFG3]
-    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == "A | B"
-    assert checks.diagnose_matrices("gravity", values, CFG3, 0.0) == ""  # not 100 times closer
+    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == \
+        "A (residual 0) | B (residual 0)"
+    assert checks.diagnose_matrices("gravity", values, CFG3, 0.0).startswith(
+        "no recognised pattern")  # not 100 times closer
 
 
 def test_diagnose_matrices_bounds(monkeypatch):
     H = diagnose.Hypothesis
-    monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda: [H("a", "A", gravity=L.gravity)])
+    monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda *a: [H("a", "A", gravity=L.gravity)])
     values = [L.gravity(c.q) for c in CFG3]
     values[1] = values[1] + 1e-8
     e, _, _ = checks.compare_values("gravity", CFG3, values, [L.gravity(c.q) for c in CFG3])
     assert 1e-10 < e < 1e-6
     assert checks.diagnose_matrices("gravity", values, CFG3, e / 0.005) == "A"
-    assert checks.diagnose_matrices("gravity", values, CFG3, e / 0.01) == ""  # e < 1e-2 err: strict
-    assert checks.diagnose_matrices("gravity", values, CFG3, 2 * e) == ""
+    assert checks.diagnose_matrices("gravity", values, CFG3, e / 0.01).startswith("no recognised pattern")  # e < 1e-2 err: strict
+    assert checks.diagnose_matrices("gravity", values, CFG3, 2 * e).startswith("no recognised pattern")
     real_bound = checks.bound
 
     def bound_is(value):
@@ -735,7 +748,7 @@ def test_diagnose_matrices_bounds(monkeypatch):
     monkeypatch.setattr(checks, "bound", bound_is(e))
     assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == "A"  # e <= bound: inclusive
     monkeypatch.setattr(checks, "bound", bound_is(e * (1 - 1e-9)))
-    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == ""
+    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0).startswith("no recognised pattern")
 
 
 # == checks.py: trajectories ====================================================================
@@ -796,7 +809,7 @@ def test_trajectory_check_one_coordinate_at_the_last_sample_of_the_window(no_dia
     Q[5, i] += 3e-4  # the last sample the check uses (n = 6)
     chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert (chk.name, chk.status, chk.tolerance, chk.tolerance_name) == (
-        "trajectory:paper_free", "fail", 1e-4, "oracle_trajectory")
+        "trajectory:paper_free", "fail", 1e-7, "oracle_tier_exact")  # the default tier
     assert chk.value == pytest.approx(3e-4, rel=1e-9)
     assert (chk.quantity, chk.where) == (TRAJ_LABEL[i], "t = 0.05 s")
     assert chk.note == "first divergence at t = 0.05 s"
@@ -835,13 +848,20 @@ def test_trajectory_check_worst_first_and_per_quantity_maxima(no_diagnosis):
 def test_trajectory_check_bound_is_inclusive(no_diagnosis):
     tr = _synthetic(6)
     Q = tr.q.copy()
-    Q[4, 3] = 1e-4  # path exactly the bound
+    Q[4, 3] = 1e-7  # path exactly the bound of the default tier (exact)
     chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
-    assert chk.value == 1e-4 and chk.status == "pass"
+    assert chk.value == 1e-7 and chk.status == "pass"
     assert chk.note == "" and chk.details["first_divergence_s"] is None
-    Q[4, 3] = np.nextafter(1e-4, 1)
+    Q[4, 3] = np.nextafter(1e-7, 1)
     chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert chk.status == "fail" and chk.details["first_divergence_s"] == 0.04
+    Q[4, 3] = 1e-3  # a chosen tier's bound is inclusive too
+    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
+    assert (chk.status, chk.tolerance, chk.tolerance_name) == ("pass", 1e-3,
+                                                               "oracle_tier_contact")
+    Q[4, 3] = np.nextafter(1e-3, 1)
+    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
+    assert chk.status == "fail" and chk.details["profile"]["grade"] == "qualitative"
 
 
 @pytest.mark.parametrize("i", range(9))
@@ -920,7 +940,8 @@ def test_run_check_passes_quick_on(monkeypatch, free_ref):
     tr, n = free_ref
     seen = []
 
-    def scenario_reference(name, quick=False):
+    def scenario_reference(name, quick=False, params=PAPER):
+        assert params is PAPER
         seen.append((name, quick))
         return free_ref
     monkeypatch.setattr(ref, "scenario_reference", scenario_reference)
@@ -947,7 +968,7 @@ def test_run_trajectory_check_wrong_shape(free_ref, shape):
     chk = checks.run_trajectory_check(_Replay(out), "paper_free", quick=True)
     after = time.perf_counter()
     assert (chk.name, chk.status, chk.value, chk.tolerance, chk.tolerance_name) == (
-        "trajectory:paper_free", "fail", math.inf, 1e-4, "oracle_trajectory")
+        "trajectory:paper_free", "fail", math.inf, 1e-7, "oracle_tier_exact")
     assert (chk.quantity, chk.where) == ("simulate", "paper_free, 0-0.42 s")
     assert chk.note == (f"simulate raised ValueError: simulate returned shape {shape}, "
                         "expected (43, 9) or (43, 18)")
@@ -972,7 +993,7 @@ def test_run_trajectory_check_non_finite_output(no_diagnosis, free_ref, row, col
     chk = checks.run_trajectory_check(_Replay(lambda s, t: out), "paper_free", quick=True)
     after = time.perf_counter()
     assert (chk.name, chk.status, chk.value, chk.tolerance, chk.tolerance_name) == (
-        "trajectory:paper_free", "fail", math.inf, 1e-4, "oracle_trajectory")
+        "trajectory:paper_free", "fail", math.inf, 1e-7, "oracle_tier_exact")
     assert (chk.quantity, chk.where) == (name, f"t = {tr.t[row]:.4g} s")
     assert chk.note == "simulate returned NaN or infinity"
     assert 0 < chk.seconds <= after - before
@@ -1027,7 +1048,8 @@ def test_correct_trajectory_gets_no_diagnosis(free_ref):
     Q = out[:, :9].copy()
     Q[10, 7] += 0.05  # a single bad pendulum sample: no recognised pattern
     chk = checks.trajectory_check("paper_free", t, Q, out[:, 9:], tr, N_DIAG)
-    assert chk.status == "fail" and chk.diagnosis == ""
+    assert chk.status == "fail" and chk.details["diagnoses"] == []
+    assert chk.diagnosis.startswith("no recognised pattern; error structure: states a3")
 
 
 def _shift_x(c):
@@ -1039,7 +1061,7 @@ def _shift_x(c):
 
 
 def _no_signature(monkeypatch, calls=None):
-    def sig(t, Q, QD):
+    def sig(t, Q, QD, *params):
         if calls is not None:
             calls.append(1)
         raise RuntimeError("not here")
@@ -1056,7 +1078,8 @@ def test_diagnose_trajectory_transforms_control_flow(monkeypatch):
     monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [
         ("r", "R", raises), ("a", "A", _shift_x(0.0)), ("a2", "A", _shift_x(0.0)),
         ("b", "B", _shift_x(0.0)), ("c", "C", _shift_x(0.5))])
-    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0) == "A | B"
+    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0) == \
+        "A (residual 0) | B (residual 0)"
     assert calls == []  # found by a transform: no kinematic signature
 
 
@@ -1072,7 +1095,7 @@ def test_diagnose_trajectory_transform_bounds(monkeypatch):
         monkeypatch.setattr(diagnose, "trajectory_transforms",
                             lambda s=shift: [("a", "A", _shift_x(s))])
         got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, err_ref)
-        assert got == ("A" if named else ""), (shift, err_ref)
+        assert got == "A" if named else got.startswith("no recognised pattern"), (shift, err_ref)
 
 
 @pytest.mark.parametrize("sig,expected", [
@@ -1092,7 +1115,7 @@ def test_diagnose_trajectory_kinematic_signature_rule(monkeypatch, sig, expected
     monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [])
     seen = []
 
-    def fake_sig(t, Q, QD):
+    def fake_sig(t, Q, QD, *params):
         seen.append((t, Q, QD))
         return sig
     monkeypatch.setattr(diagnose, "kinematic_signature", fake_sig)
@@ -1100,7 +1123,8 @@ def test_diagnose_trajectory_kinematic_signature_rule(monkeypatch, sig, expected
     got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, QD, tr.q, 1.0)
     assert got == " | ".join(
         diagnose.KINEMATIC_TEXT[n] + f" (relative no-slip residual {sig[n]:.1e} with it, "
-        f"{sig['correct']:.1e} with A(q))" for n in expected)
+        f"{sig['correct']:.1e} with A(q))" for n in expected) or (
+        not expected and got.startswith("no recognised pattern"))
     assert len(seen) == 1 and seen[0][2] is QD and seen[0][1] is tr.q
 
 
@@ -1109,14 +1133,14 @@ def test_diagnose_trajectory_signature_failure_and_non_finite(monkeypatch):
     monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [])
     calls = []
     _no_signature(monkeypatch, calls)
-    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0) == ""
+    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
     assert calls == [1]
     Q = tr.q.copy()
     Q[2, 2] = np.nan
-    assert checks.diagnose_trajectory("paper_free", tr.t, Q, None, tr.q, 1.0) == ""
+    assert checks.diagnose_trajectory("paper_free", tr.t, Q, None, tr.q, 1.0).startswith("no recognised pattern")
     assert calls == [1]  # not called with a NaN
     # the paper-literal simulation failing (unknown scenario) is no diagnosis either
-    assert checks.diagnose_trajectory("no_such_scenario", tr.t, tr.q, None, tr.q, 1.0) == ""
+    assert checks.diagnose_trajectory("no_such_scenario", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
 
 
 def test_diagnose_trajectory_simulates_paper_literal_over_the_window_only(monkeypatch):
@@ -1148,12 +1172,13 @@ def test_trajectory_check_passes_rates_to_the_diagnosis(monkeypatch, free_ref):
     QD = tr.qd[:N_DIAG + 2]
     chk = checks.trajectory_check("paper_free", tr.t[:N_DIAG + 2], Q, QD, tr, N_DIAG)
     assert chk.diagnosis == "D"
-    scen, tt, QQ, QQD, Qref, value = seen[0]
+    scen, tt, QQ, QQD, Qref, value, params, tier = seen[0]
     assert scen == "paper_free" and np.array_equal(tt, t) and value == chk.value
     assert np.array_equal(QQ, Q[:N_DIAG]) and np.array_equal(QQD, QD[:N_DIAG])
     assert np.array_equal(Qref, tr.q[:N_DIAG])
-    checks.trajectory_check("paper_free", tr.t, Q, None, tr, N_DIAG)
-    assert seen[1][3] is None
+    assert params is PAPER and tier is None  # the check's tier (None: the default)
+    checks.trajectory_check("paper_free", tr.t, Q, None, tr, N_DIAG, tier="contact")
+    assert seen[1][3] is None and seen[1][7] == "contact"
 
 
 # == diagnose.py ================================================================================
@@ -1494,7 +1519,9 @@ def _csv_file(tmp_path, scenario="paper_free", rows=None, columns=None, name=Non
     if columns is not None:  # keep only these columns
         lines = text.splitlines()
         keep = [export_mod.COLUMNS.index(c) for c in columns]
-        lines = lines[:3] + [",".join(line.split(",")[k] for k in keep) for line in lines[3:]]
+        hdr = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+        lines = lines[:hdr] + [",".join(line.split(",")[k] for k in keep)
+                               for line in lines[hdr:]]
         text = "\n".join(lines) + "\n"
     p.write_text(text)
     return p
@@ -1561,37 +1588,63 @@ def test_trajectory_file_energy_up_to_a_constant_and_extra_columns(tmp_path):
         assert chk.passed  # positions are right
 
 
+def _first_data_row(p) -> int:
+    """File line number of the first data row."""
+    lines = p.read_text().splitlines()
+    return 2 + next(i for i, line in enumerate(lines) if not line.startswith("#"))
+
+
 def test_trajectory_file_time_grid(no_diagnosis, tmp_path):
+    """The grid rule of files.py: from 0 (to 1e-9 s), increasing, within t_end, <= 0.05 s
+    apart; times beyond the check horizon are not checked; off-grid times are accepted."""
     rows, n = _export_rows("paper_free")
     ok = rows.copy()
     ok[0, 0] = 1e-9  # within 1e-9 s
-    ok[n:, 0] += 0.5  # after the window: not checked
-    assert files.check_trajectory_file(_csv_file(tmp_path, rows=ok), "paper_free", quick=True).passed
-    bad = rows.copy()
-    bad[n - 1, 0] += 2e-9
-    p = _csv_file(tmp_path, rows=bad)
-    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
-        f"{p}: row {4 + n}, column t: t = {float(bad[n - 1, 0])!r}, expected 0.42 (samples every "
-        "0.01 s from 0)")
+    ok[n:, 0] += 0.005  # after the window: not checked (still increasing, <= 0.05 s apart)
+    chk = files.check_trajectory_file(_csv_file(tmp_path, rows=ok), "paper_free",
+                                      quick=True).checks[0]
+    assert chk.passed and chk.details["n_samples"] == n and chk.details["horizon_s"] == 0.42
     bad = rows.copy()
     bad[0, 0] = 2e-9
     p = _csv_file(tmp_path, rows=bad)
+    r0 = _first_data_row(p)
     assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
-        f"{p}: row 5, column t: t = 2e-09, expected 0.0 (samples every 0.01 s from 0)")
+        f"{p}: row {r0}, column t: the first sample is at t = 2e-09 s; the samples must start "
+        "at t = 0 (to 1e-09 s)")
+    bad = rows.copy()
+    bad[7, 0] = bad[6, 0]
+    p = _csv_file(tmp_path, rows=bad)
+    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
+        f"{p}: row {r0 + 7}, column t: t = 0.06 s does not increase (the row before has "
+        "t = 0.06 s)")
+    bad = np.delete(rows, range(6, 12), axis=0)  # 0.05 -> 0.12 s
+    p = _csv_file(tmp_path, rows=bad)
+    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
+        f"{p}: row {r0 + 6}, column t: t jumps from 0.05 to 0.12 s; samples must be at most "
+        "0.05 s apart")
+    t = np.append(np.arange(301) / 100, 3.0 + 2e-9)  # paper_free ends at 3 s (to 1e-9 s)
+    bad = np.column_stack([t, np.repeat(rows[:1, 1:], len(t), axis=0)])
+    p = _csv_file(tmp_path, rows=bad)
+    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
+        f"{p}: row {r0 + 301}, column t: t = 3.000000002 s is beyond the scenario's end (3 s)")
 
 
 def test_trajectory_file_length(tmp_path):
     rows, n = _export_rows("paper_free")
     assert files.check_trajectory_file(_csv_file(tmp_path, rows=rows[:n]), "paper_free",
                                        quick=True).passed  # exactly the window
-    p = _csv_file(tmp_path, rows=rows[:n - 1])
-    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
-        f"{p}: row {4 + n - 1}, column t: the time grid ends at t = 0.41 s; the check needs 43 "
-        "samples, t = 0 to 0.42 s every 0.01 s")
+    chk = files.check_trajectory_file(_csv_file(tmp_path, rows=rows[:n - 1]), "paper_free",
+                                      quick=True).checks[0]
+    assert chk.passed and chk.details["horizon_s"] == 0.41  # a shorter file: its own horizon
+    assert chk.details["profile"]["horizon_s"] == 0.41
     p = _csv_file(tmp_path, rows=rows[:0])
     assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
-        f"{p}: row 4, column t: the time grid has no data rows; the check needs 43 samples, "
-        "t = 0 to 0.42 s every 0.01 s")
+        f"{p}: row {_first_data_row(p) - 1}, column t: the file has no data rows (samples from "
+        "t = 0 s, at most 0.05 s apart, are needed)")
+    p = _csv_file(tmp_path, rows=rows[:1])
+    assert _raises(p, files.check_trajectory_file, "paper_free", quick=True) == (
+        f"{p}: row {_first_data_row(p)}, column t: only the sample at t = 0: the check needs "
+        "samples after it (at most 0.05 s apart)")
 
 
 def test_trajectory_file_scenario(tmp_path):
@@ -1609,9 +1662,9 @@ def test_trajectory_file_horizon_follows_quick(tmp_path, monkeypatch):
     p = _csv_file(tmp_path)
     real, seen = ref.scenario_reference, []
 
-    def scenario_reference(name, quick=False):
+    def scenario_reference(name, quick=False, **kw):
         seen.append(quick)
-        return real(name, True)
+        return real(name, True, **kw)
     monkeypatch.setattr(ref, "scenario_reference", scenario_reference)
     assert not files.check_trajectory_file(p, "paper_free").quick
     assert files.check_trajectory_file(p, "paper_free", quick=True).quick

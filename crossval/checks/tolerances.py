@@ -150,7 +150,8 @@ SWEEP = "crossval sweep -n 20 (seed 20161, 1 s)"
 PY = "pytest -n 0"
 ORACLE = ("crossval.oracle.check on the lagrangian, pinocchio, mujoco, drake and pybullet "
           "adapters (quick and full)")
-ORACLE_TRAJ = "crossval.oracle.check, trajectories of the lagrangian, pinocchio and mujoco adapters"
+ORACLE_TRAJ_FULL = ("crossval.oracle adapters' simulate on every scenario's full check horizon "
+                    "(trajectory_errors, as trajectory_check)")
 FAKES = ("crossval.oracle checks of tests/oracle_fakes.py's seven fakes (quick, paper_free and "
          "double_half, as tests/test_oracle.py::test_fake_fails_with_its_diagnosis)")
 
@@ -401,14 +402,46 @@ _ENTRIES = [
               "by any invertible row combination); Pinocchio's contact Jacobian measures <= 9.7e-16",
               measured=9.693e-16, headroom=2e5,
               measured_at=f"{ORACLE} (pinocchio, full)"),
-    Tolerance("oracle_trajectory", "*", 1e-4,
-              "max over time of contact path (R), orientation angle (rad) and pendulum angles (rad) "
-              "against the Lagrangian (DOP853 rtol 1e-12) until its normal force falls below 0.1 "
-              "weight: admits MuJoCo's soft contact (measured <= 8.8e-6, single_reduced over 5 s) "
-              "with a factor 10; exact models measure <= 1.7e-9; every diagnosable mistake is "
-              ">= 1e-2 within 0.1 s",
-              measured=8.811e-6, headroom=20,
-              measured_at=f"{ORACLE_TRAJ}: mujoco, single_reduced, full 5 s"),
+    # graded trajectory verdicts (crossval/oracle/grading.py): the per-sample max of contact path
+    # (R), orientation angle (rad) and pendulum angles (rad) against the Lagrangian (DOP853 rtol
+    # 1e-12) until its normal force falls below 0.1 weight; a tier is held while it stays below
+    Tolerance("oracle_tier_exact", "*", 1e-7,
+              "tier exact (the default pass/fail tier): exact models of the paper's dynamics; the "
+              "suite's Pinocchio (RKMK4 at dt 5e-4) measures <= 1.7e-9 over 5 s (paper_double, "
+              "the others <= 3.1e-10); 1e-7 admits a fixed-step RK4 at dt 1e-3 (1.7e-7 on a 5-s "
+              "sweep case is just outside) and excludes every soft contact (MuJoCo: 1.1e-7 to "
+              "8.8e-6)",
+              measured=1.699e-9, headroom=100,
+              measured_at=f"{ORACLE_TRAJ_FULL}: pinocchio, paper_double, 0-5 s"),
+    Tolerance("oracle_tier_tight_contact", "*", 1e-5,
+              "tier tight_contact: very stiff soft contact; MuJoCo (elliptic cone, impratio 100, "
+              "RK4 at dt 1e-4) measures <= 8.8e-6 over 5 s (single_reduced; paper_double 6.5e-6, "
+              "the others <= 3.1e-7); first-order contacts leave it within 0.04 s",
+              measured=8.811e-6, headroom=2,
+              measured_at=f"{ORACLE_TRAJ_FULL}: mujoco, single_reduced, 0-5 s"),
+    Tolerance("oracle_tier_contact", "*", 1e-3,
+              "tier contact: first-order compliant or impulse contact at dt 1e-4; Drake (TAMSI) "
+              "and PyBullet measure <= 8.8e-4 over the check horizons of paper_free (0.42 s) and "
+              "paper_single (1.37 s), and leave it after 1.4-2.1 s of the 5-s runs",
+              measured=8.765e-4, headroom=2,
+              measured_at=f"{ORACLE_TRAJ_FULL}: pybullet, paper_free, 0-0.42 s (drake 8.2e-4, "
+                          f"paper_single)"),
+    Tolerance("oracle_tier_qualitative", "*", 1e-1,
+              "tier qualitative: the same motion, visibly; PyBullet and Drake measure <= 1.9e-2 "
+              "over 5 s of free rolling (free_slow), and leave it at 4.6-4.7 s with "
+              "torques (single_reduced, paper_double: a pendulum angle 0.16-0.29 rad off at 5 s); "
+              "every diagnosable mistake is >= 1e-2 within 0.1 s",
+              measured=1.939e-2, headroom=10,
+              measured_at=f"{ORACLE_TRAJ_FULL}: pybullet, free_slow, 0-5 s (drake 1.9e-2)"),
+    Tolerance("oracle_export_accelerations", "*", 1e-9,
+              "exact: at every exported sample, qdd from Pinocchio's M and V + G with the rolling "
+              "constraint against the Lagrangian's right-hand side, |W dqdd| / (|W qdd| + g/R) "
+              "(W: x, y in shell radii); both are the same equations evaluated two ways and "
+              "solved by LU",
+              measured=1.049e-11, headroom=100,
+              measured_at="crossval oracle export, paper preset: paper_double (theta within "
+                          "3.6e-3 of pi; <= 1.8e-14 on every other scenario of the paper preset "
+                          "and of a third robot, R = 0.2)"),
     Tolerance("oracle_diagnosis", "*", 1e-6,
               "a suspected mistake is named when the implementation matches the reference "
               "transformed by it this closely (matrices; numeric Christoffel symbols of the "

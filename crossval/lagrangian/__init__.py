@@ -355,12 +355,12 @@ def simulate(
     n_samples: int = 501,
     t_eval=None,
     project_velocity: bool = True,
+    stop_at_lift_off: bool = False,
 ) -> Trajectory:
     """Integrate the constrained equations of motion; returns a Trajectory (source "lagrangian").
 
     Args:
-        initial: a scenario name, a :class:`crossval.foundations.scenarios.Scenario`, or a ``(q0, qd0)``
-            pair of (9,) arrays.
+        initial: a scenario name, a Scenario, or a ``(q0, qd0)`` pair of (9,) arrays.
         t_end: horizon (s); defaults to the scenario's.
         tau: constant (4,) torques, or a callable ``(t, q, qd) -> (4,)``; defaults to the
             scenario's torque (zero for a pair).
@@ -370,6 +370,7 @@ def simulate(
             fixed-step Runge-Kutta with step ``dt``; samples at every step, n_samples/t_eval
             are ignored; for convergence-order studies).
         n_samples: number of equally spaced samples on [0, t_end] (DOP853), unless t_eval.
+        stop_at_lift_off: end at the first sample after N < 0 (DOP853; same doubles before).
         project_velocity: project qd0 onto A(q0) qd = 0 (M-orthogonally, i.e. as an impulsive
             constraint force would) when it violates the constraint by more than 1e-12 (relative);
             with False such a qd0 raises ParameterError.
@@ -387,7 +388,7 @@ def simulate(
     gen = _gen(variant)
     _check_simulate_options(method, integrator, rtol, atol)
     P = _ptuple(params)
-    name, q0, qd0, tau, t_end = resolve(initial, t_end, tau)
+    name, q0, qd0, tau, t_end = resolve(initial, t_end, tau, params)
     if integrator == "rk4" and not (dt is not None and math.isfinite(dt) and 0 < dt <= t_end):
         raise ParameterError(f"dt: {dt!r} must be in (0, t_end] for integrator 'rk4'")
     if abs(math.sin(q0[1])) < SIMULATE_MIN_SIN:
@@ -402,7 +403,8 @@ def simulate(
     y0 = np.concatenate([q0, qd0, [0.0]])
     wall0 = time.perf_counter()
     if integrator == "DOP853":
-        ts, ys, nfev = _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol)
+        ts, ys, nfev = _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol,
+                                         stop_at_lift_off)
     else:
         ts, ys, nfev = _rk4(prob.rhs, y0, t_end, float(dt))
     wall = time.perf_counter() - wall0
@@ -469,15 +471,39 @@ def _initial_velocity(gen, q0, qd0, P, project_velocity):
     return _project_velocity(gen, q0, qd0, P), res0, True
 
 
-def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol):
-    """(t, y, nfev) by scipy's DOP853 with a terminal event at gimbal lock."""
+def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol, stop_at_lift_off=False):
+    """(t, y, nfev) by scipy's DOP853 with a terminal event at gimbal lock (and, with
+    ``stop_at_lift_off``, one where the normal force turns negative)."""
     def gimbal(t, y):
         return abs(math.sin(y[1])) - SIMULATE_MIN_SIN
 
     gimbal.terminal = True
     gimbal.direction = -1
+    events = [gimbal]
+    if stop_at_lift_off:
+        def lift_off(t, y):
+            q, qd = y[:9], y[9:18]
+            qdd = prob.qdd(t, q, qd, prob.tau(t, q, qd))[0]
+            return contact_normal_force(q, qd, qdd, prob.params)
+
+        lift_off.terminal = True
+        lift_off.direction = -1
+        events.append(lift_off)
+        if lift_off(0.0, y0) < 0.0 and len(t_eval) > 1:  # off the ground from the start
+            t_eval = t_eval[:2]
+            t_end = float(t_eval[1])
     sol = solve_ivp(prob.rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval, events=gimbal)
+                    t_eval=t_eval, events=events)
+    if stop_at_lift_off and sol.status == 1 and sol.t_events[1].size:
+        # one more sample, the first after the event, so that the trajectory shows the lift-off
+        te, ye = float(sol.t_events[1][0]), sol.y_events[1][0]
+        later = t_eval[t_eval > te]
+        if later.size:
+            more = solve_ivp(prob.rhs, (te, float(later[0])), ye, method="DOP853", rtol=rtol,
+                             atol=atol, t_eval=later[:1])
+            sol.t = np.concatenate([sol.t, more.t])
+            sol.y = np.hstack([sol.y, more.y])
+            sol.nfev += more.nfev
     if sol.status == 1 and sol.t_events[0].size:
         te = float(sol.t_events[0][0])
         th = float(sol.y_events[0][0][1])
@@ -485,7 +511,7 @@ def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol):
             f"simulate: gimbal lock at t = {te:.6g}, theta = {th:.6g} rad "
             f"(|sin theta| < {SIMULATE_MIN_SIN:g}; z-x-z Euler angles)"
         )
-    if sol.status != 0:
+    if sol.status not in (0, 1):
         raise CrossvalError(f"simulate: integration failed ({sol.message})")
     return sol.t, sol.y.T, int(sol.nfev)
 

@@ -17,12 +17,12 @@ import numpy as np
 
 from crossval import lagrangian
 from crossval.foundations.conventions import wrap_angle
-from crossval.foundations.params import PAPER
-from crossval.oracle import diagnose
+from crossval.foundations.params import PAPER, RobotParams
+from crossval.oracle import diagnose, grading
 from crossval.oracle import reference as ref
 from crossval.oracle.bounds import bound, tolerance
 
-DATA_VERSION = 1
+DATA_VERSION = 2  #: 2: any robot (params), per-scenario verification record
 REQUIRED_METHODS = ("mass_matrix", "bias", "gravity")
 OPTIONAL_METHODS = ("energy", "constraint_matrix", "simulate")
 MATRIX_CHECKS = ("mass_matrix", "bias", "gravity", "energy", "constraint")
@@ -84,6 +84,8 @@ class OracleCheck:
         rel = "<=" if self.value <= self.tolerance else ">"
         s = (f"{self.status.upper()} {self.name}: {self.quantity} error {self.value:.3g} {rel} "
              f"{self.tolerance:.0e} ({self.tolerance_name}) at {self.where}")
+        if self.details.get("profile"):
+            s += "; " + grading.summary(self.details["profile"])
         if self.note:
             s += f"; {self.note}"
         if self.diagnosis:
@@ -101,6 +103,7 @@ class Report:
     implementation: str
     checks: list[OracleCheck]
     quick: bool = False
+    robot: str = "paper"  #: the name of the robot checked against (RobotParams.name)
 
     @property
     def passed(self) -> bool:
@@ -167,16 +170,17 @@ SPECS = {
 }
 
 
-def reference_value(kind: str, q, qd):
+def reference_value(kind: str, q, qd, params: RobotParams = PAPER):
+    """The exact value of one quantity of the robot ``params`` at (q, qd)."""
     if kind == "mass_matrix":
-        return lagrangian.mass_matrix(q)
+        return lagrangian.mass_matrix(q, params)
     if kind == "bias":
-        return ref.bias(q, qd)
+        return ref.bias(q, qd, params)
     if kind == "gravity":
-        return lagrangian.gravity(q)
+        return lagrangian.gravity(q, params)
     if kind == "energy":
-        return lagrangian.energy(q, qd)
-    return lagrangian.constraint_matrix(q)
+        return lagrangian.energy(q, qd, params)
+    return lagrangian.constraint_matrix(q, params)
 
 
 def _hyp_value(h: diagnose.Hypothesis, kind: str, q, qd):
@@ -189,9 +193,10 @@ def _hyp_value(h: diagnose.Hypothesis, kind: str, q, qd):
     return fn(q)
 
 
-def compare_values(kind: str, configs, values, refs) -> tuple[float, int, str]:
-    """(worst error, index of the worst configuration, the quantity there) for one kind."""
-    params = PAPER
+def compare_values(kind: str, configs, values, refs,
+                   params: RobotParams = PAPER) -> tuple[float, int, str]:
+    """(worst error, index of the worst configuration, the quantity there) for one kind; the
+    measures' scales (weight, m g r_p, ...) are the robot ``params``'s."""
     errs = []
     if kind == "energy":
         diff = np.array([v - r for v, r in zip(values, refs)], dtype=float)
@@ -206,7 +211,7 @@ def compare_values(kind: str, configs, values, refs) -> tuple[float, int, str]:
             errs.append(float(np.linalg.norm(v - r) / np.linalg.norm(r)))
         elif kind == "bias":
             errs.append(float(np.linalg.norm(v - r) / (np.linalg.norm(r) + np.linalg.norm(
-                lagrangian.gravity(configs[len(errs)].q)))))
+                lagrangian.gravity(configs[len(errs)].q, params)))))
         elif kind == "gravity":
             errs.append(float(np.linalg.norm(v - r) / (np.linalg.norm(r)
                                                        + params.m * params.g * params.r_p)))
@@ -241,36 +246,34 @@ def _evaluate(impl, kind, c):
     return val
 
 
-def matrix_check(kind: str, values, configs, *, source: str = "") -> OracleCheck:
-    """Compare given values (one per configuration) with the reference; diagnose on failure."""
+def matrix_check(kind: str, values, configs, *, source: str = "",
+                 params: RobotParams = PAPER) -> OracleCheck:
+    """Compare given values (one per configuration) with the reference of the robot
+    ``params``; diagnose on failure."""
     spec = SPECS[kind]
     tol = tolerance(spec.tol_name)
-    refs = [reference_value(kind, c.q, c.qd) for c in configs]
-    err, k, quantity = compare_values(kind, configs, values, refs)
+    refs = [reference_value(kind, c.q, c.qd, params) for c in configs]
+    err, k, quantity = compare_values(kind, configs, values, refs, params)
     chk = OracleCheck(kind, "pass" if err <= tol.bound else "fail", err, tol.bound,
                       tol.quantity, quantity, _label(configs[k]) + source,
                       details={"n_configurations": len(configs), "worst_config": configs[k].name})
     if not chk.passed:
-        chk.diagnosis = diagnose_matrices(kind, values, configs, err)
+        chk.diagnosis = diagnose_matrices(kind, values, configs, err, params)
+        diagnose.attach(chk)
     return chk
 
 
-def diagnose_matrices(kind, values, configs, err_ref) -> str:
-    found = []
-    for h in diagnose.matrix_hypotheses():
-        try:
-            hv = [_hyp_value(h, kind, np.array(c.q), np.array(c.qd)) for c in configs]
-        except Exception:  # a hypothesis may itself hit gimbal lock: not this one
-            continue
-        if hv[0] is None:
-            continue
-        e, _, _ = compare_values(kind, configs, values, hv)
-        if e <= bound("oracle_diagnosis") and e < 1e-2 * err_ref and h.text not in found:
-            found.append(h.text)
-    return " | ".join(found)
+def diagnose_matrices(kind, values, configs, err_ref, params=PAPER) -> str:
+    """The likely causes of a failing matrix check (:func:`crossval.oracle.diagnose.diagnose_matrices`):
+    a :class:`crossval.oracle.diagnose.Diagnosis` (a str carrying the structured entries)."""
+    return diagnose.diagnose_matrices(
+        kind, values, configs, err_ref, params=params, bound=bound("oracle_diagnosis"),
+        check_tol=bound(SPECS[kind].tol_name),
+        compare=lambda cs, vs, rs: compare_values(kind, cs, vs, rs, params)[0])
 
 
-def run_matrix_check(impl, kind: str, quick: bool = False) -> OracleCheck:
+def run_matrix_check(impl, kind: str, quick: bool = False,
+                     params: RobotParams = PAPER) -> OracleCheck:
     spec = SPECS[kind]
     t0 = time.perf_counter()
     if not hasattr(impl, spec.method):
@@ -285,7 +288,7 @@ def run_matrix_check(impl, kind: str, quick: bool = False) -> OracleCheck:
             return OracleCheck(kind, "fail", math.inf, tol.bound, tol.quantity, spec.method,
                                _label(c), note=f"{spec.method} raised {_failure_text(exc)}",
                                seconds=time.perf_counter() - t0)
-    chk = matrix_check(kind, values, configs)
+    chk = matrix_check(kind, values, configs, params=params)
     chk.seconds = time.perf_counter() - t0
     return chk
 
@@ -325,9 +328,15 @@ def trajectory_errors(Q: np.ndarray, Qref: np.ndarray) -> dict:
 
 
 def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
-                     extra_columns: dict | None = None) -> OracleCheck:
-    """Implementation samples Q (n, 9) (QD optional) against the reference's first n samples."""
-    tol = tolerance("oracle_trajectory")
+                     extra_columns: dict | None = None, tier: str | None = None,
+                     lift_off: dict | None = None,
+                     params: RobotParams = PAPER) -> OracleCheck:
+    """Implementation samples Q (n, 9) (QD optional) against the reference's first n samples,
+    pass/fail at ``tier`` (:mod:`crossval.oracle.grading`; None: its DEFAULT_TIER), with the
+    accuracy profile in ``details["profile"]``. ``lift_off``: {"reference_s": ..., "t": ...,
+    "normal_force" | "height": ...} (the submission's columns, all its rows), else the
+    reference's lift-off time (``traj.lift_off_time``)."""
+    tol = grading.tier_tolerance(tier)
     Qref = traj.q[:n]
     e = trajectory_errors(Q[:n], Qref)
     ps = e["per_sample"]
@@ -354,57 +363,44 @@ def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
                  "horizon_s": float(t[n - 1]), "n_samples": int(n),
                  "path": float(e["path"].max()), "orientation": float(e["orientation"].max()),
                  "pendulum": float(e["pendulum"].max())})
+    lift_off = dict(lift_off or {})
+    chk.details["profile"] = grading.profile(
+        t[:n], {key: v[:n] for key, v in e.items() if key != "columns"}, tier=tier, Q=Q[:n],
+        QD=None if QD is None else QD[:n], Qref=Qref,
+        QDref=None if QD is None else traj.qd[:n],
+        lift_off_reference_s=lift_off.pop("reference_s", getattr(traj, "lift_off_time", None)),
+        lift_off_columns=lift_off, params=params)
     if not chk.passed:
         chk.diagnosis = diagnose_trajectory(scenario, t[:n], Q[:n], None if QD is None else QD[:n],
-                                            Qref, value)
+                                            Qref, value, params, tier)
+        diagnose.attach(chk)
     return chk
 
 
-def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref) -> str:
-    lim = bound("oracle_diagnosis_trajectory")
-    found = []
-
-    def matches(Qh):
-        e = float(np.max(trajectory_errors(Q, Qh)["per_sample"]))
-        return e <= lim and e < 1e-2 * err_ref
-
-    for _name, text, fn in diagnose.trajectory_transforms():
-        if text in found:
-            continue
-        try:
-            if matches(fn(Qref)):
-                found.append(text)
-        except Exception:
-            continue
-    if not found and np.all(np.isfinite(Q)):
-        try:
-            sig = diagnose.kinematic_signature(t, Q, QD)
-        except Exception:
-            sig = {}
-        if sig and sig["correct"] > 5e-2:
-            for name in ("rolling_sign", "omega_frame"):
-                if sig[name] < 2e-2 and sig[name] < 0.1 * sig["correct"]:
-                    found.append(diagnose.KINEMATIC_TEXT[name] + f" (relative no-slip residual "
-                                 f"{sig[name]:.1e} with it, {sig['correct']:.1e} with A(q))")
-    if not found:
-        try:
-            lit = lagrangian.simulate(scenario, t_end=float(t[-1]), t_eval=t,
-                                      variant="paper_literal")
-            if matches(lit.q):
-                found.append(diagnose.TEXT["paper_literal"])
-        except Exception:
-            pass
-    return " | ".join(found)
+def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref, params=PAPER,
+                        tier: str | None = None) -> str:
+    """The likely causes of a failing trajectory check
+    (:func:`crossval.oracle.diagnose.diagnose_trajectory`); ``tier``: the check's pass/fail
+    tier (grading; None: the default), whose bound is the check's tolerance."""
+    return diagnose.diagnose_trajectory(
+        scenario, t, Q, QD, Qref, err_ref, params=params, errors=trajectory_errors,
+        lim=bound("oracle_diagnosis_trajectory"), check_tol=grading.tier_tolerance(tier).bound)
 
 
-def run_trajectory_check(impl, scenario: str, quick: bool = False) -> OracleCheck:
+def run_trajectory_check(impl, scenario: str, quick: bool = False, *,
+                         tier: str | None = None, params: RobotParams = PAPER) -> OracleCheck:
+    """``impl.simulate`` on the reference's 0.01-s grid up to the check horizon, pass/fail at
+    ``tier`` (None: grading.DEFAULT_TIER), against the reference of the robot ``params``."""
     name = f"trajectory:{scenario}"
+    tol = grading.tier_tolerance(tier)
     if not hasattr(impl, "simulate"):
         return OracleCheck(name, "skip", note="the implementation has no simulate()")
     t0 = time.perf_counter()
-    traj, n = ref.scenario_reference(scenario, quick)
+    traj, n = ref.scenario_reference(scenario, quick, params)
+    if n < 2:
+        return OracleCheck(name, "skip", note=f"the reference of robot {params.name!r} leaves the "
+                           f"ground at t = {traj.lift_off_time} s: no sample to check")
     t = traj.t[:n].copy()
-    tol = tolerance("oracle_trajectory")
     try:
         out = np.asarray(impl.simulate(scenario, t), dtype=float)
         if out.ndim != 2 or out.shape[0] != n or out.shape[1] not in (9, 18):
@@ -422,7 +418,7 @@ def run_trajectory_check(impl, scenario: str, quick: bool = False) -> OracleChec
                            f"t = {t[r]:.4g} s", note="simulate returned NaN or infinity",
                            seconds=time.perf_counter() - t0)
     chk = trajectory_check(scenario, t, out[:, :9], out[:, 9:] if out.shape[1] == 18 else None,
-                           traj, n)
+                           traj, n, tier=tier, params=params)
     chk.seconds = time.perf_counter() - t0
     return chk
 
@@ -437,32 +433,44 @@ def missing_methods(impl) -> list[str]:
     return [m for m in REQUIRED_METHODS if not callable(getattr(impl, m, None))]
 
 
-def run_check(impl, name: str, quick: bool = False) -> OracleCheck:
-    """One named check (see :func:`check_names`)."""
+def run_check(impl, name: str, quick: bool = False, *, tier: str | None = None,
+              params: RobotParams = PAPER) -> OracleCheck:
+    """One named check (see :func:`check_names`); ``tier``: the pass/fail tier of trajectory
+    checks (:mod:`crossval.oracle.grading`; None: its DEFAULT_TIER, "exact"); ``params``: the
+    robot the implementation models."""
     if name in MATRIX_CHECKS:
-        return run_matrix_check(impl, name, quick)
+        return run_matrix_check(impl, name, quick, params)
     if name.startswith("trajectory:"):
-        return run_trajectory_check(impl, name.split(":", 1)[1], quick)
+        return run_trajectory_check(impl, name.split(":", 1)[1], quick, tier=tier,
+                                    params=params)
     raise KeyError(f"unknown oracle check {name!r}; known: {', '.join(check_names())}")
 
 
-def check(impl, *, quick: bool = False, scenarios=None) -> Report:
+def check(impl, *, quick: bool = False, scenarios=None, tier: str | None = None,
+          params: RobotParams | None = None) -> Report:
     """Every check of an :class:`Implementation`; ``quick``: 10 configurations, trajectories
-    over at most 0.5 s. Required methods missing: a TypeError naming them."""
+    over at most 0.5 s; ``tier``: the trajectories' pass/fail tier (None: "exact"; every
+    trajectory check reports its grade and per-tier horizons whatever the tier); ``params``:
+    the robot it models (a RobotParams, e.g. ``load_params("my_robot.toml")``; None: the paper
+    preset). Required methods missing: a TypeError naming them."""
+    params = PAPER if params is None else params
     missing = missing_methods(impl)
     if missing:
         raise TypeError(f"{type(impl).__name__} is not a crossval.oracle.Implementation: "
                         f"missing {', '.join(missing)}")
-    checks = [run_check(impl, n, quick) for n in check_names(scenarios)]
+    grading.tier_name(tier)  # a bad tier: ParameterError before any work
+    checks = [run_check(impl, n, quick, tier=tier, params=params)
+              for n in check_names(scenarios)]
     return Report(implementation=getattr(impl, "name", type(impl).__name__), checks=checks,
-                  quick=quick)
+                  quick=quick, robot=params.name)
 
 
 def format_report(report: Report) -> str:
     """A diff report: one line per check, then for each failure the worst quantity, the first
     divergence, the per-column max errors and the likely cause."""
     n = {s: sum(c.status == s for c in report.checks) for s in ("pass", "fail", "skip")}
-    lines = [f"crossval oracle v{DATA_VERSION}: {report.implementation}"
+    robot = "" if report.robot == "paper" else f" against robot {report.robot!r}"
+    lines = [f"crossval oracle v{DATA_VERSION}: {report.implementation}{robot}"
              f"{' (quick)' if report.quick else ''}: {n['pass']} passed, {n['fail']} failed, "
              f"{n['skip']} skipped"]
     for c in report.checks:
@@ -472,6 +480,9 @@ def format_report(report: Report) -> str:
         rel = "<=" if c.value <= c.tolerance else ">"
         lines.append(f"  {c.status.upper()} {c.name}: worst {c.quantity} {c.value:.3g} {rel} "
                      f"{c.tolerance:.0e} at {c.where}")
+        if c.details.get("profile"):
+            lines.append(f"       tier {c.details['profile']['tier']}: "
+                         + grading.summary(c.details["profile"]))
         if c.status == "fail":
             if c.note:
                 lines.append(f"       {c.note}")

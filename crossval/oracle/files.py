@@ -1,6 +1,6 @@
 """Checking an implementation in any language: trajectory CSV and matrices JSON files.
 
-Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv --scenario NAME``)::
+Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv [--scenario NAME]``)::
 
     # crossval oracle data v1; scenario=paper_free; units: rad, R, s
     t,phi,theta,psi,x,y,a1,a2,a3,a4[,phi_d,...,a4_d][,energy,work,normal_force]
@@ -8,12 +8,23 @@ Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv --sc
     0.01,...
 
 * lines starting with ``#`` are comments; one must declare ``units: rad, R, s`` (angles in rad,
-  lengths in shell radii R, time in s); a ``scenario=NAME`` in them must match ``--scenario``;
+  lengths in shell radii R, time in s); a ``scenario=NAME`` in them must match ``--scenario``
+  and names the scenario when ``--scenario`` is not given;
 * the first other line names the columns (any order; extra columns are ignored): ``t`` and the
-  nine coordinates are required, the rates ``<name>_d`` optional;
-* the rows are the times t_k = k * 0.01 s from 0 (to 1e-9 s) at least up to the scenario's
-  check horizon (its whole horizon, or until just before lift-off; see
-  :mod:`crossval.oracle.reference`); every value finite.
+  nine coordinates are required, the rates ``<name>_d`` optional; ``energy``, ``work``,
+  ``normal_force`` are compared when present, and ``normal_force`` (first N < 0) or ``height``
+  (the centre's, R: above R (1 + 1e-5)) give the submission's lift-off time;
+* the time grid rule: the rows' times t (s) start at 0 (to 1e-9 s), strictly increase, stay
+  within the scenario's end t_end (to 1e-9 s) and are at most :data:`MAX_SPACING` = 0.05 s
+  apart (so the first divergence and every tier's horizon are resolved to 0.05 s or better;
+  the oracle's diagnosable mistakes reach 1e-2 within 0.1 s); any uniform or non-uniform grid
+  and any horizon up to t_end is accepted. The check covers the file's horizon capped at the
+  scenario's check horizon (its whole horizon, or until just before the reference's normal
+  force falls below 0.1 weight; ``quick``: at most 0.5 s; see :mod:`crossval.oracle.reference`),
+  and the report says which horizon it checked. Where every time is one of the reference's
+  0.01-s grid times (to 1e-12 s) the reference is the exported one; otherwise it is the same
+  integration (DOP853, rtol 1e-12) evaluated at the file's own times (``t_eval``), not
+  interpolated; every value finite.
 
 Matrices JSON (``crossval check --matrices FILE.json``; the export's ``oracle.json`` is one)::
 
@@ -33,11 +44,14 @@ import json
 import math
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
-from crossval.errors import DataFileError
+from crossval.errors import DataFileError, ParameterError
+from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
+from crossval.oracle import grading
 from crossval.oracle import reference as ref
 from crossval.oracle.checks import OracleCheck, Report, matrix_check, trajectory_check
 
@@ -45,6 +59,10 @@ UNITS = "rad, R, s"
 REQUIRED_COLUMNS = ("t",) + ref.COORDINATES
 RATE_COLUMNS = tuple(f"{c}_d" for c in ref.COORDINATES)
 EXTRA_COLUMNS = ("energy", "work", "normal_force")
+#: Largest accepted spacing of a trajectory file's samples (s); see the module docstring.
+MAX_SPACING = 0.05
+#: Time tolerance of the grid rule (s): the first sample within it of 0, the last of t_end.
+TIME_ATOL = 1e-9
 
 
 def _err(path, row, column, what) -> DataFileError:
@@ -61,6 +79,7 @@ def read_trajectory_csv(path, scenario: str | None = None) -> dict:
                             f"({type(exc).__name__})") from None
     lines = text.splitlines()
     units_seen, file_scenario, header, header_row = None, None, None, 0
+    file_robot = None
     data, rows = [], []
     for lineno, line in enumerate(lines, start=1):
         s = line.strip()
@@ -76,6 +95,9 @@ def read_trajectory_csv(path, scenario: str | None = None) -> dict:
             m = re.search(r"scenario\s*=\s*([A-Za-z0-9_]+)", s)
             if m:
                 file_scenario = m.group(1)
+            m = re.match(r"#\s*robot\s+'([A-Za-z0-9_]+)'", s)
+            if m:
+                file_robot = m.group(1)
             continue
         cells = [c.strip() for c in s.split(",")]
         if header is None:
@@ -112,44 +134,96 @@ def read_trajectory_csv(path, scenario: str | None = None) -> dict:
     arr = np.array(data, dtype=float).reshape(len(data), len(header))
     return {"t": arr[:, header.index("t")] if len(data) else np.zeros(0),
             "columns": {h: arr[:, i] for i, h in enumerate(header)},
-            "scenario": file_scenario, "rows": rows, "header_row": header_row}
+            "scenario": file_scenario, "robot": file_robot, "rows": rows,
+            "header_row": header_row}
 
 
-def check_trajectory_file(path, scenario: str, *, quick: bool = False) -> Report:
-    """Check a trajectory CSV (format above) against the scenario's reference."""
-    if scenario not in SCENARIOS:
+def _check_times(path, t, rows, header_row, t_end: float) -> None:
+    """The time-grid rule of the module docstring; DataFileError (file, row, column t)."""
+    if len(t) == 0:
+        raise _err(path, header_row, "t", "the file has no data rows (samples from t = 0 s, at "
+                   f"most {MAX_SPACING} s apart, are needed)")
+    if abs(t[0]) > TIME_ATOL:
+        raise _err(path, rows[0], "t", f"the first sample is at t = {float(t[0])!r} s; the "
+                   f"samples must start at t = 0 (to {TIME_ATOL:g} s)")
+    for k in range(1, len(t)):
+        if t[k] <= t[k - 1]:
+            raise _err(path, rows[k], "t", f"t = {float(t[k])!r} s does not increase (the row "
+                       f"before has t = {float(t[k - 1])!r} s)")
+        if t[k] > t_end + TIME_ATOL:
+            raise _err(path, rows[k], "t", f"t = {float(t[k])!r} s is beyond the scenario's end "
+                       f"({t_end:g} s)")
+        if t[k] - t[k - 1] > MAX_SPACING + TIME_ATOL:
+            raise _err(path, rows[k], "t", f"t jumps from {float(t[k - 1])!r} to {float(t[k])!r} "
+                       f"s; samples must be at most {MAX_SPACING} s apart")
+    if len(t) < 2:
+        raise _err(path, rows[0], "t", "only the sample at t = 0: the check needs samples after "
+                   f"it (at most {MAX_SPACING} s apart)")
+
+
+def _reference_at(scenario, traj, t, params):
+    """The reference at the file's times t: the cached 0.01-s reference where every t is one of
+    its grid times (to 1e-12 s), else the same integration evaluated at t itself."""
+    k = np.rint(np.asarray(t) / ref.SAMPLE_DT).astype(int)
+    if k[-1] < len(traj.t) and np.all(np.abs(traj.t[k] - t) <= 1e-12):
+        return SimpleNamespace(t=traj.t[k], q=traj.q[k], qd=traj.qd[k], energy=traj.energy[k],
+                               work=traj.work[k], normal_force=traj.normal_force[k])
+    return grading.reference_at(scenario, t, params)
+
+
+def check_trajectory_file(path, scenario: str | None = None, *, quick: bool = False,
+                          tier: str | None = None, params: RobotParams = PAPER) -> Report:
+    """Check a trajectory CSV (format above) against the scenario's reference over its
+    horizon, capped at the check horizon; ``scenario`` None: the file header's
+    ``scenario=NAME``; ``tier``: the pass/fail tier (:mod:`crossval.oracle.grading`; None:
+    "exact"); every check carries its grade and per-tier horizons."""
+    tier = grading.tier_name(tier)
+    if scenario is not None and scenario not in SCENARIOS:
         get_scenario(scenario)  # ParameterError naming the known scenarios
     data = read_trajectory_csv(path, scenario)
-    traj, n = ref.scenario_reference(scenario, quick)
-    t_ref = traj.t[:n]
-    t = data["t"]
-    rows = data["rows"]
-    for k in range(min(len(t), n)):
-        if abs(t[k] - t_ref[k]) > 1e-9:
-            raise _err(path, rows[k], "t", f"t = {float(t[k])!r}, expected {float(t_ref[k])!r} (samples every "
-                       f"{ref.SAMPLE_DT} s from 0)")
-    if len(t) < n:
-        last = rows[-1] if rows else data["header_row"]
-        have = f"ends at t = {t[-1]:.6g} s" if len(t) else "has no data rows"
-        raise _err(path, last, "t", f"the time grid {have}; the check needs {n} samples, "
-                   f"t = 0 to {t_ref[-1]:.6g} s every {ref.SAMPLE_DT} s")
+    if scenario is None:
+        scenario = data["scenario"]
+        if scenario is None:
+            raise ParameterError(f"{path}: no scenario: give --scenario NAME or a header line "
+                                 "'# ... scenario=NAME ...'")
+        if scenario not in SCENARIOS:
+            raise _err(path, 1, "-", f"the header's scenario={scenario} is not a known scenario "
+                       f"({', '.join(SCENARIOS)})")
+    if data.get("robot") not in (None, params.name):
+        raise _err(path, 1, "-", f"the header says robot '{data['robot']}', checked against robot "
+                   f"'{params.name}' (give its parameter file: --params FILE.toml)")
+    sc = get_scenario(scenario)
+    t_all, rows = data["t"], data["rows"]
+    _check_times(path, t_all, rows, data["header_row"], float(sc.t_end))
+    traj, n = ref.scenario_reference(scenario, quick, params=params)
+    if n < 2:
+        return Report(implementation=str(path), checks=[OracleCheck(
+            f"trajectory:{scenario}", "skip", note=f"the reference of robot {params.name!r} "
+            f"leaves the ground at t = {traj.lift_off_time} s: no sample to check")],
+            quick=quick, robot=params.name)
+    t_check_end = float(traj.t[n - 1])  # the check horizon (normal force rule; quick <= 0.5 s)
+    m = int(np.searchsorted(t_all, t_check_end + TIME_ATOL, side="right"))
+    t = t_all[:m]
+    reft = _reference_at(scenario, traj, t, params)
     cols = data["columns"]
-    Q = np.column_stack([cols[c][:n] for c in ref.COORDINATES])
-    QD = (np.column_stack([cols[c][:n] for c in RATE_COLUMNS])
+    Q = np.column_stack([cols[c][:m] for c in ref.COORDINATES])
+    QD = (np.column_stack([cols[c][:m] for c in RATE_COLUMNS])
           if all(c in cols for c in RATE_COLUMNS) else None)
     extra = {}
     for c in EXTRA_COLUMNS:
         if c in cols:
-            refvals = {"energy": traj.energy, "work": traj.work,
-                       "normal_force": traj.normal_force}[c]
+            refvals = {"energy": reft.energy, "work": reft.work,
+                       "normal_force": reft.normal_force}[c]
             if c == "energy":  # any zero of potential energy
-                v = cols[c][:n]
+                v = cols[c][:m]
                 extra[c] = (v - v[0] + refvals[0], refvals)
             else:
-                extra[c] = (cols[c][:n], refvals)
-    chk = trajectory_check(scenario, t_ref, Q, QD, traj, n, source=f" ({Path(path).name})",
-                           extra_columns=extra)
-    return Report(implementation=str(path), checks=[chk], quick=quick)
+                extra[c] = (cols[c][:m], refvals)
+    lift_off = {"reference_s": traj.lift_off_time, "t": t_all,
+                **{c: cols[c] for c in ("normal_force", "height") if c in cols}}
+    chk = trajectory_check(scenario, t, Q, QD, reft, m, source=f" ({Path(path).name})",
+                           extra_columns=extra, tier=tier, lift_off=lift_off, params=params)
+    return Report(implementation=str(path), checks=[chk], quick=quick, robot=params.name)
 
 
 # -- matrices -------------------------------------------------------------------------------
@@ -171,7 +245,9 @@ def _array(path, row, column, value, shape):
     return arr
 
 
-def read_matrices_json(path) -> list[dict]:
+def read_matrices_json(path, robot: str | None = None) -> list[dict]:
+    """The configurations of a matrices JSON file; ``robot``: the name of the robot it is
+    checked against (a file whose top-level ``params.name`` says another robot is refused)."""
     path = Path(path)
     try:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -187,6 +263,10 @@ def read_matrices_json(path) -> list[dict]:
             or not doc["configurations"]:
         raise _err(path, "-", "configurations", "expected an object with a non-empty list "
                    "'configurations'")
+    named = doc.get("params", {}).get("name") if isinstance(doc.get("params"), dict) else None
+    if robot is not None and named is not None and named != robot:
+        raise _err(path, "-", "params", f"the file is for robot {named!r}, checked against robot "
+                   f"{robot!r} (give its parameter file: --params FILE.toml)")
     out = []
     for k, c in enumerate(doc["configurations"]):
         row = f"{k} (configurations[{k}])"
@@ -207,11 +287,11 @@ def read_matrices_json(path) -> list[dict]:
     return out
 
 
-def check_matrices_file(path) -> Report:
+def check_matrices_file(path, *, params: RobotParams = PAPER) -> Report:
     """Check M, bias, G (and energy, constraint_matrix where every configuration has them;
     energy only with at least 2 configurations) of a matrices JSON file (format above) against
-    the reference at the file's configurations."""
-    entries = read_matrices_json(path)
+    the reference of the robot ``params`` at the file's configurations."""
+    entries = read_matrices_json(path, params.name)
     configs = [_Config(e["name"], e["q"], e["qd"], f"row {k} of {Path(path).name}")
                for k, e in enumerate(entries)]
     checks = []
@@ -224,5 +304,5 @@ def check_matrices_file(path) -> Report:
             checks.append(OracleCheck(kind, "skip", note="energy is compared up to a constant: "
                                       "it needs at least 2 configurations"))
             continue
-        checks.append(matrix_check(kind, [e[fld] for e in entries], configs))
-    return Report(implementation=str(path), checks=checks)
+        checks.append(matrix_check(kind, [e[fld] for e in entries], configs, params=params))
+    return Report(implementation=str(path), checks=checks, robot=params.name)

@@ -180,10 +180,14 @@ def grid(n: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def reference_trajectory(name: str, t_end: float, variant: str = "corrected"):
-    """Lagrangian trajectory of a scenario on the 0.01-s grid over [0, t_end] (cached)."""
+def reference_trajectory(name: str, t_end: float, variant: str = "corrected",
+                         params: RobotParams = PAPER):
+    """Lagrangian trajectory of a scenario for the robot ``params`` on the 0.01-s grid over
+    [0, t_end], or until the first sample after lift-off (N < 0), where the bilateral model
+    stops being the robot's and nothing is checked or exported (cached per arguments)."""
     n = n_samples_for(t_end)
-    return lagrangian.simulate(name, t_end=float(grid(n)[-1]), t_eval=grid(n), variant=variant)
+    return lagrangian.simulate(name, t_end=float(grid(n)[-1]), t_eval=grid(n), variant=variant,
+                               params=params, stop_at_lift_off=True)
 
 
 def check_horizon(traj, params: RobotParams = PAPER) -> int:
@@ -198,13 +202,13 @@ def export_horizon(traj) -> int:
     return int(low[0]) if low.size else len(traj.t)
 
 
-def scenario_reference(name: str, quick: bool = False):
-    """(trajectory, n_check): the reference on [0, t_end] (quick: [0, min(t_end, 0.5 s)]) and the
-    number of its samples the checks use."""
+def scenario_reference(name: str, quick: bool = False, params: RobotParams = PAPER):
+    """(trajectory, n_check): the reference of the robot ``params`` on [0, t_end] (quick:
+    [0, min(t_end, 0.5 s)]) and the number of its samples the checks use."""
     sc = get_scenario(name)
     t_end = min(sc.t_end, QUICK_HORIZON) if quick else sc.t_end
-    tr = reference_trajectory(sc.name, float(t_end))
-    return tr, check_horizon(tr)
+    tr = reference_trajectory(sc.name, float(t_end), params=params)
+    return tr, check_horizon(tr, params)
 
 
 SCENARIO_NAMES = tuple(SCENARIOS)
