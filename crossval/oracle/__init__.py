@@ -1,12 +1,15 @@
-"""A reference test oracle for other implementations of the four-pendulum robot (issue #7).
+"""A reference test oracle for other implementations of the four-pendulum robot.
 
 * :func:`export` writes the reference data (JSON with schema and data version, one CSV per
-  scenario) generated from the exact Lagrangian and verified against Pinocchio;
+  scenario) generated from the exact Lagrangian and verified against Pinocchio, for any robot
+  (``params``: a preset or :func:`crossval.foundations.params.load_params` of a TOML file);
 * :func:`check` runs the named checks on a Python :class:`Implementation` and returns a
   :class:`Report`; :mod:`crossval.oracle.pytest_plugin` turns them into pytest items
   (``--crossval-impl=package.module:object``);
 * :func:`check_trajectory_file` and :func:`check_matrices_file` check files written by an
   implementation in any language; :func:`format_report` prints the diff report;
+* a failing check names its likely causes (:mod:`crossval.oracle.diagnose`); a trajectory check
+  is graded against the tiers of :mod:`crossval.oracle.grading`;
 * :func:`add_cli` registers ``crossval oracle export DIR`` and ``crossval check ...``.
 """
 

@@ -311,13 +311,14 @@ def _rotations(E: np.ndarray) -> np.ndarray:
     return R
 
 
-def trajectory_errors(Q: np.ndarray, Qref: np.ndarray) -> dict:
-    """Per-sample error (max of contact path, orientation angle, pendulum angle) and per-column
-    max errors (angles compared modulo 2 pi)."""
+def trajectory_errors(Q: np.ndarray, Qref: np.ndarray, R: float = 1.0) -> dict:
+    """Per-sample error (max of contact path in shell radii, |(x, y) - (x, y)_ref| / R,
+    orientation angle, pendulum angle: all dimensionless, so one tier fits every robot) and
+    per-column max errors (angles compared modulo 2 pi; x, y in the robot's length units)."""
     d = Q - Qref
     ai = list(ref.ANGLE_INDEX)
     d[:, ai] = wrap_angle(d[:, ai])
-    path = np.hypot(d[:, 3], d[:, 4])
+    path = np.hypot(d[:, 3], d[:, 4]) / R
     dR = np.linalg.norm(_rotations(Q[:, :3]) - _rotations(Qref[:, :3]), axis=(1, 2))
     orient = 2 * np.arcsin(np.minimum(1.0, dR / (2 * math.sqrt(2))))
     pend = np.max(np.abs(d[:, 5:]), axis=1)
@@ -338,7 +339,7 @@ def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
     reference's lift-off time (``traj.lift_off_time``)."""
     tol = grading.tier_tolerance(tier)
     Qref = traj.q[:n]
-    e = trajectory_errors(Q[:n], Qref)
+    e = trajectory_errors(Q[:n], Qref, params.R)
     ps = e["per_sample"]
     k = int(np.argmax(ps))
     worst = max(("path", "orientation", "pendulum"), key=lambda key: e[key][k])
@@ -383,7 +384,8 @@ def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref, params=PAPER,
     (:func:`crossval.oracle.diagnose.diagnose_trajectory`); ``tier``: the check's pass/fail
     tier (grading; None: the default), whose bound is the check's tolerance."""
     return diagnose.diagnose_trajectory(
-        scenario, t, Q, QD, Qref, err_ref, params=params, errors=trajectory_errors,
+        scenario, t, Q, QD, Qref, err_ref, params=params,
+        errors=lambda A, B: trajectory_errors(A, B, params.R),
         lim=bound("oracle_diagnosis_trajectory"), check_tol=grading.tier_tolerance(tier).bound)
 
 

@@ -6,21 +6,31 @@ Wire with ``from .oracle.cli import add_cli; add_cli(sub)`` in crossval/cli.py's
 from __future__ import annotations
 
 import argparse
+import json
 
 
 def _export(args: argparse.Namespace) -> int:
     import sys
+    import time
 
+    from crossval.foundations.params import resolve_params
     from crossval.foundations.progress import ProgressBar
     from crossval.oracle.export import export
 
+    started = time.perf_counter()
+    params = resolve_params(params_file=args.params)
     bar = ProgressBar(sys.stderr)
-    files = export(args.directory, quick=args.quick, table1=False if args.no_table1 else None,
-                   progress=bar)
+    files = export(args.directory, quick=args.quick, table1=args.table1, verify=args.verify,
+                   params=params, progress=bar)
     bar.close()
     total = sum(p.stat().st_size for p in files)
+    doc = json.loads(files[0].read_text())
     print(f"wrote {len(files)} files ({total / 1e6:.2f} MB) to {args.directory}: oracle.json, "
-          "oracle.schema.json and trajectories/<scenario>.csv")
+          f"oracle.schema.json and trajectories/<scenario>.csv, robot {params.name!r}, in "
+          f"{time.perf_counter() - started:.1f} s")
+    print(f"verified: {doc['generator']['source']}")
+    for name, why in doc["scenarios_not_exported"].items():
+        print(f"not exported: {name}: {why}")
     return 0
 
 
@@ -64,24 +74,58 @@ def load_implementation(spec: str):
 
 def _check(args: argparse.Namespace) -> int:
     from crossval.errors import ParameterError
+    from crossval.foundations.params import resolve_params
     from crossval.oracle.checks import check, format_report
     from crossval.oracle.files import check_matrices_file, check_trajectory_file
+    from crossval.oracle.grading import reports_json
 
-    reports = []
-    if args.trajectory:
-        if not args.scenario:
-            raise ParameterError("--trajectory needs --scenario NAME")
-        reports.append(check_trajectory_file(args.trajectory, args.scenario, quick=args.quick))
+    tier = getattr(args, "tier", None)
+    html = getattr(args, "html", None)
+    if html:  # before any work: an unwritable folder is a one-line error, not a lost run
+        from crossval.foundations.outputs import writable_folder
+
+        html = writable_folder(html, "--html")
+    params = resolve_params(params_file=getattr(args, "params", None))
+    reports, samples = [], {}
+    if args.trajectory:  # no --scenario: the file header's scenario=NAME
+        reports.append(check_trajectory_file(args.trajectory, args.scenario or None,
+                                             quick=args.quick, tier=tier, params=params))
+        if html:
+            from crossval.oracle.conformance import samples_from_trajectory_file
+
+            samples[reports[-1].implementation] = samples_from_trajectory_file(
+                args.trajectory, args.scenario or None)
     if args.matrices:
-        reports.append(check_matrices_file(args.matrices))
+        reports.append(check_matrices_file(args.matrices, params=params))
     if args.impl:
-        reports.append(check(load_implementation(args.impl), quick=args.quick))
+        impl = load_implementation(args.impl)
+        if html:  # keep what simulate returns, for the contact-path figures
+            from crossval.oracle.conformance import RecordingImplementation
+
+            impl = RecordingImplementation(impl)
+        reports.append(check(impl, quick=args.quick, tier=tier, params=params))
+        if html:
+            samples[reports[-1].implementation] = impl.samples
     if not reports:
-        raise ParameterError("check: give --trajectory FILE --scenario NAME, --matrices FILE "
+        raise ParameterError("check: give --trajectory FILE [--scenario NAME], --matrices FILE "
                              "or --impl module:object")
-    for r in reports:
-        print(format_report(r))
+    if getattr(args, "json", False):
+        print(reports_json(reports))
+    else:
+        for r in reports:
+            print(format_report(r))
+    if html:
+        import sys
+
+        from crossval.oracle.conformance import write_conformance
+
+        page = write_conformance(reports, html, params=params, tier=tier, samples=samples)
+        print(f"wrote {page}", file=sys.stderr if getattr(args, "json", False) else sys.stdout)
     return 0 if all(r.passed for r in reports) else 1
+
+
+PARAMS_HELP = ("a robot parameter file (TOML, the fields of RobotParams, e.g. "
+               "crossval/presets/prototype.toml) instead of the paper preset")
 
 
 def add_cli(subparsers) -> None:
@@ -91,13 +135,36 @@ def add_cli(subparsers) -> None:
     e = osub.add_parser("export", help="write oracle.json, its schema and one CSV per scenario")
     e.add_argument("directory")
     e.add_argument("--quick", action="store_true",
-                   help="10 configurations, horizons capped at 0.5 s, no Table 1")
-    e.add_argument("--no-table1", action="store_true", help="skip Table 1 (saves ~25 s)")
+                   help="10 configurations, horizons capped at 0.5 s")
+    e.add_argument("--params", metavar="FILE.toml", help=PARAMS_HELP)
+    e.add_argument("--verify", choices=("samples", "integration", "none"), default="samples",
+                   help="samples (default): Pinocchio's matrices at the configurations and its "
+                        "equations of motion at every exported sample, plus the energy-work "
+                        "balance (~1 s per scenario); integration: also Pinocchio's own "
+                        "integration of every scenario (~12 s per scenario); none")
+    e.add_argument("--table1", action="store_true",
+                   help="add the paper's Table 1 (~50 s; no oracle check uses it; "
+                        "'crossval table --json' gives the same numbers)")
     e.set_defaults(func=_export)
     c = subparsers.add_parser("check", help="check another implementation against the oracle")
     c.add_argument("--trajectory", metavar="FILE.csv", help="trajectory CSV (oracle format)")
-    c.add_argument("--scenario", metavar="NAME", help="scenario of --trajectory")
+    c.add_argument("--scenario", metavar="NAME",
+                   help="scenario of --trajectory (default: the file header's scenario=NAME)")
     c.add_argument("--matrices", metavar="FILE.json", help="M, bias, G at configurations (JSON)")
     c.add_argument("--impl", metavar="MODULE:OBJECT", help="a Python implementation")
     c.add_argument("--quick", action="store_true", help="0.5-s horizons, 10 configurations")
+    c.add_argument("--params", metavar="FILE.toml",
+                   help="the robot the implementation models (" + PARAMS_HELP[2:] + "; default "
+                        "the paper preset)")
+    from crossval.oracle.grading import DEFAULT_TIER, TIERS
+
+    c.add_argument("--tier", choices=TIERS, default=None,
+                   help=f"pass/fail tier of the trajectory checks (default {DEFAULT_TIER}; every "
+                        "check reports its grade and each tier's horizon)")
+    c.add_argument("--json", action="store_true",
+                   help="print the whole report as JSON (exit status unchanged)")
+    c.add_argument("--html", metavar="DIR",
+                   help="also write a conformance report, DIR/index.html (verdict, every check "
+                        "with its grade, error figures, diagnoses) and DIR/conformance.json "
+                        "(exit status unchanged)")
     c.set_defaults(func=_check)
