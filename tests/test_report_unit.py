@@ -634,7 +634,8 @@ class _Page(HTMLParser):
             self._row = []
         if tag in ("td", "th") and self._row is not None:
             self._cell = ""
-        if attrs.get("id") in ("verdict", "anim-data", "mutation-scores", "quick-note"):
+        if attrs.get("id") in ("verdict", "anim-data", "mutation-scores", "quick-note",
+                                "scenarios-not-run"):
             self._text = attrs["id"]
             self.texts[self._text] = ""
 
@@ -680,6 +681,16 @@ def test_build_html_every_section_and_the_verdict():
     r["summary"]["engines_missing"] = {}
     assert " ".join(_Page(builder.build_html(r)).texts["verdict"].split()) == (
         "PASS: 4 passed, 2 failed (1 near their bound)")
+
+
+def test_scenarios_not_run_are_named_on_the_first_screen():
+    r = make_results()
+    assert "scenarios-not-run" not in _Page(builder.build_html(r)).texts
+    r["summary"]["scenarios_not_run"] = {"paper_single": "why one", "paper_free": "why two"}
+    assert builder.context(r)["scenarios_not_run"] == r["summary"]["scenarios_not_run"]
+    assert " ".join(_Page(builder.build_html(r)).texts["scenarios-not-run"].split()) == (
+        "Scenarios not run for this robot (not a pass): paper_single: why one; "
+        "paper_free: why two")
 
 
 def test_a_quick_run_says_so_and_a_full_one_does_not():
