@@ -30,12 +30,13 @@ MATRIX_CHECKS = ("mass_matrix", "bias", "gravity", "energy", "constraint")
 
 @runtime_checkable
 class Implementation(Protocol):
-    """A model of the four-pendulum robot (the paper preset: R = M = 1, m = 0.25, g = 9.81) in
-    the paper's coordinates.
+    """A model of the four-pendulum robot (the paper preset: R = M = 1, m = 0.25, g = 9.81, or
+    the robot passed to :func:`check` as ``params``) in the paper's coordinates.
 
     ``q = [phi, theta, psi, x, y, a1, a2, a3, a4]``: z-x'-z'' Euler angles of the shell
-    (W_R_B = Rz(phi) Rx(theta) Rz(psi), rad), the shell centre's ground position (units of R)
-    and the four pendulum angles relative to the shell (rad); ``qd = dq/dt`` (rad/s, R/s).
+    (W_R_B = Rz(phi) Rx(theta) Rz(psi), rad), the shell centre's ground position (the robot's
+    length unit: shell radii for the paper preset, metres for an SI parameter file) and the
+    four pendulum angles relative to the shell (rad); ``qd = dq/dt``.
     World frame: z up, gravity -z. Equations of motion ``M qdd + V + G = A^T lambda + F``.
 
     Required: :meth:`mass_matrix`, :meth:`bias`, :meth:`gravity`. Optional (checked with

@@ -243,14 +243,14 @@ def _no_progress(label: str, done: int, total: int) -> None:
     pass
 
 
-_WORKER: dict = {}
+_WORKER: dict = {}  # robot -> its verifier, loaded once per pool process
 
 
 def _scenario_job(name: str, t_end: float, params: RobotParams, mode: str) -> tuple:
     """One scenario in a pool process (the verifier loaded once per process)."""
-    if mode != "none" and "pin" not in _WORKER:
-        _WORKER["pin"] = verifier_engine(params)
-    pin = _WORKER.get("pin") if mode != "none" else None
+    if mode != "none" and params not in _WORKER:
+        _WORKER[params] = verifier_engine(params)
+    pin = _WORKER.get(params) if mode != "none" else None
     tr, n, n_check, rows, verification = _scenario_data(name, t_end, pin, params, mode)
     return name, tr.lift_off_time, n, n_check, rows, verification
 

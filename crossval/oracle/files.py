@@ -2,13 +2,15 @@
 
 Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv [--scenario NAME]``)::
 
-    # crossval oracle data v1; scenario=paper_free; units: rad, R, s
+    # crossval oracle data v2; scenario=paper_free; units: rad, R, s
     t,phi,theta,psi,x,y,a1,a2,a3,a4[,phi_d,...,a4_d][,energy,work,normal_force]
     0,0,1.5707963267948966,0,0,0,0,0,0,0
     0.01,...
 
 * lines starting with ``#`` are comments; one must declare ``units: rad, R, s`` (angles in rad,
-  lengths in shell radii R, time in s); a ``scenario=NAME`` in them must match ``--scenario``
+  time in s, lengths in the robot's length unit, that of its R: shell radii for the paper
+  preset, whose R = 1; metres for the prototype or an SI parameter file; the trajectory error
+  divides the contact path by R, so the tiers are in shell radii for every robot); a ``scenario=NAME`` in them must match ``--scenario``
   and names the scenario when ``--scenario`` is not given;
 * the first other line names the columns (any order; extra columns are ignored): ``t`` and the
   nine coordinates are required, the rates ``<name>_d`` optional; ``energy``, ``work``,
