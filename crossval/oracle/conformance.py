@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from pathlib import Path
 
@@ -446,7 +445,7 @@ def write_conformance(reports, directory, *, params: RobotParams = PAPER,
             contact-path figures, or {implementation: {...}} per report when several reports
             have the same check; without them the page says it has none.
     """
-    from crossval.report.builder import _remove, _write_temp
+    from crossval.report.builder import write_atomically
 
     tier = grading.tier_name(tier)
     reports = list(reports)
@@ -462,14 +461,5 @@ def write_conformance(reports, directory, *, params: RobotParams = PAPER,
     html = build_html(reports, params, tier, samples)
     text = conformance_json(reports, params, tier)
     json_path, html_path = out / "conformance.json", out / "index.html"
-    temps: list[str] = []
-    try:
-        temps.append(_write_temp(json_path, text))
-        temps.append(_write_temp(html_path, html))
-        os.replace(temps[0], json_path)
-        os.replace(temps[1], html_path)
-    except BaseException:
-        for t in temps:
-            _remove(t)
-        raise
+    write_atomically({json_path: text, html_path: html})
     return html_path

@@ -459,17 +459,23 @@ def write_outputs(results: dict, out_dir: Path) -> tuple[Path, Path]:
     html = build_html(results)
     text = json.dumps(finite(results), indent=1, allow_nan=False, default=_json_default) + "\n"
     json_path, html_path = out_dir / "results.json", out_dir / "index.html"
+    write_atomically({json_path: text, html_path: html})
+    return json_path, html_path
+
+
+def write_atomically(files: dict) -> None:
+    """Write every {path: text} to a temporary file beside it, then rename them all into place
+    (in order): a failure before the renames leaves the old files and no temporary behind."""
     temps: list[str] = []
     try:
-        temps.append(_write_temp(json_path, text))
-        temps.append(_write_temp(html_path, html))
-        os.replace(temps[0], json_path)
-        os.replace(temps[1], html_path)
+        for path, text in files.items():
+            temps.append(_write_temp(Path(path), text))
+        for tmp, path in zip(temps, files):
+            os.replace(tmp, path)
     except BaseException:
         for t in temps:
             _remove(t)
         raise
-    return json_path, html_path
 
 
 def finite(obj):
