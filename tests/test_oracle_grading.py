@@ -306,11 +306,12 @@ def test_json_report_has_the_contract_fields(tmp_path, capsys, free1, monkeypatc
     assert doc["passed"] is True and doc["reports"][0]["checks"][0]["tier"] == "contact"
 
 
-def test_json_turns_non_finite_numbers_into_null():
+def test_json_writes_non_finite_numbers_by_name():
+    """The project's one JSON policy: an infinite error is a verdict, not a missing value."""
     chk = checks.OracleCheck("trajectory:x", "fail", math.inf, 1e-7, "oracle_tier_exact",
                              details={"a": np.float64(np.nan), "b": [np.int64(3)]})
     d = grading.check_as_dict(chk)
-    assert d["value"] is None and d["details"] == {"a": None, "b": [3]} and d["grade"] is None
+    assert d["value"] == "inf" and d["details"] == {"a": "nan", "b": [3]} and d["grade"] is None
     json.dumps(d, allow_nan=False)
 
 

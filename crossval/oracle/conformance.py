@@ -34,6 +34,7 @@ import numpy as np
 from markupsafe import Markup
 
 from crossval.errors import ParameterError
+from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.oracle import grading
 from crossval.oracle import reference as ref
@@ -426,7 +427,7 @@ def conformance_json(reports, params: RobotParams = PAPER, tier: str | None = No
     """:func:`crossval.oracle.grading.reports_json`'s document plus ``"conformance"``: the
     settings of :func:`settings`."""
     doc = json.loads(grading.reports_json(reports))
-    doc["conformance"] = grading._plain(settings(reports, params, grading.tier_name(tier)))
+    doc["conformance"] = jsonable(settings(reports, params, grading.tier_name(tier)))
     return json.dumps(doc, indent=1, allow_nan=False) + "\n"
 
 

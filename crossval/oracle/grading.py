@@ -56,6 +56,7 @@ import numpy as np
 
 from crossval import lagrangian
 from crossval.errors import ParameterError
+from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER
 from crossval.oracle import reference as ref
 from crossval.oracle.bounds import tolerance
@@ -263,23 +264,6 @@ def _finite(x):
                                                                 else x)
 
 
-def _plain(x):
-    """JSON-safe copy: numpy scalars and arrays to Python, NaN and infinities to null."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return _finite(float(x))
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def check_as_dict(c) -> dict:
     """An OracleCheck as a plain dict with the profile's headline fields on top: tier, grade,
     tiers (per-tier horizons), horizon_s (None for checks without a profile)."""
@@ -289,7 +273,7 @@ def check_as_dict(c) -> dict:
     d["grade"] = p.get("grade")
     d["tiers"] = p.get("tiers")
     d["horizon_s"] = p.get("horizon_s")
-    return _plain(d)
+    return jsonable(d)
 
 
 def report_as_dict(report) -> dict:
@@ -300,8 +284,9 @@ def report_as_dict(report) -> dict:
 
 
 def reports_json(reports) -> str:
-    """The reports of one ``crossval check`` run as one JSON document (non-finite numbers:
-    null)."""
+    """The reports of one ``crossval check`` run as one JSON document, by the project's one
+    JSON policy (:func:`crossval.foundations.jsonio.jsonable`: a non-finite number is written as
+    "inf", "-inf" or "nan", never as null, which would hide a failure)."""
     from crossval.oracle.checks import DATA_VERSION
 
     doc = {"format": "crossval-oracle-report", "data_version": DATA_VERSION,
