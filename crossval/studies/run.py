@@ -348,13 +348,14 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     Table 1 too, as one more job submitted first (the longest one: the pool packs the
     scenarios around it). Returns (scenario outputs, Table 1 result or None)."""
     scen_out, table = {}, None
-    args = [(s, engines, options.robot(), options.quick) for s in options.scenarios]
+    params = options.robot()  # the parameter file read once, not once per job
+    args = [(s, engines, params, options.quick) for s in options.scenarios]
     if options.jobs > 1 and len(args) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
         try:
             futures = {}
             if table1_job:
-                futures[pool.submit(_table1_result, options.robot(), options.seed, engines)] = None
+                futures[pool.submit(_table1_result, params, options.seed, engines)] = None
             futures.update({pool.submit(_scenario_job, *a): a[0] for a in args})
             for fut in cf.as_completed(futures):
                 out = fut.result()
