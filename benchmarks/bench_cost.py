@@ -9,7 +9,10 @@ Prints the machine and versions, then for one scenario (default double_half, 2 s
   - PyBullet: a bare ``stepSimulation`` loop of the same number of steps on the adapter's
     client;
   - Pinocchio: its C++ ``crba`` + ``nonLinearEffects`` per evaluation, times the evaluations
-    its RKMK4 makes (4 per step) -- the work a compiled step could not avoid; ``aba`` shown too;
+    its integrator makes (``meta["nfev"]``) -- the work a compiled step could not avoid; ``aba``
+    shown too, and every C++ call one evaluation makes (``forwardDynamics`` with the rolling
+    rows, which runs computeAllTerms and the KKT solve; ``integrate``; ``Jexp6``); the default
+    (RKMK-DOP853) and the fixed-step RKMK4 (dt 5e-4) both;
   - Lagrangian: one call of the generated right-hand side (``crossval.lagrangian.accelerations``)
     times the evaluations DOP853 made (its ``nfev``);
   - Drake: the adapter only (its raw loop is the simulator's own ``AdvanceTo``).
@@ -90,14 +93,17 @@ def raw_pybullet(eng, n_steps: int) -> float:
     return _best(loop)
 
 
-def raw_pinocchio(eng, n_eval: int) -> tuple[float, float]:
-    """(crba + nonLinearEffects, aba) cost of n_eval evaluations on the rolling model."""
+def raw_pinocchio(eng, n_eval: int) -> tuple[float, float, float]:
+    """(crba + nonLinearEffects, aba, all C++ calls of one evaluation) cost of n_eval
+    evaluations on the rolling model; the last is forwardDynamics with three constraint rows,
+    integrate and Jexp6, the C++ calls the adapter's right-hand side makes."""
     import pinocchio as pin
 
     model, data = eng.fmodel, eng.fdata
     rng = np.random.default_rng(0)
     q = pin.randomConfiguration(model)
     v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv)
+    J, gamma, u = rng.normal(size=(3, model.nv)), rng.normal(size=3), 1e-3 * rng.normal(size=10)
 
     def dyn():
         for _ in range(n_eval):
@@ -108,7 +114,13 @@ def raw_pinocchio(eng, n_eval: int) -> tuple[float, float]:
         for _ in range(n_eval):
             pin.aba(model, data, q, v, tau)
 
-    return _best(dyn), _best(aba)
+    def calls():
+        for _ in range(n_eval):
+            pin.integrate(model, q, u)
+            pin.Jexp6(u[:6])
+            pin.forwardDynamics(model, data, q, v, tau, J, gamma, 0.0)
+
+    return _best(dyn), _best(aba), _best(calls)
 
 
 def main(argv=None) -> int:
@@ -155,11 +167,18 @@ def main(argv=None) -> int:
             raw = raw_pybullet(eng, n)
             rows.append((name, cost, raw / T, f"raw stepSimulation {n / raw:,.0f} steps/s"))
         elif caps == "pinocchio":
-            n_eval = 4 * int(out.meta.get("steps", 0))
-            dyn, aba = raw_pinocchio(eng, n_eval)
-            rows.append((name, cost, dyn / T, f"{n_eval} evaluations: crba + nonLinearEffects "
-                                              f"{dyn / n_eval * 1e6:.1f} us, aba "
-                                              f"{aba / n_eval * 1e6:.1f} us each"))
+            for label, o, c in ((name, out, cost), (f"{name} (RKMK4)", None, None)):
+                if o is None:
+                    t0 = time.perf_counter()
+                    o = eng.simulate(sc, t_end=T, n_samples=n_samples, integrator="rkmk4")
+                    c = (time.perf_counter() - t0) / T
+                n_eval = int(o.meta["nfev"])
+                dyn, aba, calls = raw_pinocchio(eng, n_eval)
+                rows.append((label, c, dyn / T,
+                             f"{n_eval} evaluations: crba + nonLinearEffects "
+                             f"{dyn / n_eval * 1e6:.1f} us, aba {aba / n_eval * 1e6:.1f} us, "
+                             f"all C++ calls {calls / n_eval * 1e6:.1f} us each "
+                             f"(adapter {c / (calls / T):.1f}x them)"))
         else:
             rows.append((name, cost, None, "adapter only"))
         eng.close()

@@ -248,7 +248,7 @@ def test_drake_records_the_plant_it_steps(monkeypatch):
 
 # -- Pinocchio ------------------------------------------------------------------------------------
 def test_pinocchio_records_the_step_it_integrates_with(monkeypatch):
-    from crossval.engines.pinocchio_ import DEFAULT_DT, PinocchioEngine
+    from crossval.engines.pinocchio_ import DEFAULT_DT, RKMK4, PinocchioEngine
 
     eng = PinocchioEngine(PAPER)
     hs, projections = [], []
@@ -264,17 +264,61 @@ def test_pinocchio_records_the_step_it_integrates_with(monkeypatch):
 
     monkeypatch.setattr(eng, "_rkmk4_step", step)
     monkeypatch.setattr(eng, "_project", project)
-    for kw, h, n_steps in (({}, DEFAULT_DT, 40), ({"dt": 3e-4}, _spacing() / 34, 68),
-                           ({"project": False}, DEFAULT_DT, 40)):
+    for kw, h, n_steps in (({"integrator": "rkmk4"}, DEFAULT_DT, 40),
+                           ({"dt": 3e-4}, _spacing() / 34, 68),
+                           ({"integrator": "rkmk4", "project": False}, DEFAULT_DT, 40)):
         hs.clear()
         projections.clear()
         tr = eng.simulate(SCENARIO, T_END, n_samples=N_SAMPLES, **kw)
         assert set(hs) == {tr.settings["dt"]} and tr.settings["dt"] == pytest.approx(h, rel=1e-12)
+        assert tr.settings["integrator"] == RKMK4 and tr.settings["rtol"] is None
         assert len(hs) == tr.meta["steps"] == n_steps
         assert math.isclose(sum(hs), T_END)
         assert tr.settings["project"] == kw.get("project", True)
         assert len(projections) == 1 + (n_steps if tr.settings["project"] else 0)
-    assert eng.settings()["dt"] == DEFAULT_DT and eng.settings()["project"] is True
+
+
+def test_pinocchio_records_its_adaptive_integrator(monkeypatch):
+    """The default: RKMK-DOP853, one chart (and one projection) per sample interval here, the
+    tolerances it ran with in settings, and no fixed step."""
+    from crossval.engines import pinocchio_ as pm
+
+    eng = pm.PinocchioEngine(PAPER)
+    projections = []
+    real_project = eng._project
+
+    def project(q, v):
+        projections.append(1)
+        return real_project(q, v)
+
+    monkeypatch.setattr(eng, "_project", project)
+    for kw in ({}, {"rtol": 1e-9, "atol": 1e-11}, {"project": False}):
+        projections.clear()
+        tr = eng.simulate(SCENARIO, T_END, n_samples=N_SAMPLES, **kw)
+        s = tr.settings
+        assert s["integrator"] == pm.RKMK_DOP853 and s["dt"] is None
+        assert (s["rtol"], s["atol"]) == (kw.get("rtol", pm.DEFAULT_RTOL),
+                                          kw.get("atol", pm.DEFAULT_ATOL))
+        assert tr.meta["charts"] == N_SAMPLES - 1  # spacing below CHART_MAX_SPAN, slow spin
+        assert tr.meta["nfev"] >= 12 * tr.meta["steps"] and tr.meta["steps"] >= N_SAMPLES - 1
+        assert len(projections) == 1 + (N_SAMPLES - 1 if s["project"] else 0)
+    assert eng.settings()["integrator"] == pm.RKMK_DOP853
+    assert eng.settings()["rtol"] == pm.DEFAULT_RTOL and eng.settings()["project"] is True
+
+
+def test_pinocchio_charts_stay_short_and_small():
+    """A sample interval longer than CHART_MAX_SPAN is split into charts; so is one where the
+    shell turns more than about CHART_MAX_ANGLE."""
+    from crossval.engines import pinocchio_ as pm
+
+    eng = pm.PinocchioEngine(PAPER)
+    tr = eng.simulate("free_slow", 0.2, n_samples=3)  # 0.1-s intervals: 5 charts each
+    assert tr.meta["charts"] == 2 * math.ceil(0.1 / pm.CHART_MAX_SPAN)
+    sc = get_scenario("free_slow")
+    fast = (sc.q0, 40.0 * sc.qd0)  # |omega| = 20 pi rad/s: 0.5 rad in 8 ms
+    tr = eng.simulate(fast, 0.02, n_samples=2)
+    omega = float(np.linalg.norm(eng.floating_state(*fast)[1][3:6]))
+    assert tr.meta["charts"] == math.ceil(0.02 / (pm.CHART_MAX_ANGLE / omega))
 
 
 # -- the Lagrangian reference ---------------------------------------------------------------------

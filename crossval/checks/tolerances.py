@@ -205,11 +205,15 @@ _ENTRIES = [
               measured_at=f"{MATRICES}, paper_literal, min at config 161, all four engines"),
     Tolerance("trajectory_state", "pinocchio", 1e-7,
               "same physics in other coordinates (quaternion free-flyer + KKT vs Euler angles + "
-              "elimination): RKMK4 at dt 5e-4 (error ~ dt^4) vs DOP853 at rtol 1e-12; measured "
-              "<= 1.7e-9 over 5 s (paper preset, all scenarios up to lift-off; paper_double, where "
-              "theta comes within 4e-3 of pi); at dt 1e-3 a 5-s sweep case measured 1.7e-7",
-              measured=1.699e-9, headroom=100,
-              measured_at=f"{RUN}: paper_double, 0-5 s"),
+              "elimination), both DOP853 at rtol 1e-12 (Pinocchio's in Lie-group charts): "
+              "measured <= 1.6e-9 on the paper robot over 5 s (paper_double, where theta comes "
+              "within 4e-3 of pi; the others <= 6.3e-11; a 30-case 5-s sweep <= 1.7e-9) and "
+              "1.1e-8 on the prototype's free_slow (SI units), where each reference moves by "
+              "5e-9 (Lagrangian) and 1.6e-8 (Pinocchio) when run at rtol 1e-14: the integrators' "
+              "error, amplified by the slow wobble; RKMK4 at dt 1e-3 measured 1.7e-7 on a sweep",
+              measured=1.093e-8, headroom=10,
+              measured_at=f"{RUN} --params prototype: free_slow, 0-5 s (paper: paper_double, "
+                          "1.635e-9)"),
     Tolerance("contact_path", "mujoco", 1e-5,
               "soft contact, elliptic cone, impratio 100, RK4 at dt 1e-4, friction 10: measured "
               "<= 5.4e-7 over 5 s (single_reduced); the pyramidal default is off by 1e-1",
@@ -301,10 +305,12 @@ _ENTRIES = [
               "<= 3.9e-12 (the paper's MATLAB run: 3.2 %); the bound is the issue's 1e-9",
               measured=3.868e-12, headroom=500,
               measured_at=f"{RUN}: paper_double, 0-5 s"),
-    Tolerance("energy_drift", "pinocchio", 1e-8,
-              "RKMK4 at dt 5e-4 with velocity projection: measured <= 4.0e-12",
-              measured=4.008e-12, headroom=5000,
-              measured_at=f"{RUN}: paper_free, 0-0.426 s (until lift-off)"),
+    Tolerance("energy_drift", "pinocchio", 1e-11,
+              "RKMK-DOP853 at rtol 1e-12 with a velocity projection per sample: measured "
+              "<= 9.6e-14 (prototype free_slow; paper preset <= 2.3e-14, a 30-case 5-s sweep "
+              "<= 6.0e-14); RKMK4 at dt 5e-4 measured 4.0e-12, so the bound was 1e-8 before",
+              measured=9.603e-14, headroom=200,
+              measured_at=f"{RUN} --params prototype: free_slow, 0-5 s"),
     Tolerance("energy_drift", "mujoco", 1e-6,
               "soft contact dissipates a little; RK4 at dt 1e-4: measured <= 2.0e-8",
               measured=1.965e-8, headroom=100,
@@ -412,11 +418,11 @@ _ENTRIES = [
     # 1e-12) until its normal force falls below 0.1 weight; a tier is held while it stays below
     Tolerance("oracle_tier_exact", "*", 1e-7,
               "tier exact (the default pass/fail tier): exact models of the paper's dynamics; the "
-              "suite's Pinocchio (RKMK4 at dt 5e-4) measures <= 1.7e-9 over 5 s (paper_double, "
-              "the others <= 3.1e-10); 1e-7 admits a fixed-step RK4 at dt 1e-3 (1.7e-7 on a 5-s "
+              "suite's Pinocchio (RKMK-DOP853, rtol 1e-12) measures <= 1.6e-9 over 5 s "
+              "(paper_double, the others <= 6.3e-11; RKMK4 at dt 5e-4: 1.7e-9); 1e-7 admits a fixed-step RK4 at dt 1e-3 (1.7e-7 on a 5-s "
               "sweep case is just outside) and excludes every soft contact (MuJoCo: 1.1e-7 to "
               "8.8e-6)",
-              measured=1.699e-9, headroom=100,
+              measured=1.635e-9, headroom=100,
               measured_at=f"{ORACLE_TRAJ_FULL}: pinocchio, paper_double, 0-5 s"),
     Tolerance("oracle_tier_tight_contact", "*", 1e-5,
               "tier tight_contact: very stiff soft contact; MuJoCo (elliptic cone, impratio 100, "
@@ -472,8 +478,11 @@ _ENTRIES = [
               measured=7.1e-12, headroom=2,
               measured_at=f"{SWEEP_KNOWN}: routh, tilt 0.8 rad, spin 6 rad/s"),
     Tolerance("known_answer", "pinocchio", 1e-11,
-              "exact rolling reference (RKMK4 at dt 5e-4) against the closed forms",
-              measured=1.38e-12, headroom=10, measured_at=f"{KNOWN}: rocking_1, prototype"),
+              "exact rolling reference (RKMK-DOP853, rtol 1e-12) against the closed forms: the "
+              "worst is rocking_1's frequency, whose zero-crossing measurement gives 9.3e-13 "
+              "(paper) and 1.4e-12 (prototype) here as with RKMK4 at dt 5e-4 (1.38e-12); the "
+              "others <= 1.2e-14",
+              measured=1.396e-12, headroom=10, measured_at=f"{KNOWN}: rocking_1, prototype"),
     Tolerance("known_answer", "mujoco", 1e-08, "the soft contact's static penetration (1e-6 R) shortens the rolling radius: the speed reads 6e-10 slow",
               case="straight_line", measured=6.39e-09, headroom=2, measured_at=KNOWN),
     Tolerance("known_answer", "mujoco", 5e-09, "stiff soft contact (solref 2e-4 s): the rocking frequency within 2.2e-9 of the formula",

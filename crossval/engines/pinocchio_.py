@@ -36,7 +36,7 @@ from crossval.engines.base import (
     tau_function,
     validated_model_file,
 )
-from crossval.errors import EngineNotAvailable
+from crossval.errors import CrossvalError, EngineNotAvailable, ParameterError
 from crossval.foundations.conventions import (
     floating_to_paper,
     paper_to_floating,
@@ -54,14 +54,62 @@ try:
     import pinocchio as pin
 except ImportError as exc:  # pragma: no cover - exercised only without the package
     raise EngineNotAvailable(f"pinocchio cannot be imported ({exc}); pip install pin") from None
+from scipy.integrate import DOP853
+from scipy.linalg.lapack import dgesv as _dgesv
 
 NAME = "pinocchio"
-#: RKMK4 step. 1e-3 was enough for the paper's scenarios (4.5e-9 over 5 s) but a 5-s sweep with
+#: The default integrator: Runge-Kutta-Munthe-Kaas with scipy's DOP853 (adaptive, order 8) on
+#: the chart ODE of each segment (see :meth:`PinocchioEngine.simulate`), at these tolerances.
+DEFAULT_RTOL = 1e-12
+DEFAULT_ATOL = 1e-14
+#: A chart (the free-flyer configuration as integrate(q0, u), u in the Lie algebra) covers at
+#: most CHART_MAX_SPAN seconds and about CHART_MAX_ANGLE radians of shell rotation (estimated
+#: from |omega| at its start); dexp^-1 is regular for rotations below 2 pi.
+CHART_MAX_SPAN = 0.02
+CHART_MAX_ANGLE = 0.5
+#: Integrators: "DOP853" (default, adaptive) and "rkmk4" (fixed step dt; with ``dt=``).
+INTEGRATORS = ("DOP853", "rkmk4")
+#: RKMK4 step (``integrator="rkmk4"`` or ``dt=``). 1e-3 was enough for the paper's scenarios (4.5e-9 over 5 s) but a 5-s sweep with
 #: heavier bobs (m/M = 0.5) measured 1.7e-7 against the Lagrangian (bound 1e-7); 5e-4: 1.1e-8.
 DEFAULT_DT = 5e-4
-_EZ_SKEW = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # [e_z]x
+#: settings["integrator"] of each integrator.
+RKMK_DOP853 = "RKMK-DOP853 (Lie-group chart per segment, scipy DOP853, adaptive)"
+RKMK4 = "RKMK4 (Lie group, classical RK4 tableau)"
 #: settings["lock"] of a locked run.
 LOCK_MECHANISM = "exact: KKT rows a_dot = 0 (multipliers = holding torques)"
+
+
+def chart_rate(u6: np.ndarray, v6: np.ndarray, t: float = float("nan")) -> np.ndarray:
+    """u6' = Jexp6(u6)^-1 v6: the rate of the free flyer's chart coordinate u6 (se(3), linear
+    then angular, as Pinocchio's v) when the body velocity is v6 at exp6(u6) (right
+    trivialisation: q(u) = q0 exp6(u), so q' = q(u) v with v = Jexp6(u) u').
+
+    Jexp6 is Pinocchio's own (dIntegrate_dv's free-flyer block, bit for bit); it is solved by
+    LAPACK's dgesv (a sixth of numpy.linalg.solve's call cost here). Not Jlog6(exp6(u6)): in
+    Pinocchio 4.1 that product misses the identity by 8e-10 at rotations near 1e-3 rad (its
+    closed form cancels there), and an RKMK step with it missed the slope's formula by 2e-11.
+    Jexp6 is singular only at rotations of 2 pi: a chart covers about CHART_MAX_ANGLE.
+    """
+    _, _, x, info = _dgesv(pin.Jexp6(u6), v6)
+    if info != 0:  # pragma: no cover - only at a rotation of 2 pi in one chart
+        raise CrossvalError(f"pinocchio simulate: the chart is singular at t = {t:.6g} s")
+    return x
+
+
+def _integrator_of(integrator, dt, rtol, atol) -> str:
+    """The integrator a simulate call asked for (ParameterError naming a bad option)."""
+    if integrator is None:
+        integrator = "DOP853" if dt is None else "rkmk4"
+    if integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator: unknown integrator {integrator!r}; known: "
+                             f"{', '.join(INTEGRATORS)}")
+    if integrator == "DOP853" and dt is not None:
+        raise ParameterError(f"dt: {dt!r} is the rkmk4 step; DOP853 is adaptive (rtol, atol)")
+    for label, val in (("rtol", rtol), ("atol", atol)):
+        if isinstance(val, bool) or not (isinstance(val, (int, float)) and np.isfinite(val)
+                                         and val > 0):
+            raise ParameterError(f"{label}: {val!r} must be a finite number > 0")
+    return integrator
 
 
 _CRBA_FILLS_BOTH = None  # probed once: does this Pinocchio's crba fill the lower triangle?
@@ -128,9 +176,22 @@ class PinocchioEngine(AdapterBase):
         nv = self.fmodel.nv
         self._lock_rows = np.eye(nv)[self._pend_idx_v]  # S (4, nv): S v = a_d
         self._unlocked_idx_v = [i for i in range(nv) if i not in self._pend_idx_v]
-        self._lock_kkt = np.zeros((nv + 7, nv + 7))  # [[., ., -S^T], [., 0, 0], [S, 0, 0]]
-        self._lock_kkt[:nv, nv + 3:] = -self._lock_rows.T
-        self._lock_kkt[nv + 3:, :nv] = self._lock_rows
+        lo = self._pend_idx_v[0]  # a slice where the pendulum dofs are contiguous (faster)
+        self._pv = (slice(lo, lo + 4) if self._pend_idx_v == list(range(lo, lo + 4))
+                    else np.array(self._pend_idx_v))
+        self._rows_J = np.zeros((3, nv))  # J' = [I_3, -[r_B]x, 0]: the block filled per call
+        self._rows_J[:, :3] = np.eye(3)
+        self._lock_rows_J = np.zeros((7, nv))  # [J'; S]
+        self._lock_rows_J[:3] = self._rows_J
+        self._lock_rows_J[3:] = self._lock_rows
+        self._lock_gamma = np.zeros(7)
+        self._gamma = np.zeros(3)
+        ff = self.fmodel.joints[1]
+        if ff.idx_v != 0 or ff.nv != 6 or any(self.fmodel.joints[j].nv != 1 for j in self._pend_ids):
+            from crossval.errors import ModelError
+
+            raise ModelError(f"{self.floating_path}: expected the free-flyer root then 1-dof "
+                             "pendulum joints")
 
     # -- coordinates --------------------------------------------------------------------------
     def _paper_q(self, q: np.ndarray) -> np.ndarray:
@@ -206,8 +267,10 @@ class PinocchioEngine(AdapterBase):
         return {"pinocchio": pin.__version__}
 
     def settings(self) -> dict:
-        return {"integrator": "RKMK4 (Lie group, classical RK4 tableau)", "dt": DEFAULT_DT,
-                "project": True, "constraint": "bilateral rolling, 3 rows, KKT"}
+        return {"integrator": RKMK_DOP853, "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL,
+                "dt": None, "chart_max_span": CHART_MAX_SPAN, "chart_max_angle": CHART_MAX_ANGLE,
+                "project": True,
+                "constraint": "bilateral rolling, 3 rows, KKT (pinocchio.forwardDynamics)"}
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U: 1/2 qd^T M qd + Pinocchio's potential energy (U = sum m g z, world)."""
@@ -238,89 +301,144 @@ class PinocchioEngine(AdapterBase):
 
             [[M, -J^T], [J, 0]] [a; lambda] = [tau_gen - b; -gamma]
 
+        solved in C++ by ``pinocchio.forwardDynamics(model, data, q, v, tau, J, gamma)`` (which
+        runs computeAllTerms: M by CRBA, b = V + G by RNEA; its ``data.lambda_c`` is this lambda).
         lambda (3,) is the ground force on the robot at the contact, world frame. With
         ``locked``, J gets four more rows S (selecting the pendulum velocities, gamma 0): a_dd = 0,
         and their multipliers (holding torques) are dropped.
-        Returns (a (10,), lambda (3,), M (10, 10), J (3, 10)).
+        Returns (a (10,), lambda (3,), M (10, 10), J (3, 10)), all copies.
         """
-        model, data = self.fmodel, self.fdata
-        M = _symmetric(pin.crba(model, data, q).copy())
-        b = pin.nonLinearEffects(model, data, q, v)
+        a = self._accelerations(q, v, tau_gen, locked)
+        data = self.fdata
         J, W_R_B = self._contact_jacobian(q)
-        w, u = W_R_B @ v[3:6], W_R_B @ v[:3]  # gamma = W_omega x W_v (np.cross is slow here)
-        gamma = np.array([w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]])
-        n = model.nv
-        if locked:
-            K = self._lock_kkt.copy()  # the S blocks filled in
-            K[:n, :n] = M
-            K[:n, n:n + 3] = -J.T
-            K[n:n + 3, :n] = J
-            sol = np.linalg.solve(K, np.concatenate([tau_gen - b, -gamma, np.zeros(4)]))
-            return sol[:n], sol[n:n + 3], M, J
-        K = np.zeros((n + 3, n + 3))
-        K[:n, :n] = M
-        K[:n, n:] = -J.T
-        K[n:, :n] = J
-        sol = np.linalg.solve(K, np.concatenate([tau_gen - b, -gamma]))
-        return sol[:n], sol[n:], M, J
+        return a, W_R_B @ data.lambda_c[:3], _symmetric(data.M.copy()), J
+
+    def _accelerations(self, q, v, tau_gen, locked):
+        """a (10,): the KKT solve of :meth:`rolling_accelerations` with the constraint rows in
+        the body frame, leaving the body-frame multiplier in ``fdata.lambda_c[:3]`` and M in
+        ``fdata.M``.
+
+        The rows J' = W_R_B^T J = [I_3, -[r_B]x, 0] (r_B = CONTACT_OFFSET R z_B, z_B = W_R_B^T e_z,
+        the third row of W_R_B) span the same constraint, so a is the same; the drift is
+        J'dot v = W_R_B^T gamma = B_omega x B_v on J v = 0, and imposing J' a = -B_omega x B_v
+        gives d/dt (J v) = 0 exactly, as in the world frame. J'^T lambda' = J^T lambda gives
+        lambda = W_R_B lambda'. Only z_B is needed: no rotation matrix per call.
+        """
+        x, y, z, w = q[3:7].tolist()
+        k = -self.CONTACT_OFFSET * self.params.R
+        zx, zy, zz = k * 2.0 * (x * z - w * y), k * 2.0 * (y * z + w * x), k * (1.0 - 2.0 * (x * x + y * y))
+        vx, vy, vz, wx, wy, wz = v[:6].tolist()
+        # buffers, overwritten per call (forwardDynamics copies its inputs and returns a new a)
+        Jc, gamma = (self._lock_rows_J, self._lock_gamma) if locked else (self._rows_J, self._gamma)
+        Jc[0, 4], Jc[0, 5] = -zz, zy  # k [z_B]x: rows (0, -z, y), (z, 0, -x), (-y, x, 0)
+        Jc[1, 3], Jc[1, 5] = zz, -zx
+        Jc[2, 3], Jc[2, 4] = -zy, zx
+        gamma[0], gamma[1], gamma[2] = wy * vz - wz * vy, wz * vx - wx * vz, wx * vy - wy * vx
+        return pin.forwardDynamics(self.fmodel, self.fdata, q, v, tau_gen, Jc, gamma, 0.0)
 
     def simulate(self, initial, t_end=None, *, tau=None, dt: float | None = None, n_samples: int = 501,
-                 project: bool = True, locked: bool = False, gravity=None):
-        """Exact rolling without slipping (bilateral contact), 4th-order Lie-group integration.
+                 project: bool = True, locked: bool = False, gravity=None,
+                 integrator: str | None = None, rtol: float = DEFAULT_RTOL,
+                 atol: float = DEFAULT_ATOL):
+        """Exact rolling without slipping (bilateral contact), Lie-group integration.
 
-        Integrator: Runge-Kutta-Munthe-Kaas with the classical RK4 tableau on the free-flyer
-        configuration manifold: stage configurations q_i = integrate(q0, u_i), stage increments
-        K_i = dIntegrate_dv(q0, u_i)^-1 v_i (the dexp^-1 correction that makes it 4th order;
-        stage positions by plain ``pin.integrate`` of the stage velocity give only 2nd order).
-        After each step, with ``project``: the centre's height is reset to R and the velocity is
-        projected M-orthogonally onto J v = 0 (removes round-off drift of the constraints).
+        Integrators (both Runge-Kutta-Munthe-Kaas: the configuration is written in a chart
+        q = integrate(q0, u) around a point q0 of the configuration manifold, u in the Lie
+        algebra, and the chart ODE
+
+            u' = dIntegrate_dv(q0, u)^-1 v,   v' = a(integrate(q0, u), v)
+
+        is integrated with an ordinary Runge-Kutta method; with the exact dexp^-1 (Pinocchio's
+        ``dIntegrate`` Jacobian, inverted) any tableau keeps its order):
+
+        * ``"DOP853"`` (the default): scipy's DOP853 (order 8, adaptive, rtol/atol) on the chart
+          ODE of each segment between consecutive samples, split into charts of at most
+          CHART_MAX_SPAN s and about CHART_MAX_ANGLE rad of rotation; a new chart (u = 0) at
+          every segment end. The position part u has the absolute tolerance max(atol, rtol)
+          (R units and rad, as the Lagrangian's q), since it starts at 0 in each chart.
+          The applied work W is an extra state.
+        * ``"rkmk4"`` (with ``dt``, or ``integrator="rkmk4"`` at DEFAULT_DT): fixed steps with the
+          classical RK4 tableau, a new chart at every step (for convergence-order studies).
+
+        After each chart (each step for rkmk4), with ``project``: the centre's height is reset to
+        R and the velocity is projected M-orthogonally onto J v = 0 (removes round-off drift of
+        the constraints).
 
         Args:
             initial: scenario name, Scenario, or (q0, qd0) in paper coordinates.
             t_end: horizon (s), default the scenario's. tau: override torques (constant (4,) or
-            callable (t, q, qd) in paper coordinates). dt: step (shrunk to fit the sample grid).
+            callable (t, q, qd) in paper coordinates). dt: rkmk4 step (shrunk to fit the sample
+            grid); giving it selects rkmk4.
             n_samples: samples on linspace(0, t_end, n_samples).
             locked: hold a1..a4 at a(0) by the exact KKT rows a_dot = 0 (see
             :meth:`rolling_accelerations`; also in the projection); needs qd0[5:] = 0 and zero
             torque. ``settings["lock"]`` names the mechanism.
             gravity: world gravity (3,), gravity[2] < 0, length/s^2; None is (0, 0, -params.g).
             Set as the free-flyer model's ``gravity.linear`` for the run, restored afterwards.
+            integrator: "DOP853" or "rkmk4"; None: DOP853, or rkmk4 when ``dt`` is given.
+            rtol, atol: DOP853's tolerances.
 
         Returns a Trajectory (source "pinocchio") in paper coordinates, with the normal force
         from the constraint multiplier (lambda_z, world +z) and energy K + U with Pinocchio's
-        U = -sum_b m_b gravity . p_b (world, follows model.gravity).
+        U = -sum_b m_b gravity . p_b (world, follows model.gravity). ``meta["nfev"]`` counts the
+        acceleration solves.
         Raises SingularConfiguration if the state passes gimbal lock of the paper's Euler
-        angles (the integration itself is singularity free; only the output map is not).
+        angles (the integration itself is singularity free; only the output map is not);
+        ParameterError for an unknown integrator, dt with DOP853, or a bad rtol/atol;
+        CrossvalError if DOP853 fails (names the time).
         """
+        integrator = _integrator_of(integrator, dt, rtol, atol)
         g_vec = gravity_vector(gravity, self.params.g)
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         locked = lock_requested(locked, qd0p, tau)
         ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
+        run = (name, q0p, qd0p, tau, ts, project, locked, g_vec)
+        if integrator == "rkmk4":
+            def go():
+                return self._simulate_rkmk4(*run, steps, h)
+        else:
+            def go():
+                return self._simulate_dop853(*run, rtol, atol)
         if gravity is None:
-            return self._simulate(name, q0p, qd0p, tau, ts, steps, h, project, locked, g_vec)
+            return go()
         saved = self.fmodel.gravity.linear.copy()
         self.fmodel.gravity.linear = g_vec
         try:
-            return self._simulate(name, q0p, qd0p, tau, ts, steps, h, project, locked, g_vec)
+            return go()
         finally:
             self.fmodel.gravity.linear = saved
 
-    def _simulate(self, name, q0p, qd0p, tau, ts, steps, h, project, locked, g_vec):
-        """The run of :meth:`simulate` with the model's gravity already set."""
+    def _outputs(self, n: int) -> dict:
+        return {"q": np.zeros((n, 9)), "qd": np.zeros((n, 9)), "energy": np.zeros(n),
+                "work": np.zeros(n), "resid": np.zeros(n), "normal": np.zeros(n),
+                "height": np.zeros(n), "tangential": np.zeros((n, 2))}
+
+    def _trajectory(self, name, ts, out, settings, meta) -> Trajectory:
+        return Trajectory(
+            source=NAME, scenario=name, t=ts, q=out["q"], qd=out["qd"], energy=out["energy"],
+            work=out["work"], constraint_residual=out["resid"], normal_force=out["normal"],
+            height=out["height"], tangential_force=out["tangential"],
+            settings=settings, meta={**self.versions(), **meta})
+
+    def _rates(self, tau, locked):
+        """f(t, q, v) -> (a, power, lambda, M, J) for recording a sample."""
         tau_fn, tau_const = tau_function(tau)
-        q, v = self.floating_state(q0p, qd0p)
-        proj = self._project_locked if locked else self._project
-        v = proj(q, v)
 
         def f(t, qq, vv):
             tg, tq = self._generalized_torque(t, qq, vv, tau_fn, tau_const)
             a, lam, M, J = self.rolling_accelerations(qq, vv, tg, locked)
             return a, float(tq @ vv[self._pend_idx_v]), lam, M, J
 
+        return f, tau_fn, tau_const
+
+    def _simulate_rkmk4(self, name, q0p, qd0p, tau, ts, project, locked, g_vec, steps, h):
+        """The fixed-step RKMK4 run of :meth:`simulate`, the model's gravity already set."""
+        f, _, _ = self._rates(tau, locked)
+        q, v = self.floating_state(q0p, qd0p)
+        proj = self._project_locked if locked else self._project
+        v = proj(q, v)
         N = len(ts)
-        out = {"q": np.zeros((N, 9)), "qd": np.zeros((N, 9)), "energy": np.zeros(N),
-               "work": np.zeros(N), "resid": np.zeros(N), "normal": np.zeros(N),
-               "height": np.zeros(N), "tangential": np.zeros((N, 2))}
+        out = self._outputs(N)
         W = 0.0
         start = time.perf_counter()
         for k in range(N):
@@ -336,14 +454,79 @@ class PinocchioEngine(AdapterBase):
                     q[2] = self.params.R
                     v = proj(q, v)
         wall = time.perf_counter() - start
-        return Trajectory(
-            source=NAME, scenario=name, t=ts, q=out["q"], qd=out["qd"], energy=out["energy"],
-            work=out["work"], constraint_residual=out["resid"], normal_force=out["normal"],
-            height=out["height"], tangential_force=out["tangential"],
-            settings={**self.settings(), "dt": h, "project": project,
-                      "gravity": g_vec.tolist(), "lock": LOCK_MECHANISM if locked else "none"},
-            meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
-        )
+        settings = {**self.settings(), "integrator": RKMK4, "rtol": None, "atol": None, "dt": h,
+                    "project": project, "gravity": g_vec.tolist(),
+                    "lock": LOCK_MECHANISM if locked else "none"}
+        n = steps * (N - 1)
+        return self._trajectory(name, ts, out, settings,
+                                {"wall_time_s": wall, "steps": n, "nfev": 4 * n + N})
+
+    def _simulate_dop853(self, name, q0p, qd0p, tau, ts, project, locked, g_vec, rtol, atol):
+        """The adaptive RKMK-DOP853 run of :meth:`simulate`, the model's gravity already set."""
+        f, tau_fn, tau_const = self._rates(tau, locked)
+        model, nv, pv = self.fmodel, self.fmodel.nv, self._pv
+        q, v = self.floating_state(q0p, qd0p)
+        proj = self._project_locked if locked else self._project
+        v = proj(q, v)
+        chart = [q]  # the current chart's centre q0
+        nfev = [0]
+
+        def rhs(t, y):
+            nfev[0] += 1
+            u, vv = y[:nv], y[nv:2 * nv]
+            q0 = chart[0]
+            qs = pin.integrate(model, q0, u)
+            tg, tq = self._generalized_torque(t, qs, vv, tau_fn, tau_const)
+            dy = np.empty(2 * nv + 1)
+            dy[:nv] = vv  # the pendulums' block of dIntegrate_dv is the identity
+            dy[:6] = chart_rate(u[:6], vv[:6], t)
+            dy[nv:2 * nv] = self._accelerations(qs, vv, tg, locked)
+            dy[-1] = tq @ vv[pv]
+            return dy
+
+        atol_y = np.full(2 * nv + 1, atol)
+        atol_y[:nv] = max(atol, rtol)
+        N = len(ts)
+        out = self._outputs(N)
+        W, h_next, steps, charts = 0.0, None, 0, 0
+        start = time.perf_counter()
+        for k in range(N):
+            t = float(ts[k])
+            self._record(out, k, t, q, v, W, f(t, q, v))
+            nfev[0] += 1
+            if k == N - 1:
+                break
+            span = float(ts[k + 1]) - t
+            omega = float(np.linalg.norm(v[3:6]))
+            limit = min(CHART_MAX_SPAN, CHART_MAX_ANGLE / omega if omega > 0 else CHART_MAX_SPAN)
+            n_charts = max(1, int(np.ceil(span / limit - 1e-9)))
+            for j in range(n_charts):
+                ta = t + span * j / n_charts
+                tb = float(ts[k + 1]) if j == n_charts - 1 else t + span * (j + 1) / n_charts
+                chart[0] = q
+                y0 = np.concatenate([np.zeros(nv), v, [W]])
+                first = None if h_next is None else min(h_next, tb - ta)
+                solver = DOP853(rhs, ta, y0, tb, rtol=rtol, atol=atol_y, first_step=first)
+                while solver.status == "running":
+                    solver.step()
+                    steps += 1
+                if solver.status != "finished":
+                    raise CrossvalError(f"pinocchio simulate: DOP853 failed at t = {solver.t:.6g} s "
+                                        f"({solver.status})")
+                h_next = getattr(solver, "h_abs", None)
+                y = solver.y
+                q = pin.integrate(model, q, y[:nv])
+                v, W = y[nv:2 * nv].copy(), float(y[-1])
+                charts += 1
+                if project:
+                    q[2] = self.params.R
+                    v = proj(q, v)
+        wall = time.perf_counter() - start
+        settings = {**self.settings(), "rtol": rtol, "atol": atol, "project": project,
+                    "gravity": g_vec.tolist(), "lock": LOCK_MECHANISM if locked else "none"}
+        return self._trajectory(name, ts, out, settings,
+                                {"wall_time_s": wall, "steps": steps, "nfev": nfev[0],
+                                 "charts": charts})
 
     def _paper_of(self, qq, vv, t, prev=None):
         """Paper (q, qd) of a free-flyer state (Euler angles unwrapped to follow ``prev``)."""
@@ -358,7 +541,7 @@ class PinocchioEngine(AdapterBase):
     def _generalized_torque(self, t, qq, vv, tau_fn, tau_const):
         """(generalized force (10,), motor torques (4,)): the motors, -b_motor a_dot on the
         pendulums, and the horizontal rolling damping -b_roll (xd, yd) at the centre."""
-        params, pv = self.params, self._pend_idx_v
+        params, pv = self.params, self._pv
         tg = np.zeros(self.fmodel.nv)
         if tau_fn is not None:
             qp, qdp = self._paper_of(qq, vv, t)
@@ -389,12 +572,15 @@ class PinocchioEngine(AdapterBase):
         """(J (3, nv), W_R_B): contact-point velocity J v in the world frame.
 
         v_c = W_v + W_omega x r_c with r_c = CONTACT_OFFSET R e_z, so with Pinocchio's body-frame
-        v: J = [W_R_B, -[r_c]x W_R_B, 0].
+        v: J = [W_R_B, -[r_c]x W_R_B, 0], where [e_z]x W_R_B has the rows (-row 1, row 0, 0) of
+        W_R_B.
         """
         W_R_B = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
         J = np.zeros((3, self.fmodel.nv))
         J[:, :3] = W_R_B
-        J[:, 3:6] = -self.CONTACT_OFFSET * self.params.R * _EZ_SKEW @ W_R_B
+        k = -self.CONTACT_OFFSET * self.params.R
+        J[0, 3:6] = -k * W_R_B[1]
+        J[1, 3:6] = k * W_R_B[0]
         return J, W_R_B
 
     def _project_locked(self, q, v):
