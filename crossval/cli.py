@@ -174,8 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from crossval.foundations.workers import single_thread_blas
+
     try:
-        return args.func(args)
+        with single_thread_blas():  # tiny linear algebra: threads only cost (foundations/blas.py)
+            return args.func(args)
     except CrossvalError as exc:
         print(f"crossval: {exc}", file=sys.stderr)
         return 2

@@ -51,6 +51,7 @@ from crossval.errors import CrossvalError, ParameterError
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, scaled_state
+from crossval.foundations.workers import terminate, worker_initializer
 from crossval.oracle import reference as ref
 from crossval.oracle.bounds import ORACLE_TOLERANCES, tolerance
 from crossval.oracle.checks import DATA_VERSION, compare_values
@@ -255,12 +256,6 @@ def _scenario_job(name: str, t_end: float, params: RobotParams, mode: str) -> tu
     return name, tr.lift_off_time, n, n_check, rows, verification
 
 
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _tolerances(pin, mode: str, table1: bool) -> dict:
     """Every oracle entry of the tolerance table (matrix bounds, trajectory tiers, diagnosis
     bounds), and the bounds the verification applied (none for an unverified export)."""
@@ -300,7 +295,7 @@ def _compute_scenarios(names, horizons, pin, params, mode, jobs, step) -> dict:
     after each."""
     out = {}
     if jobs > 1 and len(names) > 1:
-        pool = cf.ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
+        pool = cf.ProcessPoolExecutor(max_workers=jobs, initializer=worker_initializer)
         try:
             order = sorted(names, key=lambda n: -horizons[n])
             futures = [pool.submit(_scenario_job, n, horizons[n], params, mode) for n in order]
@@ -309,11 +304,9 @@ def _compute_scenarios(names, horizons, pin, params, mode, jobs, step) -> dict:
                 out[res[0]] = res
                 step(res[0])
         except BaseException:
-            for p in list(getattr(pool, "_processes", {}).values()):
-                p.terminate()
+            terminate(pool)
             raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown()
         return out
     for name in names:
         tr, n, n_check, rows, verification = _scenario_data(name, horizons[name], pin, params,

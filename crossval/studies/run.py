@@ -44,6 +44,7 @@ from crossval.errors import DataFileError, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import RobotParams, bob_positions, resolve_params
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
+from crossval.foundations.workers import terminate, worker_initializer
 from crossval.models import check as modelcheck
 
 SCHEMA_VERSION = "1.1"
@@ -359,24 +360,6 @@ def _matrices_phase(params, engines, n_configs, seed, checks: list[CheckResult])
     return out
 
 
-def _ignore_sigint() -> None:
-    """Pool initializer: Ctrl-C is the parent's to handle (a worker would print a traceback)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _terminate(pool: cf.ProcessPoolExecutor) -> None:
-    """Stop a process pool at once: pending jobs cancelled, running ones killed (Python 3.11
-    has no public terminate_workers; the pool's process table is read for it)."""
-    procs = list(getattr(pool, "_processes", {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        p.terminate()
-    for p in procs:
-        p.join(2.0)
-
-
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      table1_job: bool = False,
                      known: tuple[str, ...] = (),
@@ -390,7 +373,7 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     params = options.robot()  # the parameter file read once, not once per job
     args = [(s, engines, params, options.quick) for s in options.scenarios]
     if options.jobs > 1 and len(args) + len(known) > 1:
-        pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=_ignore_sigint)
+        pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=worker_initializer)
         try:
             futures = {}
             if table1_job:
@@ -411,7 +394,7 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                     scen_out[out["scenario"]] = out
                     steps.done(f"scenario {out['scenario']}")
         except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
-            _terminate(pool)
+            terminate(pool)
             raise
         pool.shutdown()
     else:
