@@ -1322,3 +1322,31 @@ def test_verdict_paragraph_names_every_missing_engine():
     r = make_results()
     r["summary"]["engines_missing"] = {"drake": "x", "twin": "y"}
     assert "Not run, and not counted as passing: drake, twin." in builder.verdict_paragraph(r)
+
+
+@pytest.mark.parametrize(("label", "plain"), [
+    (r"$\mathdefault{10^{-5}}$", "10⁻⁵"), (r"$\mathdefault{10^{0}}$", "10⁰"),
+    (r"$\mathdefault{10^{12}}$", "10¹²"), (r"$\mathdefault{10^{-14}}$", "10⁻¹⁴"),
+    (r"$\mathdefault{2\times10^{-3}}$", "2×10⁻³"), (r"$\mathdefault{-10^{3}}$", "\u221210³"),
+    (r"$\mathdefault{0}$", "0"), (r"$\mathdefault{-0.5}$", "\u22120.5"), ("", ""),
+    ("1e-5", "1e-5"),
+    # not a form it knows: left to mathtext, as it is
+    (r"$\mathdefault{10^{-5.30}}$", r"$\mathdefault{10^{-5.30}}$"), (r"$\alpha$", r"$\alpha$")])
+def test_plain_tick_label(label, plain):
+    assert figures.plain_tick_label(label) == plain
+
+
+def test_plain_log_formatter_labels_the_ticks_matplotlib_labels():
+    """Same ticks labelled, same numbers, as matplotlib's log formatters (major and minor, as a
+    log scale sets them), in plain text."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    plain = figures._plain_log_formatter()
+    assert [plain(10)(x) for x in (1e-14, 1e-5, 1.0, 100.0)] == ["10⁻¹⁴", "10⁻⁵", "10⁰", "10²"]
+    assert plain(10, labelOnlyBase=False)(2e-3) == "2×10⁻³"
+    assert plain(10, labelOnlyBase=True)(2e-3) == ""
+    for kw in ({}, {"labelOnlyBase": True}, {"labelOnlyBase": False}):
+        for x in (1e-9, 3e-7, 1e-3, 0.5, 1.0, 20.0, 1e4):
+            assert plain(10, **kw)(x) == figures.plain_tick_label(
+                LogFormatterSciNotation(10, **kw)(x)), (kw, x)
+            assert "$" not in plain(10, **kw)(x)

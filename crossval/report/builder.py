@@ -75,8 +75,8 @@ PARAM_INFO = {
 }
 
 
-def _robot_svg(params: dict) -> Markup:
-    """The drawing of the robot, from the results' parameters ("" if they are not a robot's)."""
+def _robot(params: dict):
+    """The results' parameters as a RobotParams (None if they are not a robot's)."""
     import dataclasses
 
     from crossval.errors import CrossvalError
@@ -84,10 +84,15 @@ def _robot_svg(params: dict) -> Markup:
 
     fields = {f.name for f in dataclasses.fields(RobotParams)}
     try:
-        robot = RobotParams(**{k: v for k, v in params.items() if k in fields})
+        return RobotParams(**{k: v for k, v in params.items() if k in fields})
     except (CrossvalError, TypeError):
-        return Markup("")
-    return Markup(figures.robot_figure(robot))
+        return None
+
+
+def _robot_svg(params: dict) -> Markup:
+    """The drawing of the robot, from the results' parameters ("" if they are not a robot's)."""
+    robot = _robot(params)
+    return Markup("") if robot is None else Markup(figures.robot_figure(robot))
 
 
 #: The agreement table's columns, in order (those no check measured are left out).
@@ -430,11 +435,31 @@ def _setup_text(setup: dict | None) -> str:
     return f"Start: {q0} (rad, m); initial rates: {qd0} (rad/s, m/s); {torques}; {damping}."
 
 
-def _scenario(results: dict, name: str, out: dict, engines: dict) -> dict:
+#: The figures of a scenario: their key in its context and their function in figures.
+SCENARIO_FIGURES = (("path_svg", "path_figure"), ("states_svg", "states_figure"),
+                    ("energy_svg", "energy_figure"), ("error_svg", "error_figure"),
+                    ("contact_svg", "contact_figure"))
+
+
+def _scenario_figures(results: dict, name: str, out: dict, engines: dict) -> list[tuple]:
+    """The (figure function, args) jobs of a scenario's figures, in SCENARIO_FIGURES' order."""
     series = out["series"]
     window = _windows(results, name, series)
     setup = out.get("setup")
     weight = setup["weight"] if setup else None
+    return [(getattr(figures, fn), (series, engines, window, weight) if fn == "contact_figure"
+             else (series, engines, window)) for _, fn in SCENARIO_FIGURES]
+
+
+def _scenario(results: dict, name: str, out: dict, engines: dict,
+              svgs: list[str] | None = None) -> dict:
+    """A scenario's part of the context; ``svgs``: its figures already drawn (in
+    SCENARIO_FIGURES' order), else they are drawn here."""
+    series = out["series"]
+    window = _windows(results, name, series)
+    setup = out.get("setup")
+    if svgs is None:
+        svgs = figures.render(_scenario_figures(results, name, out, engines))
     checks = [r for r in _check_rows(results)
               if r["where"].startswith(name + ",") or r["where"] == name]
     models = ", ".join(series)
@@ -444,11 +469,7 @@ def _scenario(results: dict, name: str, out: dict, engines: dict) -> dict:
         "description": setup["description"] if setup else "",
         "paper_ref": setup["paper_ref"] if setup else "",
         "setup": _setup_text(setup), "window": w,
-        "path_svg": Markup(figures.path_figure(series, engines, window)),
-        "states_svg": Markup(figures.states_figure(series, engines, window)),
-        "energy_svg": Markup(figures.energy_figure(series, engines, window)),
-        "error_svg": Markup(figures.error_figure(series, engines, window)),
-        "contact_svg": Markup(figures.contact_figure(series, engines, window, weight)),
+        **{key: Markup(svg) for (key, _), svg in zip(SCENARIO_FIGURES, svgs)},
         "captions": {
             "path": f"Path of the contact point ({models}); each engine's against the "
                     "Lagrangian's, the whole horizon drawn.",
@@ -470,8 +491,22 @@ def _scenario(results: dict, name: str, out: dict, engines: dict) -> dict:
 def context(results: dict) -> dict:
     """Everything the templates show, computed from the results."""
     engines = results["engines"]
-    scen = [_scenario(results, name, out, engines) for name, out in results["scenarios"].items()]
     mat = results["matrices"]
+    # Every figure drawn at once (figures.render: in worker processes), in the order of the page.
+    jobs = [job for name, out in results["scenarios"].items()
+            for job in _scenario_figures(results, name, out, engines)]
+    robot = _robot(results["params"])
+    if robot is not None:
+        jobs.append((figures.robot_figure, (robot,)))
+    if mat["entrywise_max_abs"]:
+        jobs.append((figures.heatmap_figure, (mat["entrywise_max_abs"],)))
+    svgs = figures.render(jobs)
+    n = len(SCENARIO_FIGURES)
+    scen = [_scenario(results, name, out, engines, svgs[k * n:(k + 1) * n])
+            for k, (name, out) in enumerate(results["scenarios"].items())]
+    svgs = svgs[len(scen) * n:]
+    robot_svg = Markup(svgs.pop(0)) if robot is not None else Markup("")
+    heatmap_svg = Markup(svgs.pop(0)) if mat["entrywise_max_abs"] else ""
     mat_rows = [{"engine": c["engine"], "quantity": c["quantity"], "value": _fmt(c["value"]),
                  "bound": _fmt(c["bound"]), "severity": c["severity"], "where": c["where"]}
                 for c in results["checks"] if c["area"] == "matrices"]
@@ -499,7 +534,7 @@ def context(results: dict) -> dict:
         "params": [{"name": k, "value": _fmt(v), "unit": PARAM_INFO.get(k, ("", ""))[0],
                     "description": PARAM_INFO.get(k, ("", ""))[1]}
                    for k, v in results["params"].items()],
-        "robot_svg": _robot_svg(results["params"]),
+        "robot_svg": robot_svg,
         "model_hashes": results["model_hashes"],
         "versions": results["versions"],
         "machine": results["machine"],
@@ -510,7 +545,7 @@ def context(results: dict) -> dict:
         "schema_version": results["schema_version"],
         "matrix_rows": mat_rows,
         "matrix_n": mat["n_configs"],
-        "heatmap_svg": Markup(figures.heatmap_figure(mat["entrywise_max_abs"])) if mat["entrywise_max_abs"] else "",
+        "heatmap_svg": heatmap_svg,
         "literal": {k: f"{v:.1%}" for k, v in mat["paper_literal_min_rel"].items()},
         "scenarios": scen,
         "table1_rows": t1_rows,

@@ -11,15 +11,27 @@ that the browser test can measure that no legend overlaps an axes area.
 
 ``window``: ``{"t_end": s, "horizon": {engine: s or None}}``, the compared window of each engine
 (None: the whole horizon); figures without it shade nothing.
+
+Speed (the report's ~32 figures took ~23 s): the time-series and path figures are laid out at
+fixed margins around their axes (:func:`_fit`) and drawn once, not twice as with
+``bbox_inches="tight"``; log-axis tick labels are plain text with Unicode superscripts
+("10⁻⁵", :func:`plain_tick_label`), not mathtext, whose parser was a third of the time; and
+:func:`render` draws a report's figures in two worker processes.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import functools
 import html
 import io
+import os
 import re
+import sys
 
 import numpy as np
+
+from crossval.foundations.workers import terminate, worker_initializer
 
 #: Colour and line style of an engine the results do not describe.
 DEFAULT_STYLE = ("#7f7f7f", "-")
@@ -31,6 +43,12 @@ SHADE = "#000000"
 SHADE_ALPHA = 0.07
 LIFT_OFF_DASH = (0, (2, 2))
 WIDTH = 5.6  # inches: every time-series figure has the same width, so their time axes align
+#: Margins (inches) around the axes of a figure laid out by :func:`_fit`: left for the y tick
+#: labels and the y label (at most ~0.7 in here), bottom for the x tick labels and label, top
+#: for half a tick label; the right one is the legends' width plus ``PAD``.
+MARGIN_LEFT, MARGIN_BOTTOM, MARGIN_TOP, PAD = 0.8, 0.5, 0.12, 0.1
+#: Worker processes of :func:`render`.
+WORKERS = 2
 
 
 def _style(engines: dict, name: str) -> tuple[str, str]:
@@ -57,22 +75,149 @@ def _plt():
     return plt
 
 
-def _svg(fig, alt: str) -> str:
+_SUPERSCRIPT = str.maketrans("0123456789-\u2212", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻⁻")
+
+
+def plain_tick_label(label: str) -> str:
+    """Matplotlib's log-axis tick label (mathtext: ``$\\mathdefault{10^{-5}}$``,
+    ``$\\mathdefault{2\\times10^{-5}}$``) as the plain text a reader sees ("10⁻⁵", "2×10⁻⁵";
+    a minus is U+2212 as mathtext draws it), so that no mathtext is parsed. Any other label is
+    returned as it is."""
+    m = re.fullmatch(r"\$\\mathdefault\{(.*)\}\$", label)
+    if m is None:
+        return label
+    body = m.group(1)
+    m = re.fullmatch(r"(-?)(?:([0-9.e+-]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}", body)
+    if m is not None:
+        sign, coeff, base, exponent = m.groups()
+        return ((sign and "\u2212") + (coeff + "×" if coeff else "") + base
+                + exponent.translate(_SUPERSCRIPT))
+    if re.fullmatch(r"-?[0-9.]+(?:e[+-]?[0-9]+)?", body):
+        return body.replace("-", "\u2212")
+    return label
+
+
+@functools.cache
+def _plain_log_formatter():
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class PlainLogFormatter(LogFormatterSciNotation):
+        """Matplotlib's log formatter (same ticks labelled, same numbers), plain-text labels."""
+
+        def __call__(self, x, pos=None):
+            return plain_tick_label(super().__call__(x, pos))
+
+    return PlainLogFormatter
+
+
+def _log_y(ax) -> None:
+    """A log y axis labelled as matplotlib's default (LogScale's formatters), in plain text."""
+    ax.set_yscale("log")
+    formatter = _plain_log_formatter()
+    ax.yaxis.set_major_formatter(formatter(10))
+    ax.yaxis.set_minor_formatter(formatter(10, labelOnlyBase=False))
+
+
+def _fit(fig, left: float = MARGIN_LEFT, bottom: float = MARGIN_BOTTOM, top: float = MARGIN_TOP,
+         right: float = PAD) -> None:
+    """Lay the figure out without a trial draw: its axes keep their sizes and places relative to
+    each other, at fixed margins (inches) around them, and the figure grows to the right to hold
+    the legends beside the axes (measured: only their few texts are laid out). Replaces
+    ``bbox_inches="tight"``, which draws the whole figure twice; tests/test_report_figures.py
+    checks that everything drawn is inside the figure."""
+    w, h = fig.get_size_inches()
+    for ax in fig.axes:  # a box of fixed aspect (image, colour bar, equal axes) as drawn
+        if ax.get_box_aspect() is not None or (ax.get_adjustable() == "box"
+                                               and ax.get_aspect() != "auto"):
+            ax.apply_aspect()
+    boxes = [ax.get_position() for ax in fig.axes]
+    x0, x1 = min(b.x0 for b in boxes) * w, max(b.x1 for b in boxes) * w
+    y0, y1 = min(b.y0 for b in boxes) * h, max(b.y1 for b in boxes) * h
+    left, right, bottom, top = x0 - left, x1 + right, y0 - bottom, y1 + top
+    renderer = None
+    for ax in fig.axes:
+        leg = ax.get_legend()
+        if leg is not None:
+            renderer = renderer or fig.canvas.get_renderer()
+            e = leg.get_window_extent(renderer)
+            right = max(right, e.x1 / fig.dpi + PAD)
+            bottom, top = min(bottom, e.y0 / fig.dpi - PAD), max(top, e.y1 / fig.dpi + PAD)
+    fig.set_size_inches(right - left, top - bottom)
+    for ax, b in zip(fig.axes, boxes):
+        ax.set_position([(b.x0 * w - left) / (right - left), (b.y0 * h - bottom) / (top - bottom),
+                         b.width * w / (right - left), b.height * h / (top - bottom)])
+
+
+def _svg(fig, alt: str, tight: bool = True) -> str:
     """The figure as an SVG string: no comments, no date, ``role="img"`` and the alt text as
-    ``aria-label`` and ``<title>`` (what a screen reader and a search see)."""
+    ``aria-label`` and ``<title>`` (what a screen reader and a search see). ``tight``: cropped
+    to its contents (two draws); else as laid out (by :func:`_fit`: one draw)."""
     for k, ax in enumerate(fig.axes):
         ax.patch.set_gid(f"cv-axes-{k}")
         leg = ax.get_legend()
         if leg is not None:
             leg.set_gid(f"cv-legend-{k}")
     buf = io.StringIO()
-    fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
-    _plt().close(fig)
+    fig.savefig(buf, format="svg", bbox_inches="tight" if tight else None,
+                metadata={"Date": None})
+    key = getattr(fig, "_cv_reuse", None)
+    if key is None:
+        _plt().close(fig)
+    else:  # emptied now (it keeps no data) and kept for the next figure of its kind
+        _empty(fig)
+        _SHELLS[key] = fig
     text = buf.getvalue()
     text = re.sub(r"<!--.*?-->", "", text[text.index("<svg"):], flags=re.S)
     alt = html.escape(alt, quote=True)
     return re.sub(r"<svg\b", f'<svg role="img" aria-label="{alt}"', text, count=1).replace(
         ">", f"><title>{alt}</title>", 1)
+
+
+#: Figures kept for reuse, by kind (this process's): making the axes and their ticks is a third
+#: of the cost of a figure; a reused one is emptied and laid out again, and gives the same SVG as
+#: a new one (tests/test_report_figures.py).
+_SHELLS: dict = {}
+
+
+def _subplots(kind: str, nrows: int, figsize: tuple[float, float]):
+    """``plt.subplots(nrows, 1, figsize=figsize, sharex=True)``, the figure of this kind drawn
+    last (by :func:`_svg`) reused if there is one: same axes, ticks kept, nothing drawn on."""
+    _plt()
+    fig = _SHELLS.pop(kind, None)  # popped: a figure that fails half-made is never reused
+    if fig is None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        fig.subplots(nrows, 1, sharex=True)
+        fig._cv_reuse = kind
+    fig.set_size_inches(figsize)
+    for ax in fig.axes:
+        ax.set_position(ax.get_subplotspec().get_position(fig))
+    return fig, (fig.axes[0] if nrows == 1 else np.array(fig.axes))
+
+
+def _empty(fig) -> None:
+    """Remove what was drawn on the figure's axes and reset what the figure functions change
+    (scale, limits, autoscaling, colour cycle), as on new axes."""
+    from matplotlib.transforms import Bbox
+
+    for ax in fig.axes:
+        for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts, *ax.images,
+                       *ax.tables, *ax.artists]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.set_yscale("linear")
+        ax.dataLim = Bbox.null()  # as a new Axes' (ignore_existing_data_limits is not enough:
+        ax.ignore_existing_data_limits = True  # an axvspan updates x only and clears it)
+        ax.set_xlim(0, 1, auto=True)
+        ax.set_ylim(0, 1, auto=True)
+        ax.set_aspect("auto", adjustable="box")
+        ax.set_prop_cycle(None)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
 
 
 def _legend(ax, handles=None, **kw):
@@ -117,18 +262,17 @@ def _lines(ax, series: dict, engines: dict, key, transform=lambda a: a, log=Fals
         color, ls = _style(engines, name)
         ax.plot(s["t"], y, ls=ls, color=color, lw=1.2, label=name if label else None)
     if log:
-        ax.set_yscale("log")
+        _log_y(ax)
 
 
 def path_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     """Path of the contact point in the plane (as the paper's Fig. 4a-6a), equal scales, the
     figure sized to the path; start and lift-off marked."""
-    plt = _plt()
     xy = np.concatenate([np.array(s["q"], dtype=float)[:, 3:5] for s in series.values()])
     span = np.ptp(xy, axis=0) if xy.size else np.ones(2)
     span = np.maximum(span, 0.05 * max(span.max(), 1e-9))
     aspect = float(np.clip(span[1] / span[0], 0.35, 1.3))
-    fig, ax = plt.subplots(figsize=(3.4, 0.6 + 3.0 * aspect))
+    fig, ax = _subplots("path", 1, figsize=(3.4, 0.6 + 3.0 * aspect))
     for name, s in series.items():
         q = np.array(s["q"], dtype=float)
         color, ls = _style(engines, name)
@@ -149,8 +293,9 @@ def path_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     _legend(ax, handles)
+    _fit(fig)
     return _svg(fig, "Path of the contact point in the plane, x against y in metres, one line "
-                     "per model; start and lift-off marked.")
+                     "per model; start and lift-off marked.", tight=False)
 
 
 def states_figure(series: dict, engines: dict, window: dict | None = None) -> str:
@@ -158,8 +303,7 @@ def states_figure(series: dict, engines: dict, window: dict | None = None) -> st
     names the coordinate, line style the model."""
     from matplotlib.lines import Line2D
 
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(WIDTH, 5.0), sharex=True)
+    fig, axes = _subplots("states", 3, figsize=(WIDTH, 5.0))
     groups = [("position (m)", (3, 4), ("x", "y")),
               ("Euler angles (rad)", (0, 1, 2), ("phi", "theta", "psi")),
               ("pendulum angles (rad)", (5, 6, 7, 8), ("a1", "a2", "a3", "a4"))]
@@ -183,16 +327,17 @@ def states_figure(series: dict, engines: dict, window: dict | None = None) -> st
                 handles.append(Patch(color=SHADE, alpha=SHADE_ALPHA * 2, label="not compared"))
         _legend(ax, handles)
     axes[-1].set_xlabel("t (s)")
+    _fit(fig)
     return _svg(fig, "States against time: position in metres, Euler angles and pendulum "
-                     "angles in radians; colour names the coordinate, line style the model.")
+                     "angles in radians; colour names the coordinate, line style the model.",
+                tight=False)
 
 
 def energy_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     """E(t) - E(0) and the motors' work W(t) (as Fig. 5c); below, their difference, the drift."""
     from matplotlib.lines import Line2D
 
-    plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(WIDTH, 3.8), sharex=True)
+    fig, axes = _subplots("energy", 2, figsize=(WIDTH, 3.8))
     _window(axes[0], window, series, engines, label=True)
     _lines(axes[0], series, engines, "energy_minus_e0")
     for s in series.values():
@@ -207,29 +352,31 @@ def energy_figure(series: dict, engines: dict, window: dict | None = None) -> st
            label=False)
     axes[1].set_ylabel("|E - E0 - W| (J)")
     axes[1].set_xlabel("t (s)")
+    _fit(fig)
     return _svg(fig, "Energy change and motor work against time in joules, and below the "
-                     "energy balance error |E - E0 - W| on a log scale, one line per model.")
+                     "energy balance error |E - E0 - W| on a log scale, one line per model.",
+                tight=False)
 
 
 def error_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     """Contact-path error against the Lagrangian, per engine, log scale."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(WIDTH, 2.4))
+    fig, ax = _subplots("error", 1, figsize=(WIDTH, 2.4))
     _window(ax, window, series, engines, label=True)
     _lines(ax, _of_kind(series, engines, "exact", "contact"), engines, "path_error", log=True)
     ax.set_ylabel("|xy - xy_ref| (m)")
     ax.set_xlabel("t (s)")
     _legend(ax)
+    _fit(fig)
     return _svg(fig, "Distance between each engine's contact point and the Lagrangian's, in "
-                     "metres on a log scale, against time; the part not compared shaded.")
+                     "metres on a log scale, against time; the part not compared shaded.",
+                tight=False)
 
 
 def contact_figure(series: dict, engines: dict, window: dict | None = None,
                    weight: float | None = None) -> str:
     """Normal force (with zero and the contact-safe threshold, 10 % of the weight) and the
     contact engines' slip speed; lift-off marked."""
-    plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(WIDTH, 3.8), sharex=True)
+    fig, axes = _subplots("contact", 2, figsize=(WIDTH, 3.8))
     _window(axes[0], window, series, engines, label=True)
     _lines(axes[0], series, engines, "normal_force")
     axes[0].axhline(0.0, color="k", lw=0.6)
@@ -253,8 +400,9 @@ def contact_figure(series: dict, engines: dict, window: dict | None = None,
     if not contact:
         axes[1].text(0.5, 0.5, "no contact engine ran", ha="center", va="center",
                      transform=axes[1].transAxes)
+    _fit(fig)
     return _svg(fig, "Ground normal force in newtons and, below, the contact engines' slip "
-                     "speed in metres per second on a log scale, against time.")
+                     "speed in metres per second on a log scale, against time.", tight=False)
 
 
 def heatmap_figure(matrices: dict) -> str:
@@ -274,8 +422,9 @@ def heatmap_figure(matrices: dict) -> str:
     if im is not None:
         fig.colorbar(im, ax=list(axes[0]), shrink=0.8,
                      label="log10 max |M_engine - M_Lagrangian|\n(SI units of each entry)")
+    _fit(fig, left=0.45, top=0.45, right=0.8)  # titles above, the colour bar's labels right
     return _svg(fig, "Heat maps of the largest entry-wise difference between each engine's "
-                     "mass matrix and the Lagrangian's, log10, one panel per engine.")
+                     "mass matrix and the Lagrangian's, log10, one panel per engine.", tight=False)
 
 
 def robot_figure(params) -> str:
@@ -310,5 +459,33 @@ def robot_figure(params) -> str:
         Line2D([], [], color="k", lw=1.6, label="rod (r_p), angle a_i = 0"),
         Line2D([], [], color="#555555", lw=1.2, label=f"shell, R = {params.R:g} m")]
     _legend(axes[1], handles)
+    _fit(fig, left=0.65, top=0.3)  # titles above
     return _svg(fig, "Drawing of the robot in its body frame with every angle zero: the shell, "
-                     "the four tetrahedral motor axes, rods and bobs, from the side and above.")
+                     "the four tetrahedral motor axes, rods and bobs, from the side and above.",
+                tight=False)
+
+
+def _importable(fn) -> bool:
+    """Whether a worker process can find ``fn`` by its module and name (as pickle sends it)."""
+    module = sys.modules.get(getattr(fn, "__module__", None) or "")
+    return getattr(module, getattr(fn, "__qualname__", ""), None) is fn
+
+
+def render(jobs: list, workers: int | None = None) -> list[str]:
+    """The SVG of every ``(figure function, args)`` job, in order. Drawn in ``workers`` (default
+    ``WORKERS``, at most the CPU count) processes when there are several jobs and every function
+    is one a worker can import (a figure function of this module); else one after the other, here.
+    Every figure is a pure function of its arguments, so the result is the same either way."""
+    workers = min(WORKERS if workers is None else workers, os.cpu_count() or 1, len(jobs))
+    if workers < 2 or not all(_importable(fn) for fn, _ in jobs):
+        return [fn(*args) for fn, args in jobs]
+    _plt()  # matplotlib imported once, here: the workers (forked where possible) inherit it
+    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=worker_initializer)
+    try:
+        futures = [pool.submit(fn, *args) for fn, args in jobs]
+        out = [f.result() for f in futures]
+    except BaseException:  # a failed figure or Ctrl-C: stop the workers now, not after their jobs
+        terminate(pool)
+        raise
+    pool.shutdown()
+    return out
