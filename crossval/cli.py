@@ -73,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
 
     options = run_module.RunOptions(
         engines=tuple(args.engines) if args.engines else None,
-        scenarios=tuple(args.scenarios) if args.scenarios else tuple(run_module.SCENARIOS),
+        scenarios=tuple(args.scenarios) if args.scenarios else None,
         preset=args.preset, params_file=args.params, jobs=args.jobs, quick=args.quick,
         seed=args.seed,
     )
@@ -159,7 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                    help="scenarios in N parallel processes (default: 2, or 1 on a 1-core machine)")
     r.add_argument("--quick", action="store_true",
-                   help=f"1-s horizons, 20 configurations, no Table 1; into {QUICK_OUT}/")
+                   help=f"the paper's three scenarios (unless --scenarios) at 1-s horizons, 20 "
+                        f"configurations, three known-answer cases, no Table 1; into {QUICK_OUT}/")
     r.add_argument("--seed", type=int, default=20161, help=SEED_HELP)
     r.set_defaults(func=_run)
     from crossval.oracle.cli import add_cli as oracle_cli

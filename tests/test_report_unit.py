@@ -689,7 +689,7 @@ def test_scenarios_not_run_are_named_on_the_first_screen():
     r["summary"]["scenarios_not_run"] = {"paper_single": "why one", "paper_free": "why two"}
     assert builder.context(r)["scenarios_not_run"] == r["summary"]["scenarios_not_run"]
     assert " ".join(_Page(builder.build_html(r)).texts["scenarios-not-run"].split()) == (
-        "Scenarios not run for this robot (not a pass): paper_single: why one; "
+        "Scenarios not run (not a pass): paper_single: why one; "
         "paper_free: why two")
 
 
@@ -697,7 +697,8 @@ def test_a_quick_run_says_so_and_a_full_one_does_not():
     r = make_results()
     p = _Page(builder.build_html(r))
     assert " ".join(p.texts["quick-note"].split()) == (
-        "Quick run (crossval run --quick): 1-s horizons, 20 configurations, no Table 1. "
+        "Quick run (crossval run --quick): 1-s horizons, 20 configurations, the paper's three "
+        "scenarios unless --scenarios names others, three known-answer cases, no Table 1. "
         "A smoke test, not the full validation.")
     r["options"]["quick"] = False
     html = builder.build_html(r)

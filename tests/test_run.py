@@ -282,3 +282,20 @@ def test_known_job_names_a_robot_without_the_shape(monkeypatch):
                                               known_not_run=not_run)
     assert known == {} and not_run == {"routh": out["not_run"]}
     assert not any(c.area == "known" for c in checks)
+
+
+def test_quick_runs_the_papers_three_scenarios_unless_told():
+    """--quick without --scenarios: the paper's three, the others named as not run (never a
+    pass); with --scenarios: exactly those."""
+    opts = run_module.RunOptions(quick=True)
+    assert opts.scenario_names() == run_module.QUICK_SCENARIOS == (
+        "paper_free", "paper_single", "paper_double")
+    assert run_module.RunOptions().scenario_names() == tuple(run_module.SCENARIOS)
+    assert run_module.RunOptions(quick=True, scenarios=("free_slow",)).scenario_names() == (
+        "free_slow",)
+    res = run_module.run_validation(run_module.RunOptions(
+        quick=True, engines=("pinocchio",), jobs=1, mutations=False))
+    assert list(res["scenarios"]) == list(run_module.QUICK_SCENARIOS)
+    not_run = res["summary"]["scenarios_not_run"]
+    assert set(not_run) == set(run_module.SCENARIOS) - set(run_module.QUICK_SCENARIOS)
+    assert all("not run with --quick" in why for why in not_run.values())

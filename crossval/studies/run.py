@@ -50,11 +50,15 @@ from crossval.models import check as modelcheck
 SCHEMA_VERSION = "1.1"
 #: Samples kept per trajectory in results.json (for the figures).
 PLOT_SAMPLES = 201
+#: ``crossval run --quick``'s scenarios: the paper's own three (Sect. 4, Figs. 4-6).
+QUICK_SCENARIOS = ("paper_free", "paper_single", "paper_double")
 
 
 @dataclass
 class RunOptions:
-    """What to run. ``quick`` caps scenario horizons at 1 s and uses 20 configurations.
+    """What to run. ``quick`` caps scenario horizons at 1 s, uses 20 configurations and, unless
+    ``scenarios`` names them, runs the paper's three scenarios (QUICK_SCENARIOS; the others are
+    named as not run).
 
     ``engines`` None: every registered engine whose package loads (a missing one is named in
     the results with its reason and never counted as a pass); a tuple: exactly those, each of
@@ -62,7 +66,8 @@ class RunOptions:
     """
 
     engines: tuple[str, ...] | None = None
-    scenarios: tuple[str, ...] = tuple(SCENARIOS)
+    #: None: every named scenario (QUICK_SCENARIOS with ``quick``)
+    scenarios: tuple[str, ...] | None = None
     preset: str = "paper"
     #: a TOML parameter file (:func:`crossval.foundations.params.load_params`); replaces
     #: ``preset`` when given
@@ -73,6 +78,12 @@ class RunOptions:
     n_configs: int = 200
     mutations: bool = True
     animation_scenario: str = "double_half"  #: shown first by the report's animation
+
+    def scenario_names(self) -> tuple[str, ...]:
+        """The scenarios asked for: ``scenarios``, else every one (the paper's with quick)."""
+        if self.scenarios is not None:
+            return tuple(self.scenarios)
+        return QUICK_SCENARIOS if self.quick else tuple(SCENARIOS)
 
     def robot(self) -> RobotParams:
         """The robot this run checks: the parameter file's, else the preset's."""
@@ -87,9 +98,9 @@ class RunOptions:
                     raise ParameterError(f"--engines: unknown engine {e!r}; known: {', '.join(known)}")
             if not self.engines:
                 raise ParameterError("--engines: at least one engine is needed")
-        for s in self.scenarios:
+        for s in self.scenario_names():
             get_scenario(s)
-        if not self.scenarios:
+        if not self.scenario_names():
             raise ParameterError("--scenarios: at least one scenario is needed")
         if not isinstance(self.jobs, int) or self.jobs < 1:
             raise ParameterError(f"--jobs: {self.jobs!r} must be an integer >= 1")
@@ -451,7 +462,10 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     """Run every area; returns the results dict (see report/schema.json)."""
     options.validate()
     params = options.robot()
-    kept, not_run = checkable_scenarios(options.scenarios, params)
+    kept, not_run = checkable_scenarios(options.scenario_names(), params)
+    if options.quick and options.scenarios is None:
+        not_run.update({s: "not run with --quick (the paper's three scenarios only; crossval run "
+                           "without --quick runs it)" for s in SCENARIOS if s not in QUICK_SCENARIOS})
     if not kept:
         raise ParameterError("--scenarios: no scenario can be checked for robot "
                              f"{params.name!r}: " + "; ".join(f"{k}: {v}" for k, v in not_run.items()))
