@@ -200,6 +200,66 @@ def test_eccentricity_mean_against_independent_sampling(name, table):
     assert ec["std_error"] == pytest.approx(e.std() / math.sqrt(N_TABLE), rel=0.1)
 
 
+def _fd(fun, x, h=1e-6):
+    """Central finite differences of fun (scalar or array valued) at x, stacked on the last axis."""
+    return np.stack([(np.asarray(fun(x + h * e)) - np.asarray(fun(x - h * e))) / (2 * h)
+                     for e in np.eye(x.size)], -1)
+
+
+@pytest.mark.parametrize("name", table1.DESIGNS)
+def test_eccentricity_gradient_against_finite_differences(name, rng):
+    from crossval.studies.table1 import optimise
+
+    design = table1.make_designs(PAPER)[name]
+    for static in (0.0, 0.3 * design.masses.sum() * design.R**2):
+        r2 = optimise._ratio2(design, static)
+        assert r2.analytic
+        for q in design.sample(rng, 4):
+            x = np.asarray(design.to_free(q), dtype=float)
+            # the points' derivatives, against the design's own points
+            p, dp = design.free_point_derivatives(x)
+            assert np.max(np.abs(p - design.points(np.atleast_2d(design.from_free(x)))[0])) <= 1e-14
+            fd = _fd(lambda y: design.points(np.atleast_2d(design.from_free(y)))[0], x)
+            assert np.max(np.abs(np.moveaxis(fd, -1, 0) - dp)) <= 1e-8
+            # (I_min/I_max)^2: value as the plain evaluation, gradient as finite differences
+            v, g = r2.value_and_grad(x)
+            assert abs(v - r2(x)) <= 1e-14
+            assert np.max(np.abs(g - _fd(r2, x))) <= 1e-7 * max(1.0, np.max(np.abs(g)))
+            # the isotropy residual: zero iff isotropic, Jacobian as finite differences
+            res, jac = r2.deviator(x)
+            assert np.max(np.abs(jac - _fd(lambda y, r2=r2: r2.deviator(y)[0], x))) <= 1e-7
+            e = ref_ecc(design.points(np.atleast_2d(design.from_free(x))), m=design.masses[0],
+                        static=static)[0]
+            assert (np.linalg.norm(res) <= 1e-12) == (e <= 1e-6)
+
+
+def test_gradient_extremes_match_nelder_mead():
+    """The gradient optimiser (min: isotropy residual then L-BFGS; max: L-BFGS) against the
+    derivative-free Nelder-Mead it replaces, same starts, on the prototype with its static mass
+    (an interior maximum) and the four pendulums (e = 0 and e = 1 reached)."""
+    from crossval.studies.table1 import optimise
+
+    for params, static in ((PROTOTYPE, PROTOTYPE.I_s), (PAPER, 0.0)):
+        design = table1.FourPendulums(params)
+        r2 = optimise._ratio2(design, static)
+        starts = [design.to_free(q) for q in design.sample(np.random.default_rng(SEED), 2)]
+        for sign in (1.0, -1.0):
+            new, q_new = optimise._extreme(design, r2, starts, sign)
+            old, _ = optimise._extreme_nelder_mead(design, r2, starts, sign)
+            # never worse than Nelder-Mead (beyond rounding), and at the same optimum; compared as
+            # e^2 = 1 - (I_min/I_max)^2, what both optimise (e = 0 is reached to a few ulps of e^2)
+            assert sign * (new**2 - old**2) <= 1e-14
+            assert abs(new**2 - old**2) <= 1e-12
+            # the configuration really has the reported eccentricity
+            assert abs(ref_ecc(design.points(q_new[None]), m=1.0, static=static / params.m)[0]
+                       - new) <= 1e-7
+    # the prototype's maximum is interior (neither 0 nor 1): a genuine optimum to agree on
+    design = table1.FourPendulums(PROTOTYPE)
+    r2 = optimise._ratio2(design, PROTOTYPE.I_s)
+    starts = [design.to_free(q) for q in design.sample(np.random.default_rng(SEED), 2)]
+    assert 0.5 < optimise._extreme(design, r2, starts, -1.0)[0] < 0.99
+
+
 # -- directionality -----------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["single_pendulum", "four_sliders", "cable_mass", "four_pendulums"])
 def test_jacobians_match_finite_differences(name, rng):
@@ -392,3 +452,84 @@ def test_tolerance_entries_are_in_the_one_table():
     assert {t.quantity for t in table1.TABLE1_TOLERANCES} == {
         "table1_support_closed_form", "table1_engine_geometry", "table1_sampling_bound",
         "table1_isotropic", "table1_engine_crosscheck"}
+
+
+# -- rest configurations, reading C and batched reaches (closed forms / Newton vs references) ----
+def _horizontal(v):
+    v = v / np.linalg.norm(v)
+    a = np.array([1.0, 0.0, 0.0]) if abs(v[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    w1 = np.cross(v, a)
+    w1 /= np.linalg.norm(w1)
+    return np.stack([w1, np.cross(v, w1)])
+
+
+def test_four_pendulum_rest_newton_satisfies_rest_condition(rng):
+    d = table1.FourPendulums(PAPER)
+    found = 0
+    for v in table1.designs._unit(rng.normal(size=(20, 3))):
+        configs = d.rest_configs(v, rng)
+        assert configs, v
+        W = _horizontal(v)  # a basis built here: the rest condition does not depend on it
+        for q in configs:
+            c = ref_bobs(PAPER, q[None])[0].mean(0)
+            assert np.max(np.abs(W @ c)) <= 1e-12 * PAPER.R
+            assert c @ v > 1e-3 * PAPER.R
+            found += 1
+            # a limit of the Newton iteration: a fixed point of it (to rounding)
+            again = d.rest_newton(W, q)
+            assert again is not None and np.max(np.abs(again - q)) <= 1e-12
+    assert found >= 20
+
+
+def test_four_pendulum_rest_newton_rejects_unreachable():
+    # a CoM shifted 10 R sideways can never be vertical (|CoM| < R): Newton must give up (None)
+    class Shifted(table1.FourPendulums):
+        def com(self, q):
+            return super().com(q) + np.array([10.0, 0.0, 0.0]) * self.R
+
+    d = Shifted(PAPER)
+    W = _horizontal(np.array([0.0, 0.0, 1.0]))
+    assert d.rest_newton(W, np.zeros(4)) is None
+
+
+def test_four_pendulum_jacobian_derivative_finite_differences(rng):
+    d = table1.FourPendulums(PAPER)
+    q = rng.uniform(0, 2 * np.pi, 4)
+    h = 1e-6
+    fd = np.stack([(d.jacobian(q + h * e)[:, k] - d.jacobian(q - h * e)[:, k]) / (2 * h)
+                   for k, e in enumerate(np.eye(4))], 1)
+    assert np.max(np.abs(fd - d.jacobian_derivative(q))) <= 1e-8
+
+
+def test_radial_extent_matches_tight_slsqp(rng):
+    from scipy.optimize import minimize
+
+    d = table1.FourPendulums(PAPER)
+    for axis in (U[0], -U[0], U[0] + U[1], np.cross(U[0], U[1])):
+        got = table1.radial_extent(d, axis, rng)
+        u = axis / np.linalg.norm(axis)
+        W = _horizontal(u)
+        best = -np.inf
+        def com(q):
+            return ref_bobs(PAPER, q[None])[0].mean(0)
+
+        for q0 in rng.uniform(0, 2 * np.pi, (12, 4)):
+            r = minimize(lambda q, u=u: -(com(q) @ u), q0, method="SLSQP",
+                         constraints=[{"type": "eq", "fun": lambda q, W=W: W @ com(q)}],
+                         options={"ftol": 1e-14, "maxiter": 2000})
+            if np.max(np.abs(W @ com(r.x))) < 1e-9:
+                best = max(best, -r.fun)
+        assert abs(got - best / PAPER.R) <= 1e-7, axis
+
+
+def test_batched_planar_reaches_equal_one_by_one(rng):
+    from crossval.studies.table1.directionality import _planar_reaches
+
+    Gs = rng.normal(size=(50, 2, 4))
+    Gs[3, :, 2] = 0.0  # a dead column: the one-by-one path
+    Gs[7] = np.outer([1.0, 2.0], [1.0, -1.0, 0.5, 2.0])  # rank 1: reach 0
+    kinds = [["free", "up", "down", "free"] if i % 2 else ["free"] * 4 for i in range(50)]
+    ref = np.array([table1.planar_reach(G, k) for G, k in zip(Gs, kinds)])
+    got = _planar_reaches(Gs, kinds)
+    assert np.max(np.abs(got - ref)) <= 1e-12
+    assert abs(got[7]) <= 1e-12

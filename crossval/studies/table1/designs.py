@@ -33,7 +33,7 @@ import itertools
 import math
 
 import numpy as np
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import minimize
 
 from crossval.foundations.params import PAPER, RobotParams, motor_axes, motor_rotations
 
@@ -80,6 +80,12 @@ class _Design:
     def to_free(self, q: np.ndarray) -> np.ndarray:
         return q
 
+    def free_point_derivatives(self, x: np.ndarray):
+        """(points (k, 3), d points / d x (n_free, k, 3)) at one free-coordinate vector x, or None
+        when the design has no analytic derivative (the eccentricity optimiser then falls back to
+        Nelder-Mead)."""
+        return None
+
     def rest_configs(self, v: np.ndarray, rng: np.random.Generator) -> list[np.ndarray]:
         raise NotImplementedError
 
@@ -120,6 +126,11 @@ class SinglePendulum(_Design):
                                   [np.sin(th) * np.cos(psi), np.cos(th) * np.sin(psi)],
                                   [0.0, np.sin(th)]])
 
+    def free_point_derivatives(self, x):
+        x = np.asarray(x, dtype=float)
+        # one point, the CoM itself: d p / d q = the CoM Jacobian (free coordinates = q)
+        return self.points(x[None])[0], self.jacobian(x).T[:, None, :]
+
     def support(self, d):
         return np.full(np.atleast_2d(d).shape[0], self.L)
 
@@ -145,6 +156,8 @@ class GimbalPendulum(SinglePendulum):
         th, ph = q[:, 0], q[:, 1]
         return self.L * np.stack([-np.sin(th) * np.cos(ph), np.sin(ph), -np.cos(th) * np.cos(ph)],
                                  -1)[:, None, :]
+
+    # free_point_derivatives: inherited (one point, d p / d q = this class's jacobian)
 
     def jacobian(self, q):
         th, ph = q
@@ -182,6 +195,13 @@ class FourSliders(_Design):
     def from_free(self, x):
         return self.R * (1.0 + np.sin(x)) / 2.0
 
+    def free_point_derivatives(self, x):
+        x = np.asarray(x, dtype=float)
+        p = self.points(self.from_free(x)[None])[0]
+        dp = np.zeros((4, 4, 3))
+        dp[np.arange(4), np.arange(4)] = (self.R * np.cos(x) / 2.0)[:, None] * _U
+        return p, dp
+
     def to_free(self, q):
         return np.arcsin(np.clip(2.0 * np.asarray(q) / self.R - 1.0, -1.0, 1.0))
 
@@ -217,6 +237,13 @@ class CableMass(_Design):
         q = self.R * (w / w.sum(-1, keepdims=True)) @ _U
         return q if np.ndim(x) == 2 and x.shape[0] > 1 else q[0]
 
+    def free_point_derivatives(self, x):
+        x = np.asarray(x, dtype=float)
+        w = np.exp(x - x.max())
+        w /= w.sum()
+        c = w @ _U  # p = R sum_i w_i u_i, w = softmax(x): d p / d x_j = R w_j (u_j - c)
+        return self.R * c[None], (self.R * w[:, None] * (_U - c))[:, None, :]
+
     def to_free(self, q):
         # barycentric weights w with sum w_i u_i = q / R, sum w_i = 1: w_i = 1/4 + (3/4) u_i.q/R
         w = np.clip(0.25 + 0.75 * (_U @ np.asarray(q)) / self.R, 1e-12, None)
@@ -251,11 +278,31 @@ class FourPendulums(_Design):
     def points(self, q):
         loc = np.stack([self.r_p * np.cos(q), self.r_p * np.sin(q), np.full(q.shape, self.r_m)],
                        -1)
-        return np.einsum("kij,nkj->nki", _BR, loc)
+        if q.shape[0] < 256:  # the optimisers' single configurations: as always computed
+            return np.einsum("kij,nkj->nki", _BR, loc)
+        out = np.empty_like(loc)
+        for k in range(4):  # large samples: bob k's B_R_k loc_k as one (N, 3) @ (3, 3) product
+            out[:, k] = loc[:, k] @ _BR[k].T
+        return out
 
     def jacobian(self, q):
         loc = np.stack([-self.r_p * np.sin(q), self.r_p * np.cos(q), np.zeros(4)], -1)
         return np.einsum("kij,kj->ik", _BR, loc) / 4.0
+
+    def jacobian_derivative(self, q):
+        """(3, 4): d^2 CoM / d a_k^2 (bob k moves with a_k only, so the Hessian is diagonal)."""
+        loc = np.stack([-self.r_p * np.cos(q), -self.r_p * np.sin(q), np.zeros(4)], -1)
+        return np.einsum("kij,kj->ik", _BR, loc) / 4.0
+
+    def free_point_derivatives(self, x):
+        x = np.asarray(x, dtype=float)
+        c, s = np.cos(x), np.sin(x)
+        p = np.einsum("kij,kj->ki", _BR, np.stack([self.r_p * c, self.r_p * s,
+                                                   np.full(4, self.r_m)], -1))
+        dp = np.zeros((4, 4, 3))  # bob k moves with a_k only
+        dp[np.arange(4), np.arange(4)] = np.einsum(
+            "kij,kj->ki", _BR, np.stack([-self.r_p * s, self.r_p * c, np.zeros(4)], -1))
+        return p, dp
 
     def support(self, d):
         d = _unit(d)
@@ -264,22 +311,56 @@ class FourPendulums(_Design):
                        + self.r_p * np.sqrt(np.clip(1.0 - c**2, 0, None)).sum(-1))
 
     def rest_configs(self, v, rng):
-        """Up to three rest configurations by least squares on the horizontal CoM (stops at the
-        first whose horizontal Jacobian has rank 2)."""
+        """Up to three rest configurations, each the Moore-Penrose Newton limit
+        (:meth:`rest_newton`) from one of 12 seeded uniform starts (stops at the first whose
+        horizontal Jacobian has rank 2).
+
+        The rest set ``{q : W c(q) = 0}`` (W the horizontal basis of v) is a 2-dimensional
+        surface in the 4 angles, so *which* member a solver returns is a matter of definition.
+        The member used here is the limit of full Newton steps with the minimum-norm
+        (pseudo-inverse) correction from the start, converged to machine precision: a
+        deterministic function of the start, independent of solver tolerances and trust-region
+        heuristics. (The scipy ``least_squares`` solution used before depended on the solver's
+        path: from the same starts and acceptance test, ``method="trf"`` gave a worst reach of
+        0.114987, ``method="dogbox"`` 0.113858 at another orientation; this definition gives
+        0.016424 at the edge direction v = (u_2 + u_4) / |u_2 + u_4|, still ``omni``.)"""
         w1, w2 = _horizontal_basis(v)
+        W = np.stack([w1, w2])
         out = []
         for q0 in self.sample(rng, 12):
-            r = least_squares(
-                lambda q: np.array([self.com(q) @ w1, self.com(q) @ w2]), q0,
-                jac=lambda q: np.array([w1 @ self.jacobian(q), w2 @ self.jacobian(q)]),
-                xtol=1e-15, ftol=1e-15, gtol=1e-15)
-            c = self.com(r.x)
-            if np.max(np.abs(r.fun)) < 1e-12 * self.R and c @ v > 1e-3 * self.R:
-                out.append(r.x)
-                w = np.stack([w1, w2]) @ self.jacobian(r.x)
-                if np.linalg.svd(w, compute_uv=False)[1] > 1e-6 * self.R or len(out) >= 3:
-                    break
+            q = self.rest_newton(W, q0)
+            if q is None or self.com(q) @ v <= 1e-3 * self.R:
+                continue
+            out.append(q)
+            if np.linalg.svd(W @ self.jacobian(q), compute_uv=False)[1] > 1e-6 * self.R \
+                    or len(out) >= 3:
+                break
         return out
+
+    def rest_newton(self, W: np.ndarray, q0: np.ndarray, max_iter: int = 60):
+        """The limit of ``q <- q - (W J)^+ W c(q)`` from q0 (Newton with the minimum-norm step,
+        analytic Jacobian), or None when it does not reach ``max |W c| < 1e-12 R``.
+
+        Iterates until the residual stops decreasing (machine precision; convergence is
+        quadratic near the surface), at most ``max_iter`` steps."""
+        q = np.array(q0, dtype=float)
+        res = W @ self.com(q)
+        size = float(np.max(np.abs(res)))
+        for _ in range(max_iter):
+            A = W @ self.jacobian(q)
+            try:  # the minimum-norm solution of A step = res
+                step = A.T @ np.linalg.solve(A @ A.T, res)
+            except np.linalg.LinAlgError:
+                return None
+            q_new = q - step
+            res_new = W @ self.com(q_new)
+            size_new = float(np.max(np.abs(res_new)))
+            if size < 1e-14 * self.R and not size_new < size:
+                break  # at machine precision: the step no longer reduces the residual
+            q, res, size = q_new, res_new, size_new
+            if size == 0.0:
+                break
+        return q if size < 1e-12 * self.R else None
 
 
 def _unit(d: np.ndarray) -> np.ndarray:
@@ -289,10 +370,13 @@ def _unit(d: np.ndarray) -> np.ndarray:
 
 def _horizontal_basis(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """An orthonormal basis (w1, w2) of the plane perpendicular to the unit vector v."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(v[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    w1 = np.cross(v, a)
+    # the cross products written out (the same operations as np.cross, without its overhead)
+    v0, v1, v2 = np.asarray(v, dtype=float).tolist()
+    b0, b1, b2 = (1.0, 0.0, 0.0) if abs(v0) < 0.9 else (0.0, 1.0, 0.0)
+    w1 = np.array([v1 * b2 - v2 * b1, v2 * b0 - v0 * b2, v0 * b1 - v1 * b0])
     w1 /= np.linalg.norm(w1)
-    return w1, np.cross(v, w1)
+    a0, a1, a2 = w1.tolist()
+    return w1, np.array([v1 * a2 - v2 * a1, v2 * a0 - v0 * a2, v0 * a1 - v1 * a0])
 
 
 def _test_orientations(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -122,23 +122,53 @@ def _classify(design: _Design, worst: dict) -> tuple[str, dict | None]:
     return ("steered" if gaps.max() < math.radians(1.5) else "restricted"), steer
 
 
+def _planar_reaches(Gs: np.ndarray, kinds: list[list[str]]) -> np.ndarray:
+    """:func:`planar_reach` of each G in the stack Gs (N, 2, n), batched over the samples whose
+    columns are all live (the others one by one). The same candidate directions and sums; the
+    products may round differently from the one-by-one matrix product (used where only the sign
+    of the reach against :data:`REACH_TOL` matters)."""
+    out = np.empty(len(Gs))
+    norms = np.linalg.norm(Gs, axis=1)  # (N, n)
+    live = norms > 1e-14 * np.maximum(1.0, norms.max(axis=1, initial=0.0))[:, None]
+    batch = live.all(axis=1)
+    for i in np.flatnonzero(~batch):
+        out[i] = planar_reach(Gs[i], kinds[i])
+    idx = np.flatnonzero(batch)
+    if idx.size:
+        G, nrm = Gs[idx], norms[idx]
+        perp = np.stack([-G[:, 1], G[:, 0]], 1) / nrm[:, None, :]  # (M, 2, n)
+        D = np.concatenate([perp, -perp], 2)  # (M, 2, 2n) candidate directions
+        x = D[:, 0, :, None] * G[:, 0, None, :] + D[:, 1, :, None] * G[:, 1, None, :]
+        sign = np.array([[{"free": 0.0, "up": 1.0}.get(k, -1.0) for k in kinds[i]]
+                         for i in idx])[:, None, :]  # (M, 1, n)
+        h = np.where(sign == 0.0, np.abs(x), np.clip(sign * x, 0, None)).sum(-1)
+        out[idx] = h.min(-1)
+    return out
+
+
 def _generic_rest(design: _Design, rng: np.random.Generator, n_generic: int) -> dict:
-    """Uniform actuator samples, each resting with its CoM down: full-reach fraction, min sigma."""
+    """Uniform actuator samples, each resting with its CoM down: full-reach fraction, min sigma
+    (the reaches batched by :func:`_planar_reaches`)."""
     q = design.sample(rng, n_generic)
     c = design.com(q)
-    full = 0
-    counted = 0
-    min_sigma = np.inf
+    Gs, kinds = [], []
     for qi, ci in zip(q, c):
         n = np.linalg.norm(ci)
         if n < 1e-9 * design.R:
             continue
-        r = _rest_analysis(design, qi, ci / n)
-        counted += 1
-        full += r["reach"] > REACH_TOL
-        min_sigma = min(min_sigma, r["sigma_min"])
+        w1, w2 = _horizontal_basis(ci / n)
+        Gs.append(np.stack([w1, w2]) @ design.jacobian(qi))
+        kinds.append(design.rate_kinds(qi))
+    counted = len(Gs)
+    if not counted:
+        return {"generic_rest_fraction_full_rank": 0.0, "generic_rest_min_sigma": float(np.inf),
+                "generic_rest_samples": 0}
+    Gs = np.array(Gs)
+    reach = _planar_reaches(Gs, kinds) / design.R
+    sigma = np.linalg.svd(Gs, compute_uv=False)[:, -1] / design.R
+    full = int(np.sum(reach > REACH_TOL))
     return {"generic_rest_fraction_full_rank": full / max(counted, 1),
-            "generic_rest_min_sigma": float(min_sigma), "generic_rest_samples": counted}
+            "generic_rest_min_sigma": float(sigma.min()), "generic_rest_samples": counted}
 
 
 def directionality(design: _Design, rng: np.random.Generator, n_orient: int = 48,

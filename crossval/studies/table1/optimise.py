@@ -17,10 +17,13 @@ Torque arm.
 
 Eccentricity.
     ``e = sqrt(1 - (I_min/I_max)^2)`` (:mod:`~crossval.studies.table1.sampling`). Extremes by
-    seeded multi-start Nelder-Mead over the design's unconstrained coordinates, half the starts
-    from the best uniform samples and half fresh samples; the maximum minimises
-    ``(I_min/I_max)^2`` directly (``1 - r^2`` would round to 1 long before r reaches 0), and an
-    optimised extreme is never worse than the sampled one it started from.
+    seeded multi-start optimisation over the design's unconstrained coordinates, half the starts
+    from the best uniform samples and half fresh samples: with the analytic gradient (eigenvalue
+    derivative ``v^T dI v``) by L-BFGS, the minimum first through the isotropy residual (see
+    :func:`_extreme`; Nelder-Mead, :func:`_extreme_nelder_mead`, for a design without point
+    derivatives); the maximum minimises ``I_min/I_max`` directly (``1 - r^2`` would round to 1
+    long before r reaches 0), and an optimised extreme is never worse than the sampled one it
+    started from.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize, minimize_scalar
+from scipy.optimize import least_squares, minimize, minimize_scalar
 
 from crossval.studies.table1.designs import (
     _U,
@@ -95,18 +98,69 @@ def support_range_on_circle(design: _Design, v: np.ndarray) -> dict[str, float]:
 
 def radial_extent(design: FourPendulums, d: np.ndarray, rng: np.random.Generator,
                   n_starts: int = 12) -> float:
-    """max t with t d in the CoM set (CoM exactly along d): reading C, by multi-start SLSQP."""
+    """max t with t d in the CoM set (CoM exactly along d): reading C, by multi-start SLSQP
+    (``ftol`` 1e-10), each result polished to machine precision by Newton on the optimality
+    conditions (:func:`_radial_kkt`; the SLSQP point is kept when the polish does not converge
+    nearby).
+
+    The polish replaces SLSQP at ``ftol`` 1e-15, whose evaluation count varied from 14 to
+    10 800 per start at the same optimum; SLSQP stopped at 1e-10 is within ~1e-10 of the
+    constraint and the optimum, and the Newton polish converges quadratically from there."""
     d = _unit(d)[0]
-    w1, w2 = _horizontal_basis(d)
-    cons = {"type": "eq", "fun": lambda q: np.array([design.com(q) @ w1, design.com(q) @ w2]),
-            "jac": lambda q: np.array([w1 @ design.jacobian(q), w2 @ design.jacobian(q)])}
+    W = np.stack(_horizontal_basis(d))
     best = -np.inf
     for q0 in design.sample(rng, n_starts):
         r = minimize(lambda q: -(design.com(q) @ d), q0, jac=lambda q: -(design.jacobian(q).T @ d),
-                     method="SLSQP", constraints=[cons], options={"ftol": 1e-15, "maxiter": 1000})
-        if np.max(np.abs(cons["fun"](r.x))) < 1e-10 * design.R:
-            best = max(best, float(-r.fun))
+                     method="SLSQP", constraints=[{"type": "eq", "fun": lambda q: W @ design.com(q),
+                                                   "jac": lambda q: W @ design.jacobian(q)}],
+                     options={"ftol": 1e-10, "maxiter": 1000})
+        q = _radial_kkt(design, d, W, r.x)
+        if q is None:
+            q = r.x
+            if np.max(np.abs(W @ design.com(q))) >= 1e-10 * design.R:
+                continue
+        best = max(best, float(design.com(q) @ d))
     return best / design.R
+
+
+def _radial_kkt(design: FourPendulums, d: np.ndarray, W: np.ndarray, q: np.ndarray,
+                max_iter: int = 30):
+    """Newton on the optimality conditions of max c(q).d s.t. W c(q) = 0 from q: stationarity
+    ``J^T (d - W^T mu) = 0`` and feasibility ``W c = 0`` (6 equations in q, mu; the Hessian of
+    c along any n is diagonal, ``diag(n . d^2c/da_k^2)``). Returns the converged q (residual at
+    rounding level, within 1e-3 of the start), or None."""
+    q = np.array(q, dtype=float)
+    J = design.jacobian(q)
+    mu = np.linalg.lstsq((W @ J).T, J.T @ d, rcond=None)[0]
+
+    def residual(q, mu):
+        J = design.jacobian(q)
+        return np.concatenate([J.T @ (d - W.T @ mu), W @ design.com(q)]), J
+
+    F, J = residual(q, mu)
+    size = float(np.max(np.abs(F)))
+    start = q.copy()
+    for _ in range(max_iter):
+        n = d - W.T @ mu
+        K = np.zeros((6, 6))
+        K[:4, :4] = np.diag(n @ design.jacobian_derivative(q))
+        K[:4, 4:] = -(W @ J).T
+        K[4:, :4] = W @ J
+        try:
+            step = np.linalg.solve(K, F)
+        except np.linalg.LinAlgError:
+            return None
+        q_new, mu_new = q - step[:4], mu - step[4:]
+        F_new, J_new = residual(q_new, mu_new)
+        size_new = float(np.max(np.abs(F_new)))
+        if size < 1e-15 * design.R and not size_new < size:
+            break  # at rounding level
+        q, mu, F, J, size = q_new, mu_new, F_new, J_new, size_new
+        if size == 0.0:
+            break
+    if size >= 1e-13 * design.R or np.max(np.abs(q - start)) > 1e-3:
+        return None
+    return q
 
 
 def torque_arm(design: _Design, rng: np.random.Generator, n_check: int = 6, n_starts: int = 8):
@@ -156,22 +210,86 @@ def slider_readings(design: FourSliders) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------------------
 # eccentricity
 # ---------------------------------------------------------------------------------------------
-def _ratio2(design: _Design, static: float):
-    """x (free coordinates) -> (I_min / I_max)^2 = 1 - e^2, NaN where I = 0."""
-    m = design.masses
-    eye = np.eye(3)
+class _Ratio2:
+    """x (free coordinates) -> (I_min / I_max)^2 = 1 - e^2, NaN where I = 0; callable.
 
-    def ratio2(x):
+    With the design's point derivatives (``free_point_derivatives``) it also gives the analytic
+    gradient (:meth:`value_and_grad`) and the isotropy residual (:meth:`deviator`).
+
+    Gradient: with ``I(x) = sum_k m_k (|p_k|^2 1 - p_k p_k^T) + I_s 1``,
+    ``dI/dx_j = sum_k m_k (2 p_k . dp_kj 1 - dp_kj p_k^T - p_k dp_kj^T)``; a simple eigenvalue
+    w with unit eigenvector v has ``dw/dx_j = v^T (dI/dx_j) v`` (first-order perturbation), so
+    ``d (w_0/w_2)^2 = 2 (w_0/w_2) (w_2 dw_0 - w_0 dw_2) / w_2^2``.
+    """
+
+    def __init__(self, design: _Design, static: float):
+        self.design, self.static, self.m = design, static, design.masses
+        self.analytic = design.free_point_derivatives(
+            np.asarray(design.to_free(design.sample(np.random.default_rng(0), 1)[0]))) is not None
+
+    def __call__(self, x):
+        design, m = self.design, self.m
         p = design.points(np.atleast_2d(design.from_free(np.asarray(x))))[0]
         mp = p * m[:, None]
-        w = np.linalg.eigvalsh((np.sum(mp * p) + static) * eye - mp.T @ p)
+        w = np.linalg.eigvalsh((np.sum(mp * p) + self.static) * np.eye(3) - mp.T @ p)
         return (w[0] / w[2]) ** 2 if w[2] > 0 else np.nan
 
-    return ratio2
+    def _inertia_and_derivative(self, x):
+        p, dp = self.design.free_point_derivatives(x)
+        m = self.m
+        mp = p * m[:, None]
+        inertia = (np.sum(mp * p) + self.static) * np.eye(3) - mp.T @ p
+        # dI_j = sum_k m_k (2 p_k.dp_kj 1 - dp_kj p_k^T - p_k dp_kj^T), shape (n_free, 3, 3)
+        a = np.einsum("ki,jki->j", mp, dp)
+        b = np.einsum("jki,kl->jil", dp, mp)
+        d_inertia = 2.0 * a[:, None, None] * np.eye(3) - b - b.transpose(0, 2, 1)
+        return inertia, d_inertia
+
+    def ratio_and_grad(self, x):
+        """(I_min/I_max, its gradient in x); (NaN, 0) where I = 0."""
+        inertia, d_inertia = self._inertia_and_derivative(x)
+        w, v = np.linalg.eigh(inertia)
+        if not w[2] > 0:
+            return np.nan, np.zeros(len(x))
+        dw0 = np.einsum("i,jil,l->j", v[:, 0], d_inertia, v[:, 0])
+        dw2 = np.einsum("i,jil,l->j", v[:, 2], d_inertia, v[:, 2])
+        return w[0] / w[2], (w[2] * dw0 - w[0] * dw2) / w[2] ** 2
+
+    def value_and_grad(self, x):
+        """((I_min/I_max)^2, its gradient in x); (NaN, 0) where I = 0."""
+        r, dr = self.ratio_and_grad(x)
+        return r * r, 2.0 * r * dr
+
+    def deviator(self, x):
+        """(residual, Jacobian) of isotropy: the 6 independent components of
+        ``(I - t 1) / t``, t = tr(I) / 3 (off-diagonal ones weighted sqrt 2, so that the squared
+        residual is the squared Frobenius norm); zero iff I is isotropic (e = 0)."""
+        inertia, d_inertia = self._inertia_and_derivative(x)
+        t = np.trace(inertia) / 3.0
+        dt = np.trace(d_inertia, axis1=1, axis2=2) / 3.0
+        dev = inertia - t * np.eye(3)
+        d_dev = d_inertia - dt[:, None, None] * np.eye(3)
+        iu = np.triu_indices(3)
+        wgt = np.where(iu[0] == iu[1], 1.0, math.sqrt(2.0))
+        res = wgt * dev[iu] / t
+        jac = wgt * (d_dev[:, iu[0], iu[1]] / t - np.outer(dt, dev[iu]) / t**2)
+        return res, jac.T
 
 
-def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float, np.ndarray]:
-    """Nelder-Mead from each start: the best e (min if sign > 0, else max) and its config."""
+def _ratio2(design: _Design, static: float) -> _Ratio2:
+    """x (free coordinates) -> (I_min / I_max)^2 = 1 - e^2, NaN where I = 0 (:class:`_Ratio2`)."""
+    return _Ratio2(design, static)
+
+
+#: below this e^2 a configuration counts as isotropic (e = 0 up to rounding): a minimum, since
+#: e >= 0, so the gradient polish of the minimum is skipped
+ISOTROPIC_E2 = 1e-14
+
+
+def _extreme_nelder_mead(design: _Design, ratio2, starts: list,
+                         sign: float) -> tuple[float, np.ndarray]:
+    """Nelder-Mead from each start: the best e (min if sign > 0, else max) and its config (the
+    derivative-free reference of :func:`_extreme`)."""
     def f(x):
         v = ratio2(x)
         if not np.isfinite(v):
@@ -184,6 +302,59 @@ def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float,
                      options={"xatol": 1e-10, "fatol": 1e-16, "maxiter": 4000, "maxfev": 4000})
         if r.fun < best[0]:
             best = (float(r.fun), r.x)
+    val = math.sqrt(min(max(best[0] if sign > 0 else 1.0 - best[0], 0.0), 1.0))
+    return val, np.asarray(design.from_free(best[1]), dtype=float).reshape(-1)
+
+
+def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float, np.ndarray]:
+    """From each start, the best e (min if sign > 0, else max) and its config.
+
+    With an analytic gradient (:class:`_Ratio2` of a design with point derivatives): the maximum
+    by L-BFGS on ``I_min/I_max`` with its gradient; the minimum first by Levenberg-Marquardt
+    on the isotropy residual (:meth:`_Ratio2.deviator`: smooth, where ``1 - (I_min/I_max)^2`` has
+    a cone-like kink at an isotropic configuration, and zero there: then ``e = 0`` up to rounding
+    is the global minimum since e >= 0), then, unless isotropic (e^2 < :data:`ISOTROPIC_E2`),
+    L-BFGS on ``1 - (I_min/I_max)^2`` from that point. Every candidate (start, intermediate and
+    final point) is scored by the same ``ratio2`` evaluation. Without a gradient: Nelder-Mead
+    (:func:`_extreme_nelder_mead`)."""
+    if not getattr(ratio2, "analytic", False):
+        return _extreme_nelder_mead(design, ratio2, starts, sign)
+
+    def f(x):
+        v = ratio2(x)
+        return np.inf if not np.isfinite(v) else (1.0 - v if sign > 0 else v)
+
+    def f_and_grad(x):
+        # min: 1 - (I_min/I_max)^2; max: I_min/I_max itself, not its square (the same maximiser,
+        # and where the maximum is e = 1 the square is flat to fourth order about it: its
+        # optimiser would stop with I_min/I_max ~ 1e-8, the configuration only roughly collinear)
+        if sign > 0:
+            v, g = ratio2.value_and_grad(x)
+            return (1e300, np.zeros_like(x)) if not np.isfinite(v) else (1.0 - v, -g)
+        r, dr = ratio2.ratio_and_grad(x)
+        return (1e300, np.zeros_like(x)) if not np.isfinite(r) else (r, dr)
+
+    best = (np.inf, None)
+    for x0 in starts:
+        x0 = np.asarray(x0, dtype=float)
+        cands = [x0]
+        x = x0
+        if sign > 0:
+            def res(x):
+                return ratio2.deviator(x)[0]
+
+            ls = least_squares(res, x0, jac=lambda x: ratio2.deviator(x)[1], method="lm",
+                               xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+            x = ls.x
+            cands.append(x)
+        if not (sign > 0 and f(x) < ISOTROPIC_E2):
+            r = minimize(f_and_grad, x, jac=True, method="L-BFGS-B",
+                         options={"ftol": 1e-16, "gtol": 1e-14, "maxiter": 3000, "maxcor": 20})
+            cands.append(r.x)
+        for c in cands:
+            fc = f(c)
+            if fc < best[0]:
+                best = (float(fc), np.asarray(c))
     val = math.sqrt(min(max(best[0] if sign > 0 else 1.0 - best[0], 0.0), 1.0))
     return val, np.asarray(design.from_free(best[1]), dtype=float).reshape(-1)
 

@@ -26,10 +26,12 @@ CHUNK = 50_000
 def inertia_tensors(design: _Design, q: np.ndarray, static: float = 0.0) -> np.ndarray:
     """sum m (|p|^2 1 - p p^T) (+ static 1) about the centre, shape (N, 3, 3)."""
     p = design.points(np.atleast_2d(q))
-    m = design.masses
-    r2 = np.einsum("k,nki,nki->n", m, p, p)
-    return (r2[:, None, None] * np.eye(3) - np.einsum("k,nki,nkj->nij", m, p, p)
-            + static * np.eye(3))
+    # S = sum_k m_k p_k p_k^T as one batched (3 x k) @ (k x 3) product; I = (tr S + static) 1 - S
+    s = np.matmul((p * design.masses[None, :, None]).transpose(0, 2, 1), p)
+    out = -s
+    diag = np.arange(3)
+    out[:, diag, diag] += (s[:, 0, 0] + s[:, 1, 1] + s[:, 2, 2] + static)[:, None]
+    return out
 
 
 def eccentricity_of(inertia: np.ndarray) -> np.ndarray:

@@ -30,6 +30,7 @@ from crossval.checks.tolerances import TOLERANCES
 from crossval.errors import ParameterError
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER, PROTOTYPE, RobotParams
+from crossval.foundations.workers import single_thread_blas
 from crossval.studies.table1 import paper
 from crossval.studies.table1.designs import DESIGNS, _Design, make_designs
 from crossval.studies.table1.directionality import (
@@ -200,6 +201,11 @@ def compute_table(params: RobotParams = PAPER, seed: int = DEFAULT_SEED,
     total)``: called before each design, the engine cross-check and the prototype, and at the
     end (it does not touch the random stream: the numbers are the same with or without it)."""
     _validate(params, seed, n_samples, prototype, n_engine)
+    with single_thread_blas():  # speed only: see crossval.foundations.workers
+        return _compute_table(params, seed, n_samples, prototype, engines, n_engine, progress)
+
+
+def _compute_table(params, seed, n_samples, prototype, engines, n_engine, progress) -> dict:
     rng = np.random.default_rng(seed)
     designs = make_designs(params)
     total = len(designs) + 2
