@@ -299,3 +299,45 @@ def test_quick_runs_the_papers_three_scenarios_unless_told():
     not_run = res["summary"]["scenarios_not_run"]
     assert set(not_run) == set(run_module.SCENARIOS) - set(run_module.QUICK_SCENARIOS)
     assert all("not run with --quick" in why for why in not_run.values())
+
+
+class _RecordingPool:
+    """A stand-in for ProcessPoolExecutor that runs each job at once, here, and records the
+    order of submission."""
+
+    submitted: list = []
+
+    def __init__(self, *args, **kwargs):
+        _RecordingPool.submitted = []
+
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
+
+        _RecordingPool.submitted.append((fn.__name__, args[0]))
+        fut = cf.Future()
+        fut.set_result(fn(*args))
+        return fut
+
+    def shutdown(self, *args, **kwargs):
+        pass
+
+
+def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
+    """Table 1, then the scenarios by horizon (5-s ones before paper_free's 3 s), then the
+    known-answer cases by their measured cost; the results keep the asked order."""
+    monkeypatch.setattr(run_module.cf, "ProcessPoolExecutor", _RecordingPool)
+    monkeypatch.setattr(run_module, "_table1_result", _fake_table1_result)
+    monkeypatch.setattr(run_module, "_scenario_job", lambda s, e, p, q: {"scenario": s,
+                                                                         "results": []})
+    monkeypatch.setattr(run_module, "_known_job", lambda c, e, p: {"case": c, "models": {}})
+    monkeypatch.setattr(run_module, "known_checks", lambda out: [])
+    steps = run_module._Steps(lambda *a: None, 20)
+    options = run_module.RunOptions(scenarios=("paper_free", "double_half"), jobs=2)
+    scen, _, known = run_module._scenarios_phase(
+        ("pinocchio",), options, steps, [], table1_job=True,
+        known=("straight_line", "sliding", "rocking_2", "routh", "rocking_1"))
+    names = [a if isinstance(a, str) else "table1" for _, a in _RecordingPool.submitted]
+    assert names == ["table1", "double_half", "paper_free", "rocking_1", "rocking_2", "routh",
+                     "straight_line", "sliding"]
+    assert list(scen) == ["paper_free", "double_half"]
+    assert list(known) == ["straight_line", "sliding", "rocking_2", "routh", "rocking_1"]

@@ -50,6 +50,10 @@ from crossval.models import check as modelcheck
 SCHEMA_VERSION = "1.1"
 #: Samples kept per trajectory in results.json (for the figures).
 PLOT_SAMPLES = 201
+#: Wall seconds of each known-answer job on every model, measured here (2-core Xeon, 2026-12-17,
+#: paper robot): only the order in which crossval run submits them (longest first).
+KNOWN_JOB_COST_S = {"rocking_1": 12.7, "rocking_2": 11.7, "routh": 4.9, "straight_line": 2.4,
+                    "slope": 2.3, "sliding": 0.5}
 #: ``crossval run --quick``'s scenarios: the paper's own three (Sect. 4, Figs. 4-6).
 QUICK_SCENARIOS = ("paper_free", "paper_single", "paper_double")
 
@@ -389,9 +393,12 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
             futures = {}
             if table1_job:
                 futures[pool.submit(_table1_result, params, options.seed, engines)] = None
-            futures.update({pool.submit(_scenario_job, *a): a[0] for a in args})
-            futures.update({pool.submit(_known_job, c, engines, params): ("known", c)
-                            for c in known})
+            # longest first (the pool then packs the short ones at the end): scenarios by
+            # horizon, then the known-answer cases by their cost here; only the order changes
+            for a in sorted(args, key=lambda a: -get_scenario(a[0]).t_end):
+                futures[pool.submit(_scenario_job, *a)] = a[0]
+            for c in sorted(known, key=lambda c: -KNOWN_JOB_COST_S.get(c, 0.0)):
+                futures[pool.submit(_known_job, c, engines, params)] = ("known", c)
             for fut in cf.as_completed(futures):
                 out = fut.result()
                 tag = futures[fut]
