@@ -332,7 +332,8 @@ def test_context_every_key(calls):
         "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
         "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
         "timings", "sweep", "sections", "checking_mutation", "quick", "verdict_text",
-        "agreement", "lift_off_table", "table1_counts", "robot_svg", "scenarios_not_run", "known"}
+        "agreement", "lift_off_table", "table1_counts", "robot_svg", "scenarios_not_run",
+        "scenarios_not_run_by_reason", "known"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
     assert ctx["quick"] is True
     assert ctx["ok"] is False
@@ -686,10 +687,11 @@ def test_build_html_every_section_and_the_verdict():
 def test_scenarios_not_run_are_named_on_the_first_screen():
     r = make_results()
     assert "scenarios-not-run" not in _Page(builder.build_html(r)).texts
-    r["summary"]["scenarios_not_run"] = {"paper_single": "why one", "paper_free": "why two"}
+    r["summary"]["scenarios_not_run"] = {"paper_single": "why one", "paper_free": "why two",
+                                         "free_slow": "why one"}
     assert builder.context(r)["scenarios_not_run"] == r["summary"]["scenarios_not_run"]
     assert " ".join(_Page(builder.build_html(r)).texts["scenarios-not-run"].split()) == (
-        "Scenarios not run (not a pass): paper_single: why one; "
+        "Scenarios not run (not a pass): paper_single, free_slow: why one; "
         "paper_free: why two")
 
 

@@ -530,6 +530,7 @@ def context(results: dict) -> dict:
                      "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
         "engines_missing": summary.get("engines_missing", {}),
         "scenarios_not_run": summary.get("scenarios_not_run", {}),
+        "scenarios_not_run_by_reason": by_reason(summary.get("scenarios_not_run", {})),
         "checks": _check_rows(results),
         "params": [{"name": k, "value": _fmt(v), "unit": PARAM_INFO.get(k, ("", ""))[0],
                     "description": PARAM_INFO.get(k, ("", ""))[1]}
@@ -565,6 +566,15 @@ def context(results: dict) -> dict:
         "known": known,
         "sections": _sections(results, known),
     }
+
+
+def by_reason(not_run: dict) -> list[tuple[list[str], str]]:
+    """[(names, why)] of a {name: why} mapping, names sharing a reason together, in first-seen
+    order (three scenarios left out by --quick are one line, not three)."""
+    out: dict[str, list[str]] = {}
+    for name, why in not_run.items():
+        out.setdefault(why, []).append(name)
+    return [(names, why) for why, names in out.items()]
 
 
 def _sections(results: dict, known: dict | None) -> tuple[str, ...]:
