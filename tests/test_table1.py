@@ -533,3 +533,130 @@ def test_batched_planar_reaches_equal_one_by_one(rng):
     got = _planar_reaches(Gs, kinds)
     assert np.max(np.abs(got - ref)) <= 1e-12
     assert abs(got[7]) <= 1e-12
+
+
+# -- fast paths against the methods they replace --------------------------------------------------
+def _scipy_nm(f, x0s, **opt):
+    from scipy.optimize import minimize
+
+    rs = [minimize(f, x0, method="Nelder-Mead", options=opt) for x0 in x0s]
+    return np.array([r.x for r in rs]), np.array([r.fun for r in rs])
+
+
+@pytest.mark.parametrize("opt", [{"xatol": 1e-12, "fatol": 1e-15}, {"maxfev": 37},
+                                 {"maxiter": 23, "xatol": 1e-12, "fatol": 1e-15}])
+@pytest.mark.parametrize("name", ["four_pendulums", "four_sliders", "cable_mass"])
+def test_nelder_mead_batch_is_scipy_bit_for_bit_on_the_support(name, opt):
+    from crossval.studies.table1.optimise import _sphere_dir, _support_batch, nelder_mead_batch
+
+    d = table1.make_designs()[name]
+    x0s = np.random.default_rng(4).uniform([0.0, -math.pi], [math.pi, math.pi], (5, 2))
+    for sign in (1.0, -1.0):
+        xs, fs = nelder_mead_batch(_support_batch(d, sign), x0s, **opt)
+        xr, fr = _scipy_nm(lambda x, s=sign: s * float(d.support(_sphere_dir(x))[0]), x0s, **opt)
+        assert np.array_equal(xs, xr) and np.array_equal(fs, fr)
+
+
+@pytest.mark.parametrize("opt", [{}, {"maxfev": 50}, {"maxfev": 203},
+                                 {"maxiter": 4000, "xatol": 1e-10, "fatol": 1e-15}])
+def test_nelder_mead_batch_is_scipy_bit_for_bit_with_ties_and_shrinks(opt):
+    from crossval.studies.table1.optimise import nelder_mead_batch
+
+    def g(x):  # a rounded 4-D Rosenbrock: plateaus, so ties, shrinks and budget stops
+        return float(np.round(np.sum(10 * (x[1:] - x[:-1] ** 2) ** 2 + (1 - x[:-1]) ** 2), 3))
+
+    x0s = np.random.default_rng(1).normal(size=(6, 4))
+    x0s[0] = 0.0  # zero coordinates: the other initial-simplex rule
+    xs, fs = nelder_mead_batch(lambda X: np.array([g(x) for x in X]), x0s, **opt)
+    xr, fr = _scipy_nm(g, x0s, **opt)
+    assert np.array_equal(xs, xr) and np.array_equal(fs, fr)
+
+
+def test_support_range_is_the_one_start_at_a_time_result():
+    from scipy.optimize import minimize
+
+    from crossval.studies.table1.designs import _test_orientations
+    from crossval.studies.table1.optimise import _sphere_dir
+
+    d = table1.FourPendulums(PAPER)
+    got = table1.support_range(d, np.random.default_rng(9), n_starts=4)
+    cand = _test_orientations(np.random.default_rng(9), 400)
+    h = d.support(cand)
+    for sign, key in ((1.0, "min"), (-1.0, "max")):
+        best = (np.inf, None)
+        for k in np.argsort(sign * h)[:4]:
+            x0 = np.array([math.acos(np.clip(cand[k][2], -1, 1)), math.atan2(cand[k][1], cand[k][0])])
+            r = minimize(lambda x, s=sign: s * float(d.support(_sphere_dir(x))[0]), x0,
+                         method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-15})
+            if r.fun < best[0]:
+                best = (r.fun, _sphere_dir(r.x))
+            if sign * h[k] < best[0]:
+                best = (sign * h[k], cand[k])
+        assert got[key] == float(sign * best[0]) / d.R
+        assert got[key + "_direction"] == best[1].tolist()
+
+
+def test_singular_rest_is_the_one_start_at_a_time_result():
+    from scipy.optimize import minimize
+
+    from crossval.studies.table1.directionality import _rest_sigma2
+
+    d = table1.FourPendulums(PAPER)
+    got = table1.four_pendulum_singular_rest(PAPER, np.random.default_rng(2), n_starts=2)
+    rs = [minimize(lambda q: _rest_sigma2(d, q), q0, method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 4000})
+          for q0 in d.sample(np.random.default_rng(2), 2)]
+    best = min(rs, key=lambda r: r.fun)  # first of equals, as the code
+    assert got["min_sigma2"] == float(best.fun) and got["alpha"] == best.x.tolist()
+
+
+def _random_inertias(rng, n):
+    """Inertia tensors of 4 random point masses (PSD, generic eigenvalue gaps)."""
+    p = rng.normal(size=(n, 4, 3))
+    m = rng.uniform(0.5, 2.0, (n, 4))
+    s = np.einsum("nk,nki,nkj->nij", m, p, p)
+    return np.trace(s, axis1=1, axis2=2)[:, None, None] * np.eye(3) - s
+
+
+def test_closed_form_eigenvalues_match_lapack():
+    from crossval.studies.table1.sampling import extreme_eigenvalues
+
+    A = _random_inertias(np.random.default_rng(3), 20_000)
+    lo, hi, ok = extreme_eigenvalues(A)
+    w = np.linalg.eigvalsh(A)
+    assert ok.mean() > 0.99
+    assert np.max(np.abs(lo - w[:, 0])[ok] / w[ok, 2]) < 1e-13
+    assert np.max(np.abs(hi - w[:, 2])[ok] / w[ok, 2]) < 1e-13
+
+
+def test_eccentricity_of_many_matches_lapack_including_degenerate_tensors():
+    from crossval.studies.table1.sampling import CLOSED_FORM_MIN, _eccentricity_from
+
+    rng = np.random.default_rng(5)
+    A = _random_inertias(rng, 3 * CLOSED_FORM_MIN)
+    p = rng.normal(size=(CLOSED_FORM_MIN, 3))  # single point masses: eigenvalues 0, |p|^2, |p|^2
+    single = np.sum(p * p, 1)[:, None, None] * np.eye(3) - p[:, :, None] * p[:, None, :]
+    A = np.concatenate([A, single, np.eye(3)[None] * 2.0,  # isotropic: e = 0
+                        np.zeros((1, 3, 3)),  # no axis: NaN
+                        np.diag([1.0, 1.0, 1.5])[None], np.diag([1.0, 1.5, 1.5])[None]])
+    w = np.linalg.eigvalsh(A)
+    ref = _eccentricity_from(w[:, 0], w[:, 2])
+    e = table1.eccentricity_of(A)
+    fin = np.isfinite(ref)
+    assert np.array_equal(fin, np.isfinite(e)) and not fin[-3]
+    assert np.all(np.abs(e[fin] - ref[fin]) <= 1e-12 * ref[fin])
+    assert np.all(e[3 * CLOSED_FORM_MIN:4 * CLOSED_FORM_MIN] == 1.0) and e[-4] == 0.0
+    assert e[-2] == ref[-2] and e[-1] == ref[-1]
+    # fewer tensors: LAPACK as it is
+    assert np.array_equal(table1.eccentricity_of(A[:10]), ref[:10])
+
+
+def test_inertia_tensors_of_many_match_the_batched_product():
+    from crossval.studies.table1.sampling import CLOSED_FORM_MIN
+
+    for d in (table1.FourPendulums(PAPER), table1.FourSliders(PAPER.R)):
+        q = d.sample(np.random.default_rng(6), CLOSED_FORM_MIN)
+        many = table1.inertia_tensors(d, q, 0.3)
+        few = np.concatenate([table1.inertia_tensors(d, c, 0.3) for c in np.array_split(q, 4)])
+        assert np.array_equal(many, many.transpose(0, 2, 1))
+        assert np.max(np.abs(many - few)) < 1e-15 * np.max(np.abs(few))
