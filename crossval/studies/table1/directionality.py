@@ -37,6 +37,7 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.optimize import minimize
 
 from crossval.errors import CrossvalError
 from crossval.foundations.params import RobotParams
@@ -47,7 +48,6 @@ from crossval.studies.table1.designs import (
     _horizontal_basis,
     _test_orientations,
 )
-from crossval.studies.table1.optimise import nelder_mead_batch
 
 #: reach at or below this (relative to R) counts as zero
 REACH_TOL = 1e-9
@@ -193,50 +193,25 @@ def directionality(design: _Design, rng: np.random.Generator, n_orient: int = 48
     }
 
 
-def _rest_sigma2(d: FourPendulums, q: np.ndarray) -> float:
-    """The second singular value / R of P_v J(q) with v along the CoM (1 where CoM ~ 0): the
-    objective of :func:`four_pendulum_singular_rest`, one configuration."""
-    c = d.com(q)
-    n = np.linalg.norm(c)
-    if n < 1e-6 * d.R:
-        return 1.0
-    w1, w2 = _horizontal_basis(c / n)
-    return np.linalg.svd(np.stack([w1, w2]) @ d.jacobian(q), compute_uv=False)[1] / d.R
-
-
-def _rest_sigma2_batch(d: FourPendulums, Q: np.ndarray) -> np.ndarray:
-    """:func:`_rest_sigma2` of each row of Q, the same values bit for bit: the CoM by one einsum
-    over up to 255 rows (the path of one configuration), the singular values by one stacked call
-    (one LAPACK call per matrix)."""
-    out = np.ones(len(Q))
-    for lo in range(0, len(Q), 255):
-        rows = np.asarray(Q[lo:lo + 255], dtype=float)
-        keep, Gs = [], []
-        for i, (q, c) in enumerate(zip(rows, d.com(rows))):
-            n = np.linalg.norm(c)
-            if n < 1e-6 * d.R:
-                continue
-            w1, w2 = _horizontal_basis(c / n)
-            keep.append(lo + i)
-            Gs.append(np.stack([w1, w2]) @ d.jacobian(q))
-        if keep:
-            out[keep] = np.linalg.svd(np.array(Gs), compute_uv=False)[:, 1] / d.R
-    return out
-
-
 def four_pendulum_singular_rest(params: RobotParams, rng: np.random.Generator,
                                 n_starts: int = 6) -> dict[str, Any]:
-    """The smallest second singular value of P_v J over rest configurations (Nelder-Mead of
-    :func:`_rest_sigma2`, ``xatol`` 1e-10, ``fatol`` 1e-15, at most 4000 iterations, from
-    n_starts uniform samples run in lock step: :func:`~.optimise.nelder_mead_batch`, scipy's
-    iterations bit for bit)."""
+    """The smallest second singular value of P_v J over rest configurations (Nelder-Mead)."""
     d = FourPendulums(params)
-    xs, funs = nelder_mead_batch(lambda Q: _rest_sigma2_batch(d, Q), d.sample(rng, n_starts),
-                                 xatol=1e-10, fatol=1e-15, maxiter=4000)
+
+    def s2(q):
+        c = d.com(q)
+        n = np.linalg.norm(c)
+        if n < 1e-6 * d.R:
+            return 1.0
+        w1, w2 = _horizontal_basis(c / n)
+        return np.linalg.svd(np.stack([w1, w2]) @ d.jacobian(q), compute_uv=False)[1] / d.R
+
     best = (np.inf, None)
-    for x, fun in zip(xs, funs):
-        if fun < best[0]:
-            best = (float(fun), x)
+    for q0 in d.sample(rng, n_starts):
+        r = minimize(s2, q0, method="Nelder-Mead",
+                     options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 4000})
+        if r.fun < best[0]:
+            best = (float(r.fun), r.x)
     return {"min_sigma2": best[0], "alpha": best[1].tolist(),
             "com_offset": float(np.linalg.norm(d.com(best[1])) / d.R)}
 

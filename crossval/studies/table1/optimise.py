@@ -54,139 +54,22 @@ def _sphere_dir(x):
     return np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)])
 
 
-def nelder_mead_batch(fbatch, x0s, xatol: float = 1e-4, fatol: float = 1e-4,
-                      maxiter: float | None = None, maxfev: float | None = None):
-    """scipy's Nelder-Mead (``minimize(method="Nelder-Mead")`` without bounds, non-adaptive) run
-    from each row of ``x0s`` (M, N) in lock step, the objective evaluated for all the starts that
-    need a point at once: ``fbatch(X)`` (m, N) -> (m,) must give, per row, exactly the value of
-    the scalar objective. Returns (x (M, N), fun (M,)): per start the ``r.x`` and ``r.fun`` that
-    scipy returns, bit for bit (the same arithmetic, order of operations, sorting, stopping tests
-    and evaluation budget; the test suite compares the two).
-
-    Only the Python overhead is shared: scipy's loop costs tens of microseconds per evaluation,
-    this one that per batch."""
-    sim0 = np.atleast_2d(np.asarray(x0s, dtype=float))
-    M, N = sim0.shape
-    if maxiter is None and maxfev is None:
-        maxiter = maxfun = N * 200
-    elif maxiter is None:
-        maxfun, maxiter = maxfev, (N * 200 if maxfev == np.inf else np.inf)
-    elif maxfev is None:
-        maxfun = N * 200 if maxiter == np.inf else np.inf
-    else:
-        maxfun = maxfev
-    rho, chi, psi, sigma = 1, 2, 0.5, 0.5
-    sim = np.empty((M, N + 1, N))
-    sim[:, 0] = sim0
-    for k in range(N):
-        y = sim0.copy()
-        col = y[:, k]
-        y[:, k] = np.where(col != 0, (1 + 0.05) * col, 0.00025)
-        sim[:, k + 1] = y
-    fsim = fbatch(sim.reshape(-1, N)).reshape(M, N + 1).astype(float)
-    ncalls = np.full(M, N + 1)
-    rows = np.arange(M)[:, None]
-    for _ in range(2):  # scipy sorts twice before the loop
-        ind = np.argsort(fsim, axis=1)
-        sim, fsim = sim[rows, ind], fsim[rows, ind]
-    iterations = np.ones(M)
-    active = np.ones(M, dtype=bool)
-    while True:
-        active &= (ncalls < maxfun) & (iterations < maxiter)
-        idx = np.flatnonzero(active)
-        if idx.size:
-            s, fs = sim[idx], fsim[idx]
-            conv = ((np.max(np.abs(s[:, 1:] - s[:, :1]), axis=(1, 2)) <= xatol)
-                    & (np.max(np.abs(fs[:, :1] - fs[:, 1:]), axis=1) <= fatol))
-            active[idx[conv]] = False
-            idx = idx[~conv]
-        if not idx.size:
-            break
-        s = sim[idx]
-        xbar = s[:, 0].copy()
-        for j in range(1, N):  # np.add.reduce(sim[:-1], 0): rows added in order
-            xbar = xbar + s[:, j]
-        xbar = xbar / N
-        last = s[:, -1]
-        xr = (1 + rho) * xbar - rho * last
-        fxr = fbatch(xr)
-        ncalls[idx] += 1
-        f0, f_2, f_1 = fsim[idx, 0], fsim[idx, -2], fsim[idx, -1]
-        expand = fxr < f0
-        accept_r = ~expand & (fxr < f_2)
-        outside = ~expand & ~accept_r & (fxr < f_1)
-        inside = ~expand & ~accept_r & ~outside
-        # the second point of the iteration: expansion, outside or inside contraction
-        second = expand | outside | inside
-        x2 = np.where(expand[:, None], (1 + rho * chi) * xbar - rho * chi * last,
-                      np.where(outside[:, None], (1 + psi * rho) * xbar - psi * rho * last,
-                               (1 - psi) * xbar + psi * last))
-        budget = ncalls[idx] < maxfun  # else scipy's wrapper raises before evaluating
-        need = second & budget
-        fx2 = np.full(idx.size, np.nan)
-        if need.any():
-            fx2[need] = fbatch(x2[need])
-            ncalls[idx[need]] += 1
-        new_x, new_f = np.empty_like(xr), np.empty_like(fxr)
-        take_e = expand & need & (fx2 < fxr)
-        take_r = (expand & need & ~take_e) | accept_r
-        take_c = (outside & need & (fx2 <= fxr)) | (inside & need & (fx2 < f_1))
-        new_x[take_r], new_f[take_r] = xr[take_r], fxr[take_r]
-        new_x[take_e | take_c], new_f[take_e | take_c] = (x2[take_e | take_c],
-                                                          fx2[take_e | take_c])
-        replace = take_r | take_e | take_c
-        sim[idx[replace], -1] = new_x[replace]
-        fsim[idx[replace], -1] = new_f[replace]
-        shrink = (outside | inside) & need & ~take_c
-        done = ~second | need  # the iteration completed without running out of evaluations
-        for j in range(1, N + 1):
-            sh = idx[shrink]
-            if not sh.size:
-                break
-            sim[sh, j] = sim[sh, 0] + sigma * (sim[sh, j] - sim[sh, 0])
-            ok = ncalls[sh] < maxfun
-            if ok.any():
-                fsim[sh[ok], j] = fbatch(sim[sh[ok], j])
-                ncalls[sh[ok]] += 1
-            if not ok.all():  # out of evaluations mid-shrink: the rest of the shrink not done
-                lost = np.isin(idx, sh[~ok])
-                done &= ~lost
-                shrink &= ~lost
-        iterations[idx[done]] += 1
-        ind = np.argsort(fsim[idx], axis=1)
-        sim[idx], fsim[idx] = sim[idx[:, None], ind], fsim[idx[:, None], ind]
-    return sim[:, 0].copy(), np.min(fsim, axis=1)
-
-
-def _support_batch(design: _Design, sign: float):
-    """X (m, 2) spherical angles -> sign * h(_sphere_dir(x)) per row, the same bits as the
-    one-direction call (the (1, 3) computation stacked: ``(m, 1, 3) @ (3, 4)``)."""
-    def fbatch(X):
-        D = np.array([_sphere_dir(x) for x in X])
-        h = np.asarray(design.support(D[:, None, :]), dtype=float).reshape(len(X), -1)[:, 0]
-        return sign * h
-    return fbatch
-
-
 def support_range(design: _Design, rng: np.random.Generator, n_starts: int = 24) -> dict[str, Any]:
-    """min and max over all unit directions of the closed-form support function (reading A).
-
-    Nelder-Mead (``xatol`` 1e-12, ``fatol`` 1e-15) in spherical angles from the n_starts best
-    test directions, all starts in lock step (:func:`nelder_mead_batch`: scipy's iterations,
-    bit for bit); the best result or test direction wins, the first on ties."""
+    """min and max over all unit directions of the closed-form support function (reading A)."""
     cand = _test_orientations(rng, 400)
     h = design.support(cand)
     out = {}
     for sign, key in ((1.0, "min"), (-1.0, "max")):
-        order = np.argsort(sign * h)[:n_starts]
-        x0s = [np.array([math.acos(np.clip(cand[k][2], -1, 1)),
-                         math.atan2(cand[k][1], cand[k][0])]) for k in order]
-        xs, funs = nelder_mead_batch(_support_batch(design, sign), np.array(x0s),
-                                     xatol=1e-12, fatol=1e-15)
+        def f(x, sign=sign):
+            return sign * float(design.support(_sphere_dir(x))[0])
+
         best = (np.inf, None)
-        for k, x, fun in zip(order, xs, funs):
-            if fun < best[0]:
-                best = (fun, _sphere_dir(x))
+        for k in np.argsort(sign * h)[:n_starts]:
+            dk = cand[k]
+            x0 = np.array([math.acos(np.clip(dk[2], -1, 1)), math.atan2(dk[1], dk[0])])
+            r = minimize(f, x0, method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-15})
+            if r.fun < best[0]:
+                best = (r.fun, _sphere_dir(r.x))
             if sign * h[k] < best[0]:
                 best = (sign * h[k], cand[k])
         out[key] = float(sign * best[0]) / design.R
