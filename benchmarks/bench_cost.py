@@ -153,7 +153,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         out = eng.simulate(sc, t_end=T, n_samples=n_samples)
         cost = (time.perf_counter() - t0) / T
-        dt = float(out.settings.get("dt", 0.0)) or None
+        dt = float(out.settings.get("dt") or 0.0) or None
         caps = getattr(eng, "name", name)
         if caps == "mujoco" and dt:
             n = int(round(T / dt))

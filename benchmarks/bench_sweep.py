@@ -3,17 +3,20 @@
 Prints the machine and versions, then:
 
 1. MEASURED: wall seconds per simulated second for each model at its default settings
-   (Lagrangian DOP853 rtol 1e-12; Pinocchio RKMK4 dt 5e-4; MuJoCo RK4 dt 1e-4; PyBullet dt 1e-4),
-   the median over K random sweep cases (crossval.studies.sweep.make_cases), engine loading
-   excluded; the engines are the sweep's defaults (every registered engine that loads);
+   (Lagrangian DOP853 rtol 1e-12; Pinocchio RKMK-DOP853 rtol 1e-12; MuJoCo RK4 dt 1e-4; PyBullet
+   dt 1e-4; Drake dt 1e-4), over the N cases of the sweep below (crossval.studies.sweep
+   .make_cases), engine loading excluded; the engines are the sweep's defaults (every registered
+   engine that loads); and their sum over the cases: the models' own simulation cost;
 2. MEASURED: the wall time of the same sweep of N cases run serially in-process, and on a
    LocalCluster with 1 and with 2 workers (cluster start-up included and also shown on its own),
-   and the speed-up from 1 to 2 workers;
+   in cases per minute, and each as a ratio to the models' own simulation cost (1 worker: the
+   sweep's overhead per case; 2 workers: wall x 2 against it), and the speed-up from 1 to 2
+   workers;
 3. PROJECTED (not measured): a 10,000-case sweep on 1, 8 and 64 workers. Per-case cost comes
    from (2), and the 1 -> 2 worker parallel efficiency is assumed to hold at every size (cases
    are independent tasks, so scheduler overhead stays ~ms per task), plus the measured start-up.
 
-    python benchmarks/bench_sweep.py [--cases K] [--sweep N] [--t-end T]
+    python benchmarks/bench_sweep.py [--sweep N] [--t-end T]
 
 BLAS threads are pinned to one before numpy is imported (also in the workers, through the
 environment). Timings on a shared machine are noisy; run it on a quiet one.
@@ -70,8 +73,7 @@ def timed_sweep(n, t_end, **kw) -> tuple[float, dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=6, help="cases for the per-engine cost")
-    ap.add_argument("--sweep", type=int, default=12, help="cases for the speed-up sweeps")
+    ap.add_argument("--sweep", type=int, default=12, help="cases (the costs and the sweeps)")
     ap.add_argument("--t-end", type=float, default=sweep.DEFAULT_T_END, dest="t_end")
     args = ap.parse_args()
     print(describe())
@@ -82,14 +84,15 @@ def main() -> None:
     print()
 
     engines = sweep.default_engines()  # every registered engine that loads, as the sweep's
-    cases = sweep.make_cases(args.cases, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
+    cases = sweep.make_cases(args.sweep, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
     cost = per_engine_cost(cases, engines)
     print(f"MEASURED wall s per simulated s (median [min-max] over {len(cases)} cases, "
           f"t_end {args.t_end:g} s, default settings, 1 process):")
     for name, v in cost.items():
         print(f"  {name:<11} {statistics.median(v):7.3f}  [{min(v):.3f}-{max(v):.3f}]")
-    per_case = sum(statistics.median(v) for v in cost.values()) * args.t_end
-    print(f"  simulation per case (all models): {per_case:.2f} s")
+    sim_total = sum(sum(v) for v in cost.values()) * args.t_end
+    print(f"  the models' own simulation cost, all {len(cases)} cases: {sim_total:.1f} s "
+          f"({sim_total / len(cases):.2f} s per case)")
     print()
 
     n = args.sweep
@@ -99,9 +102,14 @@ def main() -> None:
     start = statistics.mean([ex1.get("startup_s", 0.0), ex2.get("startup_s", 0.0)])
     print(f"MEASURED sweep of {n} cases x {len(engines)} engines, t_end {args.t_end:g} s "
           "(wall, cluster start-up and worker engine loading included):")
-    print(f"  serial, in-process   {serial_s:7.1f} s   {n / serial_s:.3f} cases/s")
-    print(f"  LocalCluster 1 worker {one_s:6.1f} s   {n / one_s:.3f} cases/s")
-    print(f"  LocalCluster 2 workers {two_s:5.1f} s   {n / two_s:.3f} cases/s")
+    st1, st2 = ex1.get("startup_s", 0.0), ex2.get("startup_s", 0.0)
+    print(f"  serial, in-process   {serial_s:7.1f} s   {60 * n / serial_s:5.1f} cases/min   "
+          f"{serial_s / sim_total:.2f}x the simulation cost")
+    print(f"  LocalCluster 1 worker {one_s:6.1f} s   {60 * n / one_s:5.1f} cases/min   "
+          f"{one_s / sim_total:.2f}x ({(one_s - st1) / sim_total:.2f}x without start-up)")
+    print(f"  LocalCluster 2 workers {two_s:5.1f} s   {60 * n / two_s:5.1f} cases/min   "
+          f"{2 * two_s / sim_total:.2f}x ({2 * (two_s - st2) / sim_total:.2f}x without "
+          "start-up), wall x 2")
     print(f"  cluster start-up ~{start:.1f} s; speed-up 1 -> 2 workers: {one_s / two_s:.2f}x "
           f"(parallel efficiency {one_s / two_s / 2:.0%})")
     print()
