@@ -86,10 +86,11 @@ def _run(args: argparse.Namespace) -> int:
         last[:] = [done, total]
         bar(label, done, total + 1)
 
-    results = run_module.run_validation(options, progress=progress)
+    svgs: dict = {}  # the scenarios' figures, drawn in their workers
+    results = run_module.run_validation(options, progress=progress, svgs=svgs)
     results["sweep"] = run_module.load_sweep(out)
     bar("report: figures, index.html, results.json", last[1], last[1] + 1)
-    json_path, html_path = write_outputs(results, out)
+    json_path, html_path = write_outputs(results, out, svgs)
     bar("report written", last[1] + 1, last[1] + 1)
     bar.close()
     for area, v in results["summary"]["areas"].items():

@@ -231,7 +231,7 @@ def _fake_table1_result(params, seed, engines):
     return {"pid": os.getpid(), "args": [params, seed, list(engines)]}
 
 
-def _fake_scenario_job(scenario, engines, params, quick):
+def _fake_scenario_job(scenario, engines, params, quick, figures=False):
     import time
 
     time.sleep(0.2)
@@ -327,7 +327,7 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
     known-answer cases by their measured cost; the results keep the asked order."""
     monkeypatch.setattr(run_module.cf, "ProcessPoolExecutor", _RecordingPool)
     monkeypatch.setattr(run_module, "_table1_result", _fake_table1_result)
-    monkeypatch.setattr(run_module, "_scenario_job", lambda s, e, p, q: {"scenario": s,
+    monkeypatch.setattr(run_module, "_scenario_job", lambda s, e, p, q, f: {"scenario": s,
                                                                          "results": []})
     monkeypatch.setattr(run_module, "_known_job", lambda c, e, p: {"case": c, "models": {}})
     monkeypatch.setattr(run_module, "known_checks", lambda out: [])
@@ -341,3 +341,22 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
                      "straight_line", "sliding"]
     assert list(scen) == ["paper_free", "double_half"]
     assert list(known) == ["straight_line", "sliding", "rocking_2", "routh", "rocking_1"]
+
+
+def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
+    """crossval run draws each scenario's figures in its job (two workers here) and hands
+    them to the report: the page is the one the report draws from the results alone, and
+    neither results.json nor the results dict holds a figure."""
+    from crossval.report import builder
+
+    svgs: dict = {}
+    res = run_module.run_validation(run_module.RunOptions(
+        quick=True, engines=("pinocchio", "mujoco"), scenarios=("paper_free", "double_half"),
+        jobs=2, mutations=False), svgs=svgs)
+    assert list(svgs) == ["paper_free", "double_half"]
+    assert all(len(v) == len(builder.SCENARIO_FIGURES) and all(s.startswith("<svg") for s in v)
+               for v in svgs.values())
+    assert "svgs" not in res["scenarios"]["paper_free"]
+    assert builder.build_html(res, svgs) == builder.build_html(res)
+    builder.write_outputs(res, tmp_path, svgs)
+    assert "<svg" not in (tmp_path / "results.json").read_text()

@@ -451,6 +451,15 @@ def _scenario_figures(results: dict, name: str, out: dict, engines: dict) -> lis
              else (series, engines, window)) for _, fn in SCENARIO_FIGURES]
 
 
+def scenario_svgs(name: str, out: dict, engines: dict) -> list[str]:
+    """A scenario's figures (SCENARIO_FIGURES' order), drawn here from its job's own output
+    (series, setup, t_end and its checks, ``out["results"]``, which are the results' checks of
+    that scenario): what the report would draw for it. ``crossval run`` calls this in the
+    scenario's worker process, beside the other jobs, and hands the figures to the report."""
+    own = {"checks": out["results"], "scenarios": {name: out}}
+    return [fn(*args) for fn, args in _scenario_figures(own, name, out, engines)]
+
+
 def _scenario(results: dict, name: str, out: dict, engines: dict,
               svgs: list[str] | None = None) -> dict:
     """A scenario's part of the context; ``svgs``: its figures already drawn (in
@@ -488,12 +497,14 @@ def _scenario(results: dict, name: str, out: dict, engines: dict,
     }
 
 
-def context(results: dict) -> dict:
-    """Everything the templates show, computed from the results."""
+def context(results: dict, svgs: dict | None = None) -> dict:
+    """Everything the templates show, computed from the results. ``svgs``: {scenario: its
+    figures} already drawn (:func:`scenario_svgs`); the others are drawn here."""
     engines = results["engines"]
     mat = results["matrices"]
-    # Every figure drawn at once (figures.render: in worker processes), in the order of the page.
-    jobs = [job for name, out in results["scenarios"].items()
+    svgs_given = svgs or {}
+    # Every figure not given drawn at once (figures.render: in worker processes), in page order.
+    jobs = [job for name, out in results["scenarios"].items() if name not in svgs_given
             for job in _scenario_figures(results, name, out, engines)]
     robot = _robot(results["params"])
     if robot is not None:
@@ -502,9 +513,13 @@ def context(results: dict) -> dict:
         jobs.append((figures.heatmap_figure, (mat["entrywise_max_abs"],)))
     svgs = figures.render(jobs)
     n = len(SCENARIO_FIGURES)
-    scen = [_scenario(results, name, out, engines, svgs[k * n:(k + 1) * n])
-            for k, (name, out) in enumerate(results["scenarios"].items())]
-    svgs = svgs[len(scen) * n:]
+    scen = []
+    for name, out in results["scenarios"].items():
+        if name in svgs_given:
+            scen.append(_scenario(results, name, out, engines, svgs_given[name]))
+        else:
+            scen.append(_scenario(results, name, out, engines, svgs[:n]))
+            svgs = svgs[n:]
     robot_svg = Markup(svgs.pop(0)) if robot is not None else Markup("")
     heatmap_svg = Markup(svgs.pop(0)) if mat["entrywise_max_abs"] else ""
     mat_rows = [{"engine": c["engine"], "quantity": c["quantity"], "value": _fmt(c["value"]),
@@ -616,8 +631,9 @@ def _env() -> jinja2.Environment:
                               undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
 
 
-def build_html(results: dict) -> str:
-    return _env().get_template("report.html.j2").render(**context(results))
+def build_html(results: dict, svgs: dict | None = None) -> str:
+    """The report page; ``svgs``: scenarios' figures already drawn (see :func:`context`)."""
+    return _env().get_template("report.html.j2").render(**context(results, svgs))
 
 
 def _write_temp(path: Path, text: str) -> str:
@@ -645,13 +661,13 @@ def _remove(tmp: str) -> None:
         pass
 
 
-def write_outputs(results: dict, out_dir: Path) -> tuple[Path, Path]:
+def write_outputs(results: dict, out_dir: Path, svgs: dict | None = None) -> tuple[Path, Path]:
     """Write results.json and index.html safely: render, write both to temporary files beside
     them, then rename them over the old ones. A failure or an interrupt before the renames leaves
     the previous report and JSON untouched and no temporary file behind; readers never see a
-    half-written file."""
+    half-written file. ``svgs``: scenarios' figures already drawn (see :func:`context`)."""
     out_dir = Path(out_dir)
-    html = build_html(results)
+    html = build_html(results, svgs)
     text = json.dumps(finite(results), indent=1, allow_nan=False, default=_json_default) + "\n"
     json_path, html_path = out_dir / "results.json", out_dir / "index.html"
     write_atomically({json_path: text, html_path: html})

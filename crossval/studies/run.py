@@ -250,7 +250,9 @@ def checkable_scenarios(names, params: RobotParams) -> tuple[tuple[str, ...], di
 
 
 def _scenario_job(scenario: str, engines: tuple[str, ...], params: RobotParams,
-                  quick: bool) -> dict:
+                  quick: bool, figures: bool = False) -> dict:
+    """One scenario on the Lagrangian and every engine (a pool job); with ``figures``, also its
+    report figures, drawn here (out["svgs"], see crossval.report.builder.scenario_svgs)."""
     loaded = {}
     for name in engines:
         key = (name, params)
@@ -282,6 +284,10 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], params: RobotParams,
     ratio = ref.friction_ratio[ok]
     out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
     out["animation"] = animation_frames(ref, params, outcome.trajectories)
+    if figures:
+        from crossval.report.builder import scenario_svgs
+
+        out["svgs"] = scenario_svgs(scenario, out, engine_table(engines, {}))
     return out
 
 
@@ -378,15 +384,17 @@ def _matrices_phase(params, engines, n_configs, seed, checks: list[CheckResult])
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      table1_job: bool = False,
                      known: tuple[str, ...] = (),
-                     known_not_run: dict | None = None) -> tuple[dict, dict | None, dict]:
+                     known_not_run: dict | None = None,
+                     svgs: dict | None = None) -> tuple[dict, dict | None, dict]:
     """Every scenario on every engine, in ``options.jobs`` processes, and the ``known``
     known-answer cases beside them; with ``table1_job``, Table 1 too, as one more job submitted
     first (the longest one: the pool packs the others around it). Returns (scenario outputs,
     Table 1 result or None, known-answer outputs; a case whose job found no body of its shape
-    is left out of them and named in ``known_not_run``)."""
+    is left out of them and named in ``known_not_run``). With ``svgs`` (a dict), each scenario's
+    report figures are drawn in its job and put there, {scenario: figures}."""
     scen_out, table, known_out = {}, None, {}
     params = options.robot()  # the parameter file read once, not once per job
-    args = [(s, engines, params, options.quick) for s in options.scenarios]
+    args = [(s, engines, params, options.quick, svgs is not None) for s in options.scenarios]
     if options.jobs > 1 and len(args) + len(known) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=worker_initializer)
         try:
@@ -425,6 +433,10 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
             known_out[c] = _known_job(c, engines, params)
             steps.done(f"known answer {c}")
     scen_out = {s: scen_out[s] for s in options.scenarios}
+    for s, out in scen_out.items():
+        figs = out.pop("svgs", None)
+        if svgs is not None and figs is not None:
+            svgs[s] = figs
     if known_not_run is not None:
         known_not_run.update({c: o["not_run"] for c, o in known_out.items() if "not_run" in o})
     known_out = {c: known_out[c] for c in known if "not_run" not in known_out[c]}
@@ -465,8 +477,11 @@ def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
     return [dataclasses.asdict(r) for r in mres]
 
 
-def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
-    """Run every area; returns the results dict (see report/schema.json)."""
+def run_validation(options: RunOptions, progress: Progress = _noop,
+                   svgs: dict | None = None) -> dict:
+    """Run every area; returns the results dict (see report/schema.json). With ``svgs`` (a
+    dict), each scenario's report figures are drawn in its worker, beside the other jobs, and
+    put there for :func:`crossval.report.write_outputs` (they are not part of the results)."""
     options.validate()
     params = options.robot()
     kept, not_run = checkable_scenarios(options.scenario_names(), params)
@@ -494,7 +509,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop) -> dict:
     beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
     scen_out, table, known_out = _scenarios_phase(engines, options, steps, checks,
                                                   table1_job=beside, known=known,
-                                                  known_not_run=known_not_run)
+                                                  known_not_run=known_not_run, svgs=svgs)
     steps.timings["scenarios, known answers" + (" and table1" if beside else "")] = \
         time.perf_counter() - t0
     mutation_rows = []
