@@ -178,7 +178,7 @@ def test_failure_while_writing_keeps_the_previous_report(quick_report, tmp_path,
 def test_render_failure_writes_nothing(quick_report, tmp_path, monkeypatch):
     _, folder = quick_report
     (tmp_path / "index.html").write_text("previous")
-    monkeypatch.setattr(builder, "build_html", lambda results: (_ for _ in ()).throw(RuntimeError("boom")))
+    monkeypatch.setattr(builder, "build_html", lambda results, svgs=None: (_ for _ in ()).throw(RuntimeError("boom")))
     with pytest.raises(RuntimeError):
         builder.write_outputs(json.loads((folder / "results.json").read_text()), tmp_path)
     assert _snapshot(tmp_path) == {"index.html": b"previous"}

@@ -497,9 +497,9 @@ def _scenario(results: dict, name: str, out: dict, engines: dict,
     }
 
 
-def context(results: dict, svgs: dict | None = None) -> dict:
-    """Everything the templates show, computed from the results. ``svgs``: {scenario: its
-    figures} already drawn (:func:`scenario_svgs`); the others are drawn here."""
+def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup | str]:
+    """(the scenarios' parts of the context, the robot's drawing, the heatmap): every figure
+    not in ``svgs`` ({scenario: its figures}, already drawn) drawn here at once."""
     engines = results["engines"]
     mat = results["matrices"]
     svgs_given = svgs or {}
@@ -522,6 +522,14 @@ def context(results: dict, svgs: dict | None = None) -> dict:
             svgs = svgs[n:]
     robot_svg = Markup(svgs.pop(0)) if robot is not None else Markup("")
     heatmap_svg = Markup(svgs.pop(0)) if mat["entrywise_max_abs"] else ""
+    return scen, robot_svg, heatmap_svg
+
+
+def context(results: dict, svgs: dict | None = None) -> dict:
+    """Everything the templates show, computed from the results. ``svgs``: {scenario: its
+    figures} already drawn (:func:`scenario_svgs`); the others are drawn here."""
+    mat = results["matrices"]
+    scen, robot_svg, heatmap_svg = _drawn(results, svgs)
     mat_rows = [{"engine": c["engine"], "quantity": c["quantity"], "value": _fmt(c["value"]),
                  "bound": _fmt(c["bound"]), "severity": c["severity"], "where": c["where"]}
                 for c in results["checks"] if c["area"] == "matrices"]
@@ -542,7 +550,7 @@ def context(results: dict, svgs: dict | None = None) -> dict:
         "table1_counts": t1_counts,
         "summary_total": summary["total"],
         "engines": [{"name": k, "kind": v.get("kind", "-"), "ran": v["ran"], "reason": v["reason"],
-                     "notes": "; ".join(v.get("notes", []))} for k, v in engines.items()],
+                     "notes": "; ".join(v.get("notes", []))} for k, v in results["engines"].items()],
         "engines_missing": summary.get("engines_missing", {}),
         "scenarios_not_run": summary.get("scenarios_not_run", {}),
         "scenarios_not_run_by_reason": by_reason(summary.get("scenarios_not_run", {})),
