@@ -639,6 +639,79 @@ _ENTRIES = [
                           f"[paper_free] and [paper_single]"),
 ]
 
+# -- closed loop (crossval/closedloop): each model against the exact reference (Pinocchio) at the
+# same control ticks, the same controller and sensors; the largest value over the four scenarios
+CLOSED_LOOP_RUN = ("crossval.closedloop.study.closed_loop_job on the paper robot, the four "
+                   "closed-loop scenarios (line, turn, stop, disturbance)")
+#: {engine: (why the closed loop differs from the reference by this much,
+#:           {channel or "path": (largest measured value, its scenario)})}
+CLOSED_LOOP_MEASURED = {
+    "lagrangian": (
+        "two exact models (DOP853 at rtol 1e-12 in paper coordinates against RKMK-DOP853 on the "
+        "free-flyer manifold): their integration differences (~1e-13) pass through the feedback "
+        "and, for the accelerometer, through its 1-ms difference quotient (x 1e3)",
+        {"encoder": (1.64e-10, "line"), "encoder_rate": (5.66e-09, "line"),
+         "gyro": (1.37e-09, "line"), "accel": (2.68e-08, "line"), "tracker": (1.52e-11, "line"),
+         "path": (1.75e-11, "line")}),
+    "mujoco": (
+        "stiff soft contact (solref 2e-4 s, elliptic cone, RK4 at dt 1e-4): the centre sits "
+        "~3e-9 R below R (the tracker) and the contact's compliance moves the shell by ~1e-9 "
+        "against the exact constraint; the accelerometer sees the contact's vertical motion "
+        "through its 1-ms window",
+        {"encoder": (5.12e-09, "line"), "encoder_rate": (7.64e-08, "line"),
+         "gyro": (1.88e-08, "line"), "accel": (3.46e-07, "line"),
+         "tracker": (3.24e-09, "disturbance"), "path": (1.46e-09, "line")}),
+    "pybullet": (
+        "impulse contact, first order in dt (1e-4): the path ~1.2e-4 R from the exact one, "
+        "the centre 1.2e-4 R low (the tracker); the impulses show in the accelerometer's 1-ms "
+        "window and the rates",
+        {"encoder": (3.28e-04, "line"), "encoder_rate": (9.76e-04, "line"),
+         "gyro": (2.72e-04, "line"), "accel": (5.12e-03, "line"),
+         "tracker": (1.17e-04, "disturbance"), "path": (1.18e-04, "stop")}),
+    "drake": (
+        "compliant point contact, discrete TAMSI, first order in dt (1e-4), the centre at the "
+        "static penetration: the path ~1.2e-4 R from the exact one; the torque pulse's "
+        "transient gives the largest accelerometer difference",
+        {"encoder": (3.25e-04, "line"), "encoder_rate": (9.76e-04, "line"),
+         "gyro": (2.71e-04, "line"), "accel": (9.58e-03, "disturbance"),
+         "tracker": (1.17e-04, "disturbance"), "path": (1.19e-04, "stop")}),
+}
+#: {scenario: (measure, largest value over the five models, what the bound says)}
+CLOSED_LOOP_TRACKING = {
+    "line": ("cross_track_max", 2.609e-02, "the heading controller holds the line to within "
+             "a few hundredths of R after 3 s"),
+    "turn": ("heading_error_end", 1.731e-01, "the velocity's heading at 6 s, 2.5 s after the "
+             "commanded 1-rad ramp ended (the slow velocity loop lags)"),
+    "stop": ("goal_distance_end", 2.087e-01, "the distance from the goal at 8 s (a slow "
+             "approach: k_pos = 0.6 1/s with the speed cap, k_vel = 0.5 1/s)"),
+    "disturbance": ("cross_track_end", 3.283e-03, "back on the line at 6 s after the 0.3-s "
+                    "torque pulse at 2 s"),
+}
+
+
+def _closed_loop_rows() -> list[Tolerance]:
+    """The closed-loop rows: bounds at the 1-2-5 value at or above twice the measurement."""
+    rows = [Tolerance("closed_loop_completed", "*", 0.0,
+                      "a closed-loop run that ends early (gimbal lock of the paper coordinates, "
+                      "an engine failure) is a failure, never a shorter pass",
+                      measured=0.0, measured_at=CLOSED_LOOP_RUN)]
+    for engine, (why, values) in CLOSED_LOOP_MEASURED.items():
+        for channel, (value, scenario) in values.items():
+            bound = series_ceil(2.0 * value)
+            rows.append(Tolerance(f"closed_loop_{channel}", engine, bound, why, measured=value,
+                                  headroom=series_ceil(bound / value),
+                                  measured_at=f"{CLOSED_LOOP_RUN}: {scenario}"))
+    for scenario, (measure, value, why) in CLOSED_LOOP_TRACKING.items():
+        bound = series_ceil(2.0 * value)
+        rows.append(Tolerance("closed_loop_tracking", "*", bound, f"{measure}: {why}",
+                              case=scenario, measured=value,
+                              headroom=series_ceil(bound / value),
+                              measured_at=f"{CLOSED_LOOP_RUN}: {scenario}, every model"))
+    return rows
+
+
+_ENTRIES += _closed_loop_rows()
+
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
     (t.quantity, t.engine, t.case): t for t in _ENTRIES}
 

@@ -91,6 +91,9 @@ class Capabilities:
             shell: one rigid body) and ``gravity=`` (a world gravity vector), so the
             known-answer cases (:mod:`crossval.known.cases`) run on it; an engine without them
             is named as not run there, never counted as a pass.
+        closed_loop: the adapter provides ``closed_loop_plant(q0, qd0)`` (:class:`PlantBase`), so the
+            closed-loop scenarios (:mod:`crossval.closedloop`) run on it; an engine without it
+            is named as not run there.
         color, linestyle: how figures draw the engine (matplotlib colour and line style).
         notes: one-line descriptions for the report.
     """
@@ -104,6 +107,7 @@ class Capabilities:
     constraint_matrix: bool = False
     warning_counters: bool = False
     locked_runs: bool = False
+    closed_loop: bool = False
     color: str = "#7f7f7f"
     linestyle: str = "-"
     notes: tuple[str, ...] = field(default_factory=tuple)
@@ -313,3 +317,48 @@ def sample_grid(t_end: float, n_samples: int, dt: float) -> tuple[np.ndarray, in
 def tau_function(tau):
     """(callable (t, q, qd) -> (4,) or None, constant (4,) or None)."""
     return (tau, None) if callable(tau) else (None, np.asarray(tau, dtype=float))
+
+
+class PlantBase:
+    """A model held open for a closed loop: torques in, a :class:`FloatingState` out.
+
+    The closed loop (:mod:`crossval.closedloop`) drives every model through this one interface,
+    so the same controller code runs on each. An engine adapter with
+    ``capabilities.closed_loop`` provides ``closed_loop_plant(q0, qd0) -> PlantBase``: the model at paper
+    (q0, qd0) and t = 0 (the contact engines as their ``simulate`` starts), with the params'
+    damping. Then:
+
+    * ``advance(tau, duration)``: the motor torques tau (4,) held constant (zero-order hold)
+      for ``duration`` s, a whole number of the plant's steps ``dt`` (0 for an adaptive
+      integrator: any duration > 0);
+    * ``state()``: the :class:`~crossval.foundations.conventions.FloatingState` now;
+    * ``settings()``: what runs (integrator, step, contact options), recorded in results;
+    * ``close()``: restore the engine's defaults (the adapter stays usable).
+    """
+
+    name: str = ""
+    dt: float = 0.0
+
+    def advance(self, tau, duration: float) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def state(self):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def settings(self) -> dict:
+        return {}
+
+    def close(self) -> None:
+        """Restore what the plant changed (a no-op unless it changed anything)."""
+
+    def steps_of(self, duration: float) -> int:
+        """Whole steps of ``dt`` in ``duration``; ParameterError names the plant otherwise."""
+        if not (np.isfinite(duration) and duration > 0):
+            raise ParameterError(f"{self.name} plant: duration {duration!r} must be > 0")
+        if not self.dt:
+            return 1
+        n = int(round(duration / self.dt))
+        if n < 1 or abs(n * self.dt - duration) > 1e-9 * duration:
+            raise ParameterError(f"{self.name} plant: duration {duration:.9g} s is not a whole "
+                                 f"number of its steps dt = {self.dt:g} s")
+        return n

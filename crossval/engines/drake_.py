@@ -112,6 +112,7 @@ from crossval.engines.base import (
     Capabilities,
     ModelFacts,
     ModelFiles,
+    PlantBase,
     as_vector,
     engine_load_error,
     sample_grid,
@@ -119,7 +120,12 @@ from crossval.engines.base import (
     validated_model_file,
 )
 from crossval.errors import CrossvalError, EngineNotAvailable, ModelError, ParameterError
-from crossval.foundations.conventions import floating_to_paper, paper_to_floating, unwrap_to
+from crossval.foundations.conventions import (
+    FloatingState,
+    floating_to_paper,
+    paper_to_floating,
+    unwrap_to,
+)
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import resolve as resolve_run
 from crossval.foundations.trajectory import Trajectory
@@ -362,7 +368,8 @@ class DrakeEngine(AdapterBase):
     """Drake on the committed URDFs. Shapes: q, qd (9,) paper coordinates."""
 
     name = NAME
-    capabilities = Capabilities(contact=True, friction=FRICTION, energy=True, locked_runs=True, color="#ff7f0e",
+    capabilities = Capabilities(contact=True, friction=FRICTION, energy=True, locked_runs=True,
+                                closed_loop=True, color="#ff7f0e",
                                 linestyle="-",
                                 notes=("compliant point contact, discrete TAMSI, first order",))
 
@@ -480,6 +487,11 @@ class DrakeEngine(AdapterBase):
                 self._rigs[key] = build_contact_rig(self.floating_path, self.params, s,
                                                     self.load_log)
         return self._rigs[key]
+
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> DrakePlant:
+        """The default contact rig at paper (q0, qd0), t = 0, for a closed loop
+        (:class:`DrakePlant`)."""
+        return DrakePlant(self, q0, qd0)
 
     def _settings_for(self, dt, overrides: dict) -> ContactSettings:
         known = {f.name for f in dataclasses.fields(ContactSettings)} - {"dt"}
@@ -647,3 +659,49 @@ class DrakeEngine(AdapterBase):
             sign = 1.0 if info.bodyB_index() == rig.shell.index() else -1.0
             f += sign * np.asarray(info.contact_force())
         return float(f[2]), f[:2].copy()
+
+
+class DrakePlant(PlantBase):
+    """The default contact rig (:class:`ContactSettings`: discrete step dt, the centre at the
+    static start depth) advanced by ``Simulator.AdvanceTo`` with the actuation port fixed at tau
+    (a closed loop's plant; see :class:`~crossval.engines.base.PlantBase`). Damping as in
+    :meth:`DrakeEngine.simulate` (built into the rig)."""
+
+    name = NAME
+
+    def __init__(self, eng: DrakeEngine, q0: np.ndarray, qd0: np.ndarray):
+        self.eng = eng
+        self.rig = eng.contact_rig()
+        self.dt = float(self.rig.settings.dt)
+        self._log: list[str] = []
+        with quiet_drake(self._log):
+            _, self._actuation = eng._reset(self.rig, as_vector(q0, 9, "q0"),
+                                            as_vector(qd0, 9, "qd0"))
+        self._n = 0
+
+    def advance(self, tau, duration: float) -> None:
+        rig = self.rig
+        self._actuation.FixValue(rig.plant_context, as_vector(tau, 4, "tau"))
+        self._n += self.steps_of(duration)
+        try:
+            with quiet_drake(self._log):  # to just after step n's update (no event rounding)
+                rig.simulator.AdvanceTo((self._n - 0.5) * self.dt)
+        except RuntimeError as exc:
+            raise solver_failure(rig, exc) from None
+        if not np.all(np.isfinite(rig.plant.GetPositions(rig.plant_context))):
+            raise CrossvalError(f"drake: state became non-finite at t = {self._n * self.dt:.6g} s")
+
+    def state(self) -> FloatingState:
+        rig = self.rig
+        p, c = rig.plant, rig.plant_context
+        X = p.EvalBodyPoseInWorld(c, rig.shell)
+        V = p.EvalBodySpatialVelocityInWorld(c, rig.shell)
+        W_R_B = X.rotation().matrix()
+        return FloatingState(self._n * self.dt, X.translation(), W_R_B, V.translational(),
+                             W_R_B.T @ np.array(V.rotational()),
+                             [j.get_angle(c) for j in rig.joints],
+                             [j.get_angular_rate(c) for j in rig.joints])
+
+    def settings(self) -> dict:
+        return {**settings_dict(self.rig.settings), "b_motor": self.eng.params.b_motor,
+                "b_roll": self.eng.params.b_roll}

@@ -37,12 +37,14 @@ from crossval.engines.base import (
     Capabilities,
     ModelFacts,
     ModelFiles,
+    PlantBase,
     as_vector,
     engine_load_error,
     validated_model_file,
 )
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.conventions import (
+    FloatingState,
     floating_to_paper,
     paper_to_floating,
     paper_velocity_jacobian,
@@ -104,7 +106,7 @@ class MujocoEngine(AdapterBase):
 
     name = NAME
     capabilities = Capabilities(contact=True, friction=models.CONTACT_FRICTION, energy=True, locked_runs=True,
-                                warning_counters=True, color="#d62728", linestyle="-.",
+                                warning_counters=True, closed_loop=True, color="#d62728", linestyle="-.",
                                 notes=("soft contact, elliptic cone",))
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):
@@ -241,6 +243,10 @@ class MujocoEngine(AdapterBase):
         mujoco.mj_energyPos(self.model, self.data)
         mujoco.mj_energyVel(self.model, self.data)
         return float(self.data.energy[0] + self.data.energy[1])
+
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> MujocoPlant:
+        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`MujocoPlant`)."""
+        return MujocoPlant(self, q0, qd0)
 
     def rest_warnings(self, seconds: float = 1.0) -> dict[str, int]:
         """Step the model from qpos0 at rest for ``seconds``; nonzero warning counters."""
@@ -397,6 +403,51 @@ class MujocoEngine(AdapterBase):
             meta={**self.versions(), "wall_time_s": wall, "warnings": warnings,
                   "steps": steps * (N - 1)},
         )
+
+
+class MujocoPlant(PlantBase):
+    """The MJCF model stepped by ``mj_step`` with ``ctrl = tau`` (a closed loop's plant; see
+    :class:`~crossval.engines.base.PlantBase`). Damping as in :meth:`MujocoEngine.simulate`
+    (dof damping, restored by :meth:`close`)."""
+
+    name = NAME
+
+    def __init__(self, eng: MujocoEngine, q0: np.ndarray, qd0: np.ndarray):
+        self.eng = eng
+        m, d = eng.model, eng.data
+        self._saved = m.dof_damping.copy()
+        m.dof_damping[eng._pend_vadr] = eng.params.b_motor
+        m.dof_damping[[eng._free_v, eng._free_v + 1]] = eng.params.b_roll
+        self.dt = float(m.opt.timestep)
+        mujoco.mj_resetData(m, d)
+        eng.set_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        mujoco.mj_forward(m, d)
+        self._n = 0
+
+    def advance(self, tau, duration: float) -> None:
+        m, d = self.eng.model, self.eng.data
+        d.ctrl[:] = as_vector(tau, 4, "tau")
+        n = self.steps_of(duration)
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        self._n += n
+        if not np.all(np.isfinite(d.qpos)):
+            from crossval.errors import CrossvalError
+
+            raise CrossvalError(f"mujoco: state became non-finite at t = {self._n * self.dt:.6g} s")
+
+    def state(self) -> FloatingState:
+        e, d = self.eng, self.eng.data
+        fq, fv = e._free_q, e._free_v
+        return FloatingState(self._n * self.dt, d.qpos[fq:fq + 3],
+                             quat_wxyz_to_matrix(d.qpos[fq + 3:fq + 7]), d.qvel[fv:fv + 3],
+                             d.qvel[fv + 3:fv + 6], d.qpos[e._pend_qadr], d.qvel[e._pend_vadr])
+
+    def settings(self) -> dict:
+        return {**self.eng.settings(), "dt": self.dt}
+
+    def close(self) -> None:
+        self.eng.model.dof_damping[:] = self._saved
 
 
 def _fullm_takes_qm() -> bool:

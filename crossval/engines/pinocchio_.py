@@ -30,6 +30,7 @@ from crossval.engines.base import (
     Capabilities,
     ModelFacts,
     ModelFiles,
+    PlantBase,
     as_vector,
     engine_load_error,
     sample_grid,
@@ -38,6 +39,7 @@ from crossval.engines.base import (
 )
 from crossval.errors import CrossvalError, EngineNotAvailable, ParameterError
 from crossval.foundations.conventions import (
+    FloatingState,
     floating_to_paper,
     paper_to_floating,
     quat_wxyz_to_matrix,
@@ -146,6 +148,7 @@ class PinocchioEngine(AdapterBase):
 
     name = NAME
     capabilities = Capabilities(exact_rolling=True, energy=True, constraint_matrix=True, locked_runs=True,
+                                closed_loop=True,
                                 color="#1f77b4", linestyle="--",
                                 notes=("rolling as a bilateral velocity constraint (KKT)",))
 
@@ -464,69 +467,32 @@ class PinocchioEngine(AdapterBase):
     def _simulate_dop853(self, name, q0p, qd0p, tau, ts, project, locked, g_vec, rtol, atol):
         """The adaptive RKMK-DOP853 run of :meth:`simulate`, the model's gravity already set."""
         f, tau_fn, tau_const = self._rates(tau, locked)
-        model, nv, pv = self.fmodel, self.fmodel.nv, self._pv
         q, v = self.floating_state(q0p, qd0p)
         proj = self._project_locked if locked else self._project
         v = proj(q, v)
-        chart = [q]  # the current chart's centre q0
-        nfev = [0]
-
-        def rhs(t, y):
-            nfev[0] += 1
-            u, vv = y[:nv], y[nv:2 * nv]
-            q0 = chart[0]
-            qs = pin.integrate(model, q0, u)
-            tg, tq = self._generalized_torque(t, qs, vv, tau_fn, tau_const)
-            dy = np.empty(2 * nv + 1)
-            dy[:nv] = vv  # the pendulums' block of dIntegrate_dv is the identity
-            dy[:6] = chart_rate(u[:6], vv[:6], t)
-            dy[nv:2 * nv] = self._accelerations(qs, vv, tg, locked)
-            dy[-1] = tq @ vv[pv]
-            return dy
-
-        atol_y = np.full(2 * nv + 1, atol)
-        atol_y[:nv] = max(atol, rtol)
+        seg = _Dop853Segments(self, tau_fn, tau_const, locked, rtol, atol, project, proj)
         N = len(ts)
         out = self._outputs(N)
-        W, h_next, steps, charts = 0.0, None, 0, 0
+        W = 0.0
         start = time.perf_counter()
         for k in range(N):
             t = float(ts[k])
             self._record(out, k, t, q, v, W, f(t, q, v))
-            nfev[0] += 1
+            seg.nfev += 1
             if k == N - 1:
                 break
-            span = float(ts[k + 1]) - t
-            omega = float(np.linalg.norm(v[3:6]))
-            limit = min(CHART_MAX_SPAN, CHART_MAX_ANGLE / omega if omega > 0 else CHART_MAX_SPAN)
-            n_charts = max(1, int(np.ceil(span / limit - 1e-9)))
-            for j in range(n_charts):
-                ta = t + span * j / n_charts
-                tb = float(ts[k + 1]) if j == n_charts - 1 else t + span * (j + 1) / n_charts
-                chart[0] = q
-                y0 = np.concatenate([np.zeros(nv), v, [W]])
-                first = None if h_next is None else min(h_next, tb - ta)
-                solver = DOP853(rhs, ta, y0, tb, rtol=rtol, atol=atol_y, first_step=first)
-                while solver.status == "running":
-                    solver.step()
-                    steps += 1
-                if solver.status != "finished":
-                    raise CrossvalError(f"pinocchio simulate: DOP853 failed at t = {solver.t:.6g} s "
-                                        f"({solver.status})")
-                h_next = getattr(solver, "h_abs", None)
-                y = solver.y
-                q = pin.integrate(model, q, y[:nv])
-                v, W = y[nv:2 * nv].copy(), float(y[-1])
-                charts += 1
-                if project:
-                    q[2] = self.params.R
-                    v = proj(q, v)
+            q, v, W = seg.advance(q, v, W, t, float(ts[k + 1]))
         wall = time.perf_counter() - start
         settings = {**self.settings(), "rtol": rtol, "atol": atol, "project": project,
                     "gravity": g_vec.tolist(), "lock": LOCK_MECHANISM if locked else "none"}
         return self._trajectory(name, ts, out, settings,
-                                {"wall_time_s": wall, "steps": steps, "nfev": nfev[0],
-                                 "charts": charts})
+                                {"wall_time_s": wall, "steps": seg.steps, "nfev": seg.nfev,
+                                 "charts": seg.charts})
+
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> PinocchioPlant:
+        """The exact rolling model at paper (q0, qd0), t = 0, for a closed loop
+        (:class:`PinocchioPlant`: RKMK-DOP853 at DEFAULT_RTOL, DEFAULT_ATOL)."""
+        return PinocchioPlant(self, q0, qd0)
 
     def _paper_of(self, qq, vv, t, prev=None):
         """Paper (q, qd) of a free-flyer state (Euler angles unwrapped to follow ``prev``)."""
@@ -626,3 +592,102 @@ class PinocchioEngine(AdapterBase):
         v = v0 + h / 6.0 * (As[0] + 2 * As[1] + 2 * As[2] + As[3])
         dW = h / 6.0 * (Ps[0] + 2 * Ps[1] + 2 * Ps[2] + Ps[3])
         return pin.integrate(model, q0, u), v, dW
+
+
+class _Dop853Segments:
+    """RKMK-DOP853 from one time to the next (see :meth:`PinocchioEngine.simulate`): charts of
+    at most CHART_MAX_SPAN s and about CHART_MAX_ANGLE rad, each integrated by scipy's DOP853 on
+    the chart ODE, then the height reset and the velocity projected (``project``). Counts the
+    right-hand sides (``nfev``), steps and charts; carries the step size across calls."""
+
+    def __init__(self, eng, tau_fn, tau_const, locked, rtol, atol, project, proj):
+        self.eng, self.rtol, self.project, self.proj = eng, rtol, project, proj
+        self.tau_fn, self.tau_const, self.locked = tau_fn, tau_const, locked
+        nv = eng.fmodel.nv
+        self.atol_y = np.full(2 * nv + 1, atol)
+        self.atol_y[:nv] = max(atol, rtol)
+        self.nfev = self.steps = self.charts = 0
+        self.h_next = None
+        self._q0 = None  # the current chart's centre
+
+    def rhs(self, t, y):
+        eng = self.eng
+        self.nfev += 1
+        model, nv, pv = eng.fmodel, eng.fmodel.nv, eng._pv
+        u, vv = y[:nv], y[nv:2 * nv]
+        qs = pin.integrate(model, self._q0, u)
+        tg, tq = eng._generalized_torque(t, qs, vv, self.tau_fn, self.tau_const)
+        dy = np.empty(2 * nv + 1)
+        dy[:nv] = vv  # the pendulums' block of dIntegrate_dv is the identity
+        dy[:6] = chart_rate(u[:6], vv[:6], t)
+        dy[nv:2 * nv] = eng._accelerations(qs, vv, tg, self.locked)
+        dy[-1] = tq @ vv[pv]
+        return dy
+
+    def advance(self, q, v, W, t, t_next):
+        """(q, v, W) at t_next from (q, v, W) at t."""
+        eng = self.eng
+        model, nv = eng.fmodel, eng.fmodel.nv
+        span = t_next - t
+        omega = float(np.linalg.norm(v[3:6]))
+        limit = min(CHART_MAX_SPAN, CHART_MAX_ANGLE / omega if omega > 0 else CHART_MAX_SPAN)
+        n_charts = max(1, int(np.ceil(span / limit - 1e-9)))
+        for j in range(n_charts):
+            ta = t + span * j / n_charts
+            tb = t_next if j == n_charts - 1 else t + span * (j + 1) / n_charts
+            self._q0 = q
+            y0 = np.concatenate([np.zeros(nv), v, [W]])
+            first = None if self.h_next is None else min(self.h_next, tb - ta)
+            solver = DOP853(self.rhs, ta, y0, tb, rtol=self.rtol, atol=self.atol_y,
+                            first_step=first)
+            while solver.status == "running":
+                solver.step()
+                self.steps += 1
+            if solver.status != "finished":
+                raise CrossvalError(f"pinocchio simulate: DOP853 failed at t = {solver.t:.6g} s "
+                                    f"({solver.status})")
+            self.h_next = getattr(solver, "h_abs", None)
+            y = solver.y
+            q = pin.integrate(model, q, y[:nv])
+            v, W = y[nv:2 * nv].copy(), float(y[-1])
+            self.charts += 1
+            if self.project:
+                q[2] = eng.params.R
+                v = self.proj(q, v)
+        return q, v, W
+
+
+class PinocchioPlant(PlantBase):
+    """The exact rolling model advanced by RKMK-DOP853 (DEFAULT_RTOL, DEFAULT_ATOL, projection
+    after each chart) with constant motor torques (a closed loop's plant; see
+    :class:`~crossval.engines.base.PlantBase`); damping as in :meth:`PinocchioEngine.simulate`.
+    The state stays on the free-flyer manifold: no Euler angles, no gimbal lock."""
+
+    name = NAME
+    dt = 0.0
+
+    def __init__(self, eng: PinocchioEngine, q0: np.ndarray, qd0: np.ndarray):
+        self.eng = eng
+        self._q, v = eng.floating_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        self._v = eng._project(self._q, v)
+        self._seg = _Dop853Segments(eng, None, np.zeros(4), False, DEFAULT_RTOL, DEFAULT_ATOL,
+                                    True, eng._project)
+        self._t = 0.0
+
+    def advance(self, tau, duration: float) -> None:
+        self.steps_of(duration)
+        self._seg.tau_const = as_vector(tau, 4, "tau")
+        t1 = self._t + duration
+        self._q, self._v, _ = self._seg.advance(self._q, self._v, 0.0, self._t, t1)
+        self._t = t1
+
+    def state(self) -> FloatingState:
+        q, v = self._q, self._v
+        W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(q[3:7]))
+        e = self.eng
+        return FloatingState(self._t, q[:3], W_R_B, W_R_B @ v[:3], v[3:6], q[e._pend_idx_q],
+                             v[e._pend_idx_v])
+
+    def settings(self) -> dict:
+        return {**self.eng.settings(), "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL,
+                "project": True, "nfev": self._seg.nfev}

@@ -47,12 +47,14 @@ from crossval.engines.base import (
     Capabilities,
     ModelFacts,
     ModelFiles,
+    PlantBase,
     as_vector,
     engine_load_error,
     validated_model_file,
 )
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.conventions import (
+    FloatingState,
     floating_to_paper,
     paper_to_floating,
     quat_wxyz_to_matrix,
@@ -149,7 +151,7 @@ class PybulletEngine(AdapterBase):
 
     name = NAME
     capabilities = Capabilities(contact=True, friction=LATERAL_FRICTION, energy=True, locked_runs=True,
-                                color="#2ca02c", linestyle=":",
+                                closed_loop=True, color="#2ca02c", linestyle=":",
                                 notes=("impulse-based contact, first order in dt",))
     #: The world gravity vector of the run in progress (None: (0, 0, -params.g)); read by
     #: :meth:`current_energy`.
@@ -455,6 +457,10 @@ class PybulletEngine(AdapterBase):
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
 
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> PybulletPlant:
+        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`PybulletPlant`)."""
+        return PybulletPlant(self, q0, qd0)
+
     def versions(self) -> dict[str, str]:
         import importlib.metadata
 
@@ -468,3 +474,49 @@ class PybulletEngine(AdapterBase):
                 "max_joint_velocity": MAX_JOINT_VELOCITY, "URDF_USE_INERTIA_FROM_FILE": True,
                 "gravity": [0.0, 0.0, -self.params.g],
                 "file_caching": False}
+
+
+class PybulletPlant(PlantBase):
+    """The floating robot stepped by ``stepSimulation`` at DEFAULT_DT with TORQUE_CONTROL torques
+    (a closed loop's plant; see :class:`~crossval.engines.base.PlantBase`). Damping as in
+    :meth:`PybulletEngine.simulate`: -b_motor a_dot added to the torques and -b_roll (xd, yd) at
+    the centre, from the state at the start of each step."""
+
+    name = NAME
+
+    def __init__(self, eng: PybulletEngine, q0: np.ndarray, qd0: np.ndarray):
+        self.eng = eng
+        self.dt = DEFAULT_DT
+        pybullet.setTimeStep(self.dt, physicsClientId=eng.cid)
+        pybullet.setPhysicsEngineParameter(numSolverIterations=DEFAULT_SOLVER_ITERATIONS,
+                                           physicsClientId=eng.cid)
+        eng.set_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        self._n = 0
+
+    def advance(self, tau, duration: float) -> None:
+        e = self.eng
+        cid, body = e.cid, e.floating_body
+        tq = as_vector(tau, 4, "tau")
+        b_motor, b_roll = e.params.b_motor, e.params.b_roll
+        n = self.steps_of(duration)
+        for _ in range(n):
+            applied = tq
+            if b_motor or b_roll:
+                W_p, _, W_v, _, _, alpha_d = e.floating_state()
+                applied = tq - b_motor * alpha_d
+                if b_roll:
+                    pybullet.applyExternalForce(body, -1, [-b_roll * W_v[0], -b_roll * W_v[1], 0.0],
+                                                W_p.tolist(), pybullet.WORLD_FRAME,
+                                                physicsClientId=cid)
+            pybullet.setJointMotorControlArray(body, e._pend, pybullet.TORQUE_CONTROL,
+                                               forces=applied.tolist(), physicsClientId=cid)
+            pybullet.stepSimulation(physicsClientId=cid)
+        self._n += n
+
+    def state(self) -> FloatingState:
+        W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.eng.floating_state()
+        return FloatingState(self._n * self.dt, W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d)
+
+    def settings(self) -> dict:
+        return {**self.eng.settings(), "dt": self.dt,
+                "solver_iterations": DEFAULT_SOLVER_ITERATIONS}

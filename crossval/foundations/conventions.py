@@ -315,3 +315,70 @@ def euler_to_zxz(axes: str, a: float, b: float, c: float, *, where: str = "") ->
     gives to (a, b, c); raises SingularConfiguration when that orientation is at gimbal lock of
     the z-x-z angles."""
     return matrix_to_euler_zxz(euler_to_matrix(axes, a, b, c), where=where)
+
+
+# -- the floating-base state every closed-loop plant reports --------------------------------
+class FloatingState:
+    """The shell as a free body plus the pendulums, frames named (the closed loop's state).
+
+    Attributes (all float arrays):
+        t: time (s).
+        W_p: (3,) shell centre, world frame (its height is R for the exact models, R minus the
+            contact's penetration for the contact engines).
+        W_R_B: (3, 3) shell orientation (body to world).
+        W_v: (3,) centre velocity, world frame.
+        B_omega: (3,) shell angular velocity, body frame (W_omega = W_R_B B_omega).
+        alpha, alpha_d: (4,) pendulum angles relative to the shell and their rates.
+
+    The velocity of a point fixed in the shell at body offset r_B is
+    ``W_v + W_omega x (W_R_B r_B)`` (:meth:`point_velocity`). :meth:`from_paper` and
+    :meth:`to_paper` map to and from the paper's (q, qd) (the vertical position and velocity
+    are set to R and 0, resp. dropped).
+    """
+
+    __slots__ = ("t", "W_p", "W_R_B", "W_v", "B_omega", "alpha", "alpha_d")
+
+    def __init__(self, t, W_p, W_R_B, W_v, B_omega, alpha, alpha_d):
+        self.t = float(t)
+        self.W_p = np.array(W_p, dtype=float).reshape(3)
+        self.W_R_B = np.array(W_R_B, dtype=float).reshape(3, 3)
+        self.W_v = np.array(W_v, dtype=float).reshape(3)
+        self.B_omega = np.array(B_omega, dtype=float).reshape(3)
+        self.alpha = np.array(alpha, dtype=float).reshape(4)
+        self.alpha_d = np.array(alpha_d, dtype=float).reshape(4)
+
+    @property
+    def W_omega(self) -> np.ndarray:
+        """(3,) angular velocity in the world frame: W_R_B B_omega."""
+        return self.W_R_B @ self.B_omega
+
+    def point_velocity(self, r_B: np.ndarray) -> np.ndarray:
+        """(3,) world velocity of the shell-fixed point at body offset r_B from the centre."""
+        return self.W_v + np.cross(self.W_omega, self.W_R_B @ np.asarray(r_B, dtype=float))
+
+    @classmethod
+    def from_paper(cls, q, qd, R: float, t: float = 0.0) -> FloatingState:
+        """The state of paper (q, qd): centre at height R, no vertical velocity."""
+        f = paper_to_floating(q, qd, R)
+        return cls(t, f["W_p"], f["W_R_B"], f["W_v"], f["B_omega"], f["alpha"], f["alpha_d"])
+
+    def to_paper(self, *, where: str = "") -> tuple[np.ndarray, np.ndarray]:
+        """Paper (q, qd) (:func:`floating_to_paper`; raises SingularConfiguration at gimbal
+        lock of the z-x-z angles)."""
+        return floating_to_paper(self.W_p, self.W_R_B, self.W_v, self.B_omega, self.alpha,
+                                 self.alpha_d, where=where or f"t = {self.t:.6g} s")
+
+    def __repr__(self) -> str:
+        return (f"FloatingState(t={self.t:.6g}, W_p={self.W_p.tolist()}, "
+                f"B_omega={self.B_omega.tolist()}, alpha={self.alpha.tolist()})")
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """exp([w]x) (3, 3), Rodrigues' formula (a Taylor series below |w| = 1e-8):
+    I + sin|w| / |w| [w]x + (1 - cos|w|) / |w|^2 [w]x^2."""
+    w = np.asarray(w, dtype=float).reshape(3)
+    th = float(np.linalg.norm(w))
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if th < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + math.sin(th) / th * K + (1.0 - math.cos(th)) / th**2 * (K @ K)

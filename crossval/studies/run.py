@@ -314,6 +314,19 @@ def _known_job(case: str, engines: tuple[str, ...], params: RobotParams) -> dict
     return out
 
 
+def _closed_loop_job(scenario: str, name: str, params: RobotParams):
+    """One closed-loop scenario on one model (a pool job): crossval.closedloop.study.model_run."""
+    from crossval.closedloop.study import model_run
+
+    model = "lagrangian"
+    if name != "lagrangian":
+        key = (name, params)
+        if key not in _WORKER_ENGINES:
+            _WORKER_ENGINES[key] = get_engine(name, params)
+        model = _WORKER_ENGINES[key]
+    return model_run(scenario, name, model, params)
+
+
 def known_checks(known: dict) -> list[CheckResult]:
     """The known-answer results as checks: one per case and model, against its
     ``known_answer`` row (engine, case)."""
@@ -385,17 +398,22 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      table1_job: bool = False,
                      known: tuple[str, ...] = (),
                      known_not_run: dict | None = None,
-                     svgs: dict | None = None) -> tuple[dict, dict | None, dict]:
+                     svgs: dict | None = None,
+                     closed: dict | None = None) -> tuple[dict, dict | None, dict]:
     """Every scenario on every engine, in ``options.jobs`` processes, and the ``known``
     known-answer cases beside them; with ``table1_job``, Table 1 too, as one more job submitted
     first (the longest one: the pool packs the others around it). Returns (scenario outputs,
     Table 1 result or None, known-answer outputs; a case whose job found no body of its shape
     is left out of them and named in ``known_not_run``). With ``svgs`` (a dict), each scenario's
-    report figures are drawn in its job and put there, {scenario: figures}."""
+    report figures are drawn in its job and put there, {scenario: figures}. ``closed``:
+    {closed-loop scenario: {}} to fill with {model: model_run's result}, one job per scenario
+    and model (crossval.closedloop.study)."""
     scen_out, table, known_out = {}, None, {}
+    closed = {} if closed is None else closed
+    cl_jobs = [(c, m) for c in closed for m in ("lagrangian", *engines)]
     params = options.robot()  # the parameter file read once, not once per job
     args = [(s, engines, params, options.quick, svgs is not None) for s in options.scenarios]
-    if options.jobs > 1 and len(args) + len(known) > 1:
+    if options.jobs > 1 and len(args) + len(known) + len(cl_jobs) > 1:
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=worker_initializer)
         try:
             futures = {}
@@ -403,6 +421,8 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                 futures[pool.submit(_table1_result, params, options.seed, engines)] = None
             # longest first (the pool then packs the short ones at the end): scenarios by
             # horizon, then the known-answer cases by their cost here; only the order changes
+            for c, m in cl_jobs:  # about 4-9 s each: before the short ones
+                futures[pool.submit(_closed_loop_job, c, m, params)] = ("closed", c, m)
             for a in sorted(args, key=lambda a: -get_scenario(a[0]).t_end):
                 futures[pool.submit(_scenario_job, *a)] = a[0]
             for c in sorted(known, key=lambda c: -KNOWN_JOB_COST_S.get(c, 0.0)):
@@ -413,6 +433,9 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                 if tag is None:
                     table = out
                     steps.done("table 1 (beside the scenarios)")
+                elif isinstance(tag, tuple) and tag[0] == "closed":
+                    closed[tag[1]][tag[2]] = out
+                    steps.done(f"closed loop {tag[1]} on {tag[2]}")
                 elif isinstance(tag, tuple):
                     known_out[tag[1]] = out
                     steps.done(f"known answer {tag[1]}")
@@ -432,6 +455,10 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
             steps.start(f"known answer {c}")
             known_out[c] = _known_job(c, engines, params)
             steps.done(f"known answer {c}")
+        for c, m in cl_jobs:
+            steps.start(f"closed loop {c} on {m}")
+            closed[c][m] = _closed_loop_job(c, m, params)
+            steps.done(f"closed loop {c} on {m}")
     scen_out = {s: scen_out[s] for s in options.scenarios}
     for s, out in scen_out.items():
         figs = out.pop("svgs", None)
@@ -497,7 +524,11 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     started = time.perf_counter()
     checks: list[CheckResult] = []
     known, known_not_run = known_cases_for(options)
-    steps = _Steps(progress, 2 + len(options.scenarios) + len(known) + int(options.mutations) + 1)
+    from crossval.closedloop.study import assemble, closed_loop_names, closed_not_run
+
+    closed: dict = {c: {} for c in closed_loop_names(options.quick)}
+    steps = _Steps(progress, 2 + len(options.scenarios) + len(known) + int(options.mutations) + 1
+                   + len(closed) * (1 + len(engines)))
 
     t0 = steps.start("models check")
     _models_phase(params, engines, options, checks)
@@ -509,7 +540,12 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
     scen_out, table, known_out = _scenarios_phase(engines, options, steps, checks,
                                                   table1_job=beside, known=known,
-                                                  known_not_run=known_not_run, svgs=svgs)
+                                                  known_not_run=known_not_run, svgs=svgs,
+                                                  closed=closed)
+    closed_out = {c: assemble(c, {m: done[m] for m in ("lagrangian", *engines)})
+                  for c, done in closed.items()}
+    for out in closed_out.values():
+        checks += [CheckResult.from_dict(d) for d in out.pop("results")]
     steps.timings["scenarios, known answers" + (" and table1" if beside else "")] = \
         time.perf_counter() - t0
     mutation_rows = []
@@ -544,6 +580,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
                       for s, out in scen_out.items()},
         "known_answers": {"cases": known_out, "not_run": known_not_run,
                           "energy_work": energy_work_summary(checks)},
+        "closed_loop": {"scenarios": closed_out, "not_run": closed_not_run(closed)},
         "mutations": mutation_rows,
         "checking_code_mutation": checking_code_mutation(),
         "table1": table,

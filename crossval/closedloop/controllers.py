@@ -1,0 +1,283 @@
+"""The controller interface and the two reference controllers.
+
+Interface: a controller is an object with ``rate_hz`` (its fixed control rate) and two methods,
+
+* ``reset(params, W_R_B0)``: before a run, with the robot's parameters and the shell's initial
+  orientation (the robot is started in a known pose);
+* ``__call__(obs) -> tau (4,)``: the motor torques for the next control period, from the
+  :class:`~crossval.closedloop.sensors.Observation` at the tick; held constant until the next
+  tick (zero-order hold). It sees only the sensors, never a model's state.
+
+Any callable with these members is a controller (a user's own plugs into every model, the
+oracle and the sweep the same way).
+
+The reference controllers shift the centre of mass with the four pendulums, as the paper's
+torque-arm analysis suggests: a horizontal offset delta of the centre of mass (M_tot = M + 4 m)
+from the shell centre puts the weight's moment M_tot g |delta| about the contact point, so that
+for slow motion (the quasi-static rolling equation about the contact point P)
+
+    a = M_tot g R delta / I_P,     I_P = tr(I_O) / 3 + M_tot R^2,
+
+a the centre's horizontal acceleration along delta and I_O the robot's inertia about the shell
+centre at the hanging configuration (a sphere's moment about P, the offset's small change of
+I_P neglected). The layers, each run at the control rate:
+
+1. **estimate** (:class:`Estimator`, sensors only): the orientation by integrating the gyro
+   with the mean of two consecutive samples, W_R_B,k = W_R_B,k-1 exp([omega_mean]x T)
+   (second order); the velocity from the rolling kinematics v = W_omega x (R e_z) (exact
+   while the shell rolls without slipping; no lag, unlike differencing the tracker); the
+   position from the tracker.
+2. **velocity command**: heading-and-speed (:class:`HeadingSpeedController`): v_cmd =
+   speed (cos h, sin h) plus a cross-track term k_line e_perp toward a commanded line; point
+   to point (:class:`PointToPointController`): v_cmd = k_pos (p_goal - p), its norm capped at
+   ``speed``.
+3. **acceleration command**: a_cmd = k_vel (v_cmd - v), norm capped at ``a_max``; the offset
+   delta = a_cmd I_P / (M_tot g R).
+4. **pendulum angles** (:meth:`CentreOfMassShift.angles_for`): from the last tick's targets,
+   three Gauss-Newton steps on H c(a) = delta (H the horizontal part, c the centre-of-mass
+   offset, J = dHc/da 2 x 4); the two remaining directions lower the centre of mass (a
+   null-space step). The start state hangs each bob at the lowest point of its circle
+   (:meth:`CentreOfMassShift.hanging_angles`).
+5. **joint torques**: PD with gravity feed-forward, tau_i = k_p wrap(a_i* - a_i) +
+   k_d (a_d_i* - a_d_i) + dU/da_i (U the bobs' potential at the estimated orientation, so the
+   PD needs no steady error to hold a bob off its hanging point), a_d* the change of a* over
+   the last period; capped at ``tau_max``.
+
+Gains (defaults, tuned by hand on the exact model of the paper robot at 100 Hz; see the
+attribute docs): k_vel = 0.5 1/s, k_int = 0.05 1/s^2, k_line = 0.5 1/s, k_pos = 0.6 1/s,
+a_max = 0.3 length/s^2, pendulum loop natural frequency 1 Hz and damping ratio 0.8 on the
+bob's own inertia m r_p^2. Faster loops oscillate: the motors' reaction torques roll the shell
+backwards before the shifted centre of mass rolls it forwards (a non-minimum-phase response),
+and at k_vel = 0.8 or a 1.5 Hz pendulum loop the speed overshoots to 2-3 times the command.
+The layer-4 step above replaced a first design (each bob at the lowest point of its circle
+under a tilted virtual gravity), whose targets jumped by up to pi when a motor axis passed
+the vertical.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from crossval.errors import ParameterError
+from crossval.foundations.conventions import so3_exp, wrap_angle
+from crossval.foundations.params import RobotParams, bob_positions, motor_rotations
+
+E_Z = np.array([0.0, 0.0, 1.0])
+#: Largest change of a pendulum's target angle per Gauss-Newton step (rad).
+MAX_ANGLE_STEP = 0.2
+#: Null-space step toward a lower centre of mass, per Gauss-Newton step (rad per unit of
+#: dz_com / da in shell radii).
+LOWERING_GAIN = 5.0
+
+
+@dataclass(frozen=True)
+class Gains:
+    """The reference controllers' gains (see the module docstring).
+
+    Attributes:
+        rate_hz: control rate (Hz).
+        k_vel: velocity loop gain (1/s). k_int: its integral gain (1/s^2; the integral is
+            frozen while the command is capped). k_line: cross-track gain (1/s). k_pos: position gain
+            of point to point (1/s).
+        a_max: largest commanded acceleration (length/s^2).
+        pendulum_hz, pendulum_zeta: natural frequency (Hz) and damping ratio of the PD on each
+            pendulum, on the inertia m r_p^2: k_p = m r_p^2 (2 pi f)^2, k_d = 2 zeta m r_p^2 2 pi f.
+        tau_max: torque cap per motor (force x length).
+    """
+
+    rate_hz: float = 100.0
+    k_vel: float = 0.5
+    k_int: float = 0.05
+    k_line: float = 0.5
+    k_pos: float = 0.6
+    a_max: float = 0.3
+    pendulum_hz: float = 1.0
+    pendulum_zeta: float = 0.8
+    tau_max: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name, v in asdict(self).items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ParameterError(f"gains.{name}: {v!r} must be a number > 0")
+
+
+class Estimator:
+    """Orientation from the gyro, velocity from rolling, position from the tracker (module
+    docstring, layer 1)."""
+
+    def __init__(self, W_R_B0: np.ndarray, period: float, R: float):
+        self.W_R_B = np.array(W_R_B0, dtype=float)
+        self.period, self.R = period, R
+        self._gyro = None
+
+    def update(self, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(W_R_B, v (2,), p (2,)) at the observation's tick."""
+        if self._gyro is not None:
+            mean = 0.5 * (self._gyro + obs.gyro)
+            self.W_R_B = self.W_R_B @ so3_exp(mean * self.period)
+        self._gyro = obs.gyro.copy()
+        W_w = self.W_R_B @ obs.gyro
+        v = self.R * np.array([W_w[1], -W_w[0]])  # W_omega x (R e_z)
+        return self.W_R_B, v, np.asarray(obs.tracker[:2], dtype=float)
+
+
+class CentreOfMassShift:
+    """Layers 3-5 of the module docstring: from a velocity command to motor torques."""
+
+    def __init__(self, gains: Gains | None = None):
+        self.gains = gains = gains or Gains()
+        self.rate_hz = gains.rate_hz
+
+    # -- the interface --------------------------------------------------------------------------
+    def reset(self, params: RobotParams, W_R_B0: np.ndarray) -> None:
+        from crossval.engines.base import expected_facts
+
+        self.params = params
+        self.period = 1.0 / self.gains.rate_hz
+        self.estimator = Estimator(W_R_B0, self.period, params.R)
+        self._B_R = motor_rotations()
+        self._mt = params.total_mass
+        a0 = self.hanging_angles(np.asarray(W_R_B0, dtype=float), np.zeros(2))
+        inertia = expected_facts(params, a0).inertia
+        self.I_P = float(np.trace(inertia)) / 3.0 + self._mt * params.R ** 2
+        inertia_p = params.m * params.r_p ** 2
+        w = 2.0 * math.pi * self.gains.pendulum_hz
+        self.k_p, self.k_d = inertia_p * w * w, 2.0 * self.gains.pendulum_zeta * inertia_p * w
+        self._b = np.zeros(2)
+        self._integral = np.zeros(2)
+        self._a_star = None
+        self.last = {}
+
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, obs) -> np.ndarray:
+        g = self.gains
+        W_R_B, v, p = self.estimator.update(obs)
+        v_cmd = self.velocity_command(obs.t, p, v)
+        e = v_cmd - v
+        a_cmd = g.k_vel * e + g.k_int * (self._integral + e * self.period)
+        if np.linalg.norm(a_cmd) <= g.a_max:  # no wind-up while capped
+            self._integral = self._integral + e * self.period
+        a_cmd = _capped(a_cmd, g.a_max)
+        delta = self.offset_for(W_R_B, obs.alpha, a_cmd)
+        a_star = self.angles_for(W_R_B, delta, obs.alpha if self._a_star is None
+                                 else self._a_star)
+        ad_star = np.zeros(4) if self._a_star is None else \
+            wrap_angle(a_star - self._a_star) / self.period
+        self._a_star = a_star
+        tau = (self.k_p * (a_star - obs.alpha) + self.k_d * (ad_star - obs.alpha_d)
+               + self.gravity_torque(W_R_B, obs.alpha))
+        self.last = {"v_cmd": v_cmd, "v_est": v, "p_est": p, "a_cmd": a_cmd, "delta": delta}
+        return np.clip(tau, -g.tau_max, g.tau_max)
+
+    # -- geometry ---------------------------------------------------------------------------------
+    def hanging_angles(self, W_R_B: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """a (4,): each bob at the lowest point of its circle for gravity along
+        d = normalize(-e_z + (b, 0))."""
+        d = np.array([b[0], b[1], -1.0])
+        d_B = W_R_B.T @ (d / np.linalg.norm(d))
+        cols = self._B_R  # (4, 3, 3): x_i = B_R_i[:, 0], y_i = B_R_i[:, 1]
+        return np.arctan2(cols[:, :, 1] @ d_B, cols[:, :, 0] @ d_B)
+
+    def offset_for(self, W_R_B: np.ndarray, alpha: np.ndarray, a_cmd: np.ndarray) -> np.ndarray:
+        """delta (2,): the horizontal centre-of-mass offset whose weight moment gives the
+        angular acceleration of rolling at a_cmd, omega_dot = e_z x a_cmd / R, about the contact
+        point P: tau = I_P omega_dot (horizontal rows and columns), delta = (tau x e_z) / (M_tot g)
+        (as tau = M_tot g e_z x delta). I_P = I_O - M_tot([c]^2 - [c - p]^2) in the world frame
+        (I_O the robot's inertia about the shell centre O at the measured angles, c the centre
+        of mass and p = -R e_z the contact point, both from O; [x]^2 = |x|^2 1 - x x^T)."""
+        from crossval.engines.base import expected_facts
+
+        prm = self.params
+        I_O = W_R_B @ expected_facts(prm, alpha).inertia @ W_R_B.T
+        c = self.com_offset(W_R_B, alpha)
+        r = c + prm.R * E_Z
+        I_P = I_O - self._mt * (_sq(c) - _sq(r))
+        w_dot = np.array([-a_cmd[1], a_cmd[0]]) / prm.R  # e_z x a_cmd / R (horizontal)
+        tau = I_P[:2, :2] @ w_dot
+        return np.array([tau[1], -tau[0]]) / (self._mt * prm.g)  # (tau x e_z)[:2]
+
+    def com_offset(self, W_R_B: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """(3,) the centre of mass minus the shell centre, world frame."""
+        return W_R_B @ (self.params.m * bob_positions(self.params, alpha).sum(axis=0)) / self._mt
+
+    def angles_for(self, W_R_B: np.ndarray, delta: np.ndarray, a0: np.ndarray) -> np.ndarray:
+        """a* (4,) with the horizontal centre-of-mass offset delta, from a0 (the last target):
+        three Gauss-Newton steps on H c(a) = delta (J = dH c / da, 2 x 4), the remaining two
+        directions lowering the centre of mass (the null-space step -k J_z projected), each
+        step at most MAX_ANGLE_STEP rad per pendulum. Continuous in delta and a0 (no branch of
+        atan2 to flip when a motor axis passes the vertical)."""
+        prm = self.params
+        a = np.array(a0, dtype=float)
+        k = prm.m / self._mt
+        for _ in range(3):
+            c = self.com_offset(W_R_B, a)
+            dp = np.stack([-np.sin(a), np.cos(a), np.zeros(4)], axis=1) * prm.r_p
+            J = k * W_R_B @ np.einsum("ijk,ik->ji", self._B_R, dp)  # (3, 4): dc / da_i
+            Jh = J[:2]
+            pinv = np.linalg.pinv(Jh, rcond=1e-6)
+            step = pinv @ (delta - c[:2])
+            step += (np.eye(4) - pinv @ Jh) @ (-LOWERING_GAIN * J[2])
+            a = a + np.clip(step, -MAX_ANGLE_STEP, MAX_ANGLE_STEP)
+        return a
+
+    def gravity_torque(self, W_R_B: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """dU/da_i (4,), U = m g sum_i e_z . W_R_B p_i(a_i): the torque that holds each bob
+        still against gravity."""
+        p = self.params
+        up_B = W_R_B.T @ E_Z
+        dp = np.stack([-np.sin(alpha), np.cos(alpha), np.zeros(4)], axis=1) * p.r_p
+        return p.m * p.g * np.einsum("ijk,ik,j->i", self._B_R, dp, up_B)
+
+
+def _sq(x: np.ndarray) -> np.ndarray:
+    """|x|^2 1 - x x^T (the parallel-axis term of a unit mass at x)."""
+    return float(x @ x) * np.eye(3) - np.outer(x, x)
+
+
+def _capped(x: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(x))
+    return x if n <= limit else x * (limit / n)
+
+
+class HeadingSpeedController(CentreOfMassShift):
+    """Rolls at ``speed`` along ``heading(t)`` (rad from world x; a number or a callable of t),
+    with an optional cross-track term toward the line through ``line_origin`` along the heading
+    (layer 2 of the module docstring)."""
+
+    def __init__(self, speed: float, heading=0.0, line_origin=None, gains: Gains | None = None):
+        super().__init__(gains)
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed >= 0):
+            raise ParameterError(f"speed: {speed!r} must be a number >= 0")
+        self.speed = float(speed)
+        self.heading = heading if callable(heading) else (lambda t, h=float(heading): h)
+        self.line_origin = None if line_origin is None else np.asarray(line_origin, float)[:2]
+
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        h = float(self.heading(t))
+        u = np.array([math.cos(h), math.sin(h)])
+        v_cmd = self.speed * u
+        if self.line_origin is not None:
+            n = np.array([-u[1], u[0]])
+            v_cmd = v_cmd + self.gains.k_line * float(n @ (self.line_origin - p)) * n
+        return v_cmd
+
+
+class PointToPointController(CentreOfMassShift):
+    """Rolls to ``goal`` (2,) and stops there: v_cmd = k_pos (goal - p), capped at ``speed``."""
+
+    def __init__(self, goal, speed: float, gains: Gains | None = None):
+        super().__init__(gains)
+        self.goal = np.asarray(goal, dtype=float).reshape(2)
+        if not np.all(np.isfinite(self.goal)):
+            raise ParameterError(f"goal: {goal!r} must be 2 finite numbers")
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+            raise ParameterError(f"speed: {speed!r} must be a number > 0")
+        self.speed = float(speed)
+
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return _capped(self.gains.k_pos * (self.goal - p), self.speed)

@@ -1,0 +1,75 @@
+"""Plants (:class:`~crossval.engines.base.PlantBase`) for the closed loop: the hand-derived
+Lagrangian's here; every engine adapter with ``capabilities.closed_loop`` makes its own with
+``closed_loop_plant(q0, qd0)``. :func:`open_plant` gives either by model name."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crossval.engines.base import PlantBase, as_vector
+from crossval.errors import SingularConfiguration
+from crossval.foundations.conventions import FloatingState
+from crossval.foundations.params import RobotParams
+
+LAGRANGIAN = "lagrangian"
+
+
+class LagrangianPlant(PlantBase):
+    """The paper's nine equations (KKT with the two rolling rows, :mod:`crossval.lagrangian`)
+    integrated by scipy's DOP853 at the Lagrangian's DEFAULT_RTOL and DEFAULT_ATOL over each
+    ``advance``, the torque constant. Its state is the paper's (q, qd): it stops with
+    SingularConfiguration (naming the time) at gimbal lock of the z-x-z angles."""
+
+    name = LAGRANGIAN
+    dt = 0.0
+
+    def __init__(self, params: RobotParams, q0: np.ndarray, qd0: np.ndarray):
+        from crossval import lagrangian as lg
+
+        self._lg = lg
+        self.params = params
+        gen = lg._gen("corrected")
+        P = lg._ptuple(params)
+        q0, qd0 = as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0")
+        qd0 = lg._project_velocity(gen, q0, qd0, P)
+        self._prob = lg._Problem(gen, P, params, "kkt", np.zeros(4), None)
+        self._y = np.concatenate([q0, qd0, [0.0]])
+        self._t = 0.0
+        self.nfev = 0
+
+    def advance(self, tau, duration: float) -> None:
+        self.steps_of(duration)
+        lg = self._lg
+        self._prob.tau_const = as_vector(tau, 4, "tau")
+        try:
+            ts, ys, nfev = lg._integrate_dop853(self._prob, self._y, duration,
+                                                np.array([0.0, duration]), lg.DEFAULT_RTOL,
+                                                lg.DEFAULT_ATOL)
+        except SingularConfiguration:
+            raise SingularConfiguration(
+                f"lagrangian plant: gimbal lock of the z-x-z angles between t = {self._t:.6g} "
+                f"and {self._t + duration:.6g} s (|sin theta| < {lg.SIMULATE_MIN_SIN:g})") from None
+        self.nfev += nfev
+        self._y = ys[-1].copy()
+        self._t += duration
+
+    def state(self) -> FloatingState:
+        q, qd = self._y[:9], self._y[9:18]
+        if abs(math.sin(q[1])) < self._lg.SIMULATE_MIN_SIN:
+            raise SingularConfiguration(f"lagrangian plant: gimbal lock at t = {self._t:.6g} s")
+        return FloatingState.from_paper(q, qd, self.params.R, self._t)
+
+    def settings(self) -> dict:
+        lg = self._lg
+        return {"integrator": "DOP853 (scipy solve_ivp)", "rtol": lg.DEFAULT_RTOL,
+                "atol": lg.DEFAULT_ATOL, "method": "kkt", "variant": "corrected",
+                "nfev": self.nfev}
+
+
+def open_plant(model, params: RobotParams, q0: np.ndarray, qd0: np.ndarray) -> PlantBase:
+    """The plant of ``model``: "lagrangian" or an engine adapter (an object with ``closed_loop_plant``)."""
+    if model == LAGRANGIAN:
+        return LagrangianPlant(params, q0, qd0)
+    return model.closed_loop_plant(q0, qd0)
