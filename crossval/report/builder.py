@@ -293,6 +293,126 @@ def known_answers(results: dict) -> dict | None:
     }
 
 
+#: The closed-loop section's id (in the navigation only for results that have it).
+CLOSED_LOOP_SECTION = "closed-loop"
+#: The per-model closed-loop checks that are not a sensor channel's (closed_loop_<quantity>).
+_CL_OWN = ("completed", "tracking", "path")
+
+
+def _closed_loop_checks(results: dict) -> dict:
+    """{(model, scenario, quantity without its "closed_loop_" prefix): check} of the results'
+    closed-loop checks (a check's scenario heads its ``where``: "line: ...")."""
+    return {(c["engine"], c["where"].split(":", 1)[0], c["quantity"].removeprefix("closed_loop_")):
+            c for c in results["checks"] if c["area"] == "closed_loop"}
+
+
+def _cl_cell(check: dict | None, value=None) -> dict:
+    """A cell of the closed-loop table: its check's value, bound and verdict (PASS or FAIL;
+    the bound is the check's, never recomputed). No check: ``value`` (the results' own number)
+    and NO CHECK, never shown as passed."""
+    cell = _check_cell(check)
+    cell["verdict"] = cell["verdict"].upper()
+    if check is None:
+        cell.update(value=_fmt(value), reason="no closed-loop check in the results")
+    return cell
+
+
+def _cl_row(model: str, entry: dict, got: dict, channels: list[str], reference: str) -> dict:
+    """A model's row of a closed-loop scenario's table; ``got``: its checks by quantity."""
+    main = got.get("tracking")
+    track = entry.get("tracking") or {}
+    measure = main["where"].split(": ", 1)[-1] if main else next(iter(track), "-")
+    cells = [_cl_cell(main, track.get(measure)), _cl_cell(got.get("completed"))]
+    is_ref = model == reference
+    if not is_ref:
+        diffs = entry.get("sensor_diff") or {}
+        cells += [_cl_cell(got.get("path"), entry.get("path_diff"))]
+        cells += [_cl_cell(got.get(ch), diffs.get(ch)) for ch in channels]
+    failed = [q for q, c in got.items() if not c["passed"]]
+    if failed:
+        severity, verdict = "fail", "FAIL: " + ", ".join(failed)
+    elif any(c["verdict"] == "NO CHECK" for c in cells):
+        severity, verdict = "near", "NO CHECK"
+    else:
+        severity = max((c["severity"] for c in cells), key=_SEVERITY_ORDER.__getitem__)
+        verdict = f"PASS ({len(got)} checks)"
+    stopped = entry.get("stopped")
+    return {"model": model, "reference": is_ref, "measure": measure, "tracking": cells[0],
+            "others": [f"{k} {_fmt(v)}" for k, v in track.items() if k != measure],
+            "completed": {**cells[1], "text": "to the end" if stopped is None
+                          else f"stopped: {stopped}"},
+            "path": None if is_ref else cells[2], "sensors": cells[3:],
+            "wall_time": _fmt(entry.get("wall_time_s")), "severity": severity,
+            "verdict": verdict}
+
+
+def _ordered(results: dict, names) -> list[str]:
+    """``names`` in the results' engine order, any others after them (sorted)."""
+    names = set(names)
+    return [e for e in results["engines"] if e in names] + sorted(names - set(results["engines"]))
+
+
+def _cl_scenario(results: dict, name: str, out: dict, checks: dict, svgs: list[str]) -> dict:
+    """A closed-loop scenario's part of the section (its two figures already drawn)."""
+    ref = out["reference"]
+    channels = [ch for e in out["models"].values() for ch in (e.get("sensor_diff") or {})]
+    channels += [q for (_, s, q) in checks if s == name and q not in _CL_OWN]
+    channels = list(dict.fromkeys(channels))
+    rows = []
+    for m in _ordered(results, out["models"]):
+        got = {q: c for (e, s, q), c in checks.items() if e == m and s == name}
+        rows.append(_cl_row(m, out["models"][m], got, channels, ref))
+    models = ", ".join(r["model"] for r in rows)
+    return {
+        "name": name, "description": out.get("description", ""), "t_end": _fmt(out["t_end"]),
+        "rate": _fmt(out.get("control_rate_hz")), "reference": ref, "channels": channels,
+        "rows": rows, "not_run": [{"model": m, "reason": why}
+                                  for m, why in out.get("not_run", {}).items()],
+        "path_svg": Markup(svgs[0]), "sensors_svg": Markup(svgs[1]),
+        "captions": {
+            "path": f"Path of the shell's centre in the plane ({models}), equal scales; the "
+                    f"reference {ref} dashed over the others.",
+            "sensors": "What the controller read: the accelerometer's z component and the "
+                       "gyro's three components against time, every model overlaid (the "
+                       f"reference {ref} dashed); their differences are in the table."},
+    }
+
+
+def closed_loop_jobs(results: dict) -> list[tuple]:
+    """The (figure function, args) jobs of the closed-loop section: per scenario its paths
+    and its sensor traces (each model's series only)."""
+    cl = results.get("closed_loop") or {}
+    jobs = []
+    for out in cl.get("scenarios", {}).values():
+        series = {m: e["series"] for m, e in out["models"].items()}
+        args = (series, results["engines"], out["reference"])
+        jobs += [(figures.closed_loop_path_figure, args),
+                 (figures.closed_loop_sensor_figure, args)]
+    return jobs
+
+
+def closed_loop_section(results: dict, svgs: list[str] | None = None) -> dict | None:
+    """The closed-loop section: per scenario (results["closed_loop"]) a row per model with its
+    tracking measure, completion, path and sensor differences against the reference, each with
+    the bound and verdict of its check (results["checks"], area ``closed_loop``; bounds never
+    recomputed here), the models and scenarios not run with their reasons, and the figures
+    (``svgs``: :func:`closed_loop_jobs`' already drawn, else drawn here). None for results
+    without a closed loop."""
+    cl = results.get("closed_loop")
+    if not cl or not (cl.get("scenarios") or cl.get("not_run")):
+        return None
+    checks = _closed_loop_checks(results)
+    if svgs is None:
+        svgs = figures.render(closed_loop_jobs(results))
+    scenarios = [_cl_scenario(results, name, out, checks, svgs[2 * k:2 * k + 2])
+                 for k, (name, out) in enumerate(cl.get("scenarios", {}).items())]
+    shown = {s["name"] for s in scenarios}
+    counted = [c for (_, s, _), c in checks.items() if s in shown]
+    return {"scenarios": scenarios, "not_run": by_reason(cl.get("not_run", {})),
+            "counts": {"passed": sum(c["passed"] for c in counted),
+                       "failed": sum(not c["passed"] for c in counted)}}
+
+
 def area_rows(results: dict) -> list[dict]:
     """The per-area counts, each with what it means in words (the mutations area holds one
     check that counts the missed mutants; Table 1's cells are findings, not checks)."""
@@ -497,9 +617,11 @@ def _scenario(results: dict, name: str, out: dict, engines: dict,
     }
 
 
-def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup | str]:
-    """(the scenarios' parts of the context, the robot's drawing, the heatmap): every figure
-    not in ``svgs`` ({scenario: its figures}, already drawn) drawn here at once."""
+def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup | str,
+                                                      dict | None]:
+    """(the scenarios' parts of the context, the robot's drawing, the heatmap, the closed-loop
+    section): every figure not in ``svgs`` ({scenario: its figures}, already drawn) drawn here
+    at once."""
     engines = results["engines"]
     mat = results["matrices"]
     svgs_given = svgs or {}
@@ -511,6 +633,7 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
         jobs.append((figures.robot_figure, (robot,)))
     if mat["entrywise_max_abs"]:
         jobs.append((figures.heatmap_figure, (mat["entrywise_max_abs"],)))
+    jobs += closed_loop_jobs(results)
     svgs = figures.render(jobs)
     n = len(SCENARIO_FIGURES)
     scen = []
@@ -522,14 +645,14 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
             svgs = svgs[n:]
     robot_svg = Markup(svgs.pop(0)) if robot is not None else Markup("")
     heatmap_svg = Markup(svgs.pop(0)) if mat["entrywise_max_abs"] else ""
-    return scen, robot_svg, heatmap_svg
+    return scen, robot_svg, heatmap_svg, closed_loop_section(results, svgs)
 
 
 def context(results: dict, svgs: dict | None = None) -> dict:
     """Everything the templates show, computed from the results. ``svgs``: {scenario: its
     figures} already drawn (:func:`scenario_svgs`); the others are drawn here."""
     mat = results["matrices"]
-    scen, robot_svg, heatmap_svg = _drawn(results, svgs)
+    scen, robot_svg, heatmap_svg, closed = _drawn(results, svgs)
     mat_rows = [{"engine": c["engine"], "quantity": c["quantity"], "value": _fmt(c["value"]),
                  "bound": _fmt(c["bound"]), "severity": c["severity"], "where": c["where"]}
                 for c in results["checks"] if c["area"] == "matrices"]
@@ -587,7 +710,8 @@ def context(results: dict, svgs: dict | None = None) -> dict:
         "timings": {k: f"{v:.1f} s" for k, v in results["timings_s"].items()},
         "sweep": _sweep(results.get("sweep")),
         "known": known,
-        "sections": _sections(results, known),
+        "closed_loop": closed,
+        "sections": _sections(results, known, closed),
     }
 
 
@@ -600,12 +724,16 @@ def by_reason(not_run: dict) -> list[tuple[list[str], str]]:
     return [(names, why) for why, names in out.items()]
 
 
-def _sections(results: dict, known: dict | None) -> tuple[str, ...]:
-    """The navigation's section ids, in page order but the sweep last: the known answers after
-    the scenarios and the sweep only when the results have them."""
+def _sections(results: dict, known: dict | None,
+              closed: dict | None = None) -> tuple[str, ...]:
+    """The navigation's section ids, in page order but the sweep last: the known answers and
+    the closed loop after the scenarios and the sweep only when the results have them."""
     names = list(SECTIONS)
     if known:
         names.insert(names.index("scenarios") + 1, KNOWN_SECTION)
+    if closed:
+        names.insert(names.index(KNOWN_SECTION if known else "scenarios") + 1,
+                     CLOSED_LOOP_SECTION)
     return tuple(names) + (("sweep",) if results.get("sweep") else ())
 
 

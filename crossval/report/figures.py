@@ -405,6 +405,69 @@ def contact_figure(series: dict, engines: dict, window: dict | None = None,
                      "speed in metres per second on a log scale, against time.", tight=False)
 
 
+#: The closed-loop reference's dashes, drawn over the other models' solid lines.
+REFERENCE_DASH = (0, (4, 2))
+
+
+def _reference_last(series: dict, engines: dict, reference: str):
+    """(name, series, plot keywords) of each model, the reference last (dashed, on top) so
+    that the models that coincide with it still show under its gaps."""
+    order = [n for n in series if n != reference] + [n for n in series if n == reference]
+    for name in order:
+        color, _ = _style(engines, name)
+        ref = name == reference
+        yield name, series[name], {"color": color, "lw": 1.1 if ref else 1.8,
+                                   "ls": REFERENCE_DASH if ref else "-", "zorder": 3 if ref else 2,
+                                   "label": f"{name} (reference)" if ref else name}
+
+
+def closed_loop_path_figure(series: dict, engines: dict, reference: str) -> str:
+    """A closed-loop scenario's paths of the shell's centre in the plane (x against y, equal
+    scales), every model overlaid, the reference's dashed; the start marked."""
+    xy = np.concatenate([np.column_stack([_array(s["x"]), _array(s["y"])])
+                         for s in series.values()]) if series else np.zeros((0, 2))
+    span = np.nanmax(xy, axis=0) - np.nanmin(xy, axis=0) if len(xy) else np.ones(2)
+    span = np.maximum(span, 0.05 * max(float(np.max(span)), 1e-9))
+    aspect = float(np.clip(span[1] / span[0], 0.35, 1.3))
+    fig, ax = _subplots("clpath", 1, figsize=(3.4, 0.6 + 3.0 * aspect))
+    for _, s, kw in _reference_last(series, engines, reference):
+        ax.plot(s["x"], s["y"], **kw)
+    handles = ax.get_legend_handles_labels()[0]
+    if len(xy):
+        handles.append(ax.plot(xy[0, 0], xy[0, 1], "o", color="k", ms=4, ls="none",
+                               label="start")[0])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    _legend(ax, handles)
+    _fit(fig)
+    return _svg(fig, "Closed loop: path of the shell's centre in the plane, x against y in "
+                     "metres, one line per model, the reference dashed.", tight=False)
+
+
+#: The closed-loop sensor traces drawn: (channel, component, axis label).
+SENSOR_TRACES = (("accel", 2, "accel z (m/s^2)"), ("gyro", 0, "gyro x (rad/s)"),
+                 ("gyro", 1, "gyro y (rad/s)"), ("gyro", 2, "gyro z (rad/s)"))
+
+
+def closed_loop_sensor_figure(series: dict, engines: dict, reference: str) -> str:
+    """A closed-loop scenario's sensor readings against time, as the controller read them at
+    its ticks: the accelerometer's z component and the gyro's three, every model overlaid, the
+    reference's dashed."""
+    fig, axes = _subplots("clsensors", len(SENSOR_TRACES), figsize=(WIDTH, 5.2))
+    for ax, (channel, i, label) in zip(axes, SENSOR_TRACES):
+        for _, s, kw in _reference_last(series, engines, reference):
+            ax.plot(s["t"], _array(s[channel][i]), **{**kw, "label": kw["label"]
+                                                      if ax is axes[0] else None})
+        ax.set_ylabel(label)
+    _legend(axes[0])
+    axes[-1].set_xlabel("t (s)")
+    _fit(fig)
+    return _svg(fig, "Closed loop: accelerometer z in metres per second squared and the three "
+                     "gyro components in radians per second against time, one line per model, "
+                     "the reference dashed.", tight=False)
+
+
 def heatmap_figure(matrices: dict) -> str:
     """log10 of the worst entry-wise |M_engine - M_lagrangian| over the configurations."""
     plt = _plt()
