@@ -26,7 +26,8 @@ from crossval.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The count entries: any nonzero value fails.
-COUNTS = {"lint_problems", "stale_model_files", "engine_warnings", "mutations_missed"}
+COUNTS = {"lint_problems", "stale_model_files", "engine_warnings", "mutations_missed",
+          "closed_loop_completed"}
 #: The built-in table (a plugin registered in this process adds rows to TOLERANCES).
 BUILTIN = {(t.quantity, t.engine, t.case): t for t in tolerances._ENTRIES}
 KEYS = sorted(BUILTIN)
@@ -50,6 +51,7 @@ def loosened(t: Tolerance, factor: float = 10.0) -> Tolerance:
     return dataclasses.replace(t, bound=t.bound * factor)
 
 
+from crossval.closedloop.scenarios import SCENARIOS as CLOSED_LOOP  # noqa: E402
 from crossval.known.cases import CASES as KNOWN_CASES  # noqa: E402
 
 
@@ -58,7 +60,7 @@ def test_every_entry_has_a_reason_and_a_sane_bound():
         assert len(t.reason) > 20, key
         assert "placeholder" not in t.reason, key
         assert t.bound >= 0, key
-        assert t.case in ("*", "free", "torque") + tuple(KNOWN_CASES), key
+        assert t.case in ("*", "free", "torque") + tuple(KNOWN_CASES) + tuple(CLOSED_LOOP), key
         assert t.direction in ("below", "above"), key
 
 

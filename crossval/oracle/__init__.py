@@ -10,6 +10,9 @@
   implementation in any language; :func:`format_report` prints the diff report;
 * a failing check names its likely causes (:mod:`crossval.oracle.diagnose`); a trajectory check
   is graded against the tiers of :mod:`crossval.oracle.grading`;
+* :func:`check_closed_loop_file` checks a closed-loop log (the reference controller on another
+  simulator; :func:`write_closed_loop_log` writes one), :func:`check_controller` runs a user's
+  controller in closed loop on every model (:mod:`crossval.oracle.closed_loop`);
 * :func:`add_cli` registers ``crossval oracle export DIR`` and ``crossval check ...``.
 """
 
@@ -27,9 +30,15 @@ from crossval.oracle.checks import (  # noqa: F401
                      run_check,
 )
 from crossval.oracle.cli import add_cli  # noqa: F401
+from crossval.oracle.closed_loop import (  # noqa: F401
+                     check_closed_loop_file,
+                     check_controller,
+                     write_closed_loop_log,
+)
 from crossval.oracle.export import export  # noqa: F401
 from crossval.oracle.files import check_matrices_file, check_trajectory_file  # noqa: F401
 
 __all__ = ["ORACLE_TOLERANCES", "DATA_VERSION", "Implementation", "OracleCheck", "Report",
            "check", "check_names", "run_check", "format_report", "check_matrices_file",
-           "check_trajectory_file", "export", "add_cli"]
+           "check_trajectory_file", "check_closed_loop_file", "check_controller",
+           "write_closed_loop_log", "export", "add_cli"]

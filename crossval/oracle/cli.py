@@ -124,6 +124,39 @@ def _check(args: argparse.Namespace) -> int:
     return 0 if all(r.passed for r in reports) else 1
 
 
+def _check_closed_loop(args: argparse.Namespace) -> int:
+    from crossval.oracle.checks import format_report
+    from crossval.oracle.closed_loop import check_closed_loop_file
+    from crossval.oracle.grading import reports_json
+
+    report = check_closed_loop_file(args.file, args.scenario, tier=args.tier, t_end=args.t_end)
+    print(reports_json([report]) if args.json else format_report(report))
+    return 0 if report.passed else 1
+
+
+def _add_closed_loop_cli(check_parser) -> None:
+    """``crossval check closed-loop FILE --scenario NAME [--tier T] [--t-end S] [--json]``."""
+    from crossval.closedloop.scenarios import SCENARIOS
+    from crossval.oracle.grading import DEFAULT_TIER, TIERS
+
+    sub = check_parser.add_subparsers(dest="check_command", metavar="closed-loop")
+    cl = sub.add_parser("closed-loop", help="check a closed-loop log (CSV of the 100-Hz control "
+                        "ticks: t,x,y,z,encoder1..4,encoder_rate1..4,gyro_x..z,accel_x..z) "
+                        "against the exact reference (crossval/oracle/closed_loop.py)")
+    cl.add_argument("file", metavar="FILE.csv")
+    cl.add_argument("--scenario", required=True, metavar="NAME",
+                    help="the closed-loop scenario the log ran (" + ", ".join(SCENARIOS) + ")")
+    cl.add_argument("--tier", choices=TIERS, default=None,
+                    help=f"pass/fail tier of the path and sensor checks (default {DEFAULT_TIER}; "
+                         "every check reports its grade and each tier's horizon)")
+    cl.add_argument("--t-end", type=float, default=None, metavar="S",
+                    help="the horizon the log must reach (default: the scenario's end; a "
+                         "shorter log fails closed_loop:completed)")
+    cl.add_argument("--json", action="store_true",
+                    help="print the report as JSON (exit status unchanged)")
+    cl.set_defaults(func=_check_closed_loop)
+
+
 PARAMS_HELP = ("a robot parameter file (TOML, the fields of RobotParams, e.g. "
                "crossval/presets/prototype.toml) instead of the paper preset")
 
@@ -168,3 +201,4 @@ def add_cli(subparsers) -> None:
                         "with its grade, error figures, diagnoses) and DIR/conformance.json "
                         "(exit status unchanged)")
     c.set_defaults(func=_check)
+    _add_closed_loop_cli(c)

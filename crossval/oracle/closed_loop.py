@@ -212,3 +212,169 @@ def _horizon(sc, t_end) -> float:
         raise ParameterError(f"t_end: {t_end!r} s must be a whole number of control periods "
                              f"(0.01 s) in (0, {sc.t_end:g}] (the {sc.name} scenario's end)")
     return n / RATE_HZ
+
+
+def _differences(name: str, sub: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    d = sub - ref
+    return wrap_angle(d) if name == "encoder" else d
+
+
+def _diagnose(name: str, cols, sub: np.ndarray, ref: np.ndarray, bound: float) -> str:
+    """A swapped pair of columns, a column of the wrong sign or a constant offset that explains
+    a failing channel ("" when none does)."""
+    def fits(s):
+        return bool(np.all(np.abs(_differences(name, s, ref)) <= bound))
+
+    w = len(cols)
+    for i in range(w):
+        for j in range(i + 1, w):
+            s = sub.copy()
+            s[:, [i, j]] = s[:, [j, i]]
+            if fits(s):
+                return f"columns {cols[i]} and {cols[j]} swapped"
+    for i in range(w):
+        s = sub.copy()
+        s[:, i] = -s[:, i]
+        if fits(s):
+            return f"column {cols[i]} has the wrong sign"
+    d = _differences(name, sub, ref)
+    med = np.median(d, axis=0)
+    if fits(sub - med) and np.any(np.abs(med) > bound):
+        i = int(np.argmax(np.abs(med)))
+        return f"a constant offset of {med[i]:.3g} in column {cols[i]}"
+    return ""
+
+
+def _profile(t, err, tier: str) -> dict:
+    tiers = grading.tier_horizons(t, err)
+    bound = tiers[tier]["bound"]
+    above = np.flatnonzero(~(np.where(np.isfinite(err), err, np.inf) <= bound))
+    return {"tiers": tiers, "grade": grading.grade_of(tiers), "tier": tier, "bound": bound,
+            "horizon_s": float(t[-1]), "n_samples": len(t),
+            "first_divergence_s": float(t[above[0]]) if above.size else None,
+            "series": grading.compact_series(t, {"error": err})}
+
+
+def _graded_check(name, quantity, t, err, comp, cols, tier, source, diagnose) -> OracleCheck:
+    """One graded check of the per-tick error ``err`` (n,); ``comp`` (n, w): the per-column
+    absolute differences (the worst column is named); ``diagnose()``: the likely cause."""
+    tol = grading.tier_tolerance(tier)
+    err = np.where(np.isfinite(err), err, np.inf)
+    k = int(np.argmax(err))
+    col = cols[int(np.argmax(np.where(np.isfinite(comp[k]), comp[k], np.inf)))]
+    prof = _profile(t, err, tier)
+    value = float(err[k])
+    first = prof["first_divergence_s"]
+    chk = OracleCheck(
+        f"closed_loop:{name}", "pass" if value <= tol.bound else "fail", value, tol.bound,
+        tol.quantity, quantity, f"t = {t[k]:.4g} s, column {col}{source}",
+        note="" if first is None else f"first divergence at t = {first:.4g} s",
+        details={"profile": prof, "first_divergence_s": first, "horizon_s": float(t[-1]),
+                 "n_samples": len(t), "per_column_max_error": {
+                     c: float(np.max(comp[:, i])) for i, c in enumerate(cols)}})
+    if not chk.passed:
+        chk.diagnosis = diagnose()
+    return chk
+
+
+def closed_loop_checks(t, obs, ref, tier: str, source: str = "") -> list[OracleCheck]:
+    """The path and channel checks of a log's ticks t (n,) and observations obs (n, 17)
+    (:data:`COLUMNS` after t) against the reference run's ticks 1..n."""
+    n = len(t)
+    refobs = _obs_matrix(ref)[1:n + 1]
+    bound = grading.tier_tolerance(tier).bound
+    dxy = obs[:, :2] - refobs[:, :2]
+    checks = [_graded_check(
+        "path", "horizontal distance to the reference's tracker (R)", t,
+        np.hypot(dxy[:, 0], dxy[:, 1]) / PAPER.R, np.abs(dxy), ("x", "y"), tier, source,
+        lambda: _diagnose("path", ("x", "y"), obs[:, :2], refobs[:, :2], bound))]
+    log_order = ("tracker", "encoder", "encoder_rate", "gyro", "accel")
+    starts = dict(zip(log_order, np.cumsum([0] + [len(CHANNEL_COLUMNS[c]) for c in log_order])))
+    for name, width, unit in CHANNELS:
+        a = starts[name]
+        sub, rv = obs[:, a:a + width], refobs[:, a:a + width]
+        comp = np.abs(_differences(name, sub, rv))
+        cols = CHANNEL_COLUMNS[name]
+        checks.append(_graded_check(
+            name, f"{name} ({unit})", t, np.max(comp, axis=1), comp, cols, tier, source,
+            lambda name=name, cols=cols, sub=sub, rv=rv: _diagnose(name, cols, sub, rv, bound)))
+    return checks
+
+
+def _completed_check(t, horizon: float, source: str) -> OracleCheck:
+    missing = round(horizon * RATE_HZ) - len(t)
+    tol = tolerance("closed_loop_completed")
+    status = "pass" if missing <= 0 else "fail"
+    note = "" if missing <= 0 else (f"incomplete: the log ends at t = {t[-1]:.4g} s, the horizon "
+                                    f"is {horizon:g} s (its ticks are graded; a shorter run is "
+                                    "never a pass)")
+    return OracleCheck("closed_loop:completed", status, float(max(missing, 0)), tol.bound,
+                       tol.quantity, "control ticks missing", f"t = {t[-1]:.4g} s{source}",
+                       note=note, details={"horizon_s": horizon, "last_tick_s": float(t[-1]),
+                                           "n_ticks": len(t)},
+                       diagnosis="" if missing <= 0 else "the run ended early or the log was "
+                       "cut short (to check a shorter run on purpose, give its t_end)")
+
+
+def check_closed_loop_file(path, scenario: str, *, tier: str | None = None,
+                           t_end: float | None = None) -> Report:
+    """Check a closed-loop log file (module docstring) of ``scenario`` against the exact
+    reference: pass/fail at ``tier`` (None: ``exact``), graded on every tier; ``t_end``: the
+    horizon the log must reach (s, a whole number of ticks; None: the scenario's end)."""
+    tier = grading.tier_name(tier)
+    try:
+        sc = get_closed_loop_scenario(scenario)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+    horizon = _horizon(sc, t_end)
+    data = read_closed_loop_log(path, sc.name)
+    _check_ticks(path, data["t"], data["rows"], data["header_row"], float(sc.t_end))
+    ref = reference_run(sc.name)
+    m = int(np.searchsorted(data["t"], horizon + TIME_ATOL, side="right"))
+    t, obs = data["t"][:m], data["obs"][:m]
+    source = f" ({Path(path).name})"
+    checks = [_completed_check(t, horizon, source)] + closed_loop_checks(t, obs, ref, tier, source)
+    return Report(implementation=f"{path} (closed loop {sc.name})", checks=checks)
+
+
+def check_controller(controller_factory, scenario: str, engines=None, *,
+                     t_end: float | None = None) -> dict:
+    """A user's controller in closed loop on ``scenario`` on the exact model (the Lagrangian),
+    the reference (Pinocchio) and every engine (``engines``: names; None: every engine whose
+    package loads), by :func:`crossval.closedloop.study.closed_loop_job`.
+
+    ``controller_factory(ClosedLoopScenario)`` returns a controller (``rate_hz``,
+    ``reset(params, W_R_B0)``, ``__call__(obs) -> 4 torques``), a fresh one per model;
+    ``t_end``: a shorter horizon (s). Returns {"scenario", "t_end", "reference", "models":
+    {model: {"stopped", "tracking", "sensor_diff", "path_diff", "wall_time_s"}}, "not_run",
+    "results" (the closed_loop_* CheckResult dicts, bounds from the tolerance table),
+    "passed"}."""
+    from crossval.engines import available_engines, get_engine
+
+    sc = get_closed_loop_scenario(scenario)
+    if t_end is not None:
+        sc = dataclasses.replace(sc, t_end=_horizon(sc, t_end))
+    _check_factory(controller_factory, sc)
+    names = [n for n, why in available_engines().items() if why is None] if engines is None \
+        else list(engines)
+    models = {LAGRANGIAN: LAGRANGIAN, REFERENCE: get_engine(REFERENCE, PAPER)}
+    for name in names:
+        if name not in models:
+            models[name] = get_engine(name, PAPER)
+    out = closed_loop_job(sc, models, PAPER, controller_factory=controller_factory)
+    keep = ("stopped", "tracking", "sensor_diff", "path_diff", "wall_time_s")
+    return {"scenario": sc.name, "t_end": sc.t_end, "reference": REFERENCE,
+            "models": {m: {k: e[k] for k in keep} for m, e in out["models"].items()},
+            "not_run": out["not_run"], "results": out["results"],
+            "passed": all(r["passed"] for r in out["results"])}
+
+
+def _check_factory(factory, sc) -> None:
+    """ParameterError (one line) unless ``factory(sc)`` gives a controller."""
+    if not callable(factory):
+        raise ParameterError(f"controller_factory: {factory!r} is not callable")
+    ctrl = factory(sc)
+    missing = [a for a in ("rate_hz", "reset", "__call__") if not hasattr(ctrl, a)]
+    if missing:
+        raise ParameterError(f"controller_factory({sc.name!r}) returned {type(ctrl).__name__}, "
+                             f"not a controller (missing {', '.join(missing)})")

@@ -371,7 +371,8 @@ def _cl_scenario(results: dict, name: str, out: dict, checks: dict, svgs: list[s
         "path_svg": Markup(svgs[0]), "sensors_svg": Markup(svgs[1]),
         "captions": {
             "path": f"Path of the shell's centre in the plane ({models}), equal scales; the "
-                    f"reference {ref} dashed over the others.",
+                    f"reference {ref} dashed over the others (where the lines coincide at "
+                    "this scale, the table gives the differences).",
             "sensors": "What the controller read: the accelerometer's z component and the "
                        "gyro's three components against time, every model overlaid (the "
                        f"reference {ref} dashed); their differences are in the table."},

@@ -504,13 +504,8 @@ def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
     return [dataclasses.asdict(r) for r in mres]
 
 
-def run_validation(options: RunOptions, progress: Progress = _noop,
-                   svgs: dict | None = None) -> dict:
-    """Run every area; returns the results dict (see report/schema.json). With ``svgs`` (a
-    dict), each scenario's report figures are drawn in its worker, beside the other jobs, and
-    put there for :func:`crossval.report.write_outputs` (they are not part of the results)."""
-    options.validate()
-    params = options.robot()
+def _scenarios_to_check(options: RunOptions, params: RobotParams) -> tuple[RunOptions, dict]:
+    """(options with the scenarios that can be checked, {scenario: why not run})."""
     kept, not_run = checkable_scenarios(options.scenario_names(), params)
     if options.quick and options.scenarios is None:
         not_run.update({s: "not run with --quick (the paper's three scenarios only; crossval run "
@@ -518,7 +513,17 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     if not kept:
         raise ParameterError("--scenarios: no scenario can be checked for robot "
                              f"{params.name!r}: " + "; ".join(f"{k}: {v}" for k, v in not_run.items()))
-    options = dataclasses.replace(options, scenarios=kept)
+    return dataclasses.replace(options, scenarios=kept), not_run
+
+
+def run_validation(options: RunOptions, progress: Progress = _noop,
+                   svgs: dict | None = None) -> dict:
+    """Run every area; returns the results dict (see report/schema.json). With ``svgs`` (a
+    dict), each scenario's report figures are drawn in its worker, beside the other jobs, and
+    put there for :func:`crossval.report.write_outputs` (they are not part of the results)."""
+    options.validate()
+    params = options.robot()
+    options, not_run = _scenarios_to_check(options, params)
     engines, missing = resolve_engines(options)
     n_configs = 20 if options.quick else options.n_configs
     started = time.perf_counter()
