@@ -102,6 +102,11 @@ def test_swapped_gyro_columns_fail_the_gyro_only(mujoco_log, tmp_path):
      r"bad\.csv: row 5, column encoder2: 'abc' is not a number"),
     (lambda ls: ls[:4] + [ls[4].replace("0.03,", "0.035,", 1)] + ls[5:],
      r"bad\.csv: row 5, column t: t = 0.035 s is not the control tick t_3 = 0.03 s"),
+    (lambda ls: ls[:5] + [",".join(ls[5].split(",")[:12] + ["nan"] + ls[5].split(",")[13:])]
+     + ls[6:],
+     r"bad\.csv: row 6, column gyro_x: nan \(NaN or infinity\)"),
+    (lambda ls: ls[:1] + [ls[1].replace(",z,", ",x,")] + ls[2:],
+     r"bad\.csv: row 2, column x: column named twice"),
     (lambda ls: ls[:3] + ls[4:], r"bad\.csv: row 4, column t: t = 0.03 s is not the control"),
     (lambda ls: ls[:3], r"bad\.csv: row 3, column t: 1 data rows"),
 ])

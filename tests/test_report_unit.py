@@ -333,7 +333,7 @@ def test_context_every_key(calls):
         "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
         "timings", "sweep", "sections", "checking_mutation", "quick", "verdict_text",
         "agreement", "lift_off_table", "table1_counts", "robot_svg", "scenarios_not_run",
-        "scenarios_not_run_by_reason", "known"}
+        "scenarios_not_run_by_reason", "known", "closed_loop"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
     assert ctx["quick"] is True
     assert ctx["ok"] is False

@@ -650,41 +650,44 @@ CLOSED_LOOP_MEASURED = {
         "two exact models (DOP853 at rtol 1e-12 in paper coordinates against RKMK-DOP853 on the "
         "free-flyer manifold): their integration differences (~1e-13) pass through the feedback "
         "and, for the accelerometer, through its 1-ms difference quotient (x 1e3)",
-        {"encoder": (1.64e-10, "line"), "encoder_rate": (5.66e-09, "line"),
-         "gyro": (1.37e-09, "line"), "accel": (2.68e-08, "line"), "tracker": (1.52e-11, "line"),
-         "path": (1.75e-11, "line")}),
+        {"encoder": (1.51e-13, "stop"), "encoder_rate": (2.64e-13, "stop"),
+         "gyro": (8.04e-14, "stop"), "accel": (2.22e-12, "stop"), "tracker": (2.09e-13, "turn"),
+         "path": (2.14e-13, "turn")}),
     "mujoco": (
         "stiff soft contact (solref 2e-4 s, elliptic cone, RK4 at dt 1e-4): the centre sits "
-        "~3e-9 R below R (the tracker) and the contact's compliance moves the shell by ~1e-9 "
+        "~3e-9 R below R (the tracker) and the contact's compliance moves the shell by ~2e-9 "
         "against the exact constraint; the accelerometer sees the contact's vertical motion "
         "through its 1-ms window",
-        {"encoder": (5.12e-09, "line"), "encoder_rate": (7.64e-08, "line"),
-         "gyro": (1.88e-08, "line"), "accel": (3.46e-07, "line"),
-         "tracker": (3.24e-09, "disturbance"), "path": (1.46e-09, "line")}),
+        {"encoder": (3.47e-09, "disturbance"), "encoder_rate": (4.47e-08, "disturbance"),
+         "gyro": (1.20e-08, "line"), "accel": (3.26e-07, "line"),
+         "tracker": (3.43e-09, "turn"), "path": (1.72e-09, "turn")}),
     "pybullet": (
         "impulse contact, first order in dt (1e-4): the path ~1.2e-4 R from the exact one, "
         "the centre 1.2e-4 R low (the tracker); the impulses show in the accelerometer's 1-ms "
         "window and the rates",
-        {"encoder": (3.28e-04, "line"), "encoder_rate": (9.76e-04, "line"),
-         "gyro": (2.72e-04, "line"), "accel": (5.12e-03, "line"),
-         "tracker": (1.17e-04, "disturbance"), "path": (1.18e-04, "stop")}),
+        {"encoder": (2.96e-04, "line"), "encoder_rate": (2.41e-04, "line"),
+         "gyro": (6.34e-05, "line"), "accel": (1.01e-03, "stop"),
+         "tracker": (1.17e-04, "disturbance"), "path": (1.17e-04, "disturbance")}),
     "drake": (
         "compliant point contact, discrete TAMSI, first order in dt (1e-4), the centre at the "
-        "static penetration: the path ~1.2e-4 R from the exact one; the torque pulse's "
-        "transient gives the largest accelerometer difference",
-        {"encoder": (3.25e-04, "line"), "encoder_rate": (9.76e-04, "line"),
-         "gyro": (2.71e-04, "line"), "accel": (9.58e-03, "disturbance"),
-         "tracker": (1.17e-04, "disturbance"), "path": (1.19e-04, "stop")}),
+        "static penetration: the path ~1.2e-4 R from the exact one. The accelerometer: 0.58 "
+        "m/s^2 for 20 ms after the speed reference's ramp ends at 3.125 s (line; the "
+        "feed-forward steps from a_plan to 0, the motors' torque steps): the compliant contact "
+        "rings vertically (centre speed 8.6e-5 R/s) where MuJoCo's reads 3e-7; 1.6e-4 "
+        "(median) elsewhere",
+        {"encoder": (2.93e-04, "line"), "encoder_rate": (2.39e-04, "line"),
+         "gyro": (6.26e-05, "line"), "accel": (5.77e-01, "line"),
+         "tracker": (1.17e-04, "disturbance"), "path": (1.17e-04, "disturbance")}),
 }
 #: {scenario: (measure, largest value over the five models, what the bound says)}
 CLOSED_LOOP_TRACKING = {
-    "line": ("cross_track_max", 2.609e-02, "the heading controller holds the line to within "
+    "line": ("cross_track_max", 2.909e-02, "the heading controller holds the line to within "
              "a few hundredths of R after 3 s"),
-    "turn": ("heading_error_end", 1.731e-01, "the velocity's heading at 6 s, 2.5 s after the "
-             "commanded 1-rad ramp ended (the slow velocity loop lags)"),
-    "stop": ("goal_distance_end", 2.087e-01, "the distance from the goal at 8 s (a slow "
-             "approach: k_pos = 0.6 1/s with the speed cap, k_vel = 0.5 1/s)"),
-    "disturbance": ("cross_track_end", 3.283e-03, "back on the line at 6 s after the 0.3-s "
+    "turn": ("heading_error_end", 1.958e-02, "the velocity's heading at 6 s, 2.5 s after the "
+             "commanded 1-rad ramp ended"),
+    "stop": ("goal_distance_end", 7.245e-02, "the distance from the goal at 8 s, 0.57 s after "
+             "the trapezoidal reference arrived (7.43 s): the lag of the slow velocity loop"),
+    "disturbance": ("cross_track_end", 8.345e-03, "back near the line at 6 s after the 0.3-s "
                     "torque pulse at 2 s"),
 }
 

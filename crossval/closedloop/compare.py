@@ -61,18 +61,28 @@ def path_difference(run: ClosedLoopRun, ref: ClosedLoopRun) -> float:
 
 def tracking_error(run: ClosedLoopRun) -> dict[str, float]:
     """The scenario's tracking measures (module docstring of the scenarios), length in R,
-    speed in R/s, angles in rad."""
-    sc = get_closed_loop_scenario(run.scenario)
+    speed in R/s, angles in rad; against the scenario's own parameters (its ``extra``,
+    recorded in the run's meta by :func:`~crossval.closedloop.scenarios.run_scenario`; else
+    the scenario of the run's name), the built-in constants where it has none."""
+    if "scenario_kind" in run.meta:
+        kind, extra = run.meta["scenario_kind"], run.meta.get("scenario_extra", {})
+    else:
+        sc = get_closed_loop_scenario(run.scenario)
+        kind, extra = sc.kind, sc.extra
+    target = extra.get("speed", SPEED)
     t, p, v = run.t, run.W_p[:, :2], run.W_v[-1, :2]
     speed = float(np.hypot(*v))
-    if sc.kind in ("line", "disturbance"):
-        after = LINE_SETTLE_S if sc.kind == "line" else PULSE[0]
+    if kind in ("line", "disturbance"):
+        after = LINE_SETTLE_S if kind == "line" else extra.get("pulse_start", PULSE[0])
         late = t >= after - 1e-9
-        return {"cross_track_max": float(np.max(np.abs(p[late, 1]))) if late.any() else math.nan,
-                "cross_track_end": float(abs(p[-1, 1])), "speed_error_end": abs(speed - SPEED)}
-    if sc.kind == "turn":
+        h = extra.get("heading", 0.0)  # the line through the origin along h
+        cross = math.cos(h) * p[:, 1] - math.sin(h) * p[:, 0]  # exactly p[:, 1] for h = 0
+        return {"cross_track_max": float(np.max(np.abs(cross[late]))) if late.any() else math.nan,
+                "cross_track_end": float(abs(cross[-1])), "speed_error_end": abs(speed - target)}
+    if kind == "turn":
         heading = math.atan2(v[1], v[0])
-        return {"heading_error_end": abs(float(wrap_angle(heading - sc.extra["final_heading"]))),
-                "speed_error_end": abs(speed - SPEED)}
-    return {"goal_distance_end": float(np.hypot(*(p[-1] - np.asarray(GOAL)))),
+        return {"heading_error_end": abs(float(wrap_angle(heading - extra["final_heading"]))),
+                "speed_error_end": abs(speed - target)}
+    goal = extra.get("goal", GOAL)
+    return {"goal_distance_end": float(np.hypot(*(p[-1] - np.asarray(goal)))),
             "speed_end": speed}

@@ -67,10 +67,10 @@ from crossval.foundations.params import RobotParams, bob_positions, motor_rotati
 
 E_Z = np.array([0.0, 0.0, 1.0])
 #: Largest change of a pendulum's target angle per Gauss-Newton step (rad).
-MAX_ANGLE_STEP = 0.2
+MAX_ANGLE_STEP = 0.05
 #: Null-space step toward a lower centre of mass, per Gauss-Newton step (rad per unit of
 #: dz_com / da in shell radii).
-LOWERING_GAIN = 5.0
+LOWERING_GAIN = 0.5
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,8 @@ class Gains:
             frozen while the command is capped). k_line: cross-track gain (1/s). k_pos: position gain
             of point to point (1/s).
         a_max: largest commanded acceleration (length/s^2).
+        a_plan: the reference profiles' acceleration (length/s^2): the speed ramps and the
+            point-to-point trapezoid; fed forward into the acceleration command.
         pendulum_hz, pendulum_zeta: natural frequency (Hz) and damping ratio of the PD on each
             pendulum, on the inertia m r_p^2: k_p = m r_p^2 (2 pi f)^2, k_d = 2 zeta m r_p^2 2 pi f.
         tau_max: torque cap per motor (force x length).
@@ -94,6 +96,7 @@ class Gains:
     k_line: float = 0.5
     k_pos: float = 0.6
     a_max: float = 0.3
+    a_plan: float = 0.08
     pendulum_hz: float = 1.0
     pendulum_zeta: float = 0.8
     tau_max: float = 5.0
@@ -151,15 +154,16 @@ class CentreOfMassShift:
         self._a_star = None
         self.last = {}
 
-    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray):
+        """(v_cmd (2,), a_ff (2,)): the velocity command and the reference's acceleration."""
         raise NotImplementedError
 
     def __call__(self, obs) -> np.ndarray:
         g = self.gains
         W_R_B, v, p = self.estimator.update(obs)
-        v_cmd = self.velocity_command(obs.t, p, v)
+        v_cmd, a_ff = self.velocity_command(obs.t, p, v)
         e = v_cmd - v
-        a_cmd = g.k_vel * e + g.k_int * (self._integral + e * self.period)
+        a_cmd = a_ff + g.k_vel * e + g.k_int * (self._integral + e * self.period)
         if np.linalg.norm(a_cmd) <= g.a_max:  # no wind-up while capped
             self._integral = self._integral + e * self.period
         a_cmd = _capped(a_cmd, g.a_max)
@@ -247,7 +251,9 @@ def _capped(x: np.ndarray, limit: float) -> np.ndarray:
 class HeadingSpeedController(CentreOfMassShift):
     """Rolls at ``speed`` along ``heading(t)`` (rad from world x; a number or a callable of t),
     with an optional cross-track term toward the line through ``line_origin`` along the heading
-    (layer 2 of the module docstring)."""
+    (layer 2 of the module docstring). The reference speed ramps up at ``a_plan`` from the
+    first tick; a_ff = a_plan u while it ramps plus the turn's centripetal speed^2 h_dot n (h_dot
+    by a central difference of heading over one control period)."""
 
     def __init__(self, speed: float, heading=0.0, line_origin=None, gains: Gains | None = None):
         super().__init__(gains)
@@ -257,18 +263,26 @@ class HeadingSpeedController(CentreOfMassShift):
         self.heading = heading if callable(heading) else (lambda t, h=float(heading): h)
         self.line_origin = None if line_origin is None else np.asarray(line_origin, float)[:2]
 
-    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray):
+        g = self.gains
         h = float(self.heading(t))
-        u = np.array([math.cos(h), math.sin(h)])
-        v_cmd = self.speed * u
+        u, n = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
+        ramping = g.a_plan * t < self.speed
+        s_ref = g.a_plan * t if ramping else self.speed
+        dt = self.period
+        h_dot = float(wrap_angle(self.heading(t + dt) - self.heading(t - dt))) / (2 * dt)
+        a_ff = (g.a_plan * u if ramping else 0.0) + s_ref * h_dot * n
+        v_cmd = s_ref * u
         if self.line_origin is not None:
-            n = np.array([-u[1], u[0]])
-            v_cmd = v_cmd + self.gains.k_line * float(n @ (self.line_origin - p)) * n
-        return v_cmd
+            v_cmd = v_cmd + g.k_line * float(n @ (self.line_origin - p)) * n
+        return v_cmd, a_ff
 
 
 class PointToPointController(CentreOfMassShift):
-    """Rolls to ``goal`` (2,) and stops there: v_cmd = k_pos (goal - p), capped at ``speed``."""
+    """Rolls to ``goal`` (2,) and stops there, along a trapezoidal reference from the position
+    of the first tick p0: s(t) with acceleration a_plan up to ``speed`` and a_plan down to rest
+    at the goal (a triangle when the distance is too short for the cruise); v_cmd = s_dot(t) u
+    + k_pos (p0 + s(t) u - p), a_ff = s_ddot(t) u, u the unit vector from p0 to the goal."""
 
     def __init__(self, goal, speed: float, gains: Gains | None = None):
         super().__init__(gains)
@@ -278,6 +292,35 @@ class PointToPointController(CentreOfMassShift):
         if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
             raise ParameterError(f"speed: {speed!r} must be a number > 0")
         self.speed = float(speed)
+        self._p0 = None
 
-    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return _capped(self.gains.k_pos * (self.goal - p), self.speed)
+    def reset(self, params, W_R_B0) -> None:
+        super().reset(params, W_R_B0)
+        self._p0 = None
+
+    def profile(self, t: float) -> tuple[float, float, float]:
+        """(s, s_dot, s_ddot) of the trapezoid at time t (from the first tick)."""
+        a, D = self.gains.a_plan, self._distance
+        v = min(self.speed, math.sqrt(a * D))  # the cruise speed (a triangle if sqrt(a D) < speed)
+        t1 = v / a
+        t2 = t1 + (D - v * t1) / v  # the end of the cruise
+        if t < t1:
+            return 0.5 * a * t * t, a * t, a
+        if t < t2:
+            return 0.5 * a * t1 * t1 + v * (t - t1), v, 0.0
+        if t < t2 + t1:
+            r = t2 + t1 - t
+            return D - 0.5 * a * r * r, a * r, -a
+        return D, 0.0, 0.0
+
+    def velocity_command(self, t: float, p: np.ndarray, v: np.ndarray):
+        if self._p0 is None:
+            self._p0, self._t0 = np.array(p, dtype=float), t
+            d = self.goal - self._p0
+            self._distance = float(np.linalg.norm(d))
+            self._u = d / self._distance if self._distance > 0 else np.zeros(2)
+        if self._distance == 0.0:
+            return self.gains.k_pos * (self.goal - p), np.zeros(2)
+        s, s_dot, s_ddot = self.profile(t - self._t0)
+        p_ref = self._p0 + s * self._u
+        return s_dot * self._u + self.gains.k_pos * (p_ref - p), s_ddot * self._u

@@ -60,7 +60,10 @@ def _pulse(t: float) -> np.ndarray:
 @dataclass(frozen=True)
 class ClosedLoopScenario:
     """A closed-loop scenario: a controller factory, a horizon, a disturbance, and what its
-    tracking error measures (``kind``: line, turn, stop or disturbance)."""
+    tracking error measures (``kind``: line, turn, stop or disturbance; ``extra``: the
+    parameters it measures against: ``speed`` (R/s), ``heading`` (rad, of the line through the
+    origin: line, disturbance), ``final_heading`` (rad: turn), ``goal`` ((x, y) R: stop),
+    ``pulse_start`` (s: disturbance))."""
 
     name: str
     description: str
@@ -77,16 +80,19 @@ class ClosedLoopScenario:
 
 SCENARIOS: dict[str, ClosedLoopScenario] = {s.name: s for s in (
     ClosedLoopScenario("line", f"heading 0 at {SPEED} R/s along the x axis (cross-track term)",
-                       6.0, lambda g: HeadingSpeedController(SPEED, 0.0, (0.0, 0.0), g), "line"),
+                       6.0, lambda g: HeadingSpeedController(SPEED, 0.0, (0.0, 0.0), g), "line",
+                       extra={"speed": SPEED, "heading": 0.0}),
     ClosedLoopScenario("turn", f"{SPEED} R/s, heading ramped 0 -> 1 rad at 0.5 rad/s from 1.5 s",
                        6.0, lambda g: HeadingSpeedController(SPEED, _turn_heading, None, g),
-                       "turn", extra={"final_heading": 1.0}),
+                       "turn", extra={"speed": SPEED, "final_heading": 1.0}),
     ClosedLoopScenario("stop", f"point to point to {GOAL} R at up to {SPEED} R/s", 8.0,
-                       lambda g: PointToPointController(GOAL, SPEED, g), "stop"),
+                       lambda g: PointToPointController(GOAL, SPEED, g), "stop",
+                       extra={"speed": SPEED, "goal": GOAL}),
     ClosedLoopScenario("disturbance", f"line, with a +-{PULSE[2]} torque pulse on pendulums 1 "
                        f"and 3 from {PULSE[0]} to {PULSE[1]} s", 6.0,
                        lambda g: HeadingSpeedController(SPEED, 0.0, (0.0, 0.0), g),
-                       "disturbance", disturbance=_pulse),
+                       "disturbance", disturbance=_pulse,
+                       extra={"speed": SPEED, "heading": 0.0, "pulse_start": PULSE[0]}),
 )}
 
 
@@ -120,9 +126,13 @@ def run_scenario(scenario, model, params: RobotParams, *, controller=None,
     plant = open_plant(model, params, q0, qd0)
     name = LAGRANGIAN if model == LAGRANGIAN else getattr(model, "name", type(model).__name__)
     try:
-        return run_closed_loop(plant, controller or sc.controller(), params=params,
-                               W_R_B0=W_R_B0, t_end=t_end or sc.t_end,
-                               disturbance=sc.disturbance, sensors=sensors,
-                               model_name=name, scenario=sc.name)
+        run = run_closed_loop(plant, controller or sc.controller(), params=params,
+                              W_R_B0=W_R_B0, t_end=t_end or sc.t_end,
+                              disturbance=sc.disturbance, sensors=sensors,
+                              model_name=name, scenario=sc.name)
     finally:
         plant.close()
+    # what tracking_error measures against (a scenario built with its own parameters shares
+    # its kind's name, so the name alone does not say)
+    run.meta.update(scenario_kind=sc.kind, scenario_extra=dict(sc.extra))
+    return run

@@ -54,7 +54,6 @@ from pathlib import Path
 
 import numpy as np
 
-from crossval.closedloop.compare import sensor_differences
 from crossval.closedloop.plants import LAGRANGIAN
 from crossval.closedloop.scenarios import get_closed_loop_scenario, run_scenario
 from crossval.closedloop.sensors import CHANNELS

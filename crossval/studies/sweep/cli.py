@@ -6,7 +6,7 @@ import argparse
 
 from crossval.errors import ParameterError
 from crossval.foundations import jsonio
-from crossval.studies.sweep import known
+from crossval.studies.sweep import closed_loop, known
 from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, make_case
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT
 from crossval.studies.sweep.engines import resolve_engines
@@ -17,7 +17,7 @@ from crossval.studies.sweep.shrink import shrink
 from crossval.studies.sweep.study import run_sweep
 from crossval.studies.sweep.summary import format_summary, sweep_summary, write_outputs
 
-#: Random scenario cases of ``crossval sweep`` without -n and --known.
+#: Random scenario cases of ``crossval sweep`` without -n, --known and --closed-loop.
 DEFAULT_N = 200
 
 
@@ -32,10 +32,12 @@ def _mutation(text: str) -> str:
 def add_cli(subparsers) -> argparse.ArgumentParser:
     """Register ``crossval sweep -n N [--known K] [--out DIR] [--seed S] [--engines ...]
     [--scheduler ADDRESS] [--workers K] [--t-end T] [--timeout S] [--mutation NAME]
-    [--case SEED ...] [--known-case SEED ...] [--shrink K]``.
+    [--case SEED ...] [--known-case SEED ...] [--closed-loop K] [--closed-loop-case SEED ...]
+    [--shrink K]``.
 
     ``--known K`` runs K random known-answer cases (:mod:`.known`) *instead of* the random
-    scenarios, unless ``-n`` is given too: then both, in one results table and summary."""
+    scenarios, unless ``-n`` is given too: then both, in one results table and summary;
+    ``--closed-loop K`` K random closed-loop cases (:mod:`.closed_loop`) the same way."""
     p = subparsers.add_parser("sweep", help="seeded random cases on Dask against the Lagrangian")
     p.add_argument("-n", type=int, default=None,
                    help=f"number of random cases (default {DEFAULT_N}; none with --known unless "
@@ -43,6 +45,10 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--known", type=int, default=0, metavar="K",
                    help="K random known-answer cases (closed forms, pendulums locked, random "
                         "robot and parameters), instead of the random cases unless -n is given")
+    p.add_argument("--closed-loop", type=int, default=0, metavar="K", dest="closed_loop",
+                   help="K random closed-loop cases (random commands on the paper robot, every "
+                        "model against pinocchio), instead of the random cases unless -n is "
+                        "given")
     p.add_argument("--out", default="reports", help="output folder (default reports/, where "
                    "`crossval run` finds the summary for its report)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
@@ -67,6 +73,9 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
                    help="run only the case of this case seed (repeatable), serially")
     p.add_argument("--known-case", type=int, action="append", metavar="SEED", dest="known_cases",
                    help="run only the known-answer case of this seed (repeatable), serially")
+    p.add_argument("--closed-loop-case", type=int, action="append", metavar="SEED",
+                   dest="closed_loop_cases",
+                   help="run only the closed-loop case of this seed (repeatable), serially")
     p.add_argument("--shrink", type=int, default=1, metavar="K",
                    help="shrink up to K failing cases per engine (default 1; 0 = none)")
     p.set_defaults(func=_cli)
@@ -74,8 +83,8 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
 
 
 def _run_seeds(args: argparse.Namespace) -> int:
-    """``--case SEED ...``, ``--known-case SEED ...``: those cases only, serially, printed (no
-    files written)."""
+    """``--case SEED ...``, ``--known-case SEED ...``, ``--closed-loop-case SEED ...``: those
+    cases only, serially, printed (no files written)."""
     engines = resolve_engines(args.engines)
     check_mutation(args.mutation)
     rows = []
@@ -87,14 +96,21 @@ def _run_seeds(args: argparse.Namespace) -> int:
         kc = known.make_known_case(s)
         rows += known.run_known_case(kc, engines, mutation=args.mutation, timeout=args.timeout)
         print(jsonio.dumps(kc.as_dict()))
-    n_known = len(args.known_cases or ())
-    results = {"settings": {"n": len(args.cases or ()) + n_known, "known": n_known, "seed": None,
+    for s in args.closed_loop_cases or ():
+        cc = closed_loop.make_closed_loop_case(s)
+        rows += closed_loop.run_closed_loop_case(cc, engines, mutation=args.mutation,
+                                                 timeout=args.timeout)
+        print(jsonio.dumps(cc.as_dict()))
+    n_known, n_closed = len(args.known_cases or ()), len(args.closed_loop_cases or ())
+    results = {"settings": {"n": len(args.cases or ()) + n_known + n_closed, "known": n_known,
+                            "closed_loop": n_closed, "seed": None,
                             "engines": list(engines), "t_end": args.t_end,
                             "mutation": args.mutation},
                "rows": sort_rows(rows)}
     summary = sweep_summary(results)
     if args.shrink:
-        failing = [r for r in results["rows"] if r["status"] == "fail" and not r.get("known")]
+        failing = [r for r in results["rows"] if r["status"] == "fail" and not r.get("known")
+                   and not r.get("closed_loop")]
         failing = failing[:args.shrink]
         summary["shrunk"] = [shrink(make_case(r["seed"], args.t_end), r["engine"],
                                     mutation=args.mutation, timeout=args.timeout)
@@ -104,16 +120,19 @@ def _run_seeds(args: argparse.Namespace) -> int:
 
 
 def _cli(args: argparse.Namespace) -> int:
-    if args.cases or args.known_cases:
+    if args.cases or args.known_cases or args.closed_loop_cases:
         return _run_seeds(args)
     from crossval.foundations.outputs import writable_folder
 
     if args.known < 0:
         raise ParameterError(f"--known: {args.known} must be an integer >= 0")
-    n = args.n if args.n is not None else (0 if args.known else DEFAULT_N)
+    if args.closed_loop < 0:
+        raise ParameterError(f"--closed-loop: {args.closed_loop} must be an integer >= 0")
+    extra = args.known or args.closed_loop
+    n = args.n if args.n is not None else (0 if extra else DEFAULT_N)
     writable_folder(args.out, "--out")  # before any case runs
     results = None
-    if n or not args.known:  # -n 0 alone: run_sweep's own error
+    if n or not extra:  # -n 0 alone: run_sweep's own error
         results = run_sweep(n, seed=args.seed, engines=args.engines, scheduler=args.scheduler,
                             n_workers=args.workers, out_dir=None, t_end=args.t_end,
                             timeout=args.timeout, mutation=args.mutation,
@@ -123,6 +142,11 @@ def _cli(args: argparse.Namespace) -> int:
             args.known, seed=args.seed, engines=args.engines, scheduler=args.scheduler,
             n_workers=args.workers, timeout=args.timeout, mutation=args.mutation,
             first_index=n))
+    if args.closed_loop:
+        results = closed_loop.combine(results, closed_loop.run_closed_loop_sweep(
+            args.closed_loop, seed=args.seed, engines=args.engines, scheduler=args.scheduler,
+            n_workers=args.workers, timeout=args.timeout, mutation=args.mutation,
+            first_index=n + args.known))
     csv_path, json_path = write_outputs(results, args.out)
     print(format_summary(results["summary"]))
     print(f"wrote {csv_path} and {json_path}")

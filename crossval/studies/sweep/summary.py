@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from crossval.checks.trajectories import REFERENCE
+from crossval.closedloop.scenarios import SCENARIOS as CLOSED_LOOP_SCENARIOS
 from crossval.foundations import jsonio
 from crossval.known.cases import CASES as KNOWN_CASES
 from crossval.studies.sweep.cases import DEFAULT_T_END
@@ -21,6 +22,8 @@ KINDS = ("free", "torque")
 #: The known-answer rows' kinds (:mod:`.known`): the case names, each the tolerance table's
 #: case key; the distributions come per kind of KINDS, then of these.
 KNOWN_KINDS = tuple(KNOWN_CASES)
+#: The closed-loop rows' kinds (:mod:`.closed_loop`): ``closed_loop:<scenario kind>``.
+CLOSED_LOOP_KINDS = tuple(f"closed_loop:{k}" for k in CLOSED_LOOP_SCENARIOS)
 
 
 def _finite(x) -> bool:
@@ -46,13 +49,17 @@ def _stats(values: list[float]) -> dict:
 
 
 def reproduce_command(row_or_case, settings: dict, engine: str | None = None) -> str:
-    """``crossval sweep --case SEED ...`` (``--known-case SEED`` for a known-answer case):
-    the command that reruns one case."""
+    """``crossval sweep --case SEED ...`` (``--known-case SEED`` for a known-answer case,
+    ``--closed-loop-case SEED`` for a closed-loop one): the command that reruns one case."""
     if isinstance(row_or_case, dict):
         seed, known = row_or_case["seed"], row_or_case.get("known")
+        closed = row_or_case.get("closed_loop")
     else:
         seed, known = row_or_case.seed, getattr(row_or_case, "known", None)
-    if known:
+        closed = getattr(row_or_case, "closed_loop", None)
+    if closed:
+        cmd = f"crossval sweep --closed-loop-case {seed}"
+    elif known:
         cmd = f"crossval sweep --known-case {seed}"
     else:
         t_end = settings.get("t_end") or DEFAULT_T_END
@@ -95,7 +102,7 @@ def _distributions(rows: list[dict]) -> dict:
              if k.startswith("bound_") and k[len("bound_"):] not in QUANTITIES]
     out: dict = {}
     for q in list(QUANTITIES) + list(dict.fromkeys(extra)):
-        for kind in KINDS + KNOWN_KINDS:
+        for kind in KINDS + KNOWN_KINDS + CLOSED_LOOP_KINDS:
             st = _distribution(rows, q, kind)
             if st is not None:
                 out.setdefault(q, {})[kind] = st
@@ -106,6 +113,8 @@ def _worst(rows: list[dict], settings: dict, n_worst: int) -> list[dict]:
     """The first n_worst rows (sorted worst first), the reference's own checks included."""
     keep = ("case", "seed", "engine", "status", "failing", "flag", "worst_ratio", "message")
     return [{**{k: r[k] for k in keep}, **({"known": r["known"]} if r.get("known") else {}),
+             **({"closed_loop": r["kind"], "closed_loop_check": r["closed_loop_check"]}
+                if r.get("closed_loop") else {}),
              "command": reproduce_command(r, settings,
                                           None if r["engine"] == REFERENCE else r["engine"])}
             for r in rows[:n_worst]]
@@ -134,8 +143,11 @@ def sweep_summary(results: dict, n_worst: int = 10) -> dict:
 
 def _header_lines(summary: dict) -> list[str]:
     s, ex = summary["settings"], summary.get("execution", {})
-    known = f" ({s['known']} known-answer)" if s.get("known") else ""
-    t_end = "per case" if s.get("known") and s.get("t_end") is None else f"{s.get('t_end')} s"
+    known = ", ".join(([f"{s['known']} known-answer"] if s.get("known") else [])
+                      + ([f"{s['closed_loop']} closed-loop"] if s.get("closed_loop") else []))
+    known = f" ({known})" if known else ""
+    per_case = s.get("known") or s.get("closed_loop")
+    t_end = "per case" if per_case and s.get("t_end") is None else f"{s.get('t_end')} s"
     lines = [f"sweep: {s.get('n')} cases{known}, seed {s.get('seed')}, t_end {t_end}, "
              f"engines {' '.join(s.get('engines', []))}"
              + (f", mutation {s['mutation']}" if s.get("mutation") else "")]
@@ -178,6 +190,9 @@ def _worst_lines(summary: dict) -> list[str]:
         worst = w["worst_ratio"]
         rstr = f"{worst:.3g}x bound" if _finite(worst) else ""
         case = f"{w['case']} ({w['known']})" if w.get("known") else w["case"]
+        if w.get("closed_loop"):
+            case = f"{w['case']} ({w['closed_loop']})"
+            what = w["failing"] or f"{w['closed_loop_check']}: {w['message'] or 'pass'}"
         lines.append(f"  case {case} {w['engine']} {w['status']} {rstr} {what}"
                      + (f" [{w['flag']}]" if w["flag"] else "") + f"\n    {w['command']}")
     return lines
