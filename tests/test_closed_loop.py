@@ -283,3 +283,48 @@ def test_run_scenario_accepts_a_users_controller(engines):
 
     run = run_scenario("line", engines["mujoco"], PAPER, controller=Mine(0.1), t_end=0.1)
     assert len(calls) == 10 and abs(calls[-1] - 0.1) < 1e-12 and run.model == "mujoco"
+
+
+def test_plant_options_are_checked(engines):
+    from crossval.closedloop.plants import open_plant
+
+    q0, qd0, _ = initial_state(get_closed_loop_scenario("line"), PAPER)
+    with pytest.raises(ParameterError, match="integrator: unknown MuJoCo integrator 'rk5'"):
+        open_plant(engines["mujoco"], PAPER, q0, qd0, integrator="rk5")
+    with pytest.raises(ParameterError, match="dt"):
+        open_plant(engines["pybullet"], PAPER, q0, qd0, dt=-1.0)
+    with pytest.raises(ParameterError, match="lagrangian plant: no options"):
+        open_plant("lagrangian", PAPER, q0, qd0, dt=1e-4)
+    p = open_plant(engines["mujoco"], PAPER, q0, qd0, dt=2e-4, integrator="Euler")
+    assert p.dt == 2e-4 and p.settings()["integrator"] == "EULER"
+    p.close()  # restores the MJCF's
+    assert engines["mujoco"].settings()["dt"] == 1e-4
+    assert engines["mujoco"].settings()["integrator"] == "RK4"
+
+
+def _finding_results(track: dict, passed: bool = True) -> dict:
+    def model(v, path, accel, x):
+        return {"tracking": {"cross_track_max": v}, "path_diff": path,
+                "sensor_diff": None if path is None else {"accel": accel},
+                "series": {"x": x, "y": [0.0] * len(x)}}
+
+    return {"checks": [{"area": "closed_loop", "passed": passed}],
+            "closed_loop": {"scenarios": {"line": {"kind": "line", "reference": "pinocchio", "models": {
+                "pinocchio": model(track["pinocchio"], None, None, [0.0, 1.0]),
+                "pybullet": model(track["pybullet"], 2e-4, 1e-3, [0.0, 1.0 + 3e-6]),
+                "drake": model(track["drake"], 1e-4, 0.5, [0.0, 1.0 + 1e-6])}}}}}
+
+
+def test_closed_loop_finding_reads_its_figures_from_the_results():
+    from crossval.studies.findings import _closed_loop
+
+    f = _closed_loop(_finding_results({"pinocchio": 0.02, "pybullet": 0.0201, "drake": 0.02}))
+    assert abs(f["figures"]["tracking_spread"] - 1e-4) < 1e-15
+    assert abs(f["figures"]["tracking_spread_relative"] - 5e-3) < 1e-12
+    assert f["figures"]["path_diff"] == {"pybullet": 2e-4, "drake": 1e-4}
+    assert abs(f["figures"]["pybullet_drake_path"] - 2e-6) < 1e-15
+    assert "0.50%" in f["verdict"] and "drake's differs by up to 0.5 R/s^2" in f["evidence"]
+    bad = _closed_loop(_finding_results({"pinocchio": 0.02, "pybullet": 0.02, "drake": 0.02},
+                                        passed=False))
+    assert bad["verdict"] == "1 closed-loop check(s) fail"
+    assert _closed_loop({"checks": []}) is None

@@ -27,12 +27,17 @@ I_P neglected). The layers, each run at the control rate:
    (second order); the velocity from the rolling kinematics v = W_omega x (R e_z) (exact
    while the shell rolls without slipping; no lag, unlike differencing the tracker); the
    position from the tracker.
-2. **velocity command**: heading-and-speed (:class:`HeadingSpeedController`): v_cmd =
-   speed (cos h, sin h) plus a cross-track term k_line e_perp toward a commanded line; point
-   to point (:class:`PointToPointController`): v_cmd = k_pos (p_goal - p), its norm capped at
-   ``speed``.
-3. **acceleration command**: a_cmd = k_vel (v_cmd - v), norm capped at ``a_max``; the offset
-   delta = a_cmd I_P / (M_tot g R).
+2. **reference and velocity command**: heading-and-speed (:class:`HeadingSpeedController`):
+   the reference speed ramps up at a_plan to ``speed`` along heading h(t); v_cmd = s_ref u +
+   k_line e_perp n (the cross-track term toward a commanded line), fed-forward acceleration
+   a_ff = a_plan u while ramping plus s_ref h_dot n in a turn. Point to point
+   (:class:`PointToPointController`): a trapezoidal reference s(t) from the first tick's
+   position to the goal (a_plan up to ``speed``, a_plan down to rest); v_cmd = s_dot u +
+   k_pos (p_ref - p), a_ff = s_ddot u.
+3. **acceleration command**: a_cmd = a_ff + k_vel (v_cmd - v) + k_int int (v_cmd - v) dt, norm
+   capped at ``a_max`` (the integral frozen while capped); the offset delta from
+   :meth:`CentreOfMassShift.offset_for` (the moment about the contact point that gives the
+   rolling acceleration, with the robot's whole inertia about P).
 4. **pendulum angles** (:meth:`CentreOfMassShift.angles_for`): from the last tick's targets,
    three Gauss-Newton steps on H c(a) = delta (H the horizontal part, c the centre-of-mass
    offset, J = dHc/da 2 x 4); the two remaining directions lower the centre of mass (a

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from crossval.engines.base import PlantBase, as_vector
-from crossval.errors import SingularConfiguration
+from crossval.errors import ParameterError, SingularConfiguration
 from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import RobotParams
 
@@ -68,8 +68,13 @@ class LagrangianPlant(PlantBase):
                 "nfev": self.nfev}
 
 
-def open_plant(model, params: RobotParams, q0: np.ndarray, qd0: np.ndarray) -> PlantBase:
-    """The plant of ``model``: "lagrangian" or an engine adapter (an object with ``closed_loop_plant``)."""
+def open_plant(model, params: RobotParams, q0: np.ndarray, qd0: np.ndarray,
+               **options) -> PlantBase:
+    """The plant of ``model``: "lagrangian" or an engine adapter (an object with
+    ``closed_loop_plant``); ``options`` go to the engine's ``closed_loop_plant`` (the built-in
+    contact engines take ``dt``; MuJoCo also ``integrator``, Drake its contact settings)."""
     if model == LAGRANGIAN:
+        if options:
+            raise ParameterError(f"lagrangian plant: no options ({', '.join(options)})")
         return LagrangianPlant(params, q0, qd0)
-    return model.closed_loop_plant(q0, qd0)
+    return model.closed_loop_plant(q0, qd0, **options)

@@ -117,13 +117,15 @@ def initial_state(scenario: ClosedLoopScenario, params: RobotParams):
 
 
 def run_scenario(scenario, model, params: RobotParams, *, controller=None,
-                 sensors: SensorSpec | None = None, t_end: float | None = None) -> ClosedLoopRun:
+                 sensors: SensorSpec | None = None, t_end: float | None = None,
+                 plant_options: dict | None = None) -> ClosedLoopRun:
     """One closed-loop run of ``scenario`` on ``model`` ("lagrangian" or an engine adapter with
-    ``closed_loop_plant``); ``controller`` replaces the scenario's (a user's own)."""
+    ``closed_loop_plant``); ``controller`` replaces the scenario's (a user's own);
+    ``plant_options`` go to the plant (:func:`crossval.closedloop.plants.open_plant`)."""
     sc = get_closed_loop_scenario(scenario)
     sensors = sensors or SensorSpec()
     q0, qd0, W_R_B0 = initial_state(sc, params)
-    plant = open_plant(model, params, q0, qd0)
+    plant = open_plant(model, params, q0, qd0, **(plant_options or {}))
     name = LAGRANGIAN if model == LAGRANGIAN else getattr(model, "name", type(model).__name__)
     try:
         run = run_closed_loop(plant, controller or sc.controller(), params=params,

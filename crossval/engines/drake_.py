@@ -488,10 +488,11 @@ class DrakeEngine(AdapterBase):
                                                     self.load_log)
         return self._rigs[key]
 
-    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> DrakePlant:
-        """The default contact rig at paper (q0, qd0), t = 0, for a closed loop
-        (:class:`DrakePlant`)."""
-        return DrakePlant(self, q0, qd0)
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray, *, dt: float | None = None,
+                          **overrides) -> DrakePlant:
+        """The contact rig (default settings; ``dt`` and ``overrides`` as in :meth:`simulate`)
+        at paper (q0, qd0), t = 0, for a closed loop (:class:`DrakePlant`)."""
+        return DrakePlant(self, q0, qd0, self._settings_for(dt, overrides))
 
     def _settings_for(self, dt, overrides: dict) -> ContactSettings:
         known = {f.name for f in dataclasses.fields(ContactSettings)} - {"dt"}
@@ -669,9 +670,10 @@ class DrakePlant(PlantBase):
 
     name = NAME
 
-    def __init__(self, eng: DrakeEngine, q0: np.ndarray, qd0: np.ndarray):
+    def __init__(self, eng: DrakeEngine, q0: np.ndarray, qd0: np.ndarray,
+                 settings: ContactSettings | None = None):
         self.eng = eng
-        self.rig = eng.contact_rig()
+        self.rig = eng.contact_rig(settings)
         self.dt = float(self.rig.settings.dt)
         self._log: list[str] = []
         with quiet_drake(self._log):

@@ -244,9 +244,11 @@ class MujocoEngine(AdapterBase):
         mujoco.mj_energyVel(self.model, self.data)
         return float(self.data.energy[0] + self.data.energy[1])
 
-    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> MujocoPlant:
-        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`MujocoPlant`)."""
-        return MujocoPlant(self, q0, qd0)
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray, *, dt: float | None = None,
+                          integrator: str | None = None) -> MujocoPlant:
+        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`MujocoPlant`);
+        ``dt`` and ``integrator`` override the MJCF's until the plant is closed."""
+        return MujocoPlant(self, q0, qd0, dt=dt, integrator=integrator)
 
     def rest_warnings(self, seconds: float = 1.0) -> dict[str, int]:
         """Step the model from qpos0 at rest for ``seconds``; nonzero warning counters."""
@@ -412,12 +414,24 @@ class MujocoPlant(PlantBase):
 
     name = NAME
 
-    def __init__(self, eng: MujocoEngine, q0: np.ndarray, qd0: np.ndarray):
+    def __init__(self, eng: MujocoEngine, q0: np.ndarray, qd0: np.ndarray, *,
+                 dt: float | None = None, integrator: str | None = None):
+        from crossval.errors import ParameterError
+
         self.eng = eng
         m, d = eng.model, eng.data
-        self._saved = m.dof_damping.copy()
+        self._saved = (m.dof_damping.copy(), m.opt.timestep, m.opt.integrator)
         m.dof_damping[eng._pend_vadr] = eng.params.b_motor
         m.dof_damping[[eng._free_v, eng._free_v + 1]] = eng.params.b_roll
+        if dt is not None:
+            if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+                raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
+            m.opt.timestep = dt
+        if integrator is not None:
+            try:
+                m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+            except AttributeError:
+                raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
         self.dt = float(m.opt.timestep)
         mujoco.mj_resetData(m, d)
         eng.set_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
@@ -447,7 +461,8 @@ class MujocoPlant(PlantBase):
         return {**self.eng.settings(), "dt": self.dt}
 
     def close(self) -> None:
-        self.eng.model.dof_damping[:] = self._saved
+        m = self.eng.model
+        m.dof_damping[:], m.opt.timestep, m.opt.integrator = self._saved
 
 
 def _fullm_takes_qm() -> bool:

@@ -457,9 +457,11 @@ class PybulletEngine(AdapterBase):
             meta={**self.versions(), "wall_time_s": wall, "steps": steps * (N - 1)},
         )
 
-    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> PybulletPlant:
-        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`PybulletPlant`)."""
-        return PybulletPlant(self, q0, qd0)
+    def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray, *,
+                          dt: float | None = None) -> PybulletPlant:
+        """The model at paper (q0, qd0), t = 0, for a closed loop (:class:`PybulletPlant`;
+        ``dt``: its step, default DEFAULT_DT)."""
+        return PybulletPlant(self, q0, qd0, dt=dt)
 
     def versions(self) -> dict[str, str]:
         import importlib.metadata
@@ -484,9 +486,14 @@ class PybulletPlant(PlantBase):
 
     name = NAME
 
-    def __init__(self, eng: PybulletEngine, q0: np.ndarray, qd0: np.ndarray):
+    def __init__(self, eng: PybulletEngine, q0: np.ndarray, qd0: np.ndarray, *,
+                 dt: float | None = None):
+        from crossval.errors import ParameterError
+
         self.eng = eng
-        self.dt = DEFAULT_DT
+        if dt is not None and not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+            raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
+        self.dt = DEFAULT_DT if dt is None else float(dt)
         pybullet.setTimeStep(self.dt, physicsClientId=eng.cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=DEFAULT_SOLVER_ITERATIONS,
                                            physicsClientId=eng.cid)

@@ -232,10 +232,73 @@ def _known(results) -> dict | None:
                                                     for m, (e, c) in worst.items()}}
 
 
+def _pair_path(a: dict, b: dict) -> float:
+    """Largest horizontal distance between two closed-loop series (their stored ticks)."""
+    n = min(len(a["x"]), len(b["x"]))
+    return float(np.max(np.hypot(np.subtract(a["x"][:n], b["x"][:n]),
+                                 np.subtract(a["y"][:n], b["y"][:n]))))
+
+
+def _closed_loop(results) -> dict | None:
+    """Does the choice of simulator change the controller's measured performance? By how much,
+    and which model property causes it (crossval.closedloop)."""
+    from crossval.closedloop.study import MAIN_MEASURE
+
+    scen = (results.get("closed_loop") or {}).get("scenarios") or {}
+    if not scen:
+        return None
+    spread, paths, accel, pair = [], {}, {}, []
+    for name, out in scen.items():
+        models, ref = out["models"], out["reference"]
+        measure = MAIN_MEASURE[out["kind"]]
+        vals = {m: e["tracking"][measure] for m, e in models.items()}
+        if ref in vals:
+            dev = max(abs(v - vals[ref]) for v in vals.values())
+            spread.append((dev / abs(vals[ref]) if vals[ref] else math.inf, dev, name, measure))
+        for m, e in models.items():
+            if e["path_diff"] is not None:
+                paths[m] = max(paths.get(m, 0.0), e["path_diff"])
+                accel[m] = max(accel.get(m, 0.0), e["sensor_diff"]["accel"])
+        if "pybullet" in models and "drake" in models:
+            pair.append(_pair_path(models["pybullet"]["series"], models["drake"]["series"]))
+    failed = [c for c in _checks(results, area="closed_loop") if not c["passed"]]
+    rel, dev, worst, measure = max(spread) if spread else (math.nan, math.nan, "-", "-")
+    text = [f"The same controller code and sensors on every model: the tracking measures "
+            f"differ between models by at most {dev:.2g} ({rel:.2%} of the exact model's; "
+            f"{worst}, {measure})."]
+    if paths:
+        text.append("Largest closed-loop path difference from the exact reference: "
+                    + ", ".join(f"{m} {v:.1e} R" for m, v in paths.items()) + ".")
+    if pair:
+        text.append(f"PyBullet and Drake, two different contact models (impulses, compliant "
+                    f"point contact) with first-order time stepping at dt 1e-4, agree with each "
+                    f"other to {max(pair):.1e} R (stored ticks), far closer than either to the "
+                    f"exact model: the time stepping, not the contact, makes the path "
+                    f"difference (benchmarks/closed_loop_attribution.py: MuJoCo stepped by "
+                    f"semi-implicit Euler at the same dt lands as far off, and halving dt "
+                    f"halves it).")
+    if accel:
+        m = max(accel, key=accel.get)
+        text.append(f"The accelerometer is the most sensitive reading: {m}'s differs by up to "
+                    f"{accel[m]:.2g} R/s^2 (the largest of the others: "
+                    + ", ".join(f"{k} {v:.1e}" for k, v in accel.items() if k != m)
+                    + "); a torque step (the end of a speed ramp) makes a compliant contact "
+                    "ring for a few tens of ms, and the feedback keeps the paths together "
+                    "anyway.")
+    return {"id": "closed_loop", "title": "Closed loop: does the simulator change the "
+            "controller's measured performance?",
+            "verdict": (f"{len(failed)} closed-loop check(s) fail" if failed else
+                        f"no: the tracking differs by at most {rel:.2%} between models"),
+            "evidence": " ".join(text),
+            "figures": {"tracking_spread": dev, "tracking_spread_relative": rel,
+                        "path_diff": paths, "accel_diff": accel,
+                        "pybullet_drake_path": max(pair) if pair else None}}
+
+
 def collect(results: dict) -> list[dict]:
     out = [_eq22_24(results), _eq35(results), _contact(results), _friction(results),
            _energy(results), _qualitative(results)]
-    for extra in (_table1(results), _known(results)):
+    for extra in (_table1(results), _known(results), _closed_loop(results)):
         if extra:
             out.append(extra)
     return out

@@ -168,7 +168,9 @@ def _count_lines(summary: dict) -> list[str]:
 
 
 def _distribution_lines(summary: dict) -> list[str]:
-    lines = [(f"{'model':<11}{'quantity':<20}{'kind':<7}{'n':>4}{'min':>10}{'median':>10}"
+    # 20 wide, wider for a longer quantity (the closed-loop checks') and then a space after it
+    wq = max([20] + [len(q) + 1 for qs in summary["distributions"].values() for q in qs])
+    lines = [(f"{'model':<11}{'quantity':<{wq}}{'kind':<7}{'n':>4}{'min':>10}{'median':>10}"
               f"{'p90':>10}{'max':>10}{'bound':>9}  holds")]
     for e, qs in summary["distributions"].items():
         for q, kinds in qs.items():
@@ -177,7 +179,7 @@ def _distribution_lines(summary: dict) -> list[str]:
                 bstr = f"{b:.0e}" if not isinstance(b, list) else "/".join(f"{x:.0e}" for x in b)
                 holds = ("yes" if st["holds"]
                          else f"NO ({st['exceed']} over, max {st['max_over_bound']:.3g}x)")
-                lines.append(f"{e:<11}{q:<20}{kind:<7}{st['n']:>4}{st['min']:>10.2e}"
+                lines.append(f"{e:<11}{q:<{wq}}{kind:<7}{st['n']:>4}{st['min']:>10.2e}"
                              f"{st['median']:>10.2e}{st['p90']:>10.2e}{st['max']:>10.2e}"
                              f" {bstr:>8}  {holds}")  # a space: a list of bounds is wider
     return lines
