@@ -322,7 +322,7 @@ def test_closed_loop_finding_reads_its_figures_from_the_results():
     assert abs(f["figures"]["tracking_spread"] - 1e-4) < 1e-15
     assert abs(f["figures"]["tracking_spread_relative"] - 5e-3) < 1e-12
     assert f["figures"]["path_diff"] == {"pybullet": 2e-4, "drake": 1e-4}
-    assert abs(f["figures"]["pybullet_drake_path"] - 2e-6) < 1e-15
+    assert abs(f["figures"]["farthest_pair_path"] - 2e-6) < 1e-15
     assert "0.50%" in f["verdict"] and "drake's differs by up to 0.5 R/s^2" in f["evidence"]
     bad = _closed_loop(_finding_results({"pinocchio": 0.02, "pybullet": 0.02, "drake": 0.02},
                                         passed=False))

@@ -259,8 +259,10 @@ def _closed_loop(results) -> dict | None:
             if e["path_diff"] is not None:
                 paths[m] = max(paths.get(m, 0.0), e["path_diff"])
                 accel[m] = max(accel.get(m, 0.0), e["sensor_diff"]["accel"])
-        if "pybullet" in models and "drake" in models:
-            pair.append(_pair_path(models["pybullet"]["series"], models["drake"]["series"]))
+        far = sorted((e["path_diff"], m) for m, e in models.items() if e["path_diff"] is not None)
+        if len(far) >= 2:  # the two models farthest from the reference, against each other
+            (_, a), (_, b) = far[-2:]
+            pair.append((_pair_path(models[a]["series"], models[b]["series"]), a, b))
     failed = [c for c in _checks(results, area="closed_loop") if not c["passed"]]
     rel, dev, worst, measure = max(spread) if spread else (math.nan, math.nan, "-", "-")
     text = [f"The same controller code and sensors on every model: the tracking measures "
@@ -270,13 +272,14 @@ def _closed_loop(results) -> dict | None:
         text.append("Largest closed-loop path difference from the exact reference: "
                     + ", ".join(f"{m} {v:.1e} R" for m, v in paths.items()) + ".")
     if pair:
-        text.append(f"PyBullet and Drake, two different contact models (impulses, compliant "
-                    f"point contact) with first-order time stepping at dt 1e-4, agree with each "
-                    f"other to {max(pair):.1e} R (stored ticks), far closer than either to the "
-                    f"exact model: the time stepping, not the contact, makes the path "
-                    f"difference (benchmarks/closed_loop_attribution.py: MuJoCo stepped by "
-                    f"semi-implicit Euler at the same dt lands as far off, and halving dt "
-                    f"halves it).")
+        d, a, b = max(pair)
+        text.append(f"The two models farthest from the exact one, {a} and {b}, agree with each "
+                    f"other to {d:.1e} R (stored ticks), far closer than either to the exact "
+                    f"model. benchmarks/closed_loop_attribution.py shows why for PyBullet and "
+                    f"Drake (impulses against compliant point contact, both first order in time "
+                    f"at dt 1e-4): the time stepping, not the contact, makes their path "
+                    f"difference; MuJoCo stepped by semi-implicit Euler at the same dt lands as "
+                    f"far off, and halving dt halves it.")
     if accel:
         m = max(accel, key=accel.get)
         text.append(f"The accelerometer is the most sensitive reading: {m}'s differs by up to "
@@ -292,7 +295,7 @@ def _closed_loop(results) -> dict | None:
             "evidence": " ".join(text),
             "figures": {"tracking_spread": dev, "tracking_spread_relative": rel,
                         "path_diff": paths, "accel_diff": accel,
-                        "pybullet_drake_path": max(pair) if pair else None}}
+                        "farthest_pair_path": max(pair)[0] if pair else None}}
 
 
 def collect(results: dict) -> list[dict]:
