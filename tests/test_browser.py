@@ -51,9 +51,9 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
     assert {"robot", "heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
     assert all(f["w"] > 0 and f["h"] > 0 for f in st["figures"]), [f for f in st["figures"] if not f["w"] * f["h"]]
     svgs = [f for f in st["figures"] if "texts" in f]
-    # the robot, the heat map, five figures per scenario, two per closed-loop scenario (the
+    # the robot, the heat map, five figures per scenario, three per closed-loop scenario (the
     # quick run's line)
-    assert len(svgs) == 2 + 5 * 2 + 2
+    assert len(svgs) == 2 + 5 * 2 + 3
     assert all(f["texts"] >= 5 for f in svgs), [(f["what"], f["texts"]) for f in svgs]  # text as text
     assert all(len(f["label"]) > 40 for f in svgs), [f["what"] for f in svgs if len(f["label"]) <= 40]
     assert sum(f["legends"] for f in svgs) >= 2 * 5  # every scenario figure has a legend

@@ -1,13 +1,14 @@
 """The report's closed-loop section (crossval/report/builder.py ``closed_loop_section``,
 templates/sections/closed_loop.html.j2, figures ``closed_loop_path_figure`` and
-``closed_loop_sensor_figure``) on a small hand-made results dict.
+``closed_loop_sensor_figure``, ``closed_loop_difference_figure``) on a small hand-made results
+dict.
 
 No engine runs. The ``closed_loop`` part has the layout ``crossval run`` writes
 (crossval/closedloop/study.py), its numbers taken from a real ``crossval run --quick`` (the line
 scenario) and its checks made by ``make_result`` as the study makes them (so their bounds and
 reasons are the tolerance table's). Three models ran (the reference pinocchio, lagrangian,
 mujoco), pybullet did not; the other scenarios were not run. The series are short (seven
-samples), so the two figures draw in a second or two.
+samples), so the three figures draw in a second or two.
 """
 
 from __future__ import annotations
@@ -31,9 +32,8 @@ CHANNELS = ("encoder", "encoder_rate", "gyro", "accel", "tracker")
 RUNS = {
     "lagrangian": ({"cross_track_max": 0.0260893494956511, "cross_track_end": 0.011405365168298268,
                     "speed_error_end": 0.025417164118187507},
-                   {"encoder": 1.6419221537944395e-10, "encoder_rate": 5.656630053252343e-09,
-                    "gyro": 1.365537030673103e-09, "accel": 2.6790553775413173e-08,
-                    "tracker": 1.5179746348792378e-11}, 1.7488754727962583e-11),
+                   {"encoder": 1.51e-13, "encoder_rate": 2.64e-13, "gyro": 8.04e-14,
+                    "accel": 2.22e-12, "tracker": 2.09e-13}, 2.14e-13),
     "pinocchio": ({"cross_track_max": 0.026089349495647833, "cross_track_end": 0.011405365164275842,
                    "speed_error_end": 0.025417164185326246}, None, None),
     "mujoco": ({"cross_track_max": 0.026089349428581977, "cross_track_end": 0.011405365170425187,
@@ -258,12 +258,13 @@ def test_results_without_a_closed_loop_have_no_section():
     assert builder.closed_loop_section({**r, "closed_loop": {}}) is None
 
 
-def test_each_scenario_has_its_two_figures_with_every_model(page):
-    assert page.figures == ["closed-loop-path", "closed-loop-sensors"]
+def test_each_scenario_has_its_three_figures_with_every_model(page):
+    assert page.figures == ["closed-loop-path", "closed-loop-sensors", "closed-loop-differences"]
     r = make_results()
-    (job_path, job_sensors) = builder.closed_loop_jobs(r)
+    (job_path, job_sensors, job_diff) = builder.closed_loop_jobs(r)
     assert job_path[0] is figures.closed_loop_path_figure
     assert job_sensors[0] is figures.closed_loop_sensor_figure
+    assert job_diff[0] is figures.closed_loop_difference_figure
     for fn, args in (job_path, job_sensors):
         svg = fn(*args)
         assert svg.startswith("<svg")
@@ -272,7 +273,81 @@ def test_each_scenario_has_its_two_figures_with_every_model(page):
         assert f">{REFERENCE} (reference)<" in svg
 
 
-@pytest.mark.parametrize("name", ["closed_loop_path_figure", "closed_loop_sensor_figure"])
+def _drawn_lines(fn, args, monkeypatch) -> list[list[tuple[str, np.ndarray]]]:
+    """(label, y data) of every line of each axes of the figure ``fn(*args)`` as drawn."""
+    svg, seen = figures._svg, []
+
+    def keep(fig, alt, tight=True):
+        seen.append([[(ln.get_label(), np.asarray(ln.get_ydata(), dtype=float)) for ln in ax.lines]
+                     for ax in fig.axes])
+        return svg(fig, alt, tight)
+
+    monkeypatch.setattr(figures, "_svg", keep)
+    fn(*args)
+    monkeypatch.undo()
+    (lines,) = seen
+    return lines
+
+
+def test_the_difference_figure_shows_each_models_difference_from_the_reference(monkeypatch):
+    """Every model but the reference in the legend, and the lines drawn are the distance and
+    the accelerometer difference computed here by hand from the series, a planted difference
+    included; an exact match is drawn at the floor, not dropped from the log axis."""
+    r = make_results()
+    scenario = r["closed_loop"]["scenarios"][SCENARIO]
+    models = scenario["models"]
+    models["mujoco"]["series"]["x"][3] += 3e-3  # a planted path difference of 5e-3 m at t = 3 s
+    models["mujoco"]["series"]["y"][3] += 4e-3
+    models["lagrangian"]["series"]["accel"][2][4] += 0.7  # a planted 0.7 m/s^2 in accel z
+    (job,) = [j for j in builder.closed_loop_jobs(r) if j[0] is figures.closed_loop_difference_figure]
+    svg = job[0](*job[1])
+    assert svg.startswith("<svg") and 'aria-label="Closed loop: difference from the reference' in svg
+    for m in ("lagrangian", "mujoco"):
+        assert f">{m}<" in svg, m
+    assert f">{REFERENCE}<" not in svg and f">{REFERENCE} (reference)<" not in svg
+    ref = models[REFERENCE]["series"]
+    floor = figures.DIFF_FLOOR
+    want = {}
+    for m in ("lagrangian", "mujoco"):
+        s = models[m]["series"]
+        path = np.hypot(np.subtract(s["x"], ref["x"]), np.subtract(s["y"], ref["y"]))
+        accel = np.abs(np.subtract(s["accel"], ref["accel"])).max(axis=0)
+        want[m] = (np.maximum(path, floor), np.maximum(accel, floor))
+    assert want["mujoco"][0][3] == pytest.approx(5e-3, rel=1e-12)  # the planted distance ...
+    assert np.all(want["mujoco"][0][[0, 1, 2, 4, 5, 6]] == floor)  # ... else an exact match
+    assert want["lagrangian"][1][4] == pytest.approx(0.7, abs=2e-3)
+    got = figures.closed_loop_differences({m: e["series"] for m, e in models.items()}, REFERENCE)
+    assert list(got) == ["lagrangian", "mujoco"]
+    lines = _drawn_lines(*job, monkeypatch)
+    assert [label for label, _ in lines[0]] == ["lagrangian", "mujoco"]  # in the legend
+    assert [label[0] for label, _ in lines[1]] == ["_", "_"]  # not again
+    for k, m in enumerate(("lagrangian", "mujoco")):
+        t, path, accel = got[m]
+        np.testing.assert_array_equal(t, models[m]["series"]["t"])
+        for i, (drawn, mine) in enumerate(zip((path, accel), want[m])):
+            np.testing.assert_array_equal(drawn, mine)
+            np.testing.assert_array_equal(lines[i][k][1], mine)
+    caption = builder.closed_loop_section(r)["scenarios"][0]["captions"]["differences"]
+    for words in (f"reference {REFERENCE}", "log scale", "(lagrangian, mujoco)",
+                  "|(x, y) - (x_ref, y_ref)|", "accelerometer",
+                  "every 100th control tick",  # 1-s samples at 100 Hz
+                  "bounds are in the table", "drawn at 1e-16"):
+        assert words in caption, words
+
+
+def test_a_run_that_stopped_early_is_compared_where_it_ran():
+    r = make_results()
+    series = {m: e["series"] for m, e in r["closed_loop"]["scenarios"][SCENARIO]["models"].items()}
+    s = series["mujoco"]
+    series["mujoco"] = {**s, "t": s["t"][:4], "x": s["x"][:4], "y": s["y"][:4],
+                        "accel": [a[:4] for a in s["accel"]]}
+    got = figures.closed_loop_differences(series, REFERENCE)
+    assert [len(a) for a in got["mujoco"]] == [4, 4, 4] and len(got["lagrangian"][0]) == 7
+    assert figures.closed_loop_differences(series, "drake") == {}  # no reference: nothing drawn
+
+
+@pytest.mark.parametrize("name", ["closed_loop_path_figure", "closed_loop_sensor_figure",
+                                  "closed_loop_difference_figure"])
 def test_the_figures_are_drawn_once_and_hold_everything(name, monkeypatch):
     """Laid out by _fit (one draw), everything inside the figure with a small margin, and a
     reused figure draws the same SVG as a new one."""
@@ -290,6 +365,7 @@ def test_the_figures_are_drawn_once_and_hold_everything(name, monkeypatch):
     for e in other["closed_loop"]["scenarios"][SCENARIO]["models"].values():
         e["series"]["y"] = [30 * v for v in e["series"]["y"]]
         e["series"]["gyro"] = [[100 * v for v in g] for g in e["series"]["gyro"]]
+        e["series"]["accel"] = [[100 * v for v in a] for a in e["series"]["accel"]]
     fn = getattr(figures, name)
     (args,) = [a for f, a in builder.closed_loop_jobs(r) if f is fn]
     (args2,) = [a for f, a in builder.closed_loop_jobs(other) if f is fn]

@@ -352,8 +352,23 @@ def _ordered(results: dict, names) -> list[str]:
     return [e for e in results["engines"] if e in names] + sorted(names - set(results["engines"]))
 
 
+def _cl_stride(out: dict) -> str:
+    """"every 5th control tick" (the stored series' spacing against the control rate), or "the
+    stored series' samples" where that cannot be told."""
+    rate = out.get("control_rate_hz")
+    t = next(iter(out["models"].values()), {}).get("series", {}).get("t", [])
+    if not rate or len(t) < 2:
+        return "the stored series' samples"
+    k = round((t[1] - t[0]) * rate)
+    if k <= 1:
+        return "every control tick"
+    suffix = "th" if k % 100 in (11, 12, 13) else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"every {k}{suffix} control tick"
+
+
 def _cl_scenario(results: dict, name: str, out: dict, checks: dict, svgs: list[str]) -> dict:
-    """A closed-loop scenario's part of the section (its two figures already drawn)."""
+    """A closed-loop scenario's part of the section (its figures already drawn:
+    ``CLOSED_LOOP_FIGURES``)."""
     ref = out["reference"]
     channels = [ch for e in out["models"].values() for ch in (e.get("sensor_diff") or {})]
     channels += [q for (_, s, q) in checks if s == name and q not in _CL_OWN]
@@ -369,26 +384,40 @@ def _cl_scenario(results: dict, name: str, out: dict, checks: dict, svgs: list[s
         "rows": rows, "not_run": [{"model": m, "reason": why}
                                   for m, why in out.get("not_run", {}).items()],
         "path_svg": Markup(svgs[0]), "sensors_svg": Markup(svgs[1]),
+        "differences_svg": Markup(svgs[2]),
         "captions": {
             "path": f"Path of the shell's centre in the plane ({models}), equal scales; the "
                     f"reference {ref} dashed over the others (where the lines coincide at "
                     "this scale, the table gives the differences).",
             "sensors": "What the controller read: the accelerometer's z component and the "
                        "gyro's three components against time, every model overlaid (the "
-                       f"reference {ref} dashed); their differences are in the table."},
+                       f"reference {ref} dashed); their differences are in the table.",
+            "differences": f"Difference from the reference {ref} against time, log scale, one "
+                           f"line per model ({', '.join(r['model'] for r in rows if not r['reference'])}"
+                           "): above, the horizontal distance |(x, y) - (x_ref, y_ref)| of the "
+                           "shell's centre (m); below, the largest of the accelerometer's three "
+                           "components' |difference| (m/s^2). Drawn from the stored series, at "
+                           f"{_cl_stride(out)}, so a peak between them can be higher: the largest "
+                           "differences over every tick and their bounds are in the table. A "
+                           f"difference below {figures.DIFF_FLOOR:.0e} (an exact match: 0) is drawn "
+                           f"at {figures.DIFF_FLOOR:.0e}."},
     }
 
 
+#: The figures of each closed-loop scenario, in the order :func:`closed_loop_jobs` makes them.
+CLOSED_LOOP_FIGURES = (figures.closed_loop_path_figure, figures.closed_loop_sensor_figure,
+                       figures.closed_loop_difference_figure)
+
+
 def closed_loop_jobs(results: dict) -> list[tuple]:
-    """The (figure function, args) jobs of the closed-loop section: per scenario its paths
-    and its sensor traces (each model's series only)."""
+    """The (figure function, args) jobs of the closed-loop section: per scenario its paths,
+    its sensor traces and its differences from the reference (each model's series only)."""
     cl = results.get("closed_loop") or {}
     jobs = []
     for out in cl.get("scenarios", {}).values():
         series = {m: e["series"] for m, e in out["models"].items()}
         args = (series, results["engines"], out["reference"])
-        jobs += [(figures.closed_loop_path_figure, args),
-                 (figures.closed_loop_sensor_figure, args)]
+        jobs += [(fn, args) for fn in CLOSED_LOOP_FIGURES]
     return jobs
 
 
@@ -405,7 +434,8 @@ def closed_loop_section(results: dict, svgs: list[str] | None = None) -> dict | 
     checks = _closed_loop_checks(results)
     if svgs is None:
         svgs = figures.render(closed_loop_jobs(results))
-    scenarios = [_cl_scenario(results, name, out, checks, svgs[2 * k:2 * k + 2])
+    n = len(CLOSED_LOOP_FIGURES)
+    scenarios = [_cl_scenario(results, name, out, checks, svgs[n * k:n * k + n])
                  for k, (name, out) in enumerate(cl.get("scenarios", {}).items())]
     shown = {s["name"] for s in scenarios}
     counted = [c for (_, s, _), c in checks.items() if s in shown]

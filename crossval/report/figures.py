@@ -468,6 +468,56 @@ def closed_loop_sensor_figure(series: dict, engines: dict, reference: str) -> st
                      "the reference dashed.", tight=False)
 
 
+#: Floor of the closed-loop difference figure's log axes: a difference below it (an exact
+#: match: 0) is drawn at it, so that it neither breaks the log axis nor disappears.
+DIFF_FLOOR = 1e-16
+
+
+def closed_loop_differences(series: dict, reference: str) -> dict:
+    """{model: (t, path distance, accelerometer difference)} of every model but the reference,
+    at the samples both have (a run that stopped early has fewer): the horizontal distance
+    |(x, y) - (x_ref, y_ref)| of the shell's centre and the largest |difference| of the
+    accelerometer's three components, each clipped below at ``DIFF_FLOOR``; a sample without a
+    reading (NaN: the first tick) stays NaN, a gap. Empty without the reference's series."""
+    ref = series.get(reference)
+    if ref is None:
+        return {}
+    out = {}
+    for name, s in series.items():
+        if name == reference:
+            continue
+        n = min(len(s["t"]), len(ref["t"]))
+        path = np.hypot(_array(s["x"][:n]) - _array(ref["x"][:n]),
+                        _array(s["y"][:n]) - _array(ref["y"][:n]))
+        accel = np.max(np.abs(np.array([_array(a[:n]) for a in s["accel"]])
+                              - np.array([_array(a[:n]) for a in ref["accel"]])), axis=0)
+        out[name] = (_array(s["t"][:n]), np.maximum(path, DIFF_FLOOR),
+                     np.maximum(accel, DIFF_FLOOR))
+    return out
+
+
+def closed_loop_difference_figure(series: dict, engines: dict, reference: str) -> str:
+    """A closed-loop scenario's differences from the reference against time, log scale
+    (:func:`closed_loop_differences`): the path distance above, the accelerometer's below,
+    one line per model in its colour."""
+    fig, axes = _subplots("cldiff", 2, figsize=(WIDTH, 3.6))
+    diffs = closed_loop_differences(series, reference)
+    for name, (t, path, accel) in diffs.items():
+        color, _ = _style(engines, name)
+        axes[0].plot(t, path, color=color, lw=1.2, label=name)
+        axes[1].plot(t, accel, color=color, lw=1.2)
+    for ax, label in zip(axes, ("path diff. (m)", "accel diff. (m/s^2)")):
+        _log_y(ax)
+        ax.set_ylabel(label)
+    _legend(axes[0])
+    axes[-1].set_xlabel("t (s)")
+    _fit(fig)
+    return _svg(fig, "Closed loop: difference from the reference against time on a log scale, "
+                     "the horizontal distance of the shell's centre in metres and the largest "
+                     "accelerometer component's difference in metres per second squared, one "
+                     "line per model.", tight=False)
+
+
 def heatmap_figure(matrices: dict) -> str:
     """log10 of the worst entry-wise |M_engine - M_lagrangian| over the configurations."""
     plt = _plt()
