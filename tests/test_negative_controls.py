@@ -977,6 +977,51 @@ _register([k for k in TOLERANCES if k[0] == "known_answer" and (k[1] in BUILTIN 
                               "is the factor times the bound, through crossval run's checks")
 
 
+# closed loop: hand-made runs through crossval.closedloop.study.assemble ------------------------
+def _closed_loop_control(key, factor, ctx) -> list[bool]:
+    """The row's quantity at factor x its bound in a hand-made run (tests/test_closed_loop_unit.py's
+    runs), through the checks crossval run makes (assemble); the tracking and completion rows on
+    the model alone (no reference: its own tracking checks would be two more results)."""
+    from crossval.closedloop.scenarios import GOAL, SPEED
+    from crossval.closedloop.study import assemble
+    from tests.test_closed_loop_unit import CHANNEL_COLUMNS, _run
+
+    quantity, engine, case = key
+    v = factor * TOLERANCES[key].bound
+    model = "mujoco" if engine == "*" else engine
+    scenario = case if case != "*" else "line"
+    run = _run(scenario, model=model)
+    done = {model: (run, 1.0)}
+    if quantity == "closed_loop_completed":
+        run.meta["stopped"] = "planted stop" if factor >= 1 else None
+    elif quantity == "closed_loop_tracking":
+        if scenario == "line":
+            run.W_p[400, 1] = v
+        elif scenario == "disturbance":
+            run.W_p[-1, 1] = v
+        elif scenario == "turn":
+            run.W_v[-1, :2] = SPEED * np.cos(1.0 + v), SPEED * np.sin(1.0 + v)
+        else:
+            run.W_p[-1, :2] = GOAL[0] + v, GOAL[1]
+    else:
+        ref = _run(scenario)
+        done["pinocchio"] = (ref, 1.0)
+        channel = quantity[len("closed_loop_"):]
+        if channel == "path":
+            run.W_p[300, 1] += v
+            run.obs[300, 15] += v  # the tracker reads the same shift
+        else:
+            run.obs[300, CHANNEL_COLUMNS[channel]] += v
+    checks = [CheckResult.from_dict(d) for d in assemble(scenario, done)["results"]]
+    others_pass = quantity != "closed_loop_path"  # a path shift also moves the tracker
+    return [_result(checks, key, others_pass=others_pass).passed]
+
+
+_register([k for k in TOLERANCES if k[0].startswith("closed_loop_")], _closed_loop_control,
+          how="a hand-made closed-loop run with the quantity at the factor times the bound, "
+              "through crossval run's closed-loop checks (assemble)")
+
+
 # -- the tests ---------------------------------------------------------------------------------------
 def _builtin(key) -> bool:
     """A row of the table as committed (plugin engines register rows of their own at run time,
