@@ -162,3 +162,14 @@ def test_assemble_without_the_reference_checks_tracking_only():
     out = assemble("line", {"mujoco": (run, 1.0)})
     assert sorted(r["quantity"] for r in out["results"]) == ["closed_loop_completed",
                                                             "closed_loop_tracking"]
+
+
+def test_without_pinocchio_the_lagrangian_is_the_reference():
+    lag, other = _run(model="lagrangian"), _run(model="mujoco")
+    other.W_p[50, 1] += 1e-9
+    out = assemble("line", {"lagrangian": (lag, 1.0), "mujoco": (other, 1.0)})
+    assert out["reference"] == "lagrangian"
+    assert out["models"]["mujoco"]["path_diff"] == pytest.approx(1e-9, rel=1e-6)
+    assert out["models"]["lagrangian"]["path_diff"] is None
+    where = {r["where"] for r in out["results"] if r["quantity"] == "closed_loop_path"}
+    assert where == {"line: path against lagrangian"}

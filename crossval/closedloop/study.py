@@ -78,12 +78,15 @@ def closed_loop_job(scenario: str, models: dict, params: RobotParams,
 
 
 def assemble(scenario: str, done: dict) -> dict:
-    """The scenario's output (module docstring) from {model: model_run's result}; the
-    reference (Pinocchio) must have run for the comparisons (else they are left out)."""
+    """The scenario's output (module docstring) from {model: model_run's result}, compared
+    with Pinocchio, or with the Lagrangian when Pinocchio did not run (``--engines`` without
+    it); with neither, only the tracking and completion checks."""
     sc = get_closed_loop_scenario(scenario)
     runs = {n: r for n, (r, _) in done.items() if r is not None}
     not_run = {n: why for n, (r, why) in done.items() if r is None}
-    ref = runs.get(REFERENCE)
+    # Pinocchio (no gimbal lock) when it ran, else the Lagrangian: both exact, 2e-13 apart
+    ref_name = REFERENCE if REFERENCE in runs else LAGRANGIAN
+    ref = runs.get(ref_name)
     out_models, results = {}, []
     for name, run in runs.items():
         track = tracking_error(run)
@@ -98,20 +101,20 @@ def assemble(scenario: str, done: dict) -> dict:
         results.append(make_result("closed_loop", "closed_loop_tracking", name,
                                    f"{sc.name}: {measure}", track[measure], case=sc.name,
                                    details=track))
-        if ref is not None and name != REFERENCE:
+        if ref is not None and name != ref_name:
             diffs = sensor_differences(run, ref)
             entry["sensor_diff"] = diffs
             entry["path_diff"] = path_difference(run, ref)
             for channel, value in diffs.items():
                 results.append(make_result("closed_loop", f"closed_loop_{channel}", name,
-                                           f"{sc.name}: {channel} against {REFERENCE}", value,
+                                           f"{sc.name}: {channel} against {ref_name}", value,
                                            case=sc.name))
             results.append(make_result("closed_loop", "closed_loop_path", name,
-                                       f"{sc.name}: path against {REFERENCE}",
+                                       f"{sc.name}: path against {ref_name}",
                                        entry["path_diff"], case=sc.name))
         out_models[name] = entry
     return {"scenario": sc.name, "description": sc.description, "t_end": sc.t_end,
-            "reference": REFERENCE, "control_rate_hz": 100.0, "kind": sc.kind,
+            "reference": ref_name, "control_rate_hz": 100.0, "kind": sc.kind,
             "models": out_models, "not_run": not_run,
             "results": [r.as_dict() for r in results]}
 
