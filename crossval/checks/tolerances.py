@@ -692,28 +692,25 @@ CLOSED_LOOP_TRACKING = {
 }
 
 
-def _closed_loop_rows() -> list[Tolerance]:
-    """The closed-loop rows: bounds at the 1-2-5 value at or above twice the measurement."""
-    rows = [Tolerance("closed_loop_completed", "*", 0.0,
-                      "a closed-loop run that ends early (gimbal lock of the paper coordinates, "
-                      "an engine failure) is a failure, never a shorter pass",
-                      measured=0.0, measured_at=CLOSED_LOOP_RUN)]
-    for engine, (why, values) in CLOSED_LOOP_MEASURED.items():
-        for channel, (value, scenario) in values.items():
-            bound = series_ceil(2.0 * value)
-            rows.append(Tolerance(f"closed_loop_{channel}", engine, bound, why, measured=value,
-                                  headroom=series_ceil(bound / value),
-                                  measured_at=f"{CLOSED_LOOP_RUN}: {scenario}"))
-    for scenario, (measure, value, why) in CLOSED_LOOP_TRACKING.items():
-        bound = series_ceil(2.0 * value)
-        rows.append(Tolerance("closed_loop_tracking", "*", bound, f"{measure}: {why}",
-                              case=scenario, measured=value,
-                              headroom=series_ceil(bound / value),
-                              measured_at=f"{CLOSED_LOOP_RUN}: {scenario}, every model"))
-    return rows
+# The closed-loop rows: bounds at the 1-2-5 value at or above twice the measurement (built at
+# module level, as the literal rows above: data, not checking code to mutate).
+_ENTRIES.append(Tolerance(
+    "closed_loop_completed", "*", 0.0,
+    "a closed-loop run that ends early (gimbal lock of the paper coordinates, an engine "
+    "failure) is a failure, never a shorter pass", measured=0.0, measured_at=CLOSED_LOOP_RUN))
+_ENTRIES += [
+    Tolerance(f"closed_loop_{channel}", engine, series_ceil(2.0 * value), why, measured=value,
+              headroom=series_ceil(series_ceil(2.0 * value) / value),
+              measured_at=f"{CLOSED_LOOP_RUN}: {scenario}")
+    for engine, (why, values) in CLOSED_LOOP_MEASURED.items()
+    for channel, (value, scenario) in values.items()]
+_ENTRIES += [
+    Tolerance("closed_loop_tracking", "*", series_ceil(2.0 * value), f"{measure}: {why}",
+              case=scenario, measured=value,
+              headroom=series_ceil(series_ceil(2.0 * value) / value),
+              measured_at=f"{CLOSED_LOOP_RUN}: {scenario}, every model")
+    for scenario, (measure, value, why) in CLOSED_LOOP_TRACKING.items()]
 
-
-_ENTRIES += _closed_loop_rows()
 
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
     (t.quantity, t.engine, t.case): t for t in _ENTRIES}
