@@ -21,7 +21,7 @@ from crossval.closedloop.controllers import (
 from crossval.closedloop.loop import run_closed_loop
 from crossval.closedloop.plants import LagrangianPlant
 from crossval.closedloop.scenarios import get_closed_loop_scenario, initial_state, run_scenario
-from crossval.closedloop.sensors import SensorSpec, Sensors, specific_force
+from crossval.closedloop.sensors import Sensors, SensorSpec, specific_force
 from crossval.closedloop.study import assemble, model_run
 from crossval.engines import get_engine
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
