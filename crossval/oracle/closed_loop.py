@@ -48,7 +48,6 @@ error and its sensor and path agreement with the reference.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from pathlib import Path
 
@@ -64,6 +63,7 @@ from crossval.foundations.params import PAPER
 from crossval.oracle import grading
 from crossval.oracle.bounds import tolerance
 from crossval.oracle.checks import OracleCheck, Report
+from crossval.oracle.files import _err, parse_row
 
 #: The control rate of a log file (Hz) and its tick grid's time tolerance (s).
 RATE_HZ = 100.0
@@ -82,10 +82,6 @@ COLUMNS = ("t",) + TRACKER_COLUMNS + tuple(
 UNITS = "rad, rad/s, R, s"
 
 _REFERENCES: dict = {}
-
-
-def _err(path, row, column, what) -> DataFileError:
-    return DataFileError(f"{path}: row {row}, column {column}: {what}")
 
 
 def reference_run(scenario: str):
@@ -134,21 +130,6 @@ def _header(path, lineno, cells) -> list:
     return cells
 
 
-def _row(path, lineno, header, cells) -> list:
-    if len(cells) != len(header):
-        raise _err(path, lineno, "-", f"{len(cells)} values, the header names {len(header)}")
-    vals = []
-    for name, cell in zip(header, cells):
-        try:
-            v = float(cell)
-        except ValueError:
-            raise _err(path, lineno, name, f"{cell!r} is not a number") from None
-        if not math.isfinite(v):
-            raise _err(path, lineno, name, f"{cell} (NaN or infinity)")
-        vals.append(v)
-    return vals
-
-
 def read_closed_loop_log(path, scenario: str | None = None) -> dict:
     """{"t": (n,), "obs": (n, 17) (columns :data:`COLUMNS` after t), "rows": [file line
     numbers], "header_row", "scenario": the comment's scenario=NAME or None}; DataFileError
@@ -174,7 +155,7 @@ def read_closed_loop_log(path, scenario: str | None = None) -> dict:
         if header is None:
             header, header_row = _header(path, lineno, cells), lineno
             continue
-        data.append(_row(path, lineno, header, cells))
+        data.append(parse_row(path, lineno, header, cells))
         rows.append(lineno)
     if header is None:
         raise _err(path, len(lines), "-", "no column header row (expected "

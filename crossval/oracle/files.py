@@ -71,6 +71,23 @@ def _err(path, row, column, what) -> DataFileError:
     return DataFileError(f"{path}: row {row}, column {column}: {what}")
 
 
+def parse_row(path, lineno: int, header: list[str], cells: list[str]) -> list[float]:
+    """One data row of a CSV file: a finite float per header column; a one-line DataFileError
+    naming the file, row and column otherwise."""
+    if len(cells) != len(header):
+        raise _err(path, lineno, "-", f"{len(cells)} values, the header names {len(header)}")
+    vals = []
+    for name, cell in zip(header, cells):
+        try:
+            v = float(cell)
+        except ValueError:
+            raise _err(path, lineno, name, f"{cell!r} is not a number") from None
+        if not math.isfinite(v):
+            raise _err(path, lineno, name, f"{cell} (NaN or infinity)")
+        vals.append(v)
+    return vals
+
+
 def read_trajectory_csv(path, scenario: str | None = None) -> dict:
     """{"t": (n,), "columns": {name: (n,)}, "scenario": str | None, "rows": [file line numbers]}"""
     path = Path(path)
@@ -115,18 +132,7 @@ def read_trajectory_csv(path, scenario: str | None = None) -> dict:
                     raise _err(path, lineno, col, "missing column (required: "
                                + ",".join(REQUIRED_COLUMNS) + ")")
             continue
-        if len(cells) != len(header):
-            raise _err(path, lineno, "-", f"{len(cells)} values, the header names {len(header)}")
-        vals = []
-        for name, cell in zip(header, cells):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise _err(path, lineno, name, f"{cell!r} is not a number") from None
-            if not math.isfinite(v):
-                raise _err(path, lineno, name, f"{cell} (NaN or infinity)")
-            vals.append(v)
-        data.append(vals)
+        data.append(parse_row(path, lineno, header, cells))
         rows.append(lineno)
     if header is None:
         raise _err(path, len(lines), "-", "no column header row (expected "
