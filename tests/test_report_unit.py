@@ -754,6 +754,8 @@ def test_window_setup_and_links():
                                              ("Table 1", "#table1")]
     assert builder.evidence_links({"id": "y", "title": "Table 1 cells"}, []) == [
         ("Table 1", "#table1")]
+    assert builder.evidence_links({"id": "closed_loop", "title": "Closed loop"}, []) == [
+        ("closed loop", "#closed-loop")]
 
 
 def test_robot_drawing_from_the_results_parameters(calls):

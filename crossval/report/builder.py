@@ -515,8 +515,8 @@ def verdict_paragraph(results: dict, table1_counts: dict | None = None) -> str:
 
 def evidence_links(finding: dict, scenarios) -> list[tuple[str, str]]:
     """(label, #anchor) of the report's parts a finding's evidence comes from: the scenarios it
-    names, the matrices for the mass-matrix findings, Table 1 and the known answers for their
-    own."""
+    names, the matrices for the mass-matrix findings, Table 1, the known answers and the closed
+    loop for their own."""
     text = json.dumps(finding.get("figures", {})) + " " + finding.get("evidence", "")
     links = [(f"scenario {s}", f"#scenario-{s}") for s in scenarios
              if re.search(rf"(?<![A-Za-z0-9_]){re.escape(s)}(?![A-Za-z0-9_])", text)]
@@ -526,6 +526,8 @@ def evidence_links(finding: dict, scenarios) -> list[tuple[str, str]]:
         links.append(("Table 1", "#table1"))
     if finding.get("id") == "known_answers":
         links.append(("known answers", "#known-answers"))
+    if finding.get("id") == "closed_loop":
+        links.append(("closed loop", f"#{CLOSED_LOOP_SECTION}"))
     return links
 
 
