@@ -1,14 +1,16 @@
 """The closed-loop part of ``crossval run``: each scenario on every model, compared with the
 exact reference, as checks and as the results' ``closed_loop`` section.
 
-One scenario's output (:func:`closed_loop_job`, a pool job)::
+One scenario's output (:func:`assemble` of the :func:`model_run` pool jobs, or
+:func:`closed_loop_job` in one process)::
 
-    {"scenario", "description", "t_end", "reference": "pinocchio", "control_rate_hz",
+    {"scenario", "description", "t_end", "reference": "pinocchio" (or "lagrangian" when
+     Pinocchio did not run), "control_rate_hz", "kind",
      "models": {model: {"stopped": None | reason, "wall_time_s", "settings",
                         "tracking": {measure: value},
                         "sensor_diff": {channel: max |diff|} | None (the reference),
                         "path_diff": float | None,
-                        "series": {"t", "x", "y", "speed", "cross" (y), "tau_max",
+                        "series": {"t", "x", "y", "speed", "tau_max",
                                    "gyro" (3 lists), "accel" (3 lists), "encoder" (4 lists)}}},
      "not_run": {model: why},
      "results": [CheckResult dicts]}
