@@ -57,13 +57,13 @@ from crossval.closedloop.plants import LAGRANGIAN
 from crossval.closedloop.scenarios import get_closed_loop_scenario, run_scenario
 from crossval.closedloop.sensors import CHANNELS
 from crossval.closedloop.study import REFERENCE, closed_loop_job
-from crossval.errors import DataFileError, ParameterError
+from crossval.errors import ParameterError
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER
 from crossval.oracle import grading
 from crossval.oracle.bounds import tolerance
 from crossval.oracle.checks import OracleCheck, Report
-from crossval.oracle.files import _err, parse_row
+from crossval.oracle.files import _err, parse_row, read_text
 
 #: The control rate of a log file (Hz) and its tick grid's time tolerance (s).
 RATE_HZ = 100.0
@@ -135,11 +135,7 @@ def read_closed_loop_log(path, scenario: str | None = None) -> dict:
     numbers], "header_row", "scenario": the comment's scenario=NAME or None}; DataFileError
     (file, row, column) for a file that cannot be used."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{path}: row -, column -: cannot read the file "
-                            f"({type(exc).__name__})") from None
+    text = read_text(path)
     header, header_row, file_scenario, data, rows = None, 0, None, [], []
     lines = text.splitlines()
     for lineno, line in enumerate(lines, start=1):

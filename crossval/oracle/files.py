@@ -88,14 +88,19 @@ def parse_row(path, lineno: int, header: list[str], cells: list[str]) -> list[fl
     return vals
 
 
-def read_trajectory_csv(path, scenario: str | None = None) -> dict:
-    """{"t": (n,), "columns": {name: (n,)}, "scenario": str | None, "rows": [file line numbers]}"""
-    path = Path(path)
+def read_text(path: Path) -> str:
+    """The file's text (UTF-8); a one-line DataFileError naming the file otherwise."""
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise DataFileError(f"{path}: row -, column -: cannot read the file "
                             f"({type(exc).__name__})") from None
+
+
+def read_trajectory_csv(path, scenario: str | None = None) -> dict:
+    """{"t": (n,), "columns": {name: (n,)}, "scenario": str | None, "rows": [file line numbers]}"""
+    path = Path(path)
+    text = read_text(path)
     lines = text.splitlines()
     units_seen, file_scenario, header, header_row = None, None, None, 0
     file_robot = None

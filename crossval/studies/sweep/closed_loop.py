@@ -378,22 +378,8 @@ def run_closed_loop_sweep(n: int, *, seed: int = DEFAULT_SEED, engines=None,
 
 def combine(base: dict | None, closed: dict) -> dict:
     """One results dict of a scenario and/or known-answer sweep (or None) and a closed-loop
-    sweep: as :func:`crossval.studies.sweep.known.combine`, with ``closed_loop`` the
-    closed-loop count (the base's ``known`` kept)."""
-    from crossval.studies.sweep.summary import sweep_summary
+    sweep: :func:`crossval.studies.sweep.known.combine` with ``closed_loop`` the closed-loop
+    count (the base's ``known`` kept)."""
+    from crossval.studies.sweep import known
 
-    if base is None:
-        return closed
-    settings = {**base["settings"], "n": base["settings"]["n"] + closed["settings"]["n"],
-                "closed_loop": closed["settings"]["n"]}
-    ex_b, ex_c = base["execution"], closed["execution"]
-    wall = ex_b["wall_s"] + ex_c["wall_s"]
-    execution = {**ex_b, "wall_s": wall, "closed_loop_wall_s": ex_c["wall_s"],
-                 "cases_per_s": settings["n"] / wall if wall > 0 else math.nan,
-                 "case_wall_s": ex_b["case_wall_s"] + ex_c["case_wall_s"]}
-    results = {"settings": settings, "execution": execution,
-               "rows": sort_rows(base["rows"] + closed["rows"])}
-    results["summary"] = sweep_summary(results)
-    if "shrunk" in base.get("summary", {}):
-        results["summary"]["shrunk"] = base["summary"]["shrunk"]
-    return results
+    return known.combine(base, closed, key="closed_loop")

@@ -293,19 +293,20 @@ def run_known_sweep(n: int, *, seed: int = DEFAULT_SEED, engines=None,
     return results
 
 
-def combine(scenarios: dict | None, known: dict) -> dict:
-    """One results dict of a scenario sweep (or None) and a known-answer sweep: the rows
-    together, worst first, one summary; the scenario sweep's settings with ``n`` the total
-    and ``known`` the known-answer count, its shrunk failures kept; wall times added."""
+def combine(scenarios: dict | None, known: dict, key: str = "known") -> dict:
+    """One results dict of a scenario sweep (or None) and another sweep (``known`` here; a
+    closed-loop sweep with ``key="closed_loop"``): the rows together, worst first, one summary;
+    the first sweep's settings with ``n`` the total and ``key`` the other's count, its shrunk
+    failures kept; wall times added (``<key>_wall_s`` the other's)."""
     from crossval.studies.sweep.summary import sweep_summary
 
     if scenarios is None:
         return known
     settings = {**scenarios["settings"], "n": scenarios["settings"]["n"] + known["settings"]["n"],
-                "known": known["settings"]["n"]}
+                key: known["settings"]["n"]}
     ex_s, ex_k = scenarios["execution"], known["execution"]
     wall = ex_s["wall_s"] + ex_k["wall_s"]
-    execution = {**ex_s, "wall_s": wall, "known_wall_s": ex_k["wall_s"],
+    execution = {**ex_s, "wall_s": wall, f"{key}_wall_s": ex_k["wall_s"],
                  "cases_per_s": settings["n"] / wall if wall > 0 else math.nan,
                  "case_wall_s": ex_s["case_wall_s"] + ex_k["case_wall_s"]}
     results = {"settings": settings, "execution": execution,
