@@ -31,3 +31,9 @@ class SingularConfiguration(CrossvalError, ArithmeticError):
 
 class DataFileError(CrossvalError):
     """A data file (CSV, JSON) that cannot be used (names the file, row and column)."""
+
+
+class NativeUnavailable(CrossvalError):
+    """Compiled code that cannot be built or loaded here (no compiler, missing headers, a failed
+    build); says why in one line. Callers fall back to their Python code unless
+    ``CROSSVAL_NATIVE=require`` (:mod:`crossval.foundations.native`)."""

@@ -47,14 +47,14 @@ def preset(request) -> str:
 
 @pytest.fixture(scope="session")
 def quick_report(tmp_path_factory):
-    """One real quick run (every engine, two scenarios, 1-s horizons) written to a temp folder:
-    (results dict, folder)."""
+    """One real quick run (every engine, two scenarios, 1-s horizons, and the closed-loop line,
+    which --quick leaves out unless asked) written to a temp folder: (results dict, folder)."""
     from crossval.report import write_outputs
     from crossval.studies.run import RunOptions, run_validation
 
     out = tmp_path_factory.mktemp("report")
     results = run_validation(RunOptions(scenarios=("paper_free", "double_half"), quick=True,
-                                        animation_scenario="double_half"))
+                                        animation_scenario="double_half", closed_loop=("line",)))
     write_outputs(results, out)
     return results, out
 

@@ -43,7 +43,7 @@ RUNS = {
                 "tracker": 3.228049161307922e-09}, 1.4643939796402764e-09),
 }
 PYBULLET_WHY = "no closed_loop_plant (capabilities.closed_loop is False)"
-QUICK_WHY = "not run with --quick (the line only; crossval run without --quick runs it)"
+QUICK_WHY = "not run: --closed-loop named others"
 COLOURS = {"lagrangian": "#222222", "pinocchio": "#1f77b4", "mujoco": "#d62728",
            "pybullet": "#2ca02c"}
 

@@ -190,6 +190,7 @@ def test_render_failure_writes_nothing(quick_report, tmp_path, monkeypatch):
     (["--scenarios", "moonwalk"], "unknown scenario"),
     (["--jobs", "0"], "--jobs: 0 must be an integer >= 1"),
     (["--preset", "moon"], "unknown preset 'moon'"),
+    (["--closed-loop", "line", "moonwalk"], "--closed-loop: unknown closed-loop scenario 'moonwalk'"),
 ])
 def test_bad_options_are_one_line(tmp_path, capsys, args, message):
     assert cli.main(["run", "--out", str(tmp_path), *args]) == 2
@@ -300,6 +301,16 @@ def test_quick_runs_the_papers_three_scenarios_unless_told():
     not_run = res["summary"]["scenarios_not_run"]
     assert set(not_run) == set(run_module.SCENARIOS) - set(run_module.QUICK_SCENARIOS)
     assert all("not run with --quick" in why for why in not_run.values())
+    # and no closed loop (named as not run), unless --closed-loop names some
+    assert res["closed_loop"]["scenarios"] == {}
+    from crossval.closedloop.scenarios import SCENARIOS as CLOSED
+
+    assert set(res["closed_loop"]["not_run"]) == set(CLOSED)
+    assert all("not run with --quick" in why for why in res["closed_loop"]["not_run"].values())
+    assert run_module.RunOptions().closed_loop_names() == tuple(CLOSED)
+    assert run_module.RunOptions(quick=True, closed_loop=("stop",)).closed_loop_names() == (
+        "stop",)
+    assert run_module.RunOptions(closed_loop=()).closed_loop_names() == ()
 
 
 class _RecordingPool:

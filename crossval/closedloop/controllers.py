@@ -68,7 +68,7 @@ import numpy as np
 
 from crossval.errors import ParameterError
 from crossval.foundations.conventions import so3_exp, wrap_angle
-from crossval.foundations.params import RobotParams, bob_positions, motor_rotations
+from crossval.foundations.params import RobotParams, motor_rotations
 
 E_Z = np.array([0.0, 0.0, 1.0])
 #: Largest change of a pendulum's target angle per Gauss-Newton step (rad).
@@ -146,8 +146,12 @@ class CentreOfMassShift:
         self.params = params
         self.period = 1.0 / self.gains.rate_hz
         self.estimator = Estimator(W_R_B0, self.period, params.R)
-        self._B_R = motor_rotations()
+        self._B_R = B_R = motor_rotations()
         self._mt = params.total_mass
+        # bob i at B_R_i (r_p cos a, r_p sin a, r_m) = r_p (cos a X_i + sin a Y_i) + r_m Z_i
+        self._X, self._Y = params.r_p * B_R[:, :, 0], params.r_p * B_R[:, :, 1]
+        self._Z = params.r_m * B_R[:, :, 2]
+        self._I_iso = params.I_s + 4.0 * params.bob_inertia  # the isotropic part of I_O
         a0 = self.hanging_angles(np.asarray(W_R_B0, dtype=float), np.zeros(2))
         inertia = expected_facts(params, a0).inertia
         self.I_P = float(np.trace(inertia)) / 3.0 + self._mt * params.R ** 2
@@ -198,21 +202,34 @@ class CentreOfMassShift:
         point P: tau = I_P omega_dot (horizontal rows and columns), delta = (tau x e_z) / (M_tot g)
         (as tau = M_tot g e_z x delta). I_P = I_O - M_tot([c]^2 - [c - p]^2) in the world frame
         (I_O the robot's inertia about the shell centre O at the measured angles, c the centre
-        of mass and p = -R e_z the contact point, both from O; [x]^2 = |x|^2 1 - x x^T)."""
-        from crossval.engines.base import expected_facts
-
+        of mass and p = -R e_z the contact point, both from O; [x]^2 = |x|^2 1 - x x^T).
+        I_O is :func:`~crossval.engines.base.expected_facts`' inertia, written out:
+        (I_s + 4 I_b + m sum |p_i|^2) 1 - m sum p_i p_i^T, p_i the bob positions."""
         prm = self.params
-        I_O = W_R_B @ expected_facts(prm, alpha).inertia @ W_R_B.T
-        c = self.com_offset(W_R_B, alpha)
+        P = self.bobs(alpha)
+        I_B = (self._I_iso + prm.m * float(np.sum(P * P))) * np.eye(3) - prm.m * (P.T @ P)
+        I_O = W_R_B @ I_B @ W_R_B.T
+        c = W_R_B @ (prm.m * P.sum(axis=0)) / self._mt
         r = c + prm.R * E_Z
         I_P = I_O - self._mt * (_sq(c) - _sq(r))
         w_dot = np.array([-a_cmd[1], a_cmd[0]]) / prm.R  # e_z x a_cmd / R (horizontal)
         tau = I_P[:2, :2] @ w_dot
         return np.array([tau[1], -tau[0]]) / (self._mt * prm.g)  # (tau x e_z)[:2]
 
+    def bobs(self, alpha: np.ndarray) -> np.ndarray:
+        """(4, 3) the bob positions in the body frame (:func:`~crossval.foundations.params.
+        bob_positions`, from the motor frames kept at reset)."""
+        a = np.asarray(alpha, dtype=float)
+        return np.cos(a)[:, None] * self._X + np.sin(a)[:, None] * self._Y + self._Z
+
+    def bob_rates(self, alpha: np.ndarray) -> np.ndarray:
+        """(4, 3) d p_i / d a_i in the body frame."""
+        a = np.asarray(alpha, dtype=float)
+        return np.cos(a)[:, None] * self._Y - np.sin(a)[:, None] * self._X
+
     def com_offset(self, W_R_B: np.ndarray, alpha: np.ndarray) -> np.ndarray:
         """(3,) the centre of mass minus the shell centre, world frame."""
-        return W_R_B @ (self.params.m * bob_positions(self.params, alpha).sum(axis=0)) / self._mt
+        return W_R_B @ (self.params.m * self.bobs(alpha).sum(axis=0)) / self._mt
 
     def angles_for(self, W_R_B: np.ndarray, delta: np.ndarray, a0: np.ndarray) -> np.ndarray:
         """a* (4,) with the horizontal centre-of-mass offset delta, from a0 (the last target):
@@ -220,15 +237,13 @@ class CentreOfMassShift:
         directions lowering the centre of mass (the null-space step -k J_z projected), each
         step at most MAX_ANGLE_STEP rad per pendulum. Continuous in delta and a0 (no branch of
         atan2 to flip when a motor axis passes the vertical)."""
-        prm = self.params
         a = np.array(a0, dtype=float)
-        k = prm.m / self._mt
+        k = self.params.m / self._mt
         for _ in range(3):
             c = self.com_offset(W_R_B, a)
-            dp = np.stack([-np.sin(a), np.cos(a), np.zeros(4)], axis=1) * prm.r_p
-            J = k * W_R_B @ np.einsum("ijk,ik->ji", self._B_R, dp)  # (3, 4): dc / da_i
+            J = k * W_R_B @ self.bob_rates(a).T  # (3, 4): dc / da_i
             Jh = J[:2]
-            pinv = np.linalg.pinv(Jh, rcond=1e-6)
+            pinv = _pinv_rows(Jh)
             step = pinv @ (delta - c[:2])
             step += (np.eye(4) - pinv @ Jh) @ (-LOWERING_GAIN * J[2])
             a = a + np.clip(step, -MAX_ANGLE_STEP, MAX_ANGLE_STEP)
@@ -238,9 +253,23 @@ class CentreOfMassShift:
         """dU/da_i (4,), U = m g sum_i e_z . W_R_B p_i(a_i): the torque that holds each bob
         still against gravity."""
         p = self.params
-        up_B = W_R_B.T @ E_Z
-        dp = np.stack([-np.sin(alpha), np.cos(alpha), np.zeros(4)], axis=1) * p.r_p
-        return p.m * p.g * np.einsum("ijk,ik,j->i", self._B_R, dp, up_B)
+        return p.m * p.g * (self.bob_rates(alpha) @ (W_R_B.T @ E_Z))
+
+
+def _pinv_rows(J: np.ndarray) -> np.ndarray:
+    """The pseudo-inverse of a 2 x n matrix J, as ``numpy.linalg.pinv(J, rcond=1e-6)``:
+    J^T (J J^T)^-1 while J is well conditioned (singular values within a factor 1e3; the 2 x 2
+    Gram matrix's eigenvalues are their squares, and the Gram inverse loses at most 1e-10
+    relative there), numpy's SVD otherwise (which cuts singular values below 1e-6 of the
+    largest)."""
+    G = J @ J.T
+    tr, det = G[0, 0] + G[1, 1], G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+    disc = math.sqrt(max(0.25 * tr * tr - det, 0.0))
+    big, small = 0.5 * tr + disc, 0.5 * tr - disc
+    if not (big > 0 and small > 1e-6 * big):  # sigma_min / sigma_max <= 1e-3
+        return np.linalg.pinv(J, rcond=1e-6)
+    inv = np.array([[G[1, 1], -G[0, 1]], [-G[1, 0], G[0, 0]]]) / det
+    return J.T @ inv
 
 
 def _sq(x: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from crossval.engines.base import PlantBase, as_vector
-from crossval.errors import ParameterError, SingularConfiguration
+from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
 from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import RobotParams
 
@@ -37,22 +37,34 @@ class LagrangianPlant(PlantBase):
         self._prob = lg._Problem(gen, P, params, "kkt", np.zeros(4), None)
         self._y = np.concatenate([q0, qd0, [0.0]])
         self._t = 0.0
+        self._h = None  # the step size to start the next advance with
         self.nfev = 0
 
     def advance(self, tau, duration: float) -> None:
+        """DOP853 (scipy's stepper, no dense output) from the held state over ``duration`` with
+        the torque constant, starting with the step size the last advance ended with (one
+        integration across the ticks, restarted only where the torque changes)."""
+        from scipy.integrate import DOP853
+
         self.steps_of(duration)
         lg = self._lg
         self._prob.tau_const = as_vector(tau, 4, "tau")
-        try:
-            ts, ys, nfev = lg._integrate_dop853(self._prob, self._y, duration,
-                                                np.array([0.0, duration]), lg.DEFAULT_RTOL,
-                                                lg.DEFAULT_ATOL)
-        except SingularConfiguration:
-            raise SingularConfiguration(
-                f"lagrangian plant: gimbal lock of the z-x-z angles between t = {self._t:.6g} "
-                f"and {self._t + duration:.6g} s (|sin theta| < {lg.SIMULATE_MIN_SIN:g})") from None
-        self.nfev += nfev
-        self._y = ys[-1].copy()
+        first = None if self._h is None else min(self._h, duration)
+        solver = DOP853(self._prob.rhs, 0.0, self._y, duration, rtol=lg.DEFAULT_RTOL,
+                        atol=lg.DEFAULT_ATOL, first_step=first)
+        while solver.status == "running":
+            solver.step()
+            if abs(math.sin(solver.y[1])) < lg.SIMULATE_MIN_SIN:
+                raise SingularConfiguration(
+                    f"lagrangian plant: gimbal lock of the z-x-z angles between t = "
+                    f"{self._t:.6g} and {self._t + duration:.6g} s (|sin theta| < "
+                    f"{lg.SIMULATE_MIN_SIN:g})")
+        if solver.status != "finished":
+            raise CrossvalError(f"lagrangian plant: DOP853 failed at t = "
+                                f"{self._t + solver.t:.6g} s")
+        self.nfev += solver.nfev
+        self._h = solver.h_abs
+        self._y = solver.y.copy()
         self._t += duration
 
     def state(self) -> FloatingState:
@@ -63,7 +75,7 @@ class LagrangianPlant(PlantBase):
 
     def settings(self) -> dict:
         lg = self._lg
-        return {"integrator": "DOP853 (scipy solve_ivp)", "rtol": lg.DEFAULT_RTOL,
+        return {"integrator": "DOP853 (scipy stepper, the step size carried across advances)", "rtol": lg.DEFAULT_RTOL,
                 "atol": lg.DEFAULT_ATOL, "method": "kkt", "variant": "corrected",
                 "nfev": self.nfev}
 

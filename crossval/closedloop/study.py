@@ -121,12 +121,9 @@ def assemble(scenario: str, done: dict) -> dict:
             "results": [r.as_dict() for r in results]}
 
 
-def closed_loop_names(quick: bool) -> tuple[str, ...]:
-    """The scenarios a run checks: all, or ``line`` alone with --quick."""
-    return ("line",) if quick else tuple(SCENARIOS)
-
-
-def closed_not_run(ran) -> dict[str, str]:
-    """{scenario: why} for the closed-loop scenarios a run left out (only --quick does)."""
-    return {c: "not run with --quick (the line only; crossval run without --quick runs it)"
-            for c in SCENARIOS if c not in ran}
+def closed_not_run(ran, quick: bool = False) -> dict[str, str]:
+    """{scenario: why} for the closed-loop scenarios a run left out (by --quick, or by
+    --closed-loop naming others)."""
+    why = ("not run with --quick (crossval run without --quick runs it, or --closed-loop NAME)"
+           if quick else "not run: --closed-loop named others")
+    return {c: why for c in SCENARIOS if c not in ran}

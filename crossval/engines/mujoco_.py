@@ -442,8 +442,8 @@ class MujocoPlant(PlantBase):
         m, d = self.eng.model, self.eng.data
         d.ctrl[:] = as_vector(tau, 4, "tau")
         n = self.steps_of(duration)
-        for _ in range(n):
-            mujoco.mj_step(m, d)
+        if n:
+            mujoco.mj_step(m, d, n)  # n steps in C (the same steps as n calls)
         self._n += n
         if not np.all(np.isfinite(d.qpos)):
             from crossval.errors import CrossvalError

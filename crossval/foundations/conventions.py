@@ -353,8 +353,13 @@ class FloatingState:
         return self.W_R_B @ self.B_omega
 
     def point_velocity(self, r_B: np.ndarray) -> np.ndarray:
-        """(3,) world velocity of the shell-fixed point at body offset r_B from the centre."""
-        return self.W_v + np.cross(self.W_omega, self.W_R_B @ np.asarray(r_B, dtype=float))
+        """(3,) world velocity of the shell-fixed point at body offset r_B from the centre:
+        W_v + W_omega x (W_R_B r_B) = W_v + W_R_B (B_omega x r_B) (a rotation keeps cross
+        products)."""
+        w, r = self.B_omega, np.asarray(r_B, dtype=float)
+        cross = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                          w[0] * r[1] - w[1] * r[0]])
+        return self.W_v + self.W_R_B @ cross
 
     @classmethod
     def from_paper(cls, q, qd, R: float, t: float = 0.0) -> FloatingState:

@@ -301,6 +301,12 @@ class _Problem:
     tau_const: np.ndarray | None
     tau_fn: Callable | None
 
+    def __post_init__(self) -> None:
+        from crossval.lagrangian.compiled import compiled_kkt
+
+        # gen.kkt compiled to C where it builds (bit for bit the same numbers), else None
+        self._kkt = compiled_kkt(self.gen) if self.method == "kkt" else None
+
     def tau(self, t, q, qd) -> np.ndarray:
         if self.tau_const is not None:
             return self.tau_const
@@ -309,15 +315,17 @@ class _Problem:
     def qdd(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
         """(qdd (9,), lambda (2,)) at one state (the ODE hot path)."""
         if self.method == "kkt":
-            K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
-            b = np.array(b0)
+            if self._kkt is not None:
+                K, b = self._kkt(q, qd, self.P)  # fresh arrays
+            else:
+                K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
+                K, b = np.array(K).reshape(11, 11), np.array(b0)
             b[5:9] += tau
             p = self.params
             if p.b_roll or p.b_motor:
                 b[3:5] -= p.b_roll * qd[3:5]
                 b[5:9] -= p.b_motor * qd[5:]
-            _, _, sol, info = _dgesv(np.array(K).reshape(11, 11), b, overwrite_a=1,
-                                     overwrite_b=1)
+            _, _, sol, info = _dgesv(K, b, overwrite_a=1, overwrite_b=1)
             if info != 0:
                 raise SingularConfiguration(
                     f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
@@ -533,7 +541,7 @@ def simulate(
     wall = time.perf_counter() - wall0
     settings = _settings(integrator, rtol, atol, dt, t_end, method, variant, params, tau_const,
                          g_vec, locked)
-    meta = _meta(wall, nfev, res0, projected)
+    meta = _meta(wall, nfev, res0, projected, gen if method == "kkt" else None)
     return _trajectory(prob, gen, P, params_g, name, ts, ys, settings, meta)
 
 
@@ -551,11 +559,18 @@ def _settings(integrator, rtol, atol, dt, t_end, method, variant, params, tau_co
     }
 
 
-def _meta(wall: float, nfev: int, res0: float, projected: bool) -> dict:
-    """A simulation's versions, cost and initial-state facts (Trajectory.meta)."""
-    return {"numpy": np.__version__, "scipy": scipy.__version__,
+def _meta(wall: float, nfev: int, res0: float, projected: bool, kkt_gen=None) -> dict:
+    """A simulation's versions, cost and initial-state facts (Trajectory.meta); with the
+    generated module of a kkt run, how its hot path ran (``kkt_backend``: compiled C or
+    Python, the same numbers either way)."""
+    meta = {"numpy": np.__version__, "scipy": scipy.__version__,
             "python": platform.python_version(), "wall_time_s": wall, "nfev": nfev,
             "initial_constraint_residual": res0, "initial_velocity_projected": projected}
+    if kkt_gen is not None:
+        from crossval.lagrangian.compiled import backend
+
+        meta["kkt_backend"] = backend(kkt_gen)
+    return meta
 
 
 def _check_start(integrator: str, dt, t_end: float, q0: np.ndarray) -> None:

@@ -82,12 +82,24 @@ class RunOptions:
     n_configs: int = 200
     mutations: bool = True
     animation_scenario: str = "double_half"  #: shown first by the report's animation
+    #: the closed-loop scenarios (crossval/closedloop/scenarios.py) to run; None: every one,
+    #: none with ``quick`` (their 26 simulated seconds on each model are most of a quick run)
+    closed_loop: tuple[str, ...] | None = None
 
     def scenario_names(self) -> tuple[str, ...]:
         """The scenarios asked for: ``scenarios``, else every one (the paper's with quick)."""
         if self.scenarios is not None:
             return tuple(self.scenarios)
         return QUICK_SCENARIOS if self.quick else tuple(SCENARIOS)
+
+    def closed_loop_names(self) -> tuple[str, ...]:
+        """The closed-loop scenarios asked for: ``closed_loop``, else every one (none with
+        quick)."""
+        from crossval.closedloop.scenarios import SCENARIOS as CLOSED
+
+        if self.closed_loop is not None:
+            return tuple(self.closed_loop)
+        return () if self.quick else tuple(CLOSED)
 
     def robot(self) -> RobotParams:
         """The robot this run checks: the parameter file's, else the preset's."""
@@ -108,6 +120,12 @@ class RunOptions:
             raise ParameterError("--scenarios: at least one scenario is needed")
         if not isinstance(self.jobs, int) or self.jobs < 1:
             raise ParameterError(f"--jobs: {self.jobs!r} must be an integer >= 1")
+        from crossval.closedloop.scenarios import SCENARIOS as CLOSED
+
+        for c in self.closed_loop_names():
+            if c not in CLOSED:
+                raise ParameterError(f"--closed-loop: unknown closed-loop scenario {c!r}; "
+                                     f"known: {', '.join(CLOSED)}")
 
 
 Progress = Callable[[str, int, int], None]
@@ -529,9 +547,9 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     started = time.perf_counter()
     checks: list[CheckResult] = []
     known, known_not_run = known_cases_for(options)
-    from crossval.closedloop.study import assemble, closed_loop_names, closed_not_run
+    from crossval.closedloop.study import assemble, closed_not_run
 
-    closed: dict = {c: {} for c in closed_loop_names(options.quick)}
+    closed: dict = {c: {} for c in options.closed_loop_names()}
     steps = _Steps(progress, 2 + len(options.scenarios) + len(known) + int(options.mutations) + 1
                    + len(closed) * (1 + len(engines)))
 
@@ -585,7 +603,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
                       for s, out in scen_out.items()},
         "known_answers": {"cases": known_out, "not_run": known_not_run,
                           "energy_work": energy_work_summary(checks)},
-        "closed_loop": {"scenarios": closed_out, "not_run": closed_not_run(closed)},
+        "closed_loop": {"scenarios": closed_out, "not_run": closed_not_run(closed, options.quick)},
         "mutations": mutation_rows,
         "checking_code_mutation": checking_code_mutation(),
         "table1": table,
