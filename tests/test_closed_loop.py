@@ -126,6 +126,47 @@ def test_offset_points_along_the_commanded_acceleration_and_angles_reach_it():
     assert np.max(np.abs(ctrl.com_offset(R, a)[:2] - delta)) < 1e-6
 
 
+def test_controller_geometry_is_the_parameters_own():
+    """The controller's precomputed bob positions, their rates and its inertia about the centre
+    are the parameter functions' (bob_positions, expected_facts)."""
+    from crossval.closedloop.controllers import _sq
+    from crossval.engines.base import expected_facts
+
+    ctrl = CentreOfMassShift()
+    R = euler_zxz_to_matrix(0.4, 1.2, -0.7)
+    ctrl.reset(PAPER, R)
+    for _ in range(20):
+        a = RNG.uniform(-4, 4, 4)
+        assert np.max(np.abs(ctrl.bobs(a) - bob_positions(PAPER, a))) < 1e-15
+        num = np.array([(bob_positions(PAPER, a + 1e-6 * e) - bob_positions(PAPER, a - 1e-6 * e))
+                        [i] / 2e-6 for i, e in enumerate(np.eye(4))])
+        assert np.max(np.abs(ctrl.bob_rates(a) - num)) < 1e-9
+        # offset_for against its formula written with expected_facts' inertia
+        a_cmd = RNG.uniform(-0.3, 0.3, 2)
+        mt = PAPER.total_mass
+        I_O = R @ expected_facts(PAPER, a).inertia @ R.T
+        c = R @ (PAPER.m * bob_positions(PAPER, a).sum(axis=0)) / mt
+        I_P = I_O - mt * (_sq(c) - _sq(c + PAPER.R * np.array([0.0, 0.0, 1.0])))
+        tau = I_P[:2, :2] @ (np.array([-a_cmd[1], a_cmd[0]]) / PAPER.R)
+        want = np.array([tau[1], -tau[0]]) / (mt * PAPER.g)
+        assert np.max(np.abs(ctrl.offset_for(R, a, a_cmd) - want)) < 1e-15
+
+
+def test_pseudo_inverse_is_numpys():
+    from crossval.closedloop.controllers import _pinv_rows
+
+    for k in range(200):
+        J = RNG.normal(size=(2, 4))
+        if k % 4 == 1:  # nearly dependent rows: numpy's SVD path
+            J[1] = J[0] * 0.5 + 10.0 ** RNG.uniform(-12, -3) * RNG.normal(size=4)
+        if k % 4 == 2:  # a zero row
+            J[1] = 0.0
+        want = np.linalg.pinv(J, rcond=1e-6)
+        got = _pinv_rows(J)
+        assert np.max(np.abs(got - want)) <= 1e-10 * max(1.0, np.max(np.abs(want))), k
+    assert np.array_equal(_pinv_rows(np.zeros((2, 4))), np.zeros((4, 2)))
+
+
 @pytest.mark.parametrize("make, field", [
     (lambda: Gains(k_vel=0.0), "k_vel"), (lambda: Gains(rate_hz=float("inf")), "rate_hz"),
     (lambda: HeadingSpeedController(-1.0), "speed"),
@@ -181,6 +222,13 @@ def test_lagrangian_plant_matches_its_simulate():
     plant.advance(tau, 0.2)
     q, qd = plant.state().to_paper()
     assert np.max(np.abs(q - tr.q[-1])) < 1e-12 and np.max(np.abs(qd - tr.qd[-1])) < 1e-11
+    # in 20 advances, each starting with the step size the last ended with: the same state
+    pieces = LagrangianPlant(PAPER, q0, qd0)
+    for _ in range(20):
+        pieces.advance(tau, 0.01)
+    q2, qd2 = pieces.state().to_paper()
+    assert np.max(np.abs(q2 - tr.q[-1])) < 1e-12 and np.max(np.abs(qd2 - tr.qd[-1])) < 1e-11
+    assert pieces.nfev < 20 * 14  # no initial-step search and no dense output per advance
 
 
 def test_plant_refuses_a_duration_off_its_step(engines):

@@ -57,7 +57,6 @@ from functools import lru_cache
 
 import numpy as np
 import scipy
-from scipy.integrate import solve_ivp
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from crossval.errors import CrossvalError, ParameterError, SingularConfiguration
@@ -647,6 +646,24 @@ def _initial_velocity(gen, q0, qd0, P, project_velocity, locked=False):
     return _project_velocity(gen, q0, qd0, P, locked), res0, True
 
 
+def _solve_ivp():
+    """scipy's solve_ivp, imported on first use (scipy.integrate takes 1.4 s to import, and
+    a process that only evaluates M, V and G never needs it); the module attribute
+    ``solve_ivp`` once set (a test may replace it)."""
+    g = globals()
+    if "solve_ivp" not in g:
+        from scipy.integrate import solve_ivp
+
+        g["solve_ivp"] = solve_ivp
+    return g["solve_ivp"]
+
+
+def __getattr__(name: str):
+    if name == "solve_ivp":
+        return _solve_ivp()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol, stop_at_lift_off=False):
     """(t, y, nfev) by scipy's DOP853 with a terminal event at gimbal lock (and, with
     ``stop_at_lift_off``, one where the normal force turns negative)."""
@@ -668,6 +685,7 @@ def _integrate_dop853(prob, y0, t_end, t_eval, rtol, atol, stop_at_lift_off=Fals
         if lift_off(0.0, y0) < 0.0 and len(t_eval) > 1:  # off the ground from the start
             t_eval = t_eval[:2]
             t_end = float(t_eval[1])
+    solve_ivp = _solve_ivp()
     sol = solve_ivp(prob.rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol,
                     t_eval=t_eval, events=events)
     if stop_at_lift_off and sol.status == 1 and sol.t_events[1].size:
