@@ -15,6 +15,29 @@ from crossval.foundations.sampling import random_paper_q  # noqa: F401 (used by 
 SEED = int(os.environ.get("CROSSVAL_SEED", "20161"))
 
 
+def pytest_configure(config):
+    """Build crossval's compiled code once, before any test (in the controlling process of an
+    xdist run, before its workers start): the exact rolling reference's C++ takes about 50 s
+    to compile on two cores, which would otherwise fall inside whichever test first simulates
+    Pinocchio, and inside its timeouts. A machine that cannot build gets the Python code, as
+    crossval itself does (CROSSVAL_NATIVE=require makes that an error here too)."""
+    if hasattr(config, "workerinput"):
+        return
+    from crossval import lagrangian
+    from crossval.engines import native
+    from crossval.errors import EngineNotAvailable
+    from crossval.foundations.native import mode
+    from crossval.lagrangian.compiled import compiled_kkt
+
+    for variant in lagrangian.VARIANTS:
+        compiled_kkt(lagrangian._gen(variant))
+    try:
+        native.library()
+    except EngineNotAvailable:
+        if mode() == "require":
+            raise
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(SEED)

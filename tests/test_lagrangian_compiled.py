@@ -116,7 +116,7 @@ def test_a_failed_build_names_the_compilers_error(tmp_path, monkeypatch):
     with pytest.raises(NativeUnavailable) as err:
         native.build("broken", "double f(void) { return undefined_name; }\n", cmd)
     msg = str(err.value)
-    assert msg.startswith("broken: the build failed: ") and "error" in msg and "\n" not in msg
+    assert msg.startswith("broken: gcc failed: ") and "error" in msg and "\n" not in msg
     assert not list(tmp_path.glob("broken-*/*.so"))  # nothing half-built left to load
     with pytest.raises(NativeUnavailable, match="compiler 'no-such-cc' cannot run"):
         native.build("x", "int x;", ["no-such-cc", "{src}"])

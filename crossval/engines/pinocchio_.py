@@ -13,6 +13,11 @@ params.g along -z; ``simulate(gravity=...)`` sets ``model.gravity.linear`` of th
 for the run and restores it afterwards. Pinocchio does not validate inertias: the file is linted
 before loading.
 
+Backend: the default integrator (RKMK-DOP853) with a constant torque runs compiled, the same
+algorithm and step control in C++ (:mod:`crossval.engines.native`, built on first use; about 12x
+faster); a callable torque, an overridden method (NATIVE_REPLICATES), ``CROSSVAL_NATIVE=0`` or a
+build that fails run the Python integrator. ``settings["backend"]`` records which, and why.
+
 Locked pendulums (``simulate(locked=True)``): exact, four more KKT rows S v = 0 selecting the
 pendulum velocity dofs (S = rows idx_v of I_10, no drift term); their multipliers are the
 holding torques. The velocity projection after each step keeps S v = 0 exactly.
@@ -59,6 +64,8 @@ except ImportError as exc:  # pragma: no cover - exercised only without the pack
 from scipy.integrate import DOP853
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from crossval.engines import native as _native
+
 NAME = "pinocchio"
 #: The default integrator: Runge-Kutta-Munthe-Kaas with scipy's DOP853 (adaptive, order 8) on
 #: the chart ODE of each segment (see :meth:`PinocchioEngine.simulate`), at these tolerances.
@@ -79,6 +86,11 @@ RKMK_DOP853 = "RKMK-DOP853 (Lie-group chart per segment, scipy DOP853, adaptive)
 RKMK4 = "RKMK4 (Lie group, classical RK4 tableau)"
 #: settings["lock"] of a locked run.
 LOCK_MECHANISM = "exact: KKT rows a_dot = 0 (multipliers = holding torques)"
+#: The methods the compiled segments and sample loop (crossval.engines.native) replicate: a
+#: subclass or an instance overriding one (a planted mutant, a test's spy) runs Python.
+NATIVE_REPLICATES = ("_accelerations", "_generalized_torque", "_project", "_project_locked",
+                     "_contact_jacobian", "rolling_accelerations", "_rates", "_record",
+                     "_paper_of", "_run_segments")
 
 
 def chart_rate(u6: np.ndarray, v6: np.ndarray, t: float = float("nan")) -> np.ndarray:
@@ -179,6 +191,7 @@ class PinocchioEngine(AdapterBase):
         nv = self.fmodel.nv
         self._lock_rows = np.eye(nv)[self._pend_idx_v]  # S (4, nv): S v = a_d
         self._unlocked_idx_v = [i for i in range(nv) if i not in self._pend_idx_v]
+        self._lower = np.tril_indices(nv, -1)
         lo = self._pend_idx_v[0]  # a slice where the pendulum dofs are contiguous (faster)
         self._pv = (slice(lo, lo + 4) if self._pend_idx_v == list(range(lo, lo + 4))
                     else np.array(self._pend_idx_v))
@@ -314,7 +327,13 @@ class PinocchioEngine(AdapterBase):
         a = self._accelerations(q, v, tau_gen, locked)
         data = self.fdata
         J, W_R_B = self._contact_jacobian(q)
-        return a, W_R_B @ data.lambda_c[:3], _symmetric(data.M.copy()), J
+        # forwardDynamics (computeAllTerms) fills only M's upper triangle: the lower one is
+        # whatever the last pin.crba left (the projection's, at this q, in the Python
+        # integrator; stale otherwise: with project=False the energy was off by 1.3 J)
+        M = data.M.copy()
+        lower = self._lower
+        M[lower] = M.T[lower]
+        return a, W_R_B @ data.lambda_c[:3], M, J
 
     def _accelerations(self, q, v, tau_gen, locked):
         """a (10,): the KKT solve of :meth:`rolling_accelerations` with the constraint rows in
@@ -459,7 +478,8 @@ class PinocchioEngine(AdapterBase):
         wall = time.perf_counter() - start
         settings = {**self.settings(), "integrator": RKMK4, "rtol": None, "atol": None, "dt": h,
                     "project": project, "gravity": g_vec.tolist(),
-                    "lock": LOCK_MECHANISM if locked else "none"}
+                    "lock": LOCK_MECHANISM if locked else "none",
+                    "backend": "python (rkmk4 is not compiled)"}
         n = steps * (N - 1)
         return self._trajectory(name, ts, out, settings,
                                 {"wall_time_s": wall, "steps": n, "nfev": 4 * n + N})
@@ -470,11 +490,25 @@ class PinocchioEngine(AdapterBase):
         q, v = self.floating_state(q0p, qd0p)
         proj = self._project_locked if locked else self._project
         v = proj(q, v)
-        seg = _Dop853Segments(self, tau_fn, tau_const, locked, rtol, atol, project, proj)
-        N = len(ts)
-        out = self._outputs(N)
-        W = 0.0
+        seg, backend = self._segments(tau_fn, tau_const, locked, rtol, atol, project, proj)
+        out = self._outputs(len(ts))
         start = time.perf_counter()
+        if isinstance(seg, _native.NativeSegments):
+            seg.run(q, v, 0.0, ts, out)  # this loop, compiled
+        else:
+            self._run_segments(seg, f, q, v, ts, out)
+        wall = time.perf_counter() - start
+        settings = {**self.settings(), "rtol": rtol, "atol": atol, "project": project,
+                    "gravity": g_vec.tolist(), "lock": LOCK_MECHANISM if locked else "none",
+                    "backend": backend}
+        return self._trajectory(name, ts, out, settings,
+                                {"wall_time_s": wall, "steps": seg.steps, "nfev": seg.nfev,
+                                 "charts": seg.charts})
+
+    def _run_segments(self, seg, f, q, v, ts, out) -> None:
+        """Record each sample of ``out`` (one evaluation of f each), then advance to the next."""
+        N = len(ts)
+        W = 0.0
         for k in range(N):
             t = float(ts[k])
             self._record(out, k, t, q, v, W, f(t, q, v))
@@ -482,12 +516,39 @@ class PinocchioEngine(AdapterBase):
             if k == N - 1:
                 break
             q, v, W = seg.advance(q, v, W, t, float(ts[k + 1]))
-        wall = time.perf_counter() - start
-        settings = {**self.settings(), "rtol": rtol, "atol": atol, "project": project,
-                    "gravity": g_vec.tolist(), "lock": LOCK_MECHANISM if locked else "none"}
-        return self._trajectory(name, ts, out, settings,
-                                {"wall_time_s": wall, "steps": seg.steps, "nfev": seg.nfev,
-                                 "charts": seg.charts})
+
+    def _segments(self, tau_fn, tau_const, locked, rtol, atol, project, proj):
+        """(segments, settings["backend"]) of an RKMK-DOP853 run: the compiled
+        :class:`crossval.engines.native.NativeSegments` (the same algorithm in C++) for a
+        constant torque when its library builds, else :class:`_Dop853Segments`; the backend
+        says which, and why not compiled. ``CROSSVAL_NATIVE=0`` forces Python;
+        ``CROSSVAL_NATIVE=require`` raises EngineNotAvailable if the library does not build."""
+        why = self._native_blocker(tau_fn, tau_const)
+        if why is None:
+            try:
+                seg = _native.NativeSegments(self, None, tau_const, locked, rtol, atol, project,
+                                             proj)
+                return seg, seg.backend
+            except EngineNotAvailable as exc:
+                if _native.mode() == "require":
+                    raise
+                why = str(exc)
+        seg = _Dop853Segments(self, tau_fn, tau_const, locked, rtol, atol, project, proj)
+        return seg, f"python ({why})"
+
+    def _native_blocker(self, tau_fn, tau_const) -> str | None:
+        """Why a run cannot use the compiled segments (None: it can)."""
+        if _native.mode() == "0":
+            return "CROSSVAL_NATIVE=0"
+        if tau_fn is not None:
+            return "a callable torque"
+        if np.shape(tau_const) != (4,):
+            return f"a torque of shape {np.shape(tau_const)}"
+        for name in NATIVE_REPLICATES:
+            if name in vars(self) or getattr(type(self), name) is not getattr(PinocchioEngine,
+                                                                              name):
+                return f"{name} is overridden"
+        return None
 
     def closed_loop_plant(self, q0: np.ndarray, qd0: np.ndarray) -> PinocchioPlant:
         """The exact rolling model at paper (q0, qd0), t = 0, for a closed loop
@@ -670,8 +731,8 @@ class PinocchioPlant(PlantBase):
         self.eng = eng
         self._q, v = eng.floating_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
         self._v = eng._project(self._q, v)
-        self._seg = _Dop853Segments(eng, None, np.zeros(4), False, DEFAULT_RTOL, DEFAULT_ATOL,
-                                    True, eng._project)
+        self._seg, self._backend = eng._segments(None, np.zeros(4), False, DEFAULT_RTOL,
+                                                 DEFAULT_ATOL, True, eng._project)
         self._t = 0.0
 
     def advance(self, tau, duration: float) -> None:
@@ -690,4 +751,4 @@ class PinocchioPlant(PlantBase):
 
     def settings(self) -> dict:
         return {**self.eng.settings(), "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL,
-                "project": True, "nfev": self._seg.nfev}
+                "project": True, "nfev": self._seg.nfev, "backend": self._backend}

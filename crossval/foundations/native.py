@@ -22,6 +22,7 @@ import functools
 import hashlib
 import os
 import subprocess
+import threading
 from pathlib import Path
 
 from crossval.errors import NativeUnavailable, ParameterError
@@ -29,9 +30,9 @@ from crossval.errors import NativeUnavailable, ParameterError
 CACHE_ENV = "CROSSVAL_CACHE_DIR"
 SWITCH_ENV = "CROSSVAL_NATIVE"
 MODES = ("auto", "0", "require")
-#: Seconds a build may take before it is abandoned (a C++ build against Pinocchio's headers
-#: takes about a minute on a 2-core machine).
-BUILD_TIMEOUT_S = 600
+#: Seconds a build may take before it is abandoned (the C++ build against Pinocchio's headers
+#: takes about 50 s on a 2-core machine).
+BUILD_TIMEOUT_S = 900
 
 
 def mode() -> str:
@@ -48,7 +49,8 @@ def cache_dir() -> Path:
 
 
 @functools.cache
-def _compiler_version(compiler: str) -> str:
+def compiler_version(compiler: str) -> str:
+    """``compiler --version``'s output (NativeUnavailable when it cannot run)."""
     try:
         r = subprocess.run([compiler, "--version"], capture_output=True, text=True, timeout=30)
     except (OSError, subprocess.TimeoutExpired) as exc:
@@ -60,9 +62,9 @@ def _compiler_version(compiler: str) -> str:
 
 
 def _first_line(text: str) -> str:
-    for line in text.splitlines():
-        if "error" in line.lower():
-            return line.strip()
+    for line in text.splitlines():  # a compiler's "file:line: error: ..." or the linker's
+        if "error" in line.lower() or "ld:" in line:
+            return line.strip()[:300]
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     return lines[0] if lines else "(no output)"
 
@@ -71,7 +73,7 @@ def build(name: str, source: str, command: list[str], suffix: str = ".c") -> Pat
     """The shared library of ``source``, compiled by ``command`` (the compiler first, then its
     flags; ``{src}`` and ``{out}`` stand for the file names) unless the cache has it.
     Raises NativeUnavailable with a one-line reason (the compiler's first error line)."""
-    version = _compiler_version(command[0])
+    version = compiler_version(command[0])
     key = hashlib.sha256("\0".join([source, *command, version]).encode()).hexdigest()[:16]
     folder = cache_dir() / f"{name}-{key}"
     lib = folder / f"{name}.so"
@@ -83,15 +85,18 @@ def build(name: str, source: str, command: list[str], suffix: str = ".c") -> Pat
             fcntl.flock(lock, fcntl.LOCK_EX)
             if lib.exists():  # another process built it while this one waited
                 return lib
-            src, tmp = folder / f"{name}{suffix}", folder / f".{name}.{os.getpid()}.so"
+            src = folder / f"{name}{suffix}"
+            tmp = folder / f"{name}.so.{os.getpid()}.{threading.get_ident()}.tmp"
             src.write_text(source)
             cmd = [a.format(src=str(src), out=str(tmp)) for a in command]
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
-            if r.returncode != 0:
+            try:
+                r = subprocess.run(cmd, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
+                if r.returncode != 0 or not tmp.is_file():
+                    raise NativeUnavailable(f"{name}: {command[0]} failed: "
+                                            f"{_first_line(r.stderr + r.stdout)}")
+                os.replace(tmp, lib)
+            finally:  # nothing half-built is left, whatever happens (a failure, an interrupt)
                 tmp.unlink(missing_ok=True)
-                raise NativeUnavailable(f"{name}: the build failed: "
-                                        f"{_first_line(r.stderr or r.stdout)}")
-            os.replace(tmp, lib)
     except OSError as exc:
         raise NativeUnavailable(f"{name}: cannot build in {folder} ({exc})") from None
     except subprocess.TimeoutExpired:
