@@ -160,7 +160,7 @@ def test_ctrl_c_stops_within_2_s_with_one_line_and_the_previous_report_intact(tm
             lines.append(line)
             if "M, V, G against the Lagrangian" in line and line.startswith("[") and \
                     "2/" in line:
-                break  # the matrices are done: the scenarios are running in the pool
+                break  # the matrices are done (the scenarios run in the pool meanwhile)
         else:
             pytest.fail(f"no progress seen: {lines}")
         time.sleep(1.0)
@@ -176,7 +176,9 @@ def test_ctrl_c_stops_within_2_s_with_one_line_and_the_previous_report_intact(tm
         proc.stdout.close()
         proc.stderr.close()
     assert proc.returncode == 130, (rest, stdout)
-    assert rest.splitlines() == [INTERRUPTED], rest
+    # the parent's own phases run while the pool works: progress lines may come before it
+    *before_line, last = rest.splitlines()
+    assert last == INTERRUPTED and all(ln.startswith("[") for ln in before_line), rest
     assert "Traceback" not in "".join(lines) + rest + stdout
     assert stopped < 2.5, stopped
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -412,12 +412,30 @@ def _matrices_phase(params, engines, n_configs, seed, checks: list[CheckResult])
     return out
 
 
+def _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_out,
+                  closed) -> None:
+    """The scenario, known-answer and closed-loop jobs one after another, here (one job)."""
+    for a in args:
+        steps.start(f"scenario {a[0]}")
+        scen_out[a[0]] = _scenario_job(*a)
+        steps.done(f"scenario {a[0]}")
+    for c in known:
+        steps.start(f"known answer {c}")
+        known_out[c] = _known_job(c, engines, params)
+        steps.done(f"known answer {c}")
+    for c, m in cl_jobs:
+        steps.start(f"closed loop {c} on {m}")
+        closed[c][m] = _closed_loop_job(c, m, params)
+        steps.done(f"closed loop {c} on {m}")
+
+
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      table1_job: bool = False,
                      known: tuple[str, ...] = (),
                      known_not_run: dict | None = None,
                      svgs: dict | None = None,
-                     closed: dict | None = None) -> tuple[dict, dict | None, dict]:
+                     closed: dict | None = None,
+                     meanwhile: Callable[[], None] | None = None) -> tuple[dict, dict | None, dict]:
     """Every scenario on every engine, in ``options.jobs`` processes, and the ``known``
     known-answer cases beside them; with ``table1_job``, Table 1 too, as one more job submitted
     first (the longest one: the pool packs the others around it). Returns (scenario outputs,
@@ -425,7 +443,8 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     is left out of them and named in ``known_not_run``). With ``svgs`` (a dict), each scenario's
     report figures are drawn in its job and put there, {scenario: figures}. ``closed``:
     {closed-loop scenario: {}} to fill with {model: model_run's result}, one job per scenario
-    and model (crossval.closedloop.study)."""
+    and model (crossval.closedloop.study). ``meanwhile``: the parent's own work, called once the
+    jobs are submitted (before them without a pool); a failure in it stops the workers."""
     scen_out, table, known_out = {}, None, {}
     closed = {} if closed is None else closed
     cl_jobs = [(c, m) for c in closed for m in ("lagrangian", *engines)]
@@ -445,6 +464,8 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                 futures[pool.submit(_scenario_job, *a)] = a[0]
             for c in sorted(known, key=lambda c: -KNOWN_JOB_COST_S.get(c, 0.0)):
                 futures[pool.submit(_known_job, c, engines, params)] = ("known", c)
+            if meanwhile is not None:
+                meanwhile()
             for fut in cf.as_completed(futures):
                 out = fut.result()
                 tag = futures[fut]
@@ -465,18 +486,9 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
             raise
         pool.shutdown()
     else:
-        for a in args:
-            steps.start(f"scenario {a[0]}")
-            scen_out[a[0]] = _scenario_job(*a)
-            steps.done(f"scenario {a[0]}")
-        for c in known:
-            steps.start(f"known answer {c}")
-            known_out[c] = _known_job(c, engines, params)
-            steps.done(f"known answer {c}")
-        for c, m in cl_jobs:
-            steps.start(f"closed loop {c} on {m}")
-            closed[c][m] = _closed_loop_job(c, m, params)
-            steps.done(f"closed loop {c} on {m}")
+        if meanwhile is not None:
+            meanwhile()
+        _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_out, closed)
     scen_out = {s: scen_out[s] for s in options.scenarios}
     for s, out in scen_out.items():
         figs = out.pop("svgs", None)
@@ -534,6 +546,22 @@ def _scenarios_to_check(options: RunOptions, params: RobotParams) -> tuple[RunOp
     return dataclasses.replace(options, scenarios=kept), not_run
 
 
+def _parent_phases(params, engines, options, n_configs, steps, checks, parent: dict) -> None:
+    """The parent's own phases, which no pool job depends on, run while the pool works: the
+    models check and the matrices (their checks into ``checks``, before the scenarios'), the
+    planted-bug mutations (into ``parent``, added after the closed loop's)."""
+    t0 = steps.start("models check")
+    _models_phase(params, engines, options, checks)
+    steps.done("models check", "models", t0)
+    t0 = steps.start("M, V, G against the Lagrangian")
+    parent["mat"] = _matrices_phase(params, engines, n_configs, options.seed, checks)
+    steps.done("M, V, G against the Lagrangian", "matrices", t0)
+    if options.mutations:
+        t0 = steps.start("mutations")
+        parent["mutation_rows"] = _mutations_phase(params, parent["mutation_checks"])
+        steps.done("mutations", "mutations", t0)
+
+
 def run_validation(options: RunOptions, progress: Progress = _noop,
                    svgs: dict | None = None) -> dict:
     """Run every area; returns the results dict (see report/schema.json). With ``svgs`` (a
@@ -553,29 +581,25 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     steps = _Steps(progress, 2 + len(options.scenarios) + len(known) + int(options.mutations) + 1
                    + len(closed) * (1 + len(engines)))
 
-    t0 = steps.start("models check")
-    _models_phase(params, engines, options, checks)
-    steps.done("models check", "models", t0)
-    t0 = steps.start("M, V, G against the Lagrangian")
-    mat = _matrices_phase(params, engines, n_configs, options.seed, checks)
-    steps.done("M, V, G against the Lagrangian", "matrices", t0)
+    parent: dict = {"mutation_rows": [], "mutation_checks": []}
+
+    def meanwhile() -> None:
+        _parent_phases(params, engines, options, n_configs, steps, checks, parent)
+
     t0 = time.perf_counter()
     beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
     scen_out, table, known_out = _scenarios_phase(engines, options, steps, checks,
                                                   table1_job=beside, known=known,
                                                   known_not_run=known_not_run, svgs=svgs,
-                                                  closed=closed)
+                                                  closed=closed, meanwhile=meanwhile)
+    mat, mutation_rows = parent["mat"], parent["mutation_rows"]
     closed_out = {c: assemble(c, {m: done[m] for m in ("lagrangian", *engines)})
                   for c, done in closed.items()}
     for out in closed_out.values():
         checks += [CheckResult.from_dict(d) for d in out.pop("results")]
-    steps.timings["scenarios, known answers" + (" and table1" if beside else "")] = \
-        time.perf_counter() - t0
-    mutation_rows = []
-    if options.mutations:
-        t0 = steps.start("mutations")
-        mutation_rows = _mutations_phase(params, checks)
-        steps.done("mutations", "mutations", t0)
+    checks += parent["mutation_checks"]
+    steps.timings["scenarios, known answers" + (" and table1" if beside else "")
+                  + " (the models, matrices and mutations beside them)"] = time.perf_counter() - t0
     if beside:
         _table1_checks(table, checks)
     else:
