@@ -61,7 +61,6 @@ try:
     import pinocchio as pin
 except ImportError as exc:  # pragma: no cover - exercised only without the package
     raise EngineNotAvailable(f"pinocchio cannot be imported ({exc}); pip install pin") from None
-from scipy.integrate import DOP853
 from scipy.linalg.lapack import dgesv as _dgesv
 
 from crossval.engines import native as _native
@@ -699,6 +698,8 @@ class _Dop853Segments:
             self._q0 = q
             y0 = np.concatenate([np.zeros(nv), v, [W]])
             first = None if self.h_next is None else min(self.h_next, tb - ta)
+            from scipy.integrate import DOP853  # 1.4 s to import: only here
+
             solver = DOP853(self.rhs, ta, y0, tb, rtol=self.rtol, atol=self.atol_y,
                             first_step=first)
             while solver.status == "running":
