@@ -549,7 +549,8 @@ def _scenarios_to_check(options: RunOptions, params: RobotParams) -> tuple[RunOp
 def _parent_phases(params, engines, options, n_configs, steps, checks, parent: dict) -> None:
     """The parent's own phases, which no pool job depends on, run while the pool works: the
     models check and the matrices (their checks into ``checks``, before the scenarios'), the
-    planted-bug mutations (into ``parent``, added after the closed loop's)."""
+    planted-bug mutations (into ``parent``, added after the closed loop's), and the report's
+    imports."""
     t0 = steps.start("models check")
     _models_phase(params, engines, options, checks)
     steps.done("models check", "models", t0)
@@ -560,6 +561,7 @@ def _parent_phases(params, engines, options, n_configs, steps, checks, parent: d
         t0 = steps.start("mutations")
         parent["mutation_rows"] = _mutations_phase(params, parent["mutation_checks"])
         steps.done("mutations", "mutations", t0)
+    import crossval.report  # noqa: F401 - the report's imports (matplotlib: 1.5 s), meanwhile too
 
 
 def run_validation(options: RunOptions, progress: Progress = _noop,
