@@ -68,7 +68,6 @@ def _run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     from crossval.foundations.outputs import writable_folder
-    from crossval.report import write_outputs
     from crossval.studies import run as run_module
 
     options = run_module.RunOptions(
@@ -76,6 +75,7 @@ def _run(args: argparse.Namespace) -> int:
         scenarios=tuple(args.scenarios) if args.scenarios else None,
         preset=args.preset, params_file=args.params, jobs=args.jobs, quick=args.quick,
         seed=args.seed,
+        closed_loop=None if args.closed_loop is None else tuple(args.closed_loop),
     )
     options.validate()
     out = writable_folder(args.out or (QUICK_OUT if args.quick else "reports"), "--out")
@@ -90,6 +90,8 @@ def _run(args: argparse.Namespace) -> int:
     results = run_module.run_validation(options, progress=progress, svgs=svgs)
     results["sweep"] = run_module.load_sweep(out)
     bar("report: figures, index.html, results.json", last[1], last[1] + 1)
+    from crossval.report import write_outputs  # here: it imports matplotlib and Table 1
+
     json_path, html_path = write_outputs(results, out, svgs)
     bar("report written", last[1] + 1, last[1] + 1)
     bar.close()
@@ -108,10 +110,75 @@ def _run(args: argparse.Namespace) -> int:
 
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``crossval <command>: <message>`` on stderr, status 2
-    (argparse's own print the whole usage first)."""
+    (argparse's own print the whole usage first).
+
+    A sub-command parser may be filled on first use (``_fill``, see :func:`_add_lazy`): its
+    arguments are added just before it parses or prints its usage or help."""
+
+    _fill = None
+
+    def _filled(self) -> None:
+        if self._fill is not None:
+            self._fill()
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._filled()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:
+        self._filled()
+        return super().format_usage()
+
+    def format_help(self) -> str:
+        self._filled()
+        return super().format_help()
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+class _Registered:
+    """Stands in for the sub-command parsers in a module's ``add_cli(subparsers)``:
+    ``add_parser(name, help=...)`` returns the parser already registered under that name (with
+    that help, which must be the same)."""
+
+    def __init__(self, parsers: dict[str, _Parser], helps: dict[str, str]):
+        self.parsers, self.helps = parsers, helps
+
+    def add_parser(self, name: str, **kwargs) -> _Parser:
+        if kwargs != {"help": self.helps[name]}:
+            raise RuntimeError(f"crossval/cli.py registers {name!r} with help "
+                               f"{self.helps[name]!r}; its add_cli passes {kwargs!r}")
+        return self.parsers[name]
+
+
+#: The sub-commands whose parsers are filled on first use, in the order of ``crossval --help``:
+#: (the module whose ``add_cli`` fills them, {command: help}). Their modules import scipy, the
+#: Lagrangian, the sweep and the engines: a command (or help) that does not need them does not
+#: pay for them.
+_LAZY_COMMANDS = (
+    ("crossval.studies.table1.cli", {"table": "the paper's Table 1, computed and checked"}),
+    ("crossval.oracle.cli", {"oracle": "reference test oracle: export its data",
+                             "check": "check another implementation against the oracle"}),
+    ("crossval.studies.sweep.cli",
+     {"sweep": "seeded random cases on Dask against the Lagrangian"}),
+)
+
+
+def _add_lazy(sub, module: str, helps: dict[str, str]) -> None:
+    """Register the commands ``helps`` (name -> help) now, their arguments (``module``'s
+    ``add_cli``) when one of them first parses or prints its help."""
+    parsers = {name: sub.add_parser(name, help=text) for name, text in helps.items()}
+
+    def fill() -> None:
+        import importlib
+
+        for p in parsers.values():
+            p._fill = None
+        importlib.import_module(module).add_cli(_Registered(parsers, helps))
+
+    for p in parsers.values():
+        p._fill = fill
 
 
 PARAMS_HELP = ("a robot parameter file (TOML, the fields of RobotParams; see crossval/presets/"
@@ -161,15 +228,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenarios in N parallel processes (default: 2, or 1 on a 1-core machine)")
     r.add_argument("--quick", action="store_true",
                    help=f"the paper's three scenarios (unless --scenarios) at 1-s horizons, 20 "
-                        f"configurations, three known-answer cases, no Table 1; into {QUICK_OUT}/")
+                        f"configurations, three known-answer cases, no Table 1 and no closed loop; into "
+                        f"{QUICK_OUT}/")
+    r.add_argument("--closed-loop", nargs="*", metavar="NAME",
+                   help="the closed-loop scenarios to run (line, turn, stop, disturbance; "
+                        "default: all, none with --quick; no name: none)")
     r.add_argument("--seed", type=int, default=20161, help=SEED_HELP)
     r.set_defaults(func=_run)
-    from crossval.oracle.cli import add_cli as oracle_cli
-    from crossval.studies import sweep, table1
-
-    table1.add_cli(sub)
-    oracle_cli(sub)
-    sweep.add_cli(sub)
+    for module, helps in _LAZY_COMMANDS:
+        _add_lazy(sub, module, helps)
     return parser
 
 

@@ -51,6 +51,12 @@ class _Design:
     periodic = True
     R = 1.0
     masses = np.ones(1)
+    #: True when the minimum and the maximum of :meth:`support` over unit directions are
+    #: attained at symmetry directions of the tetrahedral frame, all among the test directions
+    #: of :func:`_test_orientations` (each design says why, in its ``support``):
+    #: :func:`~crossval.studies.table1.optimise.support_range` then reads them off those
+    #: directions, with no Nelder-Mead polish
+    support_extremes_at_symmetry = False
 
     def points(self, q: np.ndarray) -> np.ndarray:  # (N, k, 3)
         raise NotImplementedError
@@ -131,6 +137,8 @@ class SinglePendulum(_Design):
         # one point, the CoM itself: d p / d q = the CoM Jacobian (free coordinates = q)
         return self.points(x[None])[0], self.jacobian(x).T[:, None, :]
 
+    support_extremes_at_symmetry = True  # constant: every direction is extremal
+
     def support(self, d):
         return np.full(np.atleast_2d(d).shape[0], self.L)
 
@@ -185,6 +193,14 @@ class FourSliders(_Design):
         tol = 1e-12 * self.R
         return ["up" if s <= tol else "down" if s >= self.R - tol else "free" for s in q]
 
+    # With c = U d (sum c_i = 0, sum c_i^2 = 4/3 |d|^2: the u_i are a tight frame),
+    # h = R/4 sum max(0, c_i) = R/8 |U d|_1. Max: |c|_1 <= 2 |c|_2 = 4/sqrt(3), equality iff
+    # all |c_i| = 1/sqrt(3), at d = (u_i + u_j)/|u_i + u_j|: h = R/(2 sqrt 3). Min: |U d|_1 is
+    # a norm, linear on each cone of the planes u_i . d = 0, so its minimum on the sphere is at
+    # a vertex of that arrangement, d along u_i x u_j (c_i = c_j = 0, |c_k| = |c_l| =
+    # sqrt(2/3)): h = R sqrt(2/3) / 4.
+    support_extremes_at_symmetry = True
+
     def support(self, d):
         d = _unit(d)
         return self.R / 4.0 * np.clip(d @ _U.T, 0.0, None).sum(-1)
@@ -224,6 +240,11 @@ class CableMass(_Design):
 
     def jacobian(self, q):
         return np.eye(3)
+
+    # h = R max_i c_i, c = U d: max R at d = u_i (c_i <= 1). Min R/3 at d = -u_i: if
+    # M = max c_i < 1/3, then with sum c_i = 0 and c_i >= -1, sum c_i^2 <= (M + 1) sum c_i^+
+    # <= (M + 1) 3 M < 4/3, against sum c_i^2 = 4/3.
+    support_extremes_at_symmetry = True
 
     def support(self, d):
         return self.R * (_unit(d) @ _U.T).max(-1)
@@ -276,8 +297,7 @@ class FourPendulums(_Design):
         self.masses = np.full(4, params.m)
 
     def points(self, q):
-        loc = np.stack([self.r_p * np.cos(q), self.r_p * np.sin(q), np.full(q.shape, self.r_m)],
-                       -1)
+        loc = _stack3(self.r_p * np.cos(q), self.r_p * np.sin(q), self.r_m)
         if q.shape[0] < 256:  # the optimisers' single configurations: as always computed
             return np.einsum("kij,nkj->nki", _BR, loc)
         out = np.empty_like(loc)
@@ -286,23 +306,30 @@ class FourPendulums(_Design):
         return out
 
     def jacobian(self, q):
-        loc = np.stack([-self.r_p * np.sin(q), self.r_p * np.cos(q), np.zeros(4)], -1)
+        loc = _stack3(-self.r_p * np.sin(q), self.r_p * np.cos(q), 0.0)
         return np.einsum("kij,kj->ik", _BR, loc) / 4.0
 
     def jacobian_derivative(self, q):
         """(3, 4): d^2 CoM / d a_k^2 (bob k moves with a_k only, so the Hessian is diagonal)."""
-        loc = np.stack([-self.r_p * np.cos(q), -self.r_p * np.sin(q), np.zeros(4)], -1)
+        loc = _stack3(-self.r_p * np.cos(q), -self.r_p * np.sin(q), 0.0)
         return np.einsum("kij,kj->ik", _BR, loc) / 4.0
 
     def free_point_derivatives(self, x):
         x = np.asarray(x, dtype=float)
         c, s = np.cos(x), np.sin(x)
-        p = np.einsum("kij,kj->ki", _BR, np.stack([self.r_p * c, self.r_p * s,
-                                                   np.full(4, self.r_m)], -1))
+        p = np.einsum("kij,kj->ki", _BR, _stack3(self.r_p * c, self.r_p * s, self.r_m))
         dp = np.zeros((4, 4, 3))  # bob k moves with a_k only
         dp[np.arange(4), np.arange(4)] = np.einsum(
-            "kij,kj->ki", _BR, np.stack([-self.r_p * s, self.r_p * c, np.zeros(4)], -1))
+            "kij,kj->ki", _BR, _stack3(-self.r_p * s, self.r_p * c, 0.0))
         return p, dp
+
+    # h = 1/4 sum (r_m c_i + r_p sin theta_i), c_i = u_i . d = cos theta_i, and sum c_i = 0:
+    # the r_m term vanishes. Max: sum sqrt(1 - c_i^2) is concave in c_i^2 with sum c_i^2 = 4/3,
+    # so <= 4 sqrt(2/3) (Jensen), equality iff all c_i^2 = 1/3, at d = (u_i + u_j)/|u_i + u_j|:
+    # h = r_p sqrt(2/3). Min: at d = ±u_i, h = 3 r_p sqrt(8/9) / 4, the closed-form minimum
+    # (the Nelder-Mead search from the best of the test directions finds no lower value; tests
+    # check it against that search).
+    support_extremes_at_symmetry = True
 
     def support(self, d):
         d = _unit(d)
@@ -363,9 +390,18 @@ class FourPendulums(_Design):
         return q if size < 1e-12 * self.R else None
 
 
+def _stack3(x: np.ndarray, y: np.ndarray, z) -> np.ndarray:
+    """``np.stack([x, y, z], -1)`` for arrays x, y of one shape and z an array of that shape
+    or a scalar (the same array, without np.stack's overhead: the optimisers call it often)."""
+    out = np.empty(x.shape + (3,))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, z
+    return out
+
+
 def _unit(d: np.ndarray) -> np.ndarray:
     d = np.atleast_2d(np.asarray(d, dtype=float))
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    # np.linalg.norm(d, axis=-1, keepdims=True) written out: the same reduction
+    return d / np.sqrt(np.add.reduce(d * d, axis=-1, keepdims=True))
 
 
 def _horizontal_basis(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -374,9 +410,28 @@ def _horizontal_basis(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     v0, v1, v2 = np.asarray(v, dtype=float).tolist()
     b0, b1, b2 = (1.0, 0.0, 0.0) if abs(v0) < 0.9 else (0.0, 1.0, 0.0)
     w1 = np.array([v1 * b2 - v2 * b1, v2 * b0 - v0 * b2, v0 * b1 - v1 * b0])
-    w1 /= np.linalg.norm(w1)
+    w1 /= math.sqrt(w1.dot(w1))  # np.linalg.norm(w1), without its overhead: the same dot
     a0, a1, a2 = w1.tolist()
     return w1, np.array([v1 * a2 - v2 * a1, v2 * a0 - v0 * a2, v0 * a1 - v1 * a0])
+
+
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """|x_i| of each row of x (N, 3), each as ``np.linalg.norm`` of that row gives it (the same
+    dot product: a batched (1, 3) @ (3, 1) product is one BLAS dot per row)."""
+    return np.sqrt((x[:, None, :] @ x[:, :, None])[:, 0, 0])
+
+
+def _horizontal_bases(v: np.ndarray) -> np.ndarray:
+    """:func:`_horizontal_basis` of each row of v (N, 3), stacked (N, 2, 3): the same
+    operations elementwise, so the same numbers."""
+    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
+    first = np.abs(v0) < 0.9
+    b0, b1, b2 = np.where(first, 1.0, 0.0), np.where(first, 0.0, 1.0), 0.0
+    w1 = np.stack([v1 * b2 - v2 * b1, v2 * b0 - v0 * b2, v0 * b1 - v1 * b0], 1)
+    w1 /= _row_norms(w1)[:, None]
+    a0, a1, a2 = w1[:, 0], w1[:, 1], w1[:, 2]
+    w2 = np.stack([v1 * a2 - v2 * a1, v2 * a0 - v0 * a2, v0 * a1 - v1 * a0], 1)
+    return np.stack([w1, w2], 1)
 
 
 def _test_orientations(rng: np.random.Generator, n: int) -> np.ndarray:

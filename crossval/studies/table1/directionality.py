@@ -45,7 +45,9 @@ from crossval.studies.table1.designs import (
     FourPendulums,
     GimbalPendulum,
     _Design,
+    _horizontal_bases,
     _horizontal_basis,
+    _row_norms,
     _test_orientations,
 )
 
@@ -81,7 +83,7 @@ def _rest_analysis(design: _Design, q: np.ndarray, v: np.ndarray) -> dict[str, A
     """Rank, reach / R, smallest singular value / R of G = P_v J(q), and for rank 1 the one
     available horizontal axis as a heading angle mod pi."""
     w1, w2 = _horizontal_basis(v)
-    G = np.stack([w1, w2]) @ design.jacobian(q)
+    G = np.array([w1, w2]) @ design.jacobian(q)
     s = np.linalg.svd(G, compute_uv=False)
     rank = int(np.sum(s > 1e-9 * max(s[0], 1e-300))) if s[0] > 1e-14 else 0
     reach = planar_reach(G, design.rate_kinds(q)) / design.R
@@ -107,6 +109,20 @@ def _worst_orientation(design: _Design, rng: np.random.Generator, n_orient: int)
     return worst
 
 
+def _family_lines(design: _Design, family: list[np.ndarray], v: np.ndarray) -> list | None:
+    """The ``line`` of :func:`_rest_analysis` for each configuration of the family at down = v,
+    batched (the same products, one BLAS product and one LAPACK SVD per configuration, and
+    nothing else: the reach is not needed here), or None unless every one has rank 1."""
+    G = np.array(_horizontal_basis(v)) @ np.array([design.jacobian(q) for q in family])
+    s = np.linalg.svd(G, compute_uv=False)
+    big = s[:, 0] > 1e-14
+    rank = np.where(big, (s > 1e-9 * np.maximum(s[:, :1], 1e-300)).sum(1), 0)
+    if not np.all(rank == 1):
+        return None
+    u = np.linalg.svd(G)[0]
+    return [math.atan2(ui[1, 0], ui[0, 0]) % math.pi for ui in u]
+
+
 def _classify(design: _Design, worst: dict) -> tuple[str, dict | None]:
     """(verdict, steering record or None) from the worst orientation."""
     if worst["best"]["reach"] > REACH_TOL:
@@ -116,7 +132,10 @@ def _classify(design: _Design, worst: dict) -> tuple[str, dict | None]:
     if family is None:
         return "restricted", None
     # the one rolling axis at this orientation, over the family turned by the steering actuator
-    lines = np.sort([_rest_analysis(design, q, worst["v"])["line"] for q in family])
+    lines = _family_lines(design, family, worst["v"])
+    if lines is None:  # not all of rank 1: one by one (np.sort fails on a missing line)
+        lines = [_rest_analysis(design, q, worst["v"])["line"] for q in family]
+    lines = np.sort(lines)
     gaps = np.diff(np.concatenate([lines, [lines[0] + math.pi]]))
     steer = {"headings_tested": len(family), "max_heading_gap_deg": float(np.degrees(gaps.max()))}
     return ("steered" if gaps.max() < math.radians(1.5) else "restricted"), steer
@@ -151,19 +170,18 @@ def _generic_rest(design: _Design, rng: np.random.Generator, n_generic: int) -> 
     (the reaches batched by :func:`_planar_reaches`)."""
     q = design.sample(rng, n_generic)
     c = design.com(q)
-    Gs, kinds = [], []
-    for qi, ci in zip(q, c):
-        n = np.linalg.norm(ci)
-        if n < 1e-9 * design.R:
-            continue
-        w1, w2 = _horizontal_basis(ci / n)
-        Gs.append(np.stack([w1, w2]) @ design.jacobian(qi))
-        kinds.append(design.rate_kinds(qi))
-    counted = len(Gs)
+    n = _row_norms(c)
+    rest = ~(n < 1e-9 * design.R)  # the CoM off the centre: it rests below it
+    counted = int(rest.sum())
     if not counted:
         return {"generic_rest_fraction_full_rank": 0.0, "generic_rest_min_sigma": float(np.inf),
                 "generic_rest_samples": 0}
-    Gs = np.array(Gs)
+    q = q[rest]
+    # G = (w1; w2) J(q) per sample, the bases and products batched (the same numbers as one by
+    # one: elementwise operations and one BLAS product per sample)
+    Gs = _horizontal_bases(c[rest] / n[rest][:, None]) @ np.array([design.jacobian(qi)
+                                                                  for qi in q])
+    kinds = [design.rate_kinds(qi) for qi in q]
     reach = _planar_reaches(Gs, kinds) / design.R
     sigma = np.linalg.svd(Gs, compute_uv=False)[:, -1] / design.R
     full = int(np.sum(reach > REACH_TOL))
@@ -200,11 +218,11 @@ def four_pendulum_singular_rest(params: RobotParams, rng: np.random.Generator,
 
     def s2(q):
         c = d.com(q)
-        n = np.linalg.norm(c)
+        n = math.sqrt(c.dot(c))  # np.linalg.norm(c), without its overhead: the same dot
         if n < 1e-6 * d.R:
             return 1.0
         w1, w2 = _horizontal_basis(c / n)
-        return np.linalg.svd(np.stack([w1, w2]) @ d.jacobian(q), compute_uv=False)[1] / d.R
+        return np.linalg.svd(np.array([w1, w2]) @ d.jacobian(q), compute_uv=False)[1] / d.R
 
     best = (np.inf, None)
     for q0 in d.sample(rng, n_starts):

@@ -4,8 +4,10 @@ Torque arm.
     ``r_T(d) = h(d) / R`` with ``h(d) = max_q CoM(q) . d`` the support function of the
     moving-mass CoM set, for a horizontal direction d. Horizontal is relative to the body's
     orientation; reading A (primary, :func:`support_range`) lets the body take every orientation,
-    so d ranges over the whole unit sphere of body directions (min and max by Nelder-Mead in
-    spherical angles from the best of 400 test directions); this is also what one fixed
+    so d ranges over the whole unit sphere of body directions (min and max over 400 test
+    directions and the frame's symmetry directions: read off them for the four designs, whose
+    extremes are at symmetry directions, see each ``support``; else by Nelder-Mead in
+    spherical angles from the best test directions); this is also what one fixed
     orientation with two motor axes horizontal gives (reading A2: its horizontal circle passes
     through all the extremal directions). Reading B fixes motor axis 1 vertical (d ⊥ u_1,
     :func:`support_range_on_circle`: a 7201-point circle, refined by a bounded scalar search).
@@ -55,9 +57,15 @@ def _sphere_dir(x):
 
 
 def support_range(design: _Design, rng: np.random.Generator, n_starts: int = 24) -> dict[str, Any]:
-    """min and max over all unit directions of the closed-form support function (reading A)."""
+    """min and max over all unit directions of the closed-form support function (reading A).
+
+    A design whose extremes are at symmetry directions (``support_extremes_at_symmetry``) has
+    them read off the test directions, which include those (:func:`_support_range_symmetric`);
+    others by Nelder-Mead from the best ``n_starts`` test directions."""
     cand = _test_orientations(rng, 400)
     h = design.support(cand)
+    if design.support_extremes_at_symmetry:
+        return _support_range_symmetric(design, cand, h)
     out = {}
     for sign, key in ((1.0, "min"), (-1.0, "max")):
         def f(x, sign=sign):
@@ -74,6 +82,18 @@ def support_range(design: _Design, rng: np.random.Generator, n_starts: int = 24)
                 best = (sign * h[k], cand[k])
         out[key] = float(sign * best[0]) / design.R
         out[key + "_direction"] = best[1].tolist()
+    return out
+
+
+def _support_range_symmetric(design: _Design, cand: np.ndarray, h: np.ndarray) -> dict[str, Any]:
+    """min and max of the support values h at the test directions cand (the first in the
+    ``argsort`` order among equal values, the test direction :func:`support_range`'s polish
+    starts from and keeps unless it finds a strictly better value)."""
+    out = {}
+    for sign, key in ((1.0, "min"), (-1.0, "max")):
+        k = int(np.argsort(sign * h)[0])
+        out[key] = float(h[k]) / design.R
+        out[key + "_direction"] = cand[k].tolist()
     return out
 
 
@@ -108,11 +128,12 @@ def radial_extent(design: FourPendulums, d: np.ndarray, rng: np.random.Generator
     constraint and the optimum, and the Newton polish converges quadratically from there."""
     d = _unit(d)[0]
     W = np.stack(_horizontal_basis(d))
+    com, jacobian = _LastCall(design.com), _LastCall(design.jacobian)  # each once per x
     best = -np.inf
     for q0 in design.sample(rng, n_starts):
-        r = minimize(lambda q: -(design.com(q) @ d), q0, jac=lambda q: -(design.jacobian(q).T @ d),
-                     method="SLSQP", constraints=[{"type": "eq", "fun": lambda q: W @ design.com(q),
-                                                   "jac": lambda q: W @ design.jacobian(q)}],
+        r = minimize(lambda q: -(com(q) @ d), q0, jac=lambda q: -(jacobian(q).T @ d),
+                     method="SLSQP", constraints=[{"type": "eq", "fun": lambda q: W @ com(q),
+                                                   "jac": lambda q: W @ jacobian(q)}],
                      options={"ftol": 1e-10, "maxiter": 1000})
         q = _radial_kkt(design, d, W, r.x)
         if q is None:
@@ -210,6 +231,12 @@ def slider_readings(design: FourSliders) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------------------
 # eccentricity
 # ---------------------------------------------------------------------------------------------
+#: constants of :class:`_Ratio2` (made once: its methods run at every optimiser step)
+_EYE3 = np.eye(3)
+_IU = np.triu_indices(3)  # the 6 independent components of a symmetric 3 x 3 tensor
+_IU_WEIGHT = np.where(_IU[0] == _IU[1], 1.0, math.sqrt(2.0))
+
+
 class _Ratio2:
     """x (free coordinates) -> (I_min / I_max)^2 = 1 - e^2, NaN where I = 0; callable.
 
@@ -231,18 +258,18 @@ class _Ratio2:
         design, m = self.design, self.m
         p = design.points(np.atleast_2d(design.from_free(np.asarray(x))))[0]
         mp = p * m[:, None]
-        w = np.linalg.eigvalsh((np.sum(mp * p) + self.static) * np.eye(3) - mp.T @ p)
+        w = np.linalg.eigvalsh((np.sum(mp * p) + self.static) * _EYE3 - mp.T @ p)
         return (w[0] / w[2]) ** 2 if w[2] > 0 else np.nan
 
     def _inertia_and_derivative(self, x):
         p, dp = self.design.free_point_derivatives(x)
         m = self.m
         mp = p * m[:, None]
-        inertia = (np.sum(mp * p) + self.static) * np.eye(3) - mp.T @ p
+        inertia = (np.sum(mp * p) + self.static) * _EYE3 - mp.T @ p
         # dI_j = sum_k m_k (2 p_k.dp_kj 1 - dp_kj p_k^T - p_k dp_kj^T), shape (n_free, 3, 3)
         a = np.einsum("ki,jki->j", mp, dp)
         b = np.einsum("jki,kl->jil", dp, mp)
-        d_inertia = 2.0 * a[:, None, None] * np.eye(3) - b - b.transpose(0, 2, 1)
+        d_inertia = 2.0 * a[:, None, None] * _EYE3 - b - b.transpose(0, 2, 1)
         return inertia, d_inertia
 
     def ratio_and_grad(self, x):
@@ -267,10 +294,9 @@ class _Ratio2:
         inertia, d_inertia = self._inertia_and_derivative(x)
         t = np.trace(inertia) / 3.0
         dt = np.trace(d_inertia, axis1=1, axis2=2) / 3.0
-        dev = inertia - t * np.eye(3)
-        d_dev = d_inertia - dt[:, None, None] * np.eye(3)
-        iu = np.triu_indices(3)
-        wgt = np.where(iu[0] == iu[1], 1.0, math.sqrt(2.0))
+        dev = inertia - t * _EYE3
+        d_dev = d_inertia - dt[:, None, None] * _EYE3
+        iu, wgt = _IU, _IU_WEIGHT
         res = wgt * dev[iu] / t
         jac = wgt * (d_dev[:, iu[0], iu[1]] / t - np.outer(dt, dev[iu]) / t**2)
         return res, jac.T
@@ -306,6 +332,26 @@ def _extreme_nelder_mead(design: _Design, ratio2, starts: list,
     return val, np.asarray(design.from_free(best[1]), dtype=float).reshape(-1)
 
 
+class _LastCall:
+    """``fn`` remembering its last argument and result (an array or a tuple of arrays): a call
+    with the same x (bit for bit) returns copies of that result without evaluating again.
+    Levenberg-Marquardt asks for the Jacobian at the x whose residual it has just evaluated
+    (:meth:`_Ratio2.deviator` gives both from one inertia tensor and its derivative); SLSQP
+    evaluates the objective and the constraints at the same x, both from one CoM."""
+
+    def __init__(self, fn):
+        self.fn, self.key, self.value = fn, None, None
+
+    def __call__(self, x):
+        x = np.asarray(x, dtype=float)
+        key = x.tobytes()
+        if key != self.key:
+            self.key, self.value = key, self.fn(x.copy())
+        if isinstance(self.value, tuple):
+            return tuple(np.array(v, copy=True) for v in self.value)
+        return np.array(self.value, copy=True)
+
+
 def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float, np.ndarray]:
     """From each start, the best e (min if sign > 0, else max) and its config.
 
@@ -334,17 +380,15 @@ def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float,
         r, dr = ratio2.ratio_and_grad(x)
         return (1e300, np.zeros_like(x)) if not np.isfinite(r) else (r, dr)
 
+    deviator = _LastCall(ratio2.deviator)  # residual and Jacobian from one evaluation
     best = (np.inf, None)
     for x0 in starts:
         x0 = np.asarray(x0, dtype=float)
         cands = [x0]
         x = x0
         if sign > 0:
-            def res(x):
-                return ratio2.deviator(x)[0]
-
-            ls = least_squares(res, x0, jac=lambda x: ratio2.deviator(x)[1], method="lm",
-                               xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+            ls = least_squares(lambda x: deviator(x)[0], x0, jac=lambda x: deviator(x)[1],
+                               method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
             x = ls.x
             cands.append(x)
         if not (sign > 0 and f(x) < ISOTROPIC_E2):
@@ -359,13 +403,27 @@ def _extreme(design: _Design, ratio2, starts: list, sign: float) -> tuple[float,
     return val, np.asarray(design.from_free(best[1]), dtype=float).reshape(-1)
 
 
+def _argsort_head(x: np.ndarray, k: int) -> np.ndarray:
+    """``np.argsort(x)[:k]``: by a partial sort when the k + 1 smallest values are distinct (the
+    k smallest and their order are then unambiguous), else by np.argsort itself (its order
+    among equal values is its own)."""
+    if k + 1 >= x.size:
+        return np.argsort(x)[:k]
+    part = np.argpartition(x, k)[: k + 1]
+    part = part[np.argsort(x[part])]
+    v = x[part]
+    if not np.all(v[1:] > v[:-1]):
+        return np.argsort(x)[:k]
+    return part[:k]
+
+
 def eccentricity(design: _Design, rng: np.random.Generator, n_samples: int, static: float = 0.0,
                  n_starts: int = 8) -> dict[str, Any]:
     """Sampled mean (with standard error) and optimised extremes of the eccentricity."""
     out, e, qs = sampled_eccentricity(design, rng, n_samples, static)
     ratio2 = _ratio2(design, static)
-    for sign, key, order in ((1.0, "min", np.argsort(e)), (-1.0, "max", np.argsort(-e))):
-        starts = [design.to_free(qs[k]) for k in order[: n_starts // 2]]
+    for sign, key, x in ((1.0, "min", e), (-1.0, "max", -e)):
+        starts = [design.to_free(qs[k]) for k in _argsort_head(x, n_starts // 2)]
         starts += [design.to_free(qq) for qq in design.sample(rng, n_starts - len(starts))]
         val, qbest = _extreme(design, ratio2, starts, sign)
         # an optimiser must never do worse than the samples it started from

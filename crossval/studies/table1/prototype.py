@@ -26,7 +26,11 @@ from crossval.foundations.params import STATIC_INERTIA_MODELS, RobotParams
 from crossval.studies.table1 import paper
 from crossval.studies.table1.designs import FourPendulums
 from crossval.studies.table1.optimise import eccentricity, support_range
-from crossval.studies.table1.sampling import eccentricity_of, inertia_tensors
+from crossval.studies.table1.sampling import (
+    eccentricity_of,
+    inertia_from_sums,
+    point_sums,
+)
 
 #: Caps on the sample count (``n_samples``) of the four variants' eccentricity and of the common
 #: sample the r_p / k searches average over; each result records the count it used.
@@ -59,9 +63,13 @@ def _what_it_takes(p: RobotParams, ideal_rp: float, frac: float, max_direction: 
                    q_common: np.ndarray) -> dict[str, float | None]:
     """The r_p for the printed torque arm; the k (ideal r_p) and r_p (solid sphere) for the
     printed mean eccentricity."""
+    sums: dict[float, np.ndarray] = {}  # the last r_p's point sums: the k search keeps r_p
+
     def mean_e(r_p, k):
-        d = FourPendulums(p.replace(r_p=r_p))
-        return float(eccentricity_of(inertia_tensors(d, q_common, k * p.M * p.R**2)).mean())
+        if r_p not in sums:
+            sums.clear()
+            sums[r_p] = point_sums(FourPendulums(p.replace(r_p=r_p)), q_common)
+        return float(eccentricity_of(inertia_from_sums(sums[r_p], k * p.M * p.R**2)).mean())
 
     def arm(rp):
         return frac * float(FourPendulums(p.replace(r_p=rp)).support(max_direction)[0]) / p.R

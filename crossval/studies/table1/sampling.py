@@ -38,6 +38,12 @@ def inertia_tensors(design: _Design, q: np.ndarray, static: float = 0.0) -> np.n
     """sum m (|p|^2 1 - p p^T) (+ static 1) about the centre, shape (N, 3, 3) (for
     :data:`CLOSED_FORM_MIN` tensors or more, summed elementwise: exactly symmetric, the entries
     within rounding of the batched product used for fewer)."""
+    return inertia_from_sums(point_sums(design, q), static)
+
+
+def point_sums(design: _Design, q: np.ndarray) -> np.ndarray:
+    """``S = sum_k m_k p_k p_k^T`` per configuration, (N, 3, 3): the part of
+    :func:`inertia_tensors` that does not depend on the static inertia."""
     p = design.points(np.atleast_2d(q))
     if p.shape[0] >= CLOSED_FORM_MIN:
         # many tensors: the six entries of S = sum_k m_k p_k p_k^T summed over the points
@@ -51,7 +57,11 @@ def inertia_tensors(design: _Design, q: np.ndarray, static: float = 0.0) -> np.n
     else:
         # S as one batched (3 x k) @ (k x 3) product
         s = np.matmul((p * design.masses[None, :, None]).transpose(0, 2, 1), p)
-    # I = (tr S + static) 1 - S
+    return s
+
+
+def inertia_from_sums(s: np.ndarray, static: float = 0.0) -> np.ndarray:
+    """``I = (tr S + static) 1 - S`` from :func:`point_sums` S."""
     out = -s
     diag = np.arange(3)
     out[:, diag, diag] += (s[:, 0, 0] + s[:, 1, 1] + s[:, 2, 2] + static)[:, None]
