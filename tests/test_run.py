@@ -356,8 +356,9 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
 
 
 def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
-    """crossval run draws each scenario's figures in its job (two workers here) and hands
-    them to the report: the page is the one the report draws from the results alone, and
+    """crossval run draws each scenario's figures in its job (two workers here), and the robot
+    and the heat map in the parent while the pool works, and hands them to the report: the page
+    is the one the report draws from the results alone, and
     neither results.json nor the results dict holds a figure."""
     from crossval.report import builder
 
@@ -365,9 +366,11 @@ def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
     res = run_module.run_validation(run_module.RunOptions(
         quick=True, engines=("pinocchio", "mujoco"), scenarios=("paper_free", "double_half"),
         jobs=2, mutations=False), svgs=svgs)
-    assert list(svgs) == ["paper_free", "double_half"]
-    assert all(len(v) == len(builder.SCENARIO_FIGURES) and all(s.startswith("<svg") for s in v)
-               for v in svgs.values())
+    assert list(svgs) == [builder.ROBOT_SVG, builder.HEATMAP_SVG, "paper_free", "double_half"]
+    assert all(svgs[k].startswith("<svg") for k in (builder.ROBOT_SVG, builder.HEATMAP_SVG))
+    assert all(len(svgs[k]) == len(builder.SCENARIO_FIGURES) and all(s.startswith("<svg")
+                                                                     for s in svgs[k])
+               for k in ("paper_free", "double_half"))
     assert "svgs" not in res["scenarios"]["paper_free"]
     assert builder.build_html(res, svgs) == builder.build_html(res)
     builder.write_outputs(res, tmp_path, svgs)

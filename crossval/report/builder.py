@@ -604,6 +604,24 @@ def _scenario_figures(results: dict, name: str, out: dict, engines: dict) -> lis
              else (series, engines, window)) for _, fn in SCENARIO_FIGURES]
 
 
+#: The keys of ``svgs`` (beside the scenarios' names) for the figures drawn before the report:
+#: the robot's drawing and the matrices' heat map (:func:`early_svgs`).
+ROBOT_SVG, HEATMAP_SVG = "(robot figure)", "(heatmap figure)"
+
+
+def early_svgs(params: dict, entrywise_max_abs: dict) -> dict:
+    """{ROBOT_SVG, HEATMAP_SVG: the figure}: the robot's drawing (from the results'
+    ``params``) and the matrices' heat map (``matrices.entrywise_max_abs``), as the report draws
+    them; ``crossval run`` draws them as soon as the matrices are checked, while its pool works."""
+    out = {}
+    robot = _robot(params)
+    if robot is not None:
+        out[ROBOT_SVG] = figures.robot_figure(robot)
+    if entrywise_max_abs:
+        out[HEATMAP_SVG] = figures.heatmap_figure(entrywise_max_abs)
+    return out
+
+
 def scenario_svgs(name: str, out: dict, engines: dict) -> list[str]:
     """A scenario's figures (SCENARIO_FIGURES' order), drawn here from its job's own output
     (series, setup, t_end and its checks, ``out["results"]``, which are the results' checks of
@@ -661,10 +679,11 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
     # Every figure not given drawn at once (figures.render: in worker processes), in page order.
     jobs = [job for name, out in results["scenarios"].items() if name not in svgs_given
             for job in _scenario_figures(results, name, out, engines)]
-    robot = _robot(results["params"])
+    robot = None if ROBOT_SVG in svgs_given else _robot(results["params"])
     if robot is not None:
         jobs.append((figures.robot_figure, (robot,)))
-    if mat["entrywise_max_abs"]:
+    heat = mat["entrywise_max_abs"] and HEATMAP_SVG not in svgs_given
+    if heat:
         jobs.append((figures.heatmap_figure, (mat["entrywise_max_abs"],)))
     jobs += closed_loop_jobs(results)
     svgs = figures.render(jobs)
@@ -676,8 +695,9 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
         else:
             scen.append(_scenario(results, name, out, engines, svgs[:n]))
             svgs = svgs[n:]
-    robot_svg = Markup(svgs.pop(0)) if robot is not None else Markup("")
-    heatmap_svg = Markup(svgs.pop(0)) if mat["entrywise_max_abs"] else ""
+    robot_svg = Markup(svgs.pop(0) if robot is not None else svgs_given.get(ROBOT_SVG, ""))
+    heatmap_svg = Markup(svgs.pop(0)) if heat else (
+        Markup(svgs_given[HEATMAP_SVG]) if HEATMAP_SVG in svgs_given else "")
     return scen, robot_svg, heatmap_svg, closed_loop_section(results, svgs)
 
 

@@ -546,11 +546,12 @@ def _scenarios_to_check(options: RunOptions, params: RobotParams) -> tuple[RunOp
     return dataclasses.replace(options, scenarios=kept), not_run
 
 
-def _parent_phases(params, engines, options, n_configs, steps, checks, parent: dict) -> None:
+def _parent_phases(params, engines, options, n_configs, steps, checks, parent: dict,
+                   svgs: dict | None) -> None:
     """The parent's own phases, which no pool job depends on, run while the pool works: the
     models check and the matrices (their checks into ``checks``, before the scenarios'), the
-    planted-bug mutations (into ``parent``, added after the closed loop's), and the report's
-    imports."""
+    planted-bug mutations (into ``parent``, added after the closed loop's), and, with ``svgs``,
+    the report's robot drawing and heat map (:func:`crossval.report.builder.early_svgs`)."""
     t0 = steps.start("models check")
     _models_phase(params, engines, options, checks)
     steps.done("models check", "models", t0)
@@ -561,7 +562,10 @@ def _parent_phases(params, engines, options, n_configs, steps, checks, parent: d
         t0 = steps.start("mutations")
         parent["mutation_rows"] = _mutations_phase(params, parent["mutation_checks"])
         steps.done("mutations", "mutations", t0)
-    import crossval.report  # noqa: F401 - the report's imports (matplotlib: 1.5 s), meanwhile too
+    if svgs is not None:  # the report's first figures (and its imports: matplotlib 1.5 s)
+        from crossval.report.builder import early_svgs
+
+        svgs.update(early_svgs(params.as_dict(), parent["mat"]["heatmaps"]))
 
 
 def run_validation(options: RunOptions, progress: Progress = _noop,
@@ -586,7 +590,7 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     parent: dict = {"mutation_rows": [], "mutation_checks": []}
 
     def meanwhile() -> None:
-        _parent_phases(params, engines, options, n_configs, steps, checks, parent)
+        _parent_phases(params, engines, options, n_configs, steps, checks, parent, svgs)
 
     t0 = time.perf_counter()
     beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
