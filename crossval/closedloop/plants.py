@@ -75,9 +75,12 @@ class LagrangianPlant(PlantBase):
 
     def settings(self) -> dict:
         lg = self._lg
-        return {"integrator": "DOP853 (scipy stepper, the step size carried across advances)", "rtol": lg.DEFAULT_RTOL,
-                "atol": lg.DEFAULT_ATOL, "method": "kkt", "variant": "corrected",
-                "nfev": self.nfev}
+        from crossval.lagrangian.compiled import backend
+
+        return {"integrator": "DOP853 (scipy stepper, the step size carried across advances)",
+                "rtol": lg.DEFAULT_RTOL, "atol": lg.DEFAULT_ATOL, "method": "kkt",
+                "variant": "corrected", "nfev": self.nfev,
+                "kkt_backend": backend(self._prob.gen)}
 
 
 def open_plant(model, params: RobotParams, q0: np.ndarray, qd0: np.ndarray,

@@ -151,7 +151,9 @@ def library():
             lib = ctypes.CDLL(str(path))
             _declare(lib)
             _STATE["lib"] = lib
-            _STATE["backend"] = f"native (C++ {SOURCE.name}, {compiler}, build {path.parent.name})"
+            _STATE["backend"] = (f"native (C++ {SOURCE.name}, {compiler}, build "
+                                 f"{path.parent.name}; right-hand side by crba, nonLinearEffects "
+                                 f"and Pinocchio's KKT solve, samples by forwardDynamics)")
         except EngineNotAvailable as exc:
             _STATE["error"] = str(exc)
         except (OSError, ImportError) as exc:
