@@ -271,10 +271,16 @@ def accelerations(
     q, qd = _q(q, guard=True), _vec(qd, 9, "qd")
     F = generalized_forces(qd, tau, params)
     if method == "kkt":
-        K, b0 = gen.kkt(q.tolist(), qd.tolist(), _ptuple(params))
-        b = np.array(b0)
+        from crossval.lagrangian.compiled import compiled_kkt
+
+        kkt = compiled_kkt(gen)  # the same numbers as gen.kkt, bit for bit
+        if kkt is not None:
+            K, b = kkt(q, qd, _ptuple(params))
+        else:
+            K0, b0 = gen.kkt(q.tolist(), qd.tolist(), _ptuple(params))
+            K, b = np.array(K0).reshape(11, 11), np.array(b0)
         b[:9] += F
-        _, _, sol, info = _dgesv(np.array(K).reshape(11, 11), b, overwrite_a=1, overwrite_b=1)
+        _, _, sol, info = _dgesv(K, b, overwrite_a=1, overwrite_b=1)
         if info != 0:
             raise SingularConfiguration(
                 f"accelerations: singular system at theta = {q[1]:.6g} rad")

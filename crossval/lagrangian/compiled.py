@@ -109,7 +109,9 @@ def _statement(stmt, tr: _Translator) -> list[str]:
 
 class CompiledKKT:
     """``kkt(q, qd, P)`` of a generated module, compiled: call(q, qd, P) -> (K (11, 11),
-    b0 (11,)) as numpy arrays (fresh buffers per call; q, qd float64 arrays, P a tuple)."""
+    b0 (11,)) as numpy arrays (fresh per call; q, qd float arrays of 9, P a tuple). The
+    arguments pass through buffers kept for the object's life, whose addresses are taken once
+    (``ndarray.ctypes`` costs microseconds per use)."""
 
     def __init__(self, gen):
         source, n = _c_source(gen.kkt)
@@ -119,16 +121,19 @@ class CompiledKKT:
         self._fn = lib.kkt
         self._fn.restype = None
         self._fn.argtypes = [ctypes.c_void_p] * 4
+        self._in, self._P, self._out = np.zeros(18), np.zeros(8), np.zeros(132)
+        base = self._in.ctypes.data
+        self._ptrs = (base, base + 9 * self._in.itemsize, self._P.ctypes.data,
+                      self._out.ctypes.data)
         self.P = None
-        self._P = None
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, P) -> tuple[np.ndarray, np.ndarray]:
         if P is not self.P:
-            self.P, self._P = P, np.array(P, dtype=float)
-        q = np.ascontiguousarray(q, dtype=float)
-        qd = np.ascontiguousarray(qd, dtype=float)
-        out = np.empty(132)
-        self._fn(q.ctypes.data, qd.ctypes.data, self._P.ctypes.data, out.ctypes.data)
+            self._P[:] = P
+            self.P = P
+        self._in[:9], self._in[9:] = q, qd
+        self._fn(*self._ptrs)
+        out = self._out.copy()
         return out[:121].reshape(11, 11), out[121:]
 
 
