@@ -78,10 +78,16 @@ def dask_client(scheduler: str | None, n_workers: int):
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")  # inherited by the worker processes
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
-                               # no dashboard; its HTTP server on a free port, not 8787
-                               scheduler_kwargs={"dashboard_address": ":0"})
+        import dask
+
+        # no statistical profiler in the workers (it samples each task's stack every 10 ms;
+        # the workers inherit this config): a 10-case sweep on one worker took 36-42 s without
+        # it and 42-45 s with it here (2 runs each, 2026-12-17)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   # no dashboard; its HTTP server on a free port, not 8787
+                                   scheduler_kwargs={"dashboard_address": ":0"})
         client = Client(cluster)
     else:
         client = Client(scheduler)
