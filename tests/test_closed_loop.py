@@ -222,13 +222,13 @@ def test_lagrangian_plant_matches_its_simulate():
     plant.advance(tau, 0.2)
     q, qd = plant.state().to_paper()
     assert np.max(np.abs(q - tr.q[-1])) < 1e-12 and np.max(np.abs(qd - tr.qd[-1])) < 1e-11
-    # in 20 advances, each starting with the step size the last ended with: the same state
+    # in 20 advances (a restart each): the same state
     pieces = LagrangianPlant(PAPER, q0, qd0)
     for _ in range(20):
         pieces.advance(tau, 0.01)
     q2, qd2 = pieces.state().to_paper()
     assert np.max(np.abs(q2 - tr.q[-1])) < 1e-12 and np.max(np.abs(qd2 - tr.qd[-1])) < 1e-11
-    assert pieces.nfev < 20 * 14  # no initial-step search and no dense output per advance
+    assert pieces.nfev <= 20 * 14  # no dense output (3 more per step) and no event function
 
 
 def test_plant_refuses_a_duration_off_its_step(engines):

@@ -37,21 +37,20 @@ class LagrangianPlant(PlantBase):
         self._prob = lg._Problem(gen, P, params, "kkt", np.zeros(4), None)
         self._y = np.concatenate([q0, qd0, [0.0]])
         self._t = 0.0
-        self._h = None  # the step size to start the next advance with
         self.nfev = 0
 
     def advance(self, tau, duration: float) -> None:
         """DOP853 (scipy's stepper, no dense output) from the held state over ``duration`` with
-        the torque constant, starting with the step size the last advance ended with (one
-        integration across the ticks, restarted only where the torque changes)."""
+        the torque constant, from scipy's own first step. (Starting each advance with the step
+        the last one ended with cost more: 18 877 right-hand sides against 16 872 on the turn
+        scenario, the 1-ms IMU window's short final step carried into the next 9 ms.)"""
         from scipy.integrate import DOP853
 
         self.steps_of(duration)
         lg = self._lg
         self._prob.tau_const = as_vector(tau, 4, "tau")
-        first = None if self._h is None else min(self._h, duration)
         solver = DOP853(self._prob.rhs, 0.0, self._y, duration, rtol=lg.DEFAULT_RTOL,
-                        atol=lg.DEFAULT_ATOL, first_step=first)
+                        atol=lg.DEFAULT_ATOL)
         while solver.status == "running":
             solver.step()
             if abs(math.sin(solver.y[1])) < lg.SIMULATE_MIN_SIN:
@@ -63,7 +62,6 @@ class LagrangianPlant(PlantBase):
             raise CrossvalError(f"lagrangian plant: DOP853 failed at t = "
                                 f"{self._t + solver.t:.6g} s")
         self.nfev += solver.nfev
-        self._h = solver.h_abs
         self._y = solver.y.copy()
         self._t += duration
 
@@ -77,7 +75,7 @@ class LagrangianPlant(PlantBase):
         lg = self._lg
         from crossval.lagrangian.compiled import backend
 
-        return {"integrator": "DOP853 (scipy stepper, the step size carried across advances)",
+        return {"integrator": "DOP853 (scipy stepper, restarted at each advance)",
                 "rtol": lg.DEFAULT_RTOL, "atol": lg.DEFAULT_ATOL, "method": "kkt",
                 "variant": "corrected", "nfev": self.nfev,
                 "kkt_backend": backend(self._prob.gen)}
