@@ -665,6 +665,23 @@ void* rs_seg_new(void* robot, const double* cfg, const int* icfg, const double* 
 
 void rs_seg_free(void* h) { delete static_cast<Segments*>(h); }
 
+// _Dop853Segments.advance's loop: t to t_next in charts of at most span_max s and about
+// angle_max rad (from |omega| at t), each by chart(). False on a failure (S.status says which).
+static bool charts(Segments& S, VectorXd& qq, VectorXd& vv, double& WW, double t,
+                   double t_next, long long* counters, double* h_next) {
+  const double span = t_next - t;
+  const double omega = std::sqrt(vv[3] * vv[3] + vv[4] * vv[4] + vv[5] * vv[5]);
+  const double lim_angle = omega > 0 ? S.angle_max / omega : S.span_max;
+  const double limit = lim_angle < S.span_max ? lim_angle : S.span_max;
+  const int n_charts = std::max(1, static_cast<int>(std::ceil(span / limit - 1e-9)));
+  for (int j = 0; j < n_charts; ++j) {
+    const double ta = t + span * j / n_charts;
+    const double tb = j == n_charts - 1 ? t_next : t + span * (j + 1) / n_charts;
+    if (!chart(S, qq, vv, WW, ta, tb, counters, h_next)) return false;
+  }
+  return true;
+}
+
 // _Dop853Segments.advance: (q, v, W) at t -> at t_next, in place. counters: nfev, steps, charts
 // (added to); h_next: in/out (NaN: None). Returns a Status; fail_t the time it names.
 int rs_seg_advance(void* h, double* q, double* v, double* W, double t, double t_next,
@@ -677,17 +694,7 @@ int rs_seg_advance(void* h, double* q, double* v, double* W, double t, double t_
     for (int i = 0; i < 4; ++i) S.tq[i] = tau_const[i];
     VectorXd qq = Eigen::Map<VectorXd>(q, S.nq), vv = Eigen::Map<VectorXd>(v, S.nv);
     double WW = *W;
-    const double span = t_next - t;
-    const double omega = std::sqrt(vv[3] * vv[3] + vv[4] * vv[4] + vv[5] * vv[5]);
-    const double lim_angle = omega > 0 ? S.angle_max / omega : S.span_max;
-    const double limit = lim_angle < S.span_max ? lim_angle : S.span_max;
-    const int n_charts = std::max(1, static_cast<int>(std::ceil(span / limit - 1e-9)));
-    bool ok = true;
-    for (int j = 0; j < n_charts && ok; ++j) {
-      const double ta = t + span * j / n_charts;
-      const double tb = j == n_charts - 1 ? t_next : t + span * (j + 1) / n_charts;
-      ok = chart(S, qq, vv, WW, ta, tb, counters, h_next);
-    }
+    const bool ok = charts(S, qq, vv, WW, t, t_next, counters, h_next);
     counters[0] += S.nfev;
     *fail_t = S.fail_t;
     if (!ok) return S.status;
@@ -722,16 +729,7 @@ int rs_seg_run(void* h, double* q, double* v, double* W, const double* ts, int N
       if (!ok) break;
       *n_done = k + 1;
       if (k == N - 1) break;
-      const double t = ts[k], t_next = ts[k + 1], span = t_next - t;
-      const double omega = std::sqrt(vv[3] * vv[3] + vv[4] * vv[4] + vv[5] * vv[5]);
-      const double lim_angle = omega > 0 ? S.angle_max / omega : S.span_max;
-      const double limit = lim_angle < S.span_max ? lim_angle : S.span_max;
-      const int n_charts = std::max(1, static_cast<int>(std::ceil(span / limit - 1e-9)));
-      for (int j = 0; j < n_charts && ok; ++j) {
-        const double ta = t + span * j / n_charts;
-        const double tb = j == n_charts - 1 ? t_next : t + span * (j + 1) / n_charts;
-        ok = chart(S, qq, vv, WW, ta, tb, counters, h_next);
-      }
+      ok = charts(S, qq, vv, WW, ts[k], ts[k + 1], counters, h_next);
     }
     counters[0] += S.nfev;
     *fail_t = S.fail_t;
