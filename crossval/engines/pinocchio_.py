@@ -285,7 +285,21 @@ class PinocchioEngine(AdapterBase):
         return {"integrator": RKMK_DOP853, "rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL,
                 "dt": None, "chart_max_span": CHART_MAX_SPAN, "chart_max_angle": CHART_MAX_ANGLE,
                 "project": True,
-                "constraint": "bilateral rolling, 3 rows, KKT (pinocchio.forwardDynamics)"}
+                "constraint": "bilateral rolling, 3 rows, KKT (pinocchio.forwardDynamics)",
+                "backend": self._backend()}
+
+    def _backend(self) -> str:
+        """settings["backend"] of a constant-torque run (:meth:`_segments`): the compiled
+        library's, or "python (<why not>)"; a run records its own."""
+        why = self._native_blocker(None, np.zeros(4))
+        if why is None:
+            try:
+                return _native.backend()
+            except EngineNotAvailable as exc:
+                if _native.mode() == "require":
+                    raise
+                why = str(exc)
+        return f"python ({why})"
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U: 1/2 qd^T M qd + Pinocchio's potential energy (U = sum m g z, world)."""
