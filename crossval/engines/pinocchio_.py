@@ -14,7 +14,7 @@ for the run and restores it afterwards. Pinocchio does not validate inertias: th
 before loading.
 
 Backend: the default integrator (RKMK-DOP853) with a constant torque runs compiled, the same
-algorithm and step control in C++ (:mod:`crossval.engines.native`, built on first use; about 12x
+algorithm and step control in C++ (:mod:`crossval.engines.native`, built on first use; about 10x
 faster); a callable torque, an overridden method (NATIVE_REPLICATES), ``CROSSVAL_NATIVE=0`` or a
 build that fails run the Python integrator. ``settings["backend"]`` records which, and why.
 
@@ -291,15 +291,21 @@ class PinocchioEngine(AdapterBase):
     def _backend(self) -> str:
         """settings["backend"] of a constant-torque run (:meth:`_segments`): the compiled
         library's, or "python (<why not>)"; a run records its own."""
-        why = self._native_blocker(None, np.zeros(4))
-        if why is None:
-            try:
-                return _native.backend()
-            except EngineNotAvailable as exc:
-                if _native.mode() == "require":
-                    raise
-                why = str(exc)
-        return f"python ({why})"
+        backend, why = self._native_or_why(None, np.zeros(4), _native.backend)
+        return backend if why is None else f"python ({why})"
+
+    def _native_or_why(self, tau_fn, tau_const, make):
+        """(make(), None) where a run with this torque can be compiled and ``make`` does not
+        raise EngineNotAvailable; else (None, why not). CROSSVAL_NATIVE=require re-raises."""
+        why = self._native_blocker(tau_fn, tau_const)
+        if why is not None:
+            return None, why
+        try:
+            return make(), None
+        except EngineNotAvailable as exc:
+            if _native.mode() == "require":
+                raise
+            return None, str(exc)
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U: 1/2 qd^T M qd + Pinocchio's potential energy (U = sum m g z, world)."""
@@ -536,16 +542,10 @@ class PinocchioEngine(AdapterBase):
         constant torque when its library builds, else :class:`_Dop853Segments`; the backend
         says which, and why not compiled. ``CROSSVAL_NATIVE=0`` forces Python;
         ``CROSSVAL_NATIVE=require`` raises EngineNotAvailable if the library does not build."""
-        why = self._native_blocker(tau_fn, tau_const)
+        seg, why = self._native_or_why(tau_fn, tau_const, lambda: _native.NativeSegments(
+            self, None, tau_const, locked, rtol, atol, project, proj))
         if why is None:
-            try:
-                seg = _native.NativeSegments(self, None, tau_const, locked, rtol, atol, project,
-                                             proj)
-                return seg, seg.backend
-            except EngineNotAvailable as exc:
-                if _native.mode() == "require":
-                    raise
-                why = str(exc)
+            return seg, seg.backend
         seg = _Dop853Segments(self, tau_fn, tau_const, locked, rtol, atol, project, proj)
         return seg, f"python ({why})"
 

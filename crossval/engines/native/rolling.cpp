@@ -498,6 +498,35 @@ bool record(Segments& S, double t, const VectorXd& q, const VectorXd& v, double 
 }
 }  // namespace
 
+// The two entry points' shared frame: the torque set, (q, v, W) copied in, ``body`` run on the
+// copies, the copies written back (on a failure too, with ``write_on_failure``), the
+// evaluations counted and a C++ exception turned into CXX_ERROR with its message.
+template <class Body>
+static int guarded(Segments& S, double* q, double* v, double* W, const double* tau_const,
+                   long long* counters, double* fail_t, char* err, int errlen,
+                   bool write_on_failure, Body body) {
+  try {
+    S.status = OK;
+    S.nfev = 0;
+    for (int i = 0; i < 4; ++i) S.tq[i] = tau_const[i];
+    VectorXd qq = Eigen::Map<VectorXd>(q, S.nq), vv = Eigen::Map<VectorXd>(v, S.nv);
+    double WW = *W;
+    const bool ok = body(qq, vv, WW);
+    counters[0] += S.nfev;
+    *fail_t = S.fail_t;
+    if (ok || write_on_failure) {
+      for (int i = 0; i < S.nq; ++i) q[i] = qq[i];
+      for (int i = 0; i < S.nv; ++i) v[i] = vv[i];
+      *W = WW;
+    }
+    return ok ? OK : S.status;
+  } catch (const std::exception& e) {
+    counters[0] += S.nfev;
+    put_error(err, errlen, e.what());
+    return CXX_ERROR;
+  }
+}
+
 extern "C" {
 
 // The model: for joints j = 1..njoints-1: parent, type (0 free flyer, 1..3 revolute x/y/z,
@@ -682,31 +711,17 @@ static bool charts(Segments& S, VectorXd& qq, VectorXd& vv, double& WW, double t
   return true;
 }
 
-// _Dop853Segments.advance: (q, v, W) at t -> at t_next, in place. counters: nfev, steps, charts
-// (added to); h_next: in/out (NaN: None). Returns a Status; fail_t the time it names.
+// _Dop853Segments.advance: (q, v, W) at t -> at t_next, in place (unchanged on a failure).
+// counters: nfev, steps, charts (added to); h_next: in/out (NaN: None). Returns a Status;
+// fail_t the time it names.
 int rs_seg_advance(void* h, double* q, double* v, double* W, double t, double t_next,
                    const double* tau_const, long long* counters, double* h_next, double* fail_t,
                    char* err, int errlen) {
   Segments& S = *static_cast<Segments*>(h);
-  try {
-    S.status = OK;
-    S.nfev = 0;
-    for (int i = 0; i < 4; ++i) S.tq[i] = tau_const[i];
-    VectorXd qq = Eigen::Map<VectorXd>(q, S.nq), vv = Eigen::Map<VectorXd>(v, S.nv);
-    double WW = *W;
-    const bool ok = charts(S, qq, vv, WW, t, t_next, counters, h_next);
-    counters[0] += S.nfev;
-    *fail_t = S.fail_t;
-    if (!ok) return S.status;
-    for (int i = 0; i < S.nq; ++i) q[i] = qq[i];
-    for (int i = 0; i < S.nv; ++i) v[i] = vv[i];
-    *W = WW;
-    return OK;
-  } catch (const std::exception& e) {
-    counters[0] += S.nfev;
-    put_error(err, errlen, e.what());
-    return CXX_ERROR;
-  }
+  return guarded(S, q, v, W, tau_const, counters, fail_t, err, errlen, false,
+                 [&](VectorXd& qq, VectorXd& vv, double& WW) {
+                   return charts(S, qq, vv, WW, t, t_next, counters, h_next);
+                 });
 }
 
 // PinocchioEngine._simulate_dop853's loop: sample k recorded at ts[k] (rec, REC doubles each),
@@ -717,31 +732,18 @@ int rs_seg_run(void* h, double* q, double* v, double* W, const double* ts, int N
                double* rec, int* n_done, char* err, int errlen) {
   Segments& S = *static_cast<Segments*>(h);
   *n_done = 0;
-  try {
-    S.status = OK;
-    S.nfev = 0;
-    for (int i = 0; i < 4; ++i) S.tq[i] = tau_const[i];
-    VectorXd qq = Eigen::Map<VectorXd>(q, S.nq), vv = Eigen::Map<VectorXd>(v, S.nv);
-    double WW = *W;
-    bool ok = true;
-    for (int k = 0; k < N && ok; ++k) {
-      ok = record(S, ts[k], qq, vv, WW, k ? rec + (k - 1) * REC : nullptr, rec + k * REC);
-      if (!ok) break;
-      *n_done = k + 1;
-      if (k == N - 1) break;
-      ok = charts(S, qq, vv, WW, ts[k], ts[k + 1], counters, h_next);
-    }
-    counters[0] += S.nfev;
-    *fail_t = S.fail_t;
-    for (int i = 0; i < S.nq; ++i) q[i] = qq[i];
-    for (int i = 0; i < S.nv; ++i) v[i] = vv[i];
-    *W = WW;
-    return ok ? OK : S.status;
-  } catch (const std::exception& e) {
-    counters[0] += S.nfev;
-    put_error(err, errlen, e.what());
-    return CXX_ERROR;
-  }
+  return guarded(S, q, v, W, tau_const, counters, fail_t, err, errlen, true,
+                 [&](VectorXd& qq, VectorXd& vv, double& WW) {
+                   for (int k = 0; k < N; ++k) {
+                     if (!record(S, ts[k], qq, vv, WW, k ? rec + (k - 1) * REC : nullptr,
+                                 rec + k * REC))
+                       return false;
+                     *n_done = k + 1;
+                     if (k == N - 1) break;
+                     if (!charts(S, qq, vv, WW, ts[k], ts[k + 1], counters, h_next)) return false;
+                   }
+                   return true;
+                 });
 }
 
 }  // extern "C"
