@@ -80,10 +80,10 @@ def test_mujoco_records_the_options_it_steps_with(monkeypatch):
     steps, contact = [], {}
     real_step = mujoco.mj_step
 
-    def step(model, data):
+    def step(model, data, nstep=1):  # mj_step(m, d, n): n steps with one setting
         if model is m:
-            steps.append(_mj_snapshot(mujoco, model, data))
-        real_step(model, data)
+            steps.extend([_mj_snapshot(mujoco, model, data)] * nstep)
+        real_step(model, data, nstep)
         if model is m and data.ncon:
             c = data.contact[0]
             contact.update(dim=int(c.dim), friction=c.friction.tolist(), solref=c.solref.tolist(),
@@ -146,9 +146,13 @@ def test_pybullet_records_the_client_parameters_it_steps_with(monkeypatch):
     seen = []
     real_step = pybullet.stepSimulation
 
-    def step(*args, **kw):
+    def step(*args, **kw):  # a call takes numSubSteps steps of fixedTimeStep / numSubSteps
         if kw.get("physicsClientId") == cid:
-            seen.append(pybullet.getPhysicsEngineParameters(physicsClientId=cid))
+            p = pybullet.getPhysicsEngineParameters(physicsClientId=cid)
+            n = max(p["numSubSteps"], 1)
+            h = p["fixedTimeStep"] / n  # as PhysicsServerCommandProcessor divides it
+            assert pybullet_.substeps_exact(h, n)  # exactly n steps of h
+            seen.extend([{**p, "fixedTimeStep": h, "numSubSteps": 0}] * n)
         return real_step(*args, **kw)
 
     monkeypatch.setattr(pybullet, "stepSimulation", step)
@@ -161,7 +165,7 @@ def test_pybullet_records_the_client_parameters_it_steps_with(monkeypatch):
         ran = seen[0]
         assert rec["dt"] == ran["fixedTimeStep"] == pytest.approx(dt, rel=1e-12)
         assert rec["solver_iterations"] == ran["numSolverIterations"] == iterations
-        assert ran["numSubSteps"] == 0  # the recorded step is the step taken
+        assert ran["numSubSteps"] == 0  # (the sub-steps unfolded above)
         assert len(seen) == tr.meta["steps"]
         assert math.isclose(len(seen) * ran["fixedTimeStep"], T_END)
         assert [ran[f"gravityAcceleration{c}"] for c in "XYZ"] == [0.0, 0.0, -PAPER.g]

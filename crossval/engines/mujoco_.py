@@ -381,17 +381,16 @@ class MujocoEngine(AdapterBase):
             height[k] = d.qpos[self._free_q + 2]
             if k == N - 1:
                 break
-            for _ in range(steps):
-                if tau_fn is not None:
-                    qn, qdn = self.paper_state(where=where)
-                    tq = np.asarray(tau_fn(d.time, qn, qdn), dtype=float)
-                    p0 = float(tq @ d.qvel[self._pend_vadr])
-                else:
-                    tq = tau_const
+            if tau_fn is None:  # constant torques: the steps in C (the same steps as n calls)
+                d.ctrl[:] = tau_const
+                mujoco.mj_step(m, d, steps)
+            for _ in range(steps if tau_fn is not None else 0):
+                qn, qdn = self.paper_state(where=where)
+                tq = np.asarray(tau_fn(d.time, qn, qdn), dtype=float)
+                p0 = float(tq @ d.qvel[self._pend_vadr])
                 d.ctrl[:] = tq
                 mujoco.mj_step(m, d)
-                if tau_fn is not None:
-                    W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
+                W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
             if not np.all(np.isfinite(d.qpos)):
                 from crossval.errors import CrossvalError
 

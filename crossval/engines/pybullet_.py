@@ -107,6 +107,48 @@ LOCK_VELOCITY_GAIN = 1.0
 LOCK_MAX_TORQUE = 1e6
 
 
+def substeps_exact(h: float, k: int) -> bool:
+    """Whether one ``stepSimulation`` with ``fixedTimeStep = k h`` and ``numSubSteps = k`` takes
+    exactly k steps of exactly h. PyBullet passes Bullet D = k h and fixed = D / k; Bullet adds D
+    to its clock (0 after a variable step), takes n = int(clock / fixed) steps of ``fixed`` and
+    subtracts n fixed. So the steps are k of h, and the clock is 0 again, when D / k == h,
+    int(D / h) == k and D - k h == 0 in double arithmetic (false for about 1 k in 6)."""
+    D = k * h
+    return k >= 1 and D / k == h and int(D / h) == k and D - k * h == 0.0
+
+
+def _exact_chunks(h: float, n: int) -> list[int]:
+    """n steps of h as few chunks as :func:`substeps_exact` allows (two almost always)."""
+    if substeps_exact(h, n):
+        return [n]
+    for a in range(n - 1, 0, -1):
+        if substeps_exact(h, a) and substeps_exact(h, n - a):
+            return [a, n - a]
+    return [1] * n
+
+
+def held_steps(cid: int, body: int, joints, forces, h: float, n: int) -> None:
+    """n steps of h with the TORQUE_CONTROL ``forces`` (a list; None: no motor command) held:
+    Bullet's own sub-steps, ``numSubSteps``, in chunks for which :func:`substeps_exact` holds,
+    then the client back at one step of h per call. Bit for bit the same as n calls of
+    ``setJointMotorControlArray`` + ``stepSimulation`` (tested): Bullet keeps a multibody's
+    joint torques over the sub-steps of one call and clears them after it. It saves PyBullet's
+    per-call cost (measured 53 -> 43 us per step)."""
+    for k in _exact_chunks(h, n):
+        if k > 1:
+            pybullet.setPhysicsEngineParameter(fixedTimeStep=k * h, numSubSteps=k,
+                                               physicsClientId=cid)
+        try:
+            if forces is not None:
+                pybullet.setJointMotorControlArray(body, joints, pybullet.TORQUE_CONTROL,
+                                                   forces=forces, physicsClientId=cid)
+            pybullet.stepSimulation(physicsClientId=cid)
+        finally:
+            if k > 1:
+                pybullet.setPhysicsEngineParameter(fixedTimeStep=h, numSubSteps=0,
+                                                   physicsClientId=cid)
+
+
 def connect() -> int:
     """A new DIRECT client with file caching off."""
     cid = pybullet.connect(pybullet.DIRECT)
@@ -423,7 +465,10 @@ class PybulletEngine(AdapterBase):
             normal[k] = self.normal_force(W_p[2]) if k else np.nan
             if k == N - 1:
                 break
-            for _ in range(steps):
+            if tau_fn is None and not damped:  # held torques: Bullet's own sub-steps
+                held_steps(cid, body, self._pend, None if locked else tau_const.tolist(), h, steps)
+                t += steps * h
+            for _ in range(steps if tau_fn is not None or damped else 0):
                 if tau_fn is not None or damped:
                     W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
                 if tau_fn is not None:
@@ -506,7 +551,9 @@ class PybulletPlant(PlantBase):
         tq = as_vector(tau, 4, "tau")
         b_motor, b_roll = e.params.b_motor, e.params.b_roll
         n = self.steps_of(duration)
-        for _ in range(n):
+        if not (b_motor or b_roll):  # held torques: Bullet's own sub-steps
+            held_steps(cid, body, e._pend, tq.tolist(), self.dt, n)
+        for _ in range(n if b_motor or b_roll else 0):
             applied = tq
             if b_motor or b_roll:
                 W_p, _, W_v, _, _, alpha_d = e.floating_state()
