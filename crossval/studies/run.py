@@ -429,6 +429,20 @@ def _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_
         steps.done(f"closed loop {c} on {m}")
 
 
+def _prefork_imports(figures: bool) -> None:
+    """Import, before the pool forks its workers, what every worker would import again for
+    itself: scipy.integrate (with scipy.optimize: 0.9-1.1 s a process here; the Lagrangian's
+    integrator, the known cases' body search, and the parent's planted-bug trajectory need it)
+    and, when the workers draw report figures, matplotlib's pyplot (1-1.9 s). Forked workers
+    inherit the imported modules, so the work is done once instead of once per process."""
+    import scipy.integrate  # noqa: F401
+
+    if figures:
+        from crossval.report.figures import _plt
+
+        _plt()
+
+
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      table1_job: bool = False,
                      known: tuple[str, ...] = (),
@@ -451,6 +465,7 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     params = options.robot()  # the parameter file read once, not once per job
     args = [(s, engines, params, options.quick, svgs is not None) for s in options.scenarios]
     if options.jobs > 1 and len(args) + len(known) + len(cl_jobs) > 1:
+        _prefork_imports(figures=svgs is not None)
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=worker_initializer)
         try:
             futures = {}
