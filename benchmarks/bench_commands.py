@@ -14,7 +14,8 @@ its children, from ``resource.getrusage``):
 
 then the machine's yardstick, MuJoCo's raw ``mj_step`` rate on the suite's model (steps/s),
 measured before and after the commands in the same run, so that figures from another machine
-can be compared as ratios. A run's exit status 1 (a check failed) is reported, not fatal.
+can be compared as ratios, and once in two processes at once (the machine's own capacity for two
+parallel jobs, which bounds what ``crossval run``'s two workers can give). A run's exit status 1 (a check failed) is reported, not fatal.
 
     python benchmarks/bench_commands.py [--repeat N] [--only NAME ...]
 """
@@ -33,7 +34,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _env import describe  # noqa: E402
-from bench_oracle import yardstick  # noqa: E402
+from bench_oracle import describe_pair, yardstick  # noqa: E402
 
 CROSSVAL = [sys.executable, "-m", "crossval.cli"]
 
@@ -90,6 +91,7 @@ def main(argv=None) -> int:
               " s wall")
     after = yardstick()
     print(f"yardstick after: MuJoCo raw mj_step {after:,.0f} steps/s (this machine, this run)")
+    print(describe_pair())
     return 0
 
 

@@ -59,6 +59,26 @@ def yardstick(n_steps: int = 20000) -> float:
     return best
 
 
+def yardstick_pair(n_steps: int = 20000) -> tuple[float, float, float]:
+    """(alone, pair_1, pair_2): :func:`yardstick` in one process, then in two processes at
+    once. On a 2-core machine the pair's sum against twice ``alone`` is the machine's own
+    parallel capacity: what two workers can give at best (on this machine's 2 vCPUs each of
+    two simultaneous processes ran 20-30 % slower than one alone, 2026-12-17)."""
+    import multiprocessing
+
+    alone = yardstick(n_steps)
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        pair = pool.map(yardstick, [n_steps, n_steps])
+    return alone, pair[0], pair[1]
+
+
+def describe_pair(n_steps: int = 20000) -> str:
+    """One line: the yardstick alone and two at once, and the pair's capacity."""
+    alone, a, b = yardstick_pair(n_steps)
+    return (f"yardstick: MuJoCo raw mj_step {alone:,.0f} steps/s alone; two processes at once "
+            f"{a:,.0f} and {b:,.0f} (capacity {(a + b) / alone:.2f} of 2 cores)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=2)

@@ -12,6 +12,8 @@ Prints the machine and versions, then:
    in cases per minute, and each as a ratio to the models' own simulation cost (1 worker: the
    sweep's overhead per case; 2 workers: wall x 2 against it), and the speed-up from 1 to 2
    workers;
+   and the machine's own capacity for two processes at once (MuJoCo's raw step rate in two
+   processes against one alone), against which the 2-worker figure is also shown;
 3. PROJECTED (not measured): a 10,000-case sweep on 1, 8 and 64 workers. Per-case cost comes
    from (2), and the 1 -> 2 worker parallel efficiency is assumed to hold at every size (cases
    are independent tasks, so scheduler overhead stays ~ms per task), plus the measured start-up.
@@ -39,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 from _env import describe  # noqa: E402
+from bench_oracle import yardstick_pair  # noqa: E402
 
 from crossval import lagrangian  # noqa: E402
 from crossval.studies import sweep  # noqa: E402
@@ -112,6 +115,13 @@ def main() -> None:
           "start-up), wall x 2")
     print(f"  cluster start-up ~{start:.1f} s; speed-up 1 -> 2 workers: {one_s / two_s:.2f}x "
           f"(parallel efficiency {one_s / two_s / 2:.0%})")
+    print()
+
+    alone, a, b = yardstick_pair()
+    capacity = (a + b) / alone
+    print(f"  the machine's own capacity, same run: MuJoCo raw mj_step {alone:,.0f} steps/s alone, "
+          f"{a:,.0f} and {b:,.0f} in two processes at once: {capacity:.2f} of 2 cores; the 2-worker "
+          f"figure against it: {2 * (two_s - st2) / sim_total * capacity / 2:.2f}x")
     print()
 
     per_case_1 = (one_s - ex1.get("startup_s", 0.0)) / n
