@@ -15,7 +15,9 @@ its children, from ``resource.getrusage``):
 then the machine's yardstick, MuJoCo's raw ``mj_step`` rate on the suite's model (steps/s),
 measured before and after the commands in the same run, so that figures from another machine
 can be compared as ratios, and once in two processes at once (the machine's own capacity for two
-parallel jobs, which bounds what ``crossval run``'s two workers can give). A run's exit status 1 (a check failed) is reported, not fatal.
+parallel jobs, which bounds what ``crossval run``'s two workers can give). Each run also shows
+the hypervisor's steal share of the machine's CPU time while it ran (``/proc/stat``): on a
+shared virtual machine it moves the figures by tens of per cent. A run's exit status 1 (a check failed) is reported, not fatal.
 
     python benchmarks/bench_commands.py [--repeat N] [--only NAME ...]
 """
@@ -33,7 +35,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _env import describe  # noqa: E402
+from _env import cpu_ticks, describe, steal_share  # noqa: E402
 from bench_oracle import describe_pair, yardstick  # noqa: E402
 
 CROSSVAL = [sys.executable, "-m", "crossval.cli"]
@@ -78,12 +80,16 @@ def main(argv=None) -> int:
         for label, cmd, target in COMMANDS:
             if args.only and label not in args.only:
                 continue
-            runs = [timed(cmd, work) for _ in range(args.repeat)]
-            wall, cpu, rc = min(runs)
+            runs = []
+            for _ in range(args.repeat):
+                t0 = cpu_ticks()
+                runs.append((*timed(cmd, work), steal_share(t0, cpu_ticks())))
+            wall, cpu, rc, _ = min(runs)
             best[label] = wall
             flag = "meets" if wall <= target else "MISSES"
             print(f"{label:28s} best {wall:6.1f} s wall, {cpu:6.1f} s CPU  (target <= {target:g} s:"
-                  f" {flag}; exit {rc})  all: " + ", ".join(f"{w:.1f}" for w, _, _ in runs))
+                  f" {flag}; exit {rc})  all: "
+                  + ", ".join(f"{w:.1f} ({st})" for w, _, _, st in runs))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     if "run" in best and "run, three turn-1 engines" in best:
