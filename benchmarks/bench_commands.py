@@ -13,7 +13,7 @@ its children, from ``resource.getrusage``):
 * ``crossval table`` (target <= 10 s);
 
 then the machine's yardstick, MuJoCo's raw ``mj_step`` rate on the suite's model (steps/s),
-measured before and after the commands in the same run, so that figures from another machine
+measured before and after each command and before and after them all in the same run, so that figures from another machine
 can be compared as ratios, and once in two processes at once (the machine's own capacity for two
 parallel jobs, which bounds what ``crossval run``'s two workers can give). Each run also shows
 the hypervisor's steal share of the machine's CPU time while it ran (``/proc/stat``): on a
@@ -82,8 +82,10 @@ def main(argv=None) -> int:
                 continue
             runs = []
             for _ in range(args.repeat):
-                t0 = cpu_ticks()
-                runs.append((*timed(cmd, work), steal_share(t0, cpu_ticks())))
+                y0, t0 = yardstick(), cpu_ticks()
+                wall, cpu, rc = timed(cmd, work)
+                st, y1 = steal_share(t0, cpu_ticks()), yardstick()
+                runs.append((wall, cpu, rc, f"{st}, yardstick {y0 / 1000:.1f}k -> {y1 / 1000:.1f}k"))
             wall, cpu, rc, _ = min(runs)
             best[label] = wall
             flag = "meets" if wall <= target else "MISSES"

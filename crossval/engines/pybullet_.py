@@ -12,7 +12,12 @@ Engine defaults that change physics, and what this adapter does about them:
   ``setJointMotorControlArray(VELOCITY_CONTROL, forces=0)``;
 * default ``linearDamping`` and ``angularDamping`` 0.04 on every link: zeroed with
   ``changeDynamics``; joint damping 0 (URDF); ``maxJointVelocity`` (default 100) raised to 1e6;
-* gravity set from params.g along -z.
+* gravity set from params.g along -z;
+* torques held over a sample (constant torques, no damping, locked runs, a closed loop's
+  period) are stepped by Bullet itself: one ``stepSimulation`` with ``numSubSteps`` k and
+  ``fixedTimeStep`` k dt takes k steps of dt, bit for bit the per-step calls, when
+  :func:`substeps_exact` holds (else in two chunks for which it does); the client is set back
+  to one step of dt per call after each (:func:`held_steps`).
 
 Options of :meth:`PybulletEngine.simulate` that change the client for one run (restored after it):
 
@@ -468,9 +473,8 @@ class PybulletEngine(AdapterBase):
             if tau_fn is None and not damped:  # held torques: Bullet's own sub-steps
                 held_steps(cid, body, self._pend, None if locked else tau_const.tolist(), h, steps)
                 t += steps * h
-            for _ in range(steps if tau_fn is not None or damped else 0):
-                if tau_fn is not None or damped:
-                    W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+            for _ in range(steps if tau_fn is not None or damped else 0):  # one call a step
+                W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
                 if tau_fn is not None:
                     qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
                                                 where=where)
