@@ -3,9 +3,11 @@
 Prints the machine and versions, then for one scenario (default double_half, 2 s):
 
 * each model's wall seconds per simulated second through its crossval adapter (loading
-  excluded), the engine's raw cost for the same work, and their ratio:
+  excluded; the best of three runs, as the raw loops), the engine's raw cost for the same work,
+  and their ratio:
   - MuJoCo: a bare ``mj_step`` loop of the same number of steps on the adapter's compiled
-    model (and ``mujoco.rollout`` of them, when this MuJoCo has it);
+    model (also as one ``mj_step(m, d, n)`` call, which the adapter makes per sample, and
+    ``mujoco.rollout`` of them, when this MuJoCo has it);
   - PyBullet: a bare ``stepSimulation`` loop of the same number of steps on the adapter's
     client;
   - Pinocchio: its C++ ``crba`` + ``nonLinearEffects`` per evaluation, times the evaluations
@@ -70,7 +72,8 @@ def raw_mujoco(eng, n_steps: int) -> tuple[float, float | None, str]:
             mujoco.mj_step(m, d)
 
     step = _best(loop)
-    rollout_s, note = None, ""
+    in_c = _best(lambda: mujoco.mj_step(m, d, n_steps))  # the n steps in one call
+    rollout_s, note = None, f"mj_step(m, d, n) {in_c / n_steps * 1e6:.1f} us a step; "
     try:
         from mujoco import rollout
 
@@ -79,7 +82,7 @@ def raw_mujoco(eng, n_steps: int) -> tuple[float, float | None, str]:
         mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         rollout_s = _best(lambda: rollout.rollout(m, d, state[None, :], nstep=n_steps))
     except Exception as exc:  # noqa: BLE001 - reported, not fatal
-        note = f"rollout n/a ({type(exc).__name__}: {str(exc).splitlines()[0][:60]})"
+        note += f"rollout n/a ({type(exc).__name__}: {str(exc).splitlines()[0][:60]})"
     return step, rollout_s, note
 
 
@@ -150,17 +153,20 @@ def main(argv=None) -> int:
             continue
         eng = get_engine(name)
         eng.simulate(sc, t_end=min(T, 0.05), n_samples=3)  # warm: lazy set-up outside the timing
-        t0 = time.perf_counter()
-        out = eng.simulate(sc, t_end=T, n_samples=n_samples)
-        cost = (time.perf_counter() - t0) / T
+        runs = []
+        for _ in range(3):  # best of 3, as the raw loops
+            t0 = time.perf_counter()
+            out = eng.simulate(sc, t_end=T, n_samples=n_samples)
+            runs.append(time.perf_counter() - t0)
+        cost = min(runs) / T
         dt = float(out.settings.get("dt") or 0.0) or None
         caps = getattr(eng, "name", name)
         if caps == "mujoco" and dt:
             n = int(round(T / dt))
             step, roll, note = raw_mujoco(eng, n)
             yardstick = n / step
-            extra = f"raw mj_step {n / step:,.0f} steps/s" + (
-                f"; rollout {roll / T:.3f} s/s" if roll is not None else f"; {note}")
+            extra = f"raw mj_step {n / step:,.0f} steps/s; {note}" + (
+                f"rollout {roll / T:.3f} s/s" if roll is not None else "")
             rows.append((name, cost, step / T, extra))
         elif caps == "pybullet" and dt:
             n = int(round(T / dt))
