@@ -356,17 +356,24 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
 
 
 def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
-    """crossval run draws each scenario's figures in its job (two workers here), and the robot
-    and the heat map in the parent while the pool works, and hands them to the report: the page
-    is the one the report draws from the results alone, and
+    """crossval run draws each scenario's figures in its job (two workers here), each
+    closed-loop scenario's in a job once its last model is done, and the robot and the heat map
+    in the parent while the pool works, and hands them to the report: the page is the one the
+    report draws from the results alone, and
     neither results.json nor the results dict holds a figure."""
     from crossval.report import builder
 
     svgs: dict = {}
     res = run_module.run_validation(run_module.RunOptions(
         quick=True, engines=("pinocchio", "mujoco"), scenarios=("paper_free", "double_half"),
-        jobs=2, mutations=False), svgs=svgs)
-    assert list(svgs) == [builder.ROBOT_SVG, builder.HEATMAP_SVG, "paper_free", "double_half"]
+        jobs=2, mutations=False, closed_loop=("line",)), svgs=svgs)
+    line = builder.closed_loop_key("line")  # drawn in a job once its last model was done
+    assert len(svgs[line]) == len(builder.CLOSED_LOOP_FIGURES)
+    assert all(s.startswith("<svg") for s in svgs[line])
+    assert builder.build_html(res, {**svgs, line: ["<svg>planted</svg>"] * 3}).count(
+        "<svg>planted</svg>") == 3  # the figures handed over are the ones shown
+    assert sorted(svgs) == sorted([builder.ROBOT_SVG, builder.HEATMAP_SVG, "paper_free",
+                                   "double_half", line])
     assert all(svgs[k].startswith("<svg") for k in (builder.ROBOT_SVG, builder.HEATMAP_SVG))
     assert all(len(svgs[k]) == len(builder.SCENARIO_FIGURES) and all(s.startswith("<svg")
                                                                      for s in svgs[k])

@@ -409,16 +409,31 @@ CLOSED_LOOP_FIGURES = (figures.closed_loop_path_figure, figures.closed_loop_sens
                        figures.closed_loop_difference_figure)
 
 
-def closed_loop_jobs(results: dict) -> list[tuple]:
-    """The (figure function, args) jobs of the closed-loop section: per scenario its paths,
-    its sensor traces and its differences from the reference (each model's series only)."""
+def closed_loop_key(scenario: str) -> str:
+    """The key of ``svgs`` for a closed-loop scenario's figures drawn before the report."""
+    return f"(closed loop {scenario})"
+
+
+def _closed_loop_scenario_jobs(out: dict, engines: dict) -> list[tuple]:
+    series = {m: e["series"] for m, e in out["models"].items()}
+    args = (series, engines, out["reference"])
+    return [(fn, args) for fn in CLOSED_LOOP_FIGURES]
+
+
+def closed_loop_jobs(results: dict, skip=()) -> list[tuple]:
+    """The (figure function, args) jobs of the closed-loop section: per scenario (but those in
+    ``skip``) its paths, its sensor traces and its differences from the reference (each model's
+    series only)."""
     cl = results.get("closed_loop") or {}
-    jobs = []
-    for out in cl.get("scenarios", {}).values():
-        series = {m: e["series"] for m, e in out["models"].items()}
-        args = (series, results["engines"], out["reference"])
-        jobs += [(fn, args) for fn in CLOSED_LOOP_FIGURES]
-    return jobs
+    return [job for name, out in cl.get("scenarios", {}).items() if name not in skip
+            for job in _closed_loop_scenario_jobs(out, results["engines"])]
+
+
+def closed_loop_svgs(out: dict, engines: dict) -> list[str]:
+    """A closed-loop scenario's figures (CLOSED_LOOP_FIGURES' order) from its assembled output
+    (crossval.closedloop.study.assemble): what the report would draw for it. ``crossval run``
+    draws them in a pool job as soon as the scenario's last model is done."""
+    return [fn(*args) for fn, args in _closed_loop_scenario_jobs(out, engines)]
 
 
 def closed_loop_section(results: dict, svgs: list[str] | None = None) -> dict | None:
@@ -685,7 +700,9 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
     heat = mat["entrywise_max_abs"] and HEATMAP_SVG not in svgs_given
     if heat:
         jobs.append((figures.heatmap_figure, (mat["entrywise_max_abs"],)))
-    jobs += closed_loop_jobs(results)
+    cl_names = list((results.get("closed_loop") or {}).get("scenarios") or {})
+    cl_given = [c for c in cl_names if closed_loop_key(c) in svgs_given]
+    jobs += closed_loop_jobs(results, skip=cl_given)
     svgs = figures.render(jobs)
     n = len(SCENARIO_FIGURES)
     scen = []
@@ -698,7 +715,14 @@ def _drawn(results: dict, svgs: dict | None) -> tuple[list[dict], Markup, Markup
     robot_svg = Markup(svgs.pop(0) if robot is not None else svgs_given.get(ROBOT_SVG, ""))
     heatmap_svg = Markup(svgs.pop(0)) if heat else (
         Markup(svgs_given[HEATMAP_SVG]) if HEATMAP_SVG in svgs_given else "")
-    return scen, robot_svg, heatmap_svg, closed_loop_section(results, svgs)
+    n_cl, cl_svgs = len(CLOSED_LOOP_FIGURES), []
+    for c in cl_names:  # in the section's order, drawn before or here
+        if c in cl_given:
+            cl_svgs += svgs_given[closed_loop_key(c)]
+        else:
+            cl_svgs += svgs[:n_cl]
+            svgs = svgs[n_cl:]
+    return scen, robot_svg, heatmap_svg, closed_loop_section(results, cl_svgs)
 
 
 def context(results: dict, svgs: dict | None = None) -> dict:

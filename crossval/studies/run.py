@@ -429,6 +429,48 @@ def _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_
         steps.done(f"closed loop {c} on {m}")
 
 
+def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_out):
+    """Wait for every pool job ({future: tag}), filing each output where it belongs; returns
+    Table 1's result (None when it did not run). When ``svgs`` is wanted, a closed-loop
+    scenario whose last model is done adds a job drawing its figures, beside the others."""
+    table = None
+    while futures:
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            tag = futures.pop(fut)
+            out = fut.result()
+            if tag[0] == "table1":
+                table = out
+                steps.done("table 1 (beside the scenarios)")
+            elif tag[0] == "closed":
+                closed[tag[1]][tag[2]] = out
+                steps.done(f"closed loop {tag[1]} on {tag[2]}")
+                if svgs is not None and len(closed[tag[1]]) == 1 + len(engines):
+                    futures[pool.submit(_closed_figures_job, tag[1], closed[tag[1]],
+                                        engines)] = ("closed figures", tag[1])
+            elif tag[0] == "closed figures":
+                from crossval.report.builder import closed_loop_key
+
+                svgs[closed_loop_key(tag[1])] = out
+            elif tag[0] == "known":
+                known_out[tag[1]] = out
+                steps.done(f"known answer {tag[1]}")
+            else:
+                scen_out[out["scenario"]] = out
+                steps.done(f"scenario {out['scenario']}")
+    return table
+
+
+def _closed_figures_job(scenario: str, done: dict, engines: tuple[str, ...]) -> list[str]:
+    """A closed-loop scenario's report figures (a pool job), from its models' runs: what the
+    report would draw from the assembled results (crossval.report.builder.closed_loop_svgs)."""
+    from crossval.closedloop.study import assemble
+    from crossval.report.builder import closed_loop_svgs
+
+    out = assemble(scenario, {m: done[m] for m in ("lagrangian", *engines)})
+    return closed_loop_svgs(out, engine_table(engines, {}))
+
+
 def _prefork_imports(figures: bool) -> None:
     """Import, before the pool forks its workers, what every worker would import again for
     itself: scipy.integrate (with scipy.optimize: 0.9-1.1 s a process here; the Lagrangian's
@@ -470,32 +512,18 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
         try:
             futures = {}
             if table1_job:
-                futures[pool.submit(_table1_result, params, options.seed, engines)] = None
+                futures[pool.submit(_table1_result, params, options.seed, engines)] = ("table1",)
             # longest first (the pool then packs the short ones at the end): scenarios by
             # horizon, then the known-answer cases by their cost here; only the order changes
             for c, m in cl_jobs:  # about 4-9 s each: before the short ones
                 futures[pool.submit(_closed_loop_job, c, m, params)] = ("closed", c, m)
             for a in sorted(args, key=lambda a: -get_scenario(a[0]).t_end):
-                futures[pool.submit(_scenario_job, *a)] = a[0]
+                futures[pool.submit(_scenario_job, *a)] = ("scenario", a[0])
             for c in sorted(known, key=lambda c: -KNOWN_JOB_COST_S.get(c, 0.0)):
                 futures[pool.submit(_known_job, c, engines, params)] = ("known", c)
             if meanwhile is not None:
                 meanwhile()
-            for fut in cf.as_completed(futures):
-                out = fut.result()
-                tag = futures[fut]
-                if tag is None:
-                    table = out
-                    steps.done("table 1 (beside the scenarios)")
-                elif isinstance(tag, tuple) and tag[0] == "closed":
-                    closed[tag[1]][tag[2]] = out
-                    steps.done(f"closed loop {tag[1]} on {tag[2]}")
-                elif isinstance(tag, tuple):
-                    known_out[tag[1]] = out
-                    steps.done(f"known answer {tag[1]}")
-                else:
-                    scen_out[out["scenario"]] = out
-                    steps.done(f"scenario {out['scenario']}")
+            table = _collect(pool, futures, steps, engines, svgs, closed, known_out, scen_out)
         except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
             terminate(pool)
             raise
