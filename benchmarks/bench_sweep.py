@@ -11,7 +11,10 @@ Prints the machine and versions, then:
    LocalCluster with 1 and with 2 workers (cluster start-up included and also shown on its own),
    in cases per minute, and each as a ratio to the models' own simulation cost (1 worker: the
    sweep's overhead per case; 2 workers: wall x 2 against it), and the speed-up from 1 to 2
-   workers;
+   workers; and the same sweeps against the simulation their own tasks measured (the sum of
+   the rows' simulation wall times, in the same worker processes at the same moment: the
+   overhead of loading, checking and scheduling, free of the machine's speed drifting between
+   the cost measurement of (1) and the sweeps, which on a shared machine moves by 20-50 %);
    and the machine's own capacity for two processes at once (MuJoCo's raw step rate in two
    processes against one alone), against which the 2-worker figure is also shown;
 3. PROJECTED (not measured): a 10,000-case sweep on 1, 8 and 64 workers. Per-case cost comes
@@ -69,9 +72,22 @@ def per_engine_cost(cases, engines) -> dict[str, list[float]]:
 
 
 def timed_sweep(n, t_end, **kw) -> tuple[float, dict]:
+    """(wall s, execution info with ``sim_s``: the sum of the rows' own simulation wall times,
+    measured inside the sweep's tasks, in the same processes at the same moment)."""
     t0 = time.perf_counter()
     res = sweep.run_sweep(n, seed=sweep.DEFAULT_SEED, t_end=t_end, progress=False, **kw)
-    return time.perf_counter() - t0, res["execution"]
+    wall = time.perf_counter() - t0
+    sim = sum(r["wall_s"] for r in res["rows"] if np.isfinite(r.get("wall_s", np.nan)))
+    return wall, {**res["execution"], "sim_s": sim}
+
+
+def in_run_line(label: str, wall: float, ex: dict, workers: int) -> str:
+    """The sweep against the simulation its own tasks measured: wall x workers (start-up left
+    out) and the tasks' own time, each over the sum of the rows' simulation times."""
+    sim = ex["sim_s"]
+    busy = sum(ex.get("case_wall_s", [])) or float("nan")
+    return (f"  {label:<22} simulation {sim:5.1f} s in the tasks; tasks {busy / sim:.2f}x it; "
+            f"wall x {workers} {workers * (wall - ex.get('startup_s', 0.0)) / sim:.2f}x it")
 
 
 def main() -> None:
@@ -99,7 +115,7 @@ def main() -> None:
     print()
 
     n = args.sweep
-    serial_s, _ = timed_sweep(n, args.t_end, scheduler="serial")
+    serial_s, ex0 = timed_sweep(n, args.t_end, scheduler="serial")
     one_s, ex1 = timed_sweep(n, args.t_end, n_workers=1)
     two_s, ex2 = timed_sweep(n, args.t_end, n_workers=2)
     start = statistics.mean([ex1.get("startup_s", 0.0), ex2.get("startup_s", 0.0)])
@@ -115,6 +131,11 @@ def main() -> None:
           "start-up), wall x 2")
     print(f"  cluster start-up ~{start:.1f} s; speed-up 1 -> 2 workers: {one_s / two_s:.2f}x "
           f"(parallel efficiency {one_s / two_s / 2:.0%})")
+    print("  against the simulation measured inside the same sweep (no drift of the machine's "
+          "speed between two measurements; contention between the workers is in both):")
+    print(in_run_line("serial, in-process", serial_s, ex0, 1))
+    print(in_run_line("LocalCluster 1 worker", one_s, ex1, 1))
+    print(in_run_line("LocalCluster 2 workers", two_s, ex2, 2))
     print()
 
     alone, a, b = yardstick_pair()
