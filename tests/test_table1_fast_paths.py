@@ -47,13 +47,18 @@ def test_symmetric_support_range_is_the_nelder_mead_range_or_better(name, params
     ulp = 4 * np.finfo(float).eps
     assert fast["min"] <= slow["min"] + ulp and fast["max"] >= slow["max"] - ulp
     assert abs(fast["min"] - slow["min"]) <= 1e-12 and abs(fast["max"] - slow["max"]) <= 1e-12
-    # each extreme is attained at its direction, a unit test direction
+    # each extreme is attained at its direction, a unit test direction: exactly the batch's
+    # value there, and the one direction's own evaluation to rounding (a BLAS kernel may round
+    # d . u_i of one row and of a 400-row batch differently)
     design = _design(name, params)
     cand = dz._test_orientations(np.random.default_rng(7), 400)
+    h = design.support(cand)
     for key in ("min", "max"):
         d = np.array(fast[key + "_direction"])
-        assert np.any(np.all(cand == d, axis=1))
-        assert float(design.support(d)[0]) / design.R == fast[key]
+        at = np.flatnonzero(np.all(cand == d, axis=1))
+        assert at.size
+        assert float(h[at[0]]) / design.R == fast[key]
+        assert abs(float(design.support(d)[0]) / design.R - fast[key]) <= ulp
 
 
 def test_symmetric_support_range_draws_as_the_search_does():
@@ -87,6 +92,20 @@ def test_symmetric_support_range_closed_forms():
         r = optimise.support_range(_design(name, PAPER), np.random.default_rng(1))
         assert abs(r["min"] - lo) <= 1e-15 and abs(r["max"] - hi) <= 1e-15, name
         assert on(r["min_direction"], lo_dirs) and on(r["max_direction"], hi_dirs), name
+
+
+def test_four_pendulums_support_is_accurate_at_its_minimum_directions():
+    """At d = ±u_i (the minimum) c_i = ±1 up to an ulp, where sqrt(1 - c_i^2) would turn that ulp
+    into 3e-9 of h: each direction alone, and perturbed by 1e-9 rad, has h within rounding of
+    the closed form 3 r_p sqrt(8/9)/4 (and of its first-order change: h moves by r_p/4 |delta|
+    at the kink, so 1e-9 rad adds at most 2.1e-10)."""
+    design = _design("four_pendulums", PAPER)
+    lo = 0.75 * PAPER.r_p * math.sqrt(8 / 9)
+    for d in np.concatenate([dz._U, -dz._U]):
+        assert abs(float(design.support(d)[0]) - lo) <= 4 * np.finfo(float).eps
+        e = np.cross(d, [0.0, 0.0, 1.0] if abs(d[2]) < 0.9 else [1.0, 0.0, 0.0])
+        tilted = d + 1e-9 * e / np.linalg.norm(e)
+        assert 0.0 <= float(design.support(tilted)[0]) - lo <= 0.25 * PAPER.r_p * 1.01e-9
 
 
 # -- batched and cached evaluations: the same numbers ---------------------------------------------

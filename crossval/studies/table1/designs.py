@@ -332,10 +332,15 @@ class FourPendulums(_Design):
     support_extremes_at_symmetry = True
 
     def support(self, d):
+        """h(d) = 1/4 sum_i (r_m c_i + r_p sin theta_i), with sin theta_i = |d x u_i| rather than
+        sqrt(1 - c_i^2): at d = ±u_i, where the minimum is, c_i = 1 up to an ulp and
+        sqrt(1 - c_i^2) turns that ulp into 1.5e-8 (3e-9 of h), which a BLAS kernel's rounding
+        of d . u_i decides (one direction and a batch of them differed so on an AMD EPYC); the
+        cross product's norm is accurate to an ulp at every angle."""
         d = _unit(d)
         c = d @ _U.T
-        return 0.25 * (self.r_m * c.sum(-1)
-                       + self.r_p * np.sqrt(np.clip(1.0 - c**2, 0, None)).sum(-1))
+        sin = np.linalg.norm(np.cross(d[:, None, :], _U[None, :, :]), axis=-1)
+        return 0.25 * (self.r_m * c.sum(-1) + self.r_p * sin.sum(-1))
 
     def rest_configs(self, v, rng):
         """Up to three rest configurations, each the Moore-Penrose Newton limit
