@@ -140,7 +140,10 @@ def test_planted_bug_is_found_and_shrunk():
 
 def test_failures_and_timeouts_are_recorded_not_raised():
     case = sweep.make_cases(1, seed=SEED, t_end=T_END)[0]
-    rows = sweep.run_case(case, ("pinocchio", "mujoco"), timeout=0.05)
+    # 2 ms: the reference alone needs ~10^3 right-hand sides of ~40 us (0.5 s at rtol 1e-12), so
+    # the deadline passes before any engine has finished on any machine (at 0.05 s a fast one
+    # finished the reference and Pinocchio in time)
+    rows = sweep.run_case(case, ("pinocchio", "mujoco"), timeout=0.002)
     status = {r["engine"]: r["status"] for r in rows}
     assert status["pinocchio"] == status["mujoco"] == "timeout"
     assert status["lagrangian"] in ("pass", "timeout")  # the reference may finish in time
