@@ -3,6 +3,7 @@ status, and output safety (a failed or interrupted run keeps the previous report
 
 import dataclasses
 import json
+import time
 from html.parser import HTMLParser
 from importlib import resources
 
@@ -325,7 +326,8 @@ class _RecordingPool:
     def submit(self, fn, *args):
         import concurrent.futures as cf
 
-        _RecordingPool.submitted.append((fn.__name__, args[0]))
+        job, rest = (args[0], args[1:]) if fn is run_module._timed else (fn, args)
+        _RecordingPool.submitted.append((job.__name__, rest[0]))
         fut = cf.Future()
         fut.set_result(fn(*args))
         return fut
@@ -353,6 +355,12 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
                      "straight_line", "sliding"]
     assert list(scen) == ["paper_free", "double_half"]
     assert list(known) == ["straight_line", "sliding", "rocking_2", "routh", "rocking_1"]
+    # every job ran under its timer, and each kind's time is summed under its own key
+    assert {fn for fn, _ in _RecordingPool.submitted} == {
+        "_fake_table1_result", "<lambda>"}
+    jobs = {k: v for k, v in steps.timings.items() if k.startswith("jobs: ")}
+    assert sorted(jobs) == ["jobs: known answers", "jobs: scenarios", "jobs: table 1"]
+    assert all(v >= 0.0 for v in jobs.values())
 
 
 def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
@@ -382,3 +390,15 @@ def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
     assert builder.build_html(res, svgs) == builder.build_html(res)
     builder.write_outputs(res, tmp_path, svgs)
     assert "<svg" not in (tmp_path / "results.json").read_text()
+
+
+def test_job_times_are_measured_where_they_run_and_summed_per_kind():
+    out, secs = run_module._timed(lambda x: (time.sleep(0.02), x)[1], 5)
+    assert out == 5 and 0.02 <= secs < 1.0
+    steps = run_module._Steps(lambda *a: None, 3)
+    steps.job("scenario", 1.5)
+    steps.job("scenario", 2.0)
+    steps.job("known", 0.5)
+    assert steps.timings == {"jobs: scenarios": 3.5, "jobs: known answers": 0.5}
+    with pytest.raises(KeyError):
+        steps.job("no such kind", 1.0)

@@ -376,6 +376,24 @@ class _Steps:
             self.timings[key] = time.perf_counter() - t0
         self.progress(label, self.count, self.total)
 
+    def job(self, kind: str, seconds: float) -> None:
+        """Add a job's own wall time (in its worker) to its kind's sum, ``jobs: KIND``: where a
+        parallel phase's time goes (the sums exceed the phase's wall time on two workers)."""
+        key = f"jobs: {JOB_KINDS[kind]}"
+        self.timings[key] = self.timings.get(key, 0.0) + seconds
+
+
+#: The job kinds of the scenarios phase (the first element of a job's tag) -> their timings label.
+JOB_KINDS = {"table1": "table 1", "closed": "closed loop", "closed figures": "closed-loop figures",
+             "known": "known answers", "scenario": "scenarios"}
+
+
+def _timed(fn, *args):
+    """Run a job: (fn(*args), its wall time in s), measured where it runs."""
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - t0
+
 
 def _models_phase(params, engines, options, checks: list[CheckResult]) -> None:
     mc = modelcheck.run(presets=[params], n_samples=10 if options.quick else 50, seed=options.seed,
@@ -417,15 +435,18 @@ def _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_
     """The scenario, known-answer and closed-loop jobs one after another, here (one job)."""
     for a in args:
         steps.start(f"scenario {a[0]}")
-        scen_out[a[0]] = _scenario_job(*a)
+        scen_out[a[0]], secs = _timed(_scenario_job, *a)
+        steps.job("scenario", secs)
         steps.done(f"scenario {a[0]}")
     for c in known:
         steps.start(f"known answer {c}")
-        known_out[c] = _known_job(c, engines, params)
+        known_out[c], secs = _timed(_known_job, c, engines, params)
+        steps.job("known", secs)
         steps.done(f"known answer {c}")
     for c, m in cl_jobs:
         steps.start(f"closed loop {c} on {m}")
-        closed[c][m] = _closed_loop_job(c, m, params)
+        closed[c][m], secs = _timed(_closed_loop_job, c, m, params)
+        steps.job("closed", secs)
         steps.done(f"closed loop {c} on {m}")
 
 
@@ -438,7 +459,8 @@ def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
         for fut in done:
             tag = futures.pop(fut)
-            out = fut.result()
+            out, secs = fut.result()
+            steps.job(tag[0], secs)
             if tag[0] == "table1":
                 table = out
                 steps.done("table 1 (beside the scenarios)")
@@ -446,7 +468,7 @@ def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_
                 closed[tag[1]][tag[2]] = out
                 steps.done(f"closed loop {tag[1]} on {tag[2]}")
                 if svgs is not None and len(closed[tag[1]]) == 1 + len(engines):
-                    futures[pool.submit(_closed_figures_job, tag[1], closed[tag[1]],
+                    futures[pool.submit(_timed, _closed_figures_job, tag[1], closed[tag[1]],
                                         engines)] = ("closed figures", tag[1])
             elif tag[0] == "closed figures":
                 from crossval.report.builder import closed_loop_key
@@ -512,15 +534,16 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
         try:
             futures = {}
             if table1_job:
-                futures[pool.submit(_table1_result, params, options.seed, engines)] = ("table1",)
+                futures[pool.submit(_timed, _table1_result, params, options.seed,
+                                    engines)] = ("table1",)
             # longest first (the pool then packs the short ones at the end): scenarios by
             # horizon, then the known-answer cases by their cost here; only the order changes
             for c, m in cl_jobs:  # about 4-9 s each: before the short ones
-                futures[pool.submit(_closed_loop_job, c, m, params)] = ("closed", c, m)
+                futures[pool.submit(_timed, _closed_loop_job, c, m, params)] = ("closed", c, m)
             for a in sorted(args, key=lambda a: -get_scenario(a[0]).t_end):
-                futures[pool.submit(_scenario_job, *a)] = ("scenario", a[0])
+                futures[pool.submit(_timed, _scenario_job, *a)] = ("scenario", a[0])
             for c in sorted(known, key=lambda c: -KNOWN_JOB_COST_S.get(c, 0.0)):
-                futures[pool.submit(_known_job, c, engines, params)] = ("known", c)
+                futures[pool.submit(_timed, _known_job, c, engines, params)] = ("known", c)
             if meanwhile is not None:
                 meanwhile()
             table = _collect(pool, futures, steps, engines, svgs, closed, known_out, scen_out)
