@@ -358,8 +358,9 @@ def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
     # every job ran under its timer, and each kind's time is summed under its own key
     assert {fn for fn, _ in _RecordingPool.submitted} == {
         "_fake_table1_result", "<lambda>"}
-    jobs = {k: v for k, v in steps.timings.items() if k.startswith("jobs: ")}
-    assert sorted(jobs) == ["jobs: known answers", "jobs: scenarios", "jobs: table 1"]
+    pre = "jobs, summed over the workers: "
+    jobs = {k[len(pre):]: v for k, v in steps.timings.items() if k.startswith(pre)}
+    assert sorted(jobs) == ["known answers", "scenarios", "table 1"]
     assert all(v >= 0.0 for v in jobs.values())
 
 
@@ -399,6 +400,7 @@ def test_job_times_are_measured_where_they_run_and_summed_per_kind():
     steps.job("scenario", 1.5)
     steps.job("scenario", 2.0)
     steps.job("known", 0.5)
-    assert steps.timings == {"jobs: scenarios": 3.5, "jobs: known answers": 0.5}
+    assert steps.timings == {"jobs, summed over the workers: scenarios": 3.5,
+                             "jobs, summed over the workers: known answers": 0.5}
     with pytest.raises(KeyError):
         steps.job("no such kind", 1.0)

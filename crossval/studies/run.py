@@ -377,11 +377,15 @@ class _Steps:
         self.progress(label, self.count, self.total)
 
     def job(self, kind: str, seconds: float) -> None:
-        """Add a job's own wall time (in its worker) to its kind's sum, ``jobs: KIND``: where a
-        parallel phase's time goes (the sums exceed the phase's wall time on two workers)."""
-        key = f"jobs: {JOB_KINDS[kind]}"
+        """Add a job's own wall time (in its worker) to its kind's sum, under ``JOBS_PREFIX`` and
+        the kind's label: where a parallel phase's time goes."""
+        key = f"{JOBS_PREFIX}{JOB_KINDS[kind]}"
         self.timings[key] = self.timings.get(key, 0.0) + seconds
 
+
+#: The prefix of the per-kind job sums in ``timings_s`` (they exceed the phase's wall time when
+#: the jobs run side by side).
+JOBS_PREFIX = "jobs, summed over the workers: "
 
 #: The job kinds of the scenarios phase (the first element of a job's tag) -> their timings label.
 JOB_KINDS = {"table1": "table 1", "closed": "closed loop", "closed figures": "closed-loop figures",
