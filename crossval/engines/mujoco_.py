@@ -384,13 +384,14 @@ class MujocoEngine(AdapterBase):
             if tau_fn is None:  # constant torques: the steps in C (the same steps as n calls)
                 d.ctrl[:] = tau_const
                 mujoco.mj_step(m, d, steps)
-            for _ in range(steps if tau_fn is not None else 0):
-                qn, qdn = self.paper_state(where=where)
-                tq = np.asarray(tau_fn(d.time, qn, qdn), dtype=float)
-                p0 = float(tq @ d.qvel[self._pend_vadr])
-                d.ctrl[:] = tq
-                mujoco.mj_step(m, d)
-                W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
+            else:
+                for _ in range(steps):
+                    qn, qdn = self.paper_state(where=where)
+                    tq = np.asarray(tau_fn(d.time, qn, qdn), dtype=float)
+                    p0 = float(tq @ d.qvel[self._pend_vadr])
+                    d.ctrl[:] = tq
+                    mujoco.mj_step(m, d)
+                    W += 0.5 * m.opt.timestep * (p0 + float(tq @ d.qvel[self._pend_vadr]))
             if not np.all(np.isfinite(d.qpos)):
                 from crossval.errors import CrossvalError
 

@@ -473,29 +473,30 @@ class PybulletEngine(AdapterBase):
             if tau_fn is None and not damped:  # held torques: Bullet's own sub-steps
                 held_steps(cid, body, self._pend, None if locked else tau_const.tolist(), h, steps)
                 t += steps * h
-            for _ in range(steps if tau_fn is not None or damped else 0):  # one call a step
-                W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
-                if tau_fn is not None:
-                    qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
-                                                where=where)
-                    tq = np.asarray(tau_fn(t, qn, qdn), dtype=float)
-                    p0 = float(tq @ alpha_d)
-                else:
-                    tq = tau_const
-                applied = tq
-                if damped:  # paper Eq. 30, held over the step (first order, as the stepping)
-                    applied = tq - b_motor * alpha_d
-                    if b_roll:
-                        pybullet.applyExternalForce(body, -1, [-b_roll * W_v[0], -b_roll * W_v[1], 0.0],
-                                                    W_p.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
-                if not locked:  # locked: the POSITION_CONTROL motors hold the joints
-                    pybullet.setJointMotorControlArray(body, self._pend, pybullet.TORQUE_CONTROL,
-                                                       forces=applied.tolist(), physicsClientId=cid)
-                pybullet.stepSimulation(physicsClientId=cid)
-                t += h
-                if tau_fn is not None:
-                    ad = np.array([j[1] for j in pybullet.getJointStates(body, self._pend, physicsClientId=cid)])
-                    W += 0.5 * h * (p0 + float(tq @ ad))
+            else:  # one call a step
+                for _ in range(steps):
+                    W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
+                    if tau_fn is not None:
+                        qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
+                                                    where=where)
+                        tq = np.asarray(tau_fn(t, qn, qdn), dtype=float)
+                        p0 = float(tq @ alpha_d)
+                    else:
+                        tq = tau_const
+                    applied = tq
+                    if damped:  # paper Eq. 30, held over the step (first order, as the stepping)
+                        applied = tq - b_motor * alpha_d
+                        if b_roll:
+                            pybullet.applyExternalForce(body, -1, [-b_roll * W_v[0], -b_roll * W_v[1], 0.0],
+                                                        W_p.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
+                    if not locked:  # locked: the POSITION_CONTROL motors hold the joints
+                        pybullet.setJointMotorControlArray(body, self._pend, pybullet.TORQUE_CONTROL,
+                                                           forces=applied.tolist(), physicsClientId=cid)
+                    pybullet.stepSimulation(physicsClientId=cid)
+                    t += h
+                    if tau_fn is not None:
+                        ad = np.array([j[1] for j in pybullet.getJointStates(body, self._pend, physicsClientId=cid)])
+                        W += 0.5 * h * (p0 + float(tq @ ad))
         wall = _time.perf_counter() - start
         return Trajectory(
             source=NAME, scenario=name, t=ts, q=Q, qd=QD, energy=energy, work=work,
@@ -557,18 +558,17 @@ class PybulletPlant(PlantBase):
         n = self.steps_of(duration)
         if not (b_motor or b_roll):  # held torques: Bullet's own sub-steps
             held_steps(cid, body, e._pend, tq.tolist(), self.dt, n)
-        for _ in range(n if b_motor or b_roll else 0):
-            applied = tq
-            if b_motor or b_roll:
+        else:  # damped (paper Eq. 30): the torque recomputed at every step
+            for _ in range(n):
                 W_p, _, W_v, _, _, alpha_d = e.floating_state()
                 applied = tq - b_motor * alpha_d
                 if b_roll:
                     pybullet.applyExternalForce(body, -1, [-b_roll * W_v[0], -b_roll * W_v[1], 0.0],
                                                 W_p.tolist(), pybullet.WORLD_FRAME,
                                                 physicsClientId=cid)
-            pybullet.setJointMotorControlArray(body, e._pend, pybullet.TORQUE_CONTROL,
-                                               forces=applied.tolist(), physicsClientId=cid)
-            pybullet.stepSimulation(physicsClientId=cid)
+                pybullet.setJointMotorControlArray(body, e._pend, pybullet.TORQUE_CONTROL,
+                                                   forces=applied.tolist(), physicsClientId=cid)
+                pybullet.stepSimulation(physicsClientId=cid)
         self._n += n
 
     def state(self) -> FloatingState:
