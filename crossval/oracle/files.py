@@ -26,7 +26,10 @@ Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv [--s
   and the report says which horizon it checked. Where every time is one of the reference's
   0.01-s grid times (to 1e-12 s) the reference is the exported one; otherwise it is the same
   integration (DOP853, rtol 1e-12) evaluated at the file's own times (``t_eval``), not
-  interpolated; every value finite.
+  interpolated; every value finite;
+* angles may be wrapped (to (-pi, pi], [0, 2 pi), any whole turns): the checks compare the
+  orientation through rotation matrices and the pendulum angles modulo 2 pi, and the rates
+  computed from angles unwrap them along time, so a wrapped file is graded as the unwrapped one.
 
 Matrices JSON (``crossval check --matrices FILE.json``; the export's ``oracle.json`` is one)::
 
