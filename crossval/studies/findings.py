@@ -31,10 +31,14 @@ def _eq22_24(results) -> dict:
     M_c = lagrangian.mass_matrix(q, PAPER, "corrected")
     M_l = lagrangian.mass_matrix(q, PAPER, "paper_literal")
     d = np.diag(M_l) / np.diag(M_c)
+    # the verdict rests on these checks: the engines agree with the corrected M, not the literal
+    failed = sorted({f"{c['quantity']} ({c['engine']})" for c in results["checks"]
+                     if c["quantity"] in ("mass_matrix", "paper_literal_disagreement")
+                     and not c["passed"]})
     return {
         "id": "eq22_24_double_counting",
         "title": "Eq. 22-24 count the pendulum bobs' motion twice",
-        "verdict": "paper wrong",
+        "verdict": "paper wrong" if not failed else "not shown: " + ", ".join(failed) + " failed",
         "evidence": (
             "The corrected Lagrangian (point-mass bobs, K = 1/2 m |v|^2) agrees with every engine's "
             "M(q) to " + ", ".join(f"{e} {v:.1e}" for e, v in corr.items()) + " (relative Frobenius, "
@@ -87,6 +91,16 @@ def _contact(results) -> dict:
         rows[name] = {"horizon_s": out["t_end"], "reference_lift_off_s": t_ref, "engines": engines,
                       "friction_ratio_max": out.get("friction_ratio_max")}
     lost = {k: v["reference_lift_off_s"] for k, v in rows.items() if v["reference_lift_off_s"] is not None}
+    if not lost:
+        return {
+            "id": "contact_loss",
+            "title": "No scenario run leaves the ground",
+            "verdict": "rolling motion kept in every scenario run",
+            "evidence": ("The reference's normal force N = weight + mass x vertical CoM "
+                         "acceleration stays positive over the whole horizon of "
+                         + ", ".join(rows) + " (g = 9.81)."),
+            "figures": rows,
+        }
     return {
         "id": "contact_loss",
         "title": "The paper's free and single-torque examples leave the ground",
@@ -132,7 +146,9 @@ def _energy(results) -> dict:
     return {
         "id": "energy_error",
         "title": f"Energy is conserved to {worst:.0e}, not {PAPER_ENERGY_ERROR:.1%}",
-        "verdict": "paper's numerical error not reproduced (ours is far smaller)",
+        "verdict": ("paper's numerical error not reproduced (ours is far smaller)"
+                    if worst < PAPER_ENERGY_ERROR else
+                    f"paper's numerical error not undercut: ours is {worst:.1%}"),
         "evidence": (
             f"The paper reports {PAPER_ENERGY_ERROR:.1%} error in total energy minus applied work. "
             f"The derived Lagrangian at rtol {lagrangian.DEFAULT_RTOL:g} keeps |E - E0 - W| below {worst:.1e} of "
@@ -168,8 +184,11 @@ def _qualitative(results) -> dict:
         text.append(f"paper_free rolls toward +x (x = {fr['x_end']:.2f} R, y = {fr['y_end']:.2f} R at the "
                     f"end) and wobbles: theta swings between {fr['theta_min']:.2f} and "
                     f"{fr['theta_max']:.2f} rad (pi/2 at the start).")
+    verdict = ("mostly reproduced; the double-pendulum straight line is not" if dbl else
+               "reproduced where run (paper_double, the straight-line claim, not run)" if out else
+               "not tested (no paper scenario run)")
     return {"id": "qualitative_claims", "title": "The paper's qualitative claims, tested",
-            "verdict": "mostly reproduced; the double-pendulum straight line is not",
+            "verdict": verdict,
             "evidence": " ".join(text), "figures": out}
 
 

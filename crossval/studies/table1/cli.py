@@ -34,6 +34,7 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help="seed of the Monte-Carlo samples (default %(default)s)")
-    p.add_argument("--n-samples", type=int, default=DEFAULT_N_SAMPLES, dest="n_samples")
+    p.add_argument("--n-samples", type=int, default=DEFAULT_N_SAMPLES, dest="n_samples",
+                   help="Monte-Carlo samples per design (default %(default)s)")
     p.set_defaults(func=_cli_table)
     return p
