@@ -6,6 +6,18 @@
     python mutation/run.py --collect  # re-score an existing mutants/ run without running again
     python mutation/run.py --rerun-survivors   # after adding tests: run only the mutants that
                                       # survived (or had no tests) in mutants/ again, re-score
+    python mutation/run.py --package crossval/closedloop [--package ...]
+                                      # one package of the whole package's run (below)
+    python mutation/run.py --packages # the table of every package's last run, exit 1 when one
+                                      # is below the target, has an unexplained survivor or
+                                      # has not been run
+
+The checking core (``[tool.mutmut] only_mutate``) is one run. The rest of ``crossval/`` is run a
+package at a time (``mutation/packages.toml`` names the packages and, for each, the tests that
+run against its mutants): each package in a copy of the working tree of its own
+(``.mutation-work/<package>/``, its pyproject's ``only_mutate`` and test selection set to that
+package's), so that packages are run, re-run and committed one by one and the whole package's
+run is the sum of short runs. Each package's record is ``mutation/packages/<package>.json``.
 
 Which modules are mutated and which (fast) tests run against each mutant are set in
 pyproject.toml's ``[tool.mutmut]``. Every surviving mutant must be explained in
@@ -248,13 +260,172 @@ def write_markdown(res: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+PACKAGES = HERE / "packages.toml"
+PACKAGE_RESULTS = HERE / "packages"
+WORK = ROOT / ".mutation-work"
+GENERATED = ("crossval/lagrangian/_generated/",)  #: generated code: not mutated
+
+
+def packages() -> dict[str, dict]:
+    """{package folder: its entry in mutation/packages.toml} (keys ``tests``, optional
+    ``modules`` to name a subset of the package's files)."""
+    return tomllib.loads(PACKAGES.read_text())["package"]
+
+
+def package_modules(package: str) -> list[str]:
+    """The package's mutated modules: its .py files (not its sub-packages when they are entries
+    of their own), generated code and the checking core's modules left out."""
+    entry = packages()[package]
+    if "modules" in entry:
+        return sorted(entry["modules"])
+    others = [p for p in packages() if p != package and p.startswith(package + "/")]
+    core = set(_config()["only_mutate"])
+    pattern = "*.py" if package == "crossval" else "**/*.py"
+    found = []
+    for f in sorted((ROOT / package).glob(pattern)):
+        rel = str(f.relative_to(ROOT))
+        if (rel in core or rel.startswith(GENERATED) or "__pycache__" in rel
+                or any(rel.startswith(o + "/") for o in others)):
+            continue
+        found.append(rel)
+    return found
+
+
+def _slug(package: str) -> str:
+    return package.replace("/", ".")
+
+
+def _work_copy(package: str, fresh: bool) -> Path:
+    """The package's copy of the working tree's tracked and new files (not the venv, not
+    mutants/), with the package's mutmut settings in its pyproject.toml: made anew when
+    ``fresh`` or absent, else brought up to date file by file (its mutants/ kept, for an
+    incremental re-run)."""
+    work = WORK / _slug(package)
+    if fresh:
+        shutil.rmtree(work, ignore_errors=True)
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           check=True, capture_output=True, text=True).stdout.split()
+    own = {"mutation/result.json", "mutation/RESULT.md"}  # the copy's record is its package's
+    for rel in files:
+        src, dst = ROOT / rel, work / rel
+        if rel in own:
+            continue
+        if src.is_file() and (not dst.exists() or dst.read_bytes() != src.read_bytes()):
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+    text = (work / "pyproject.toml").read_text()
+    modules, tests = package_modules(package), packages()[package]["tests"]
+    missing = [t for t in tests if not (ROOT / t).is_file()]
+    if missing:
+        sys.exit(f"mutation/run.py: {PACKAGES.name}: package {package}: no such test file "
+                 f"{missing[0]}")
+    # the tests also read the documentation and the examples (README's stated defaults, ...)
+    also = ["models/", "README.md", "docs/", "examples/", "benchmarks/", ".ci/"]
+    for key, value in (("only_mutate", modules), ("pytest_add_cli_args_test_selection", tests),
+                       ("also_copy", also)):
+        start = text.index(f"{key} = [")
+        end = text.index("]", start) + 1
+        text = text[:start] + f"{key} = " + json.dumps(value) + text[end:]
+    cfg = tomllib.loads(text)["tool"]["mutmut"]
+    assert cfg["only_mutate"] == modules and cfg["pytest_add_cli_args_test_selection"] == tests
+    assert cfg["also_copy"] == also
+    (work / "pyproject.toml").write_text(text)
+    return work
+
+
+def run_package(package: str, max_children: int, fresh: bool) -> dict:
+    """Run one package's mutants in its own copy (a full run when ``fresh`` or never run, else
+    ``--rerun-survivors`` there: the changed functions and every mutant not yet killed); write
+    and return its record."""
+    work = _work_copy(package, fresh)
+    incremental = (work / "mutants").is_dir() and (work / "mutation" / "result.json").exists() \
+        and json.loads((work / "mutation" / "result.json").read_text()).get("package") == package
+    proc = subprocess.run([sys.executable, "mutation/run.py", "--max-children",
+                           str(max_children), *(["--rerun-survivors"] if incremental else [])],
+                          cwd=work)
+    record = work / "mutation" / "result.json"
+    res = json.loads(record.read_text()) if record.exists() else {}
+    if proc.returncode not in (0, 1) or res.get("modules") != package_modules(package):
+        sys.exit(f"mutation/run.py: package {package}: the run made no record (exit "
+                 f"{proc.returncode}); see {work / 'mutants-run.log'}")
+    res["package"] = package
+    res["command"] = f"{COMMAND} --package {package}"
+    (work / "mutation" / "result.json").write_text(json.dumps(res, indent=1) + "\n")
+    PACKAGE_RESULTS.mkdir(exist_ok=True)
+    (PACKAGE_RESULTS / f"{_slug(package)}.json").write_text(json.dumps(res, indent=1) + "\n")
+    print(f"{package}: exit {proc.returncode}")
+    return res
+
+
+def package_table() -> tuple[list[dict], bool]:
+    """One row per package of mutation/packages.toml (the checking core first): mutants,
+    killed, score, unexplained survivors, the run's date; and whether every package meets the
+    target with every survivor explained."""
+    rows, ok = [], True
+    core = json.loads((HERE / "result.json").read_text())
+    for package, res in [("checking core (16 modules)", core)] + [
+            (p, json.loads(f.read_text()) if (f := PACKAGE_RESULTS / f"{_slug(p)}.json").exists()
+             else None) for p in packages()]:
+        if res is None:
+            rows.append({"package": package, "state": "not yet run"})
+            ok = False
+            continue
+        met = res["score"] >= TARGET and not res["unexplained"]
+        ok = ok and met
+        rows.append({"package": package, "total": res["total"], "killed": res["killed"],
+                     "score": res["score"], "unexplained": res["unexplained"],
+                     "date": res.get("full_run_date", res["date"]),
+                     "wall_s": res.get("wall_s"), "state": "met" if met else "NOT met"})
+    return rows, ok
+
+
+def package_markdown(rows: list[dict]) -> str:
+    lines = ["## The whole package, a package at a time", "",
+             "`python mutation/run.py --package PACKAGE` (mutation/packages.toml); "
+             "`--packages` prints this table.", "",
+             "| package | killed / mutants | score | unexplained | run | wall | target |",
+             "|---|---:|---:|---:|---|---:|---|"]
+    for r in rows:
+        if r["state"] == "not yet run":
+            lines.append(f"| {r['package']} |  |  |  | not yet run |  | not met |")
+            continue
+        lines.append(f"| {r['package']} | {r['killed']} / {r['total']} | "
+                     f"{100 * r['score']:.1f} % | {r['unexplained']} | {r['date']} | "
+                     f"{r['wall_s']} s | {r['state']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_result_md(res: dict) -> None:
+    """RESULT.md: the checking core's run, then (in the repository, where packages.toml is) the
+    table of the whole package's runs."""
+    text = write_markdown(res)
+    if PACKAGES.exists() and ".mutation-work" not in ROOT.parts:
+        text += "\n" + package_markdown(package_table()[0])
+    (HERE / "RESULT.md").write_text(text)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--collect", action="store_true", help="score an existing mutants/ run")
     ap.add_argument("--rerun-survivors", action="store_true",
                     help="run the surviving mutants of mutants/ again (after adding tests)")
     ap.add_argument("--max-children", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--package", action="append", metavar="PACKAGE",
+                    help="run this package of mutation/packages.toml (repeatable)")
+    ap.add_argument("--fresh", action="store_true",
+                    help="with --package: start the package's run over (its copy made anew)")
+    ap.add_argument("--packages", action="store_true",
+                    help="print every package's last result; exit 1 unless all meet the target")
     args = ap.parse_args(argv)
+    if args.package or args.packages:
+        for package in args.package or []:
+            if package not in packages():
+                sys.exit(f"mutation/run.py: --package {package}: not in {PACKAGES}")
+            run_package(package, args.max_children, args.fresh)
+        rows, ok = package_table()
+        _write_result_md(json.loads((HERE / "result.json").read_text()))
+        print(package_markdown(rows))
+        return 0 if ok else 1
     old = HERE / "result.json"
     previous = json.loads(old.read_text()) if old.exists() else {}
     rerun = None
@@ -270,7 +441,7 @@ def main(argv=None) -> int:
     else:
         res["full_run_date"] = res["date"]
     (HERE / "result.json").write_text(json.dumps(res, indent=1) + "\n")
-    (HERE / "RESULT.md").write_text(write_markdown(res))
+    _write_result_md(res)
     print(f"mutation score {res['killed']}/{res['total']} = {100 * res['score']:.1f} % "
           f"(target {100 * TARGET:.0f} %); {len(res['survivors'])} survivors, "
           f"{res['unexplained']} unexplained; see mutation/RESULT.md")

@@ -40,7 +40,9 @@ def test_every_survivor_is_listed_with_its_diff_and_verdict():
 
 def test_every_explanation_is_well_formed():
     rows = tomllib.loads((ROOT / "mutation" / "survivors.toml").read_text())["survivor"]
-    modules = set(_config()["only_mutate"])
+    run = _run_py()
+    modules = set(_config()["only_mutate"]).union(
+        *(run.package_modules(p) for p in run.packages()))
     for r in rows:
         assert r["module"] in modules, r
         assert r["kind"] in ("equivalent", "accepted") and r["why"].strip(), r
@@ -84,3 +86,48 @@ def test_the_run_reads_the_committed_score(tmp_path):
     bad.write_text('{"date": "2026-12-16"}')
     with pytest.raises(DataFileError, match=r"result\.json: not a mutation result \(KeyError"):
         checking_code_mutation(bad)
+
+
+# -- the whole package, a package at a time (mutation/packages.toml) -------------------------
+def _run_py():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mutation_run", ROOT / "mutation" / "run.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_every_module_is_mutated_by_exactly_one_run():
+    """The checking core's run and the packages' runs together cover every module of crossval/
+    but the generated code, each module once: a new module cannot fall outside the measure."""
+    run = _run_py()
+    owners: dict[str, list[str]] = {}
+    for m in _config()["only_mutate"]:
+        owners.setdefault(m, []).append("checking core")
+    for package, entry in run.packages().items():
+        assert (ROOT / package).is_dir(), package
+        for t in entry["tests"]:
+            assert (ROOT / t).is_file(), (package, t)
+        for m in run.package_modules(package):
+            owners.setdefault(m, []).append(package)
+    every = {str(p.relative_to(ROOT)) for p in (ROOT / "crossval").rglob("*.py")
+             if "_generated" not in p.parts}
+    assert set(owners) == every, sorted(set(owners) ^ every)
+    assert {m: o for m, o in owners.items() if len(o) != 1} == {}
+
+
+def test_package_records_add_up_and_explain_their_survivors():
+    """Each committed package record (mutation/packages/*.json) is of its package's modules and
+    tests, its counts add up, and each survivor has its diff and verdict."""
+    run = _run_py()
+    for f in sorted((ROOT / "mutation" / "packages").glob("*.json")):
+        res = json.loads(f.read_text())
+        package = res["package"]
+        assert f.name == package.replace("/", ".") + ".json"
+        assert res["modules"] == run.package_modules(package), package
+        assert res["tests"] == run.packages()[package]["tests"], package
+        assert sum(sum(c.values()) for c in res["per_module"].values()) == res["total"]
+        assert len(res["survivors"]) == res["total"] - res["killed"]
+        assert all(s["diff"].strip() for s in res["survivors"])
+        assert res["unexplained"] == sum(s["kind"] == "UNEXPLAINED" for s in res["survivors"])
