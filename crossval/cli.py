@@ -7,6 +7,7 @@
     crossval oracle export DIR          reference data for other implementations
     crossval check --trajectory F.csv --scenario NAME | --matrices F.json | --impl mod:obj
     crossval sweep -n N [--scheduler ADDRESS]   randomized cases on Dask
+    crossval compare OLD NEW            what differs between two results (exit 1 if anything)
 
 Errors the user can cause (a bad argument, an unwritable output folder, bad input data) print
 one line ``crossval: <message>`` and exit with status 2; output folders are checked before any
@@ -49,8 +50,8 @@ def _models_build(args: argparse.Namespace) -> int:
 
 
 def _models_check(args: argparse.Namespace) -> int:
+    from crossval.checks import model_parity as modelcheck
     from crossval.foundations.params import get_preset
-    from crossval.models import check as modelcheck
 
     presets = None if args.preset is None else [get_preset(p) for p in args.preset]
     report = modelcheck.run(presets=presets, n_samples=args.n, seed=args.seed)
@@ -86,12 +87,13 @@ def _run(args: argparse.Namespace) -> int:
         last[:] = [done, total]
         bar(label, done, total + 1)
 
-    svgs: dict = {}  # the scenarios' figures, drawn in their workers
-    results = run_module.run_validation(options, progress=progress, svgs=svgs)
+    from crossval.report import run_figures, write_outputs
+
+    svgs: dict = {}  # the scenarios' figures, drawn in their workers by the report's functions
+    results = run_module.run_validation(options, progress=progress, svgs=svgs,
+                                        figures=run_figures)
     results["sweep"] = run_module.load_sweep(out)
     bar("report: figures, index.html, results.json", last[1], last[1] + 1)
-    from crossval.report import write_outputs  # here: it imports matplotlib and Table 1
-
     json_path, html_path = write_outputs(results, out, svgs)
     bar("report written", last[1] + 1, last[1] + 1)
     bar.close()
@@ -162,6 +164,7 @@ _LAZY_COMMANDS = (
                              "check": "check another implementation against the oracle"}),
     ("crossval.studies.sweep.cli",
      {"sweep": "seeded random cases on Dask against the Lagrangian"}),
+    ("crossval.studies.compare", {"compare": "what differs between two runs' results"}),
 )
 
 

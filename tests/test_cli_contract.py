@@ -288,7 +288,7 @@ def test_models_check_defaults_are_the_documented_ones(monkeypatch, capsys):
     (default 20161)" (README's seed) and "--preset ... default all", against what the check
     receives. 50 samples is the coverage of the parity check over the pendulum angles (README's
     "50 angle sets")."""
-    from crossval.models import check as modelcheck
+    from crossval.checks import model_parity as modelcheck
 
     text = _help(capsys, "models", "check")
     calls = _recorder(monkeypatch, modelcheck, "run")

@@ -229,7 +229,7 @@ def _moving_com_offset(rel: float) -> float:
 
 def _models_phase(mp, engines=(), get_engine=None) -> list[CheckResult]:
     """The models area of ``crossval run`` (parity, lint, freshness, warnings at rest)."""
-    from crossval.models import check as modelcheck
+    from crossval.checks import model_parity as modelcheck
     from crossval.studies import run as run_module
 
     if get_engine is not None:

@@ -407,11 +407,12 @@ def test_table1_default_sample_count_reaches_the_computation(monkeypatch):
     from crossval import cli
     from crossval.studies import table1
     from crossval.studies.run import RunOptions, _table1
+    from crossval.studies.table1.cli import add_cli
 
     default = table1.DEFAULT_N_SAMPLES
     assert inspect.signature(table1.compute_table).parameters["n_samples"].default == default
     parser = argparse.ArgumentParser()
-    table1.add_cli(parser.add_subparsers(dest="command"))
+    add_cli(parser.add_subparsers(dest="command"))
     assert parser.parse_args(["table"]).n_samples == default
     # `crossval table` with no options, and `crossval run`'s Table 1 phase
     seen = _stop_at_design_cells(monkeypatch)

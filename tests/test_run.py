@@ -370,12 +370,12 @@ def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
     in the parent while the pool works, and hands them to the report: the page is the one the
     report draws from the results alone, and
     neither results.json nor the results dict holds a figure."""
-    from crossval.report import builder
+    from crossval.report import builder, run_figures
 
     svgs: dict = {}
     res = run_module.run_validation(run_module.RunOptions(
         quick=True, engines=("pinocchio", "mujoco"), scenarios=("paper_free", "double_half"),
-        jobs=2, mutations=False, closed_loop=("line",)), svgs=svgs)
+        jobs=2, mutations=False, closed_loop=("line",)), svgs=svgs, figures=run_figures)
     line = builder.closed_loop_key("line")  # drawn in a job once its last model was done
     assert len(svgs[line]) == len(builder.CLOSED_LOOP_FIGURES)
     assert all(s.startswith("<svg") for s in svgs[line])

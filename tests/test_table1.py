@@ -406,8 +406,10 @@ def test_result_is_json_and_records_settings(table):
 
 
 def test_cli_handler(table, monkeypatch, capsys):
+    from crossval.studies.table1.cli import add_cli
+
     parser = argparse.ArgumentParser()
-    table1.add_cli(parser.add_subparsers(dest="command"))
+    add_cli(parser.add_subparsers(dest="command"))
     seen = {}
 
     def fake(seed, n_samples, progress):

@@ -183,6 +183,40 @@ def test_register_refuses_rows_without_measurement(table):
     assert table[("trajectory_state", "mine", "*")] is good
 
 
+def test_an_adapters_rows_are_registered_when_the_registry_loads_it(table, monkeypatch):
+    """The registry hands each adapter class it loads to the table (crossval.engines.on_load):
+    a class declaring rows adds them, one declaring none adds nothing, a bad row fails the
+    load; a callback added later sees the classes loaded before it."""
+    import types
+
+    from crossval import engines as registry
+
+    row = Tolerance("trajectory_state", "mine", 1e-12, "a reason long enough to read",
+                    measured=0.0, resolution=tolerances.ULP_1, headroom=5000, measured_at="here")
+    bad = dataclasses.replace(row, engine="yours")
+    module = types.ModuleType("tolerance_test_adapters")
+    module.Mine = type("Mine", (), {"name": "mine", "TOLERANCES": (row,)})
+    module.Bare = type("Bare", (), {"name": "bare"})
+    module.Bad = type("Bad", (), {"name": "bad", "TOLERANCES": (bad,)})
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    for name, cls in (("mine", "Mine"), ("bare", "Bare"), ("bad", "Bad")):
+        monkeypatch.setitem(registry.registry(), name, f"{module.__name__}:{cls}")
+    monkeypatch.setattr(registry, "_CLASSES", dict(registry._CLASSES))
+    assert tolerances.register_adapter_rows in registry._ON_LOAD
+    before = dict(table)
+    assert registry.engine_class("mine") is module.Mine
+    assert table.pop(("trajectory_state", "mine", "*")) is row and table == before
+    registry.engine_class("bare")
+    assert table == before
+    with pytest.raises(ParameterError, match="must be a Tolerance for engine 'bad'"):
+        registry.engine_class("bad")
+    assert "bad" not in registry._CLASSES
+    seen = []
+    monkeypatch.setattr(registry, "_ON_LOAD", list(registry._ON_LOAD))
+    registry.on_load(lambda name, cls: seen.append(name))
+    assert {"mine", "bare"} <= set(seen) and "bad" not in seen
+
+
 def test_the_plugin_packages_rows_follow_the_rule(monkeypatch):
     """tests/plugin_pkg's rows (the README's example of a third-party adapter) register."""
     monkeypatch.syspath_prepend(str(ROOT / "tests" / "plugin_pkg"))

@@ -10,7 +10,7 @@ import numpy as np
 
 from crossval.foundations.conventions import euler_zxz_to_matrix, geodesic_angle, wrap_angle
 from crossval.foundations.params import RobotParams
-from crossval.foundations.trajectory import Trajectory
+from crossval.foundations.trajectory import LIFT_OFF_HEIGHT, Trajectory
 
 
 def matrix_distance(A: np.ndarray, B: np.ndarray) -> dict[str, float]:
@@ -114,10 +114,6 @@ def penetration(traj: Trajectory, params: RobotParams, until: int | None = None)
     if not np.all(np.isfinite(height)):
         return np.nan
     return max(0.0, params.R - float(np.min(height)))
-
-
-#: Relative height above R at which a contact engine's shell counts as off the ground.
-LIFT_OFF_HEIGHT = 1e-5
 
 
 def lift_off_time(traj: Trajectory, params: RobotParams, by: str = "normal_force") -> float | None:

@@ -26,9 +26,9 @@ from crossval.foundations.params import PAPER, TETRAHEDRAL_ANGLE, RobotParams
 
 #: name -> description of every planted bug (from the one catalogue, crossval.checks.mistakes)
 MUTATIONS = planted()
-#: The engines that load a model-file mutation (one with free-joint and one with paper
-#: coordinates; any engine with M would do).
-MODEL_FILE_ENGINES = ("pinocchio", "mujoco")
+#: The capability of the engines that load a model-file mutation (Pinocchio the URDFs, MuJoCo
+#: the MJCF; any engine with M would do).
+MODEL_FILE_ENGINES = "model_file_mutations"
 
 
 @dataclass
@@ -87,11 +87,12 @@ def _model_file_results(name: str, params: RobotParams, tmp: Path, n: int) -> li
         files = _written_files(params, tmp, _swap_3_4)
     else:  # thin_shell_inertia
         files = _written_files(params.replace(static_inertia="thin_shell"), tmp)
-    from crossval.engines import available_engines
+    from crossval.engines import engines_declaring
 
-    names = [e for e, why in available_engines(MODEL_FILE_ENGINES).items() if why is None]
+    names = engines_declaring(MODEL_FILE_ENGINES)
     if not names:
-        raise EngineNotAvailable(f"{name}: none of {', '.join(MODEL_FILE_ENGINES)} loads")
+        raise EngineNotAvailable(f"{name}: no engine with capabilities.{MODEL_FILE_ENGINES} "
+                                 f"loads")
     engines = [get_engine(e, params, files) for e in names]
     try:
         return _run_matrix_checks(engines, params, n)

@@ -31,6 +31,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from crossval import engines
+
 #: The mantissas of the headroom series 1, 2, 5, 10, 20, 50, ...
 SERIES = (1.0, 2.0, 5.0)
 #: One rounding unit of an O(1) double (machine epsilon, 2**-52): the resolution of a
@@ -739,6 +741,16 @@ def register(rows, engine: str) -> None:
         if key in TOLERANCES and TOLERANCES[key] != row:
             raise ParameterError(f"engine {engine!r}: tolerance row {key} already exists")
         TOLERANCES[key] = row
+
+
+def register_adapter_rows(name: str, cls) -> None:
+    """Register the rows an engine adapter class declares (``cls.TOLERANCES``, a plugin's) for
+    engine ``name``: called by the engine registry for each adapter it loads."""
+    if getattr(cls, "TOLERANCES", ()):
+        register(cls.TOLERANCES, engine=name)
+
+
+engines.on_load(register_adapter_rows)
 
 
 def tolerance(quantity: str, engine: str = "*", case: str = "*") -> Tolerance:

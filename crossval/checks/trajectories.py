@@ -10,12 +10,14 @@ import numpy as np
 
 from crossval.checks import metrics
 from crossval.checks.results import CheckResult, make_result
+from crossval.engines import reference_engine
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import get_scenario
 from crossval.foundations.trajectory import Trajectory
 
-#: The reference's name in results (the hand-derived Lagrangian).
-REFERENCE = "lagrangian"
+#: The reference's name in results: the registered model whose capabilities declare
+#: ``reference`` (the hand-derived Lagrangian).
+REFERENCE = reference_engine()
 #: Contact engines are compared with the ideal reference while its normal force exceeds this
 #: fraction of the weight: near lift-off every compliant contact separates a little early
 #: (PyBullet leaves the ground ~0.01 s before the reference, with N_ref still 5 % of the weight).

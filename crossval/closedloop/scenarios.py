@@ -35,8 +35,9 @@ from crossval.closedloop.controllers import (
     PointToPointController,
 )
 from crossval.closedloop.loop import ClosedLoopRun, run_closed_loop, zero_disturbance
-from crossval.closedloop.plants import LAGRANGIAN, open_plant
+from crossval.closedloop.plants import open_plant
 from crossval.closedloop.sensors import SensorSpec
+from crossval.engines import as_model
 from crossval.errors import ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import RobotParams
@@ -119,14 +120,16 @@ def initial_state(scenario: ClosedLoopScenario, params: RobotParams):
 def run_scenario(scenario, model, params: RobotParams, *, controller=None,
                  sensors: SensorSpec | None = None, t_end: float | None = None,
                  plant_options: dict | None = None) -> ClosedLoopRun:
-    """One closed-loop run of ``scenario`` on ``model`` ("lagrangian" or an engine adapter with
-    ``closed_loop_plant``); ``controller`` replaces the scenario's (a user's own);
-    ``plant_options`` go to the plant (:func:`crossval.closedloop.plants.open_plant`)."""
+    """One closed-loop run of ``scenario`` on ``model`` (an adapter with ``closed_loop_plant``,
+    or a registered model's name: loaded for ``params``); ``controller`` replaces the scenario's
+    (a user's own); ``plant_options`` go to the plant
+    (:func:`crossval.closedloop.plants.open_plant`)."""
     sc = get_closed_loop_scenario(scenario)
     sensors = sensors or SensorSpec()
     q0, qd0, W_R_B0 = initial_state(sc, params)
+    model = as_model(model, params)
     plant = open_plant(model, params, q0, qd0, **(plant_options or {}))
-    name = LAGRANGIAN if model == LAGRANGIAN else getattr(model, "name", type(model).__name__)
+    name = getattr(model, "name", type(model).__name__)
     try:
         run = run_closed_loop(plant, controller or sc.controller(), params=params,
                               W_R_B0=W_R_B0, t_end=t_end or sc.t_end,

@@ -4,7 +4,8 @@ exact reference, as checks and as the results' ``closed_loop`` section.
 One scenario's output (:func:`assemble` of the :func:`model_run` pool jobs, or
 :func:`closed_loop_job` in one process)::
 
-    {"scenario", "description", "t_end", "reference": "pinocchio" (or "lagrangian" when
+    {"scenario", "description", "t_end", "reference": the exact comparator's name
+     (:func:`crossval.engines.closed_loop_comparator`: Pinocchio, or the Lagrangian when
      Pinocchio did not run), "control_rate_hz", "kind",
      "models": {model: {"stopped": None | reason, "wall_time_s", "settings",
                         "tracking": {measure: value},
@@ -31,12 +32,11 @@ import numpy as np
 
 from crossval.checks.results import make_result
 from crossval.closedloop.compare import path_difference, sensor_differences, tracking_error
-from crossval.closedloop.plants import LAGRANGIAN
 from crossval.closedloop.scenarios import SCENARIOS, get_closed_loop_scenario, run_scenario
 from crossval.closedloop.sensors import CHANNELS
+from crossval.engines import as_model, closed_loop_comparator
 from crossval.foundations.params import RobotParams
 
-REFERENCE = "pinocchio"
 SERIES_STRIDE = 5
 #: The tracking measure each scenario kind is checked on.
 MAIN_MEASURE = {"line": "cross_track_max", "disturbance": "cross_track_end",
@@ -58,10 +58,12 @@ def _series(run) -> dict:
 
 
 def model_run(scenario: str, name: str, model, params: RobotParams, controller_factory=None):
-    """(ClosedLoopRun, wall s), or (None, why not run) for an engine without
-    ``capabilities.closed_loop``. One pool job of ``crossval run``."""
+    """(ClosedLoopRun, wall s), or (None, why not run) for a model without
+    ``capabilities.closed_loop`` (``model``: an adapter, or a registered model's name). One
+    pool job of ``crossval run``."""
+    model = as_model(model, params)
     caps = getattr(model, "capabilities", None)
-    if model != LAGRANGIAN and not getattr(caps, "closed_loop", False):
+    if not getattr(caps, "closed_loop", False):
         return None, "no closed_loop_plant (capabilities.closed_loop is False)"
     sc = get_closed_loop_scenario(scenario)
     t0 = time.perf_counter()
@@ -72,7 +74,7 @@ def model_run(scenario: str, name: str, model, params: RobotParams, controller_f
 
 def closed_loop_job(scenario: str, models: dict, params: RobotParams,
                     controller_factory=None) -> dict:
-    """``scenario`` on every model of ``models`` ({name: "lagrangian" or an engine adapter}),
+    """``scenario`` on every model of ``models`` ({name: an adapter or a registered name}),
     one after another: :func:`model_run` then :func:`assemble`."""
     done = {name: model_run(scenario, name, model, params, controller_factory)
             for name, model in models.items()}
@@ -81,13 +83,14 @@ def closed_loop_job(scenario: str, models: dict, params: RobotParams,
 
 def assemble(scenario: str, done: dict) -> dict:
     """The scenario's output (module docstring) from {model: model_run's result}, compared
-    with Pinocchio, or with the Lagrangian when Pinocchio did not run (``--engines`` without
-    it); with neither, only the tracking and completion checks."""
+    with the exact comparator among the models that ran
+    (:func:`crossval.engines.closed_loop_comparator`: Pinocchio, or the Lagrangian when
+    Pinocchio did not run, ``--engines`` without it); with neither, only the tracking and
+    completion checks."""
     sc = get_closed_loop_scenario(scenario)
     runs = {n: r for n, (r, _) in done.items() if r is not None}
     not_run = {n: why for n, (r, why) in done.items() if r is None}
-    # Pinocchio (no gimbal lock) when it ran, else the Lagrangian: both exact, 2e-13 apart
-    ref_name = REFERENCE if REFERENCE in runs else LAGRANGIAN
+    ref_name = closed_loop_comparator(runs)
     ref = runs.get(ref_name)
     out_models, results = {}, []
     for name, run in runs.items():

@@ -7,7 +7,7 @@ stay inside the adapters.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -67,6 +67,11 @@ def expected_facts(params: RobotParams, alpha: np.ndarray) -> ModelFacts:
     )
 
 
+#: Field metadata of the capabilities that say what a model is chosen for (not recorded in the
+#: results' engine table: :meth:`Capabilities.recorded`).
+_ROLE = {"role": True}
+
+
 @dataclass(frozen=True)
 class Capabilities:
     """What an engine adapter can do and how it is checked, so that callers never decide by an
@@ -94,6 +99,17 @@ class Capabilities:
         closed_loop: the adapter provides ``closed_loop_plant(q0, qd0)`` (:class:`PlantBase`), so the
             closed-loop scenarios (:mod:`crossval.closedloop`) run on it; an engine without it
             is named as not run there.
+        reference: the exact reference every check compares against (the hand-derived
+            Lagrangian): :func:`crossval.engines.reference_engine` is the first registered model
+            declaring it (the built-ins come first), and it is left out of
+            :func:`crossval.engines.engine_names`, the engines compared with it. Needs
+            ``exact_rolling``.
+        gimbal_lock: the model's state is the paper's z-x-z angles, so a run stops at their
+            gimbal lock (theta = 0 or pi): a limitation of the coordinates, not of the model.
+            The closed loop's exact comparator is a model without it when one ran
+            (:func:`crossval.engines.closed_loop_comparator`).
+        model_file_mutations: the planted model-file bugs (:mod:`crossval.checks.mutations`)
+            are checked on it: Pinocchio (the URDFs) and MuJoCo (the MJCF).
         color, linestyle: how figures draw the engine (matplotlib colour and line style).
         notes: one-line descriptions for the report.
     """
@@ -108,6 +124,9 @@ class Capabilities:
     warning_counters: bool = False
     locked_runs: bool = False
     closed_loop: bool = False
+    reference: bool = field(default=False, metadata=_ROLE)
+    gimbal_lock: bool = field(default=False, metadata=_ROLE)
+    model_file_mutations: bool = field(default=False, metadata=_ROLE)
     color: str = "#7f7f7f"
     linestyle: str = "-"
     notes: tuple[str, ...] = field(default_factory=tuple)
@@ -117,6 +136,16 @@ class Capabilities:
             raise ValueError("Capabilities: exactly one of exact_rolling and contact must be True")
         if self.contact and not (self.friction and self.friction > 0):
             raise ValueError("Capabilities: a contact engine must state its friction coefficient")
+        if self.reference and not self.exact_rolling:
+            raise ValueError("Capabilities: the reference must be exact (exact_rolling)")
+
+    def recorded(self) -> dict:
+        """The capabilities the results' engine table records: every field but ``notes`` and
+        the roles (``reference``, ``gimbal_lock``, ``model_file_mutations``: what a model is
+        chosen for; the results show each choice where it is made: the reference's rows, the
+        closed loop's ``reference``, the planted bugs' failing checks)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name != "notes" and not f.metadata.get("role")}
 
     @property
     def kind(self) -> str:

@@ -106,7 +106,8 @@ class MujocoEngine(AdapterBase):
 
     name = NAME
     capabilities = Capabilities(contact=True, friction=models.CONTACT_FRICTION, energy=True, locked_runs=True,
-                                warning_counters=True, closed_loop=True, color="#d62728", linestyle="-.",
+                                warning_counters=True, closed_loop=True, model_file_mutations=True,
+                                color="#d62728", linestyle="-.",
                                 notes=("soft contact, elliptic cone",))
 
     def __init__(self, params: RobotParams = PAPER, files: ModelFiles | None = None):

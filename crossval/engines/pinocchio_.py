@@ -42,6 +42,7 @@ from crossval.engines.base import (
     tau_function,
     validated_model_file,
 )
+from crossval.engines.charts import CHART_MAX_ANGLE, CHART_MAX_SPAN  # one chart rule for both
 from crossval.errors import CrossvalError, EngineNotAvailable, ParameterError
 from crossval.foundations.conventions import (
     FloatingState,
@@ -70,11 +71,6 @@ NAME = "pinocchio"
 #: the chart ODE of each segment (see :meth:`PinocchioEngine.simulate`), at these tolerances.
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-14
-#: A chart (the free-flyer configuration as integrate(q0, u), u in the Lie algebra) covers at
-#: most CHART_MAX_SPAN seconds and about CHART_MAX_ANGLE radians of shell rotation (estimated
-#: from |omega| at its start); dexp^-1 is regular for rotations below 2 pi.
-CHART_MAX_SPAN = 0.02
-CHART_MAX_ANGLE = 0.5
 #: Integrators: "DOP853" (default, adaptive) and "rkmk4" (fixed step dt; with ``dt=``).
 INTEGRATORS = ("DOP853", "rkmk4")
 #: RKMK4 step (``integrator="rkmk4"`` or ``dt=``). 1e-3 was enough for the paper's scenarios (4.5e-9 over 5 s) but a 5-s sweep with
@@ -159,7 +155,7 @@ class PinocchioEngine(AdapterBase):
 
     name = NAME
     capabilities = Capabilities(exact_rolling=True, energy=True, constraint_matrix=True, locked_runs=True,
-                                closed_loop=True,
+                                closed_loop=True, model_file_mutations=True,
                                 color="#1f77b4", linestyle="--",
                                 notes=("rolling as a bilateral velocity constraint (KKT)",))
 

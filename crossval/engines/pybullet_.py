@@ -46,7 +46,6 @@ import sys
 import numpy as np
 
 from crossval import models
-from crossval.checks.metrics import LIFT_OFF_HEIGHT
 from crossval.engines.base import (
     AdapterBase,
     Capabilities,
@@ -68,6 +67,7 @@ from crossval.foundations.conventions import (
     xyzw_to_wxyz,
 )
 from crossval.foundations.params import PAPER, RobotParams
+from crossval.foundations.trajectory import LIFT_OFF_HEIGHT
 from crossval.foundations.validation import gravity_vector, lock_requested
 
 
@@ -379,7 +379,7 @@ class PybulletEngine(AdapterBase):
     def normal_force(self, height: float) -> float:
         """Sum of contact normal forces; 0 once the shell is above the ground by more than the
         lift-off threshold (getContactPoints keeps reporting stale contacts after lift-off)."""
-        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):  # from crossval.checks.metrics
+        if height > self.params.R * (1.0 + LIFT_OFF_HEIGHT):  # metrics.lift_off_time's rule
             return 0.0
         pts = pybullet.getContactPoints(self.floating_body, self._plane, physicsClientId=self.cid)
         return float(sum(p[9] for p in pts))

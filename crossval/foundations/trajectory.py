@@ -6,6 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: Relative height above R at which a contact engine's shell counts as off the ground (the
+#: ``height`` rule of :func:`crossval.checks.metrics.lift_off_time`).
+LIFT_OFF_HEIGHT = 1e-5
+
 
 @dataclass
 class Trajectory:

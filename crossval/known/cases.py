@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from crossval.engines import as_model
 from crossval.errors import ParameterError
 from crossval.foundations.conventions import euler_rates_to_world_omega_matrix, euler_zxz_to_matrix
 from crossval.foundations.params import RobotParams
@@ -348,25 +349,19 @@ def measure(s: Setup, trajs: list, params: RobotParams) -> tuple[dict, float]:
 
 
 def run_case(case: str, model, params: RobotParams, **overrides: float) -> dict:
-    """Run ``case`` on ``model`` ("lagrangian" or an engine adapter) with its pendulums locked,
-    its free parameters ``overrides`` (:func:`setup`); returns {case, model, expected,
-    measured, error, formula, wall_time_s, settings}."""
+    """Run ``case`` on ``model`` (an adapter with ``capabilities.locked_runs``, or a registered
+    model's name: loaded for ``params``) with its pendulums locked, its free parameters
+    ``overrides`` (:func:`setup`); returns {case, model, expected, measured, error, formula,
+    wall_time_s, settings}."""
     import time
 
-    from crossval import lagrangian
+    model = as_model(model, params)
+    name, kind, friction = model.name, model.capabilities.kind, model.capabilities.friction
 
-    if model == "lagrangian":
-        name, kind, friction = "lagrangian", "exact", None
+    def sim(q0, qd0, s):
+        return model.simulate((q0, qd0), s.t_end, n_samples=s.n_samples, locked=True,
+                              gravity=s.gravity)
 
-        def sim(q0, qd0, s):
-            return lagrangian.simulate((q0, qd0), s.t_end, params=params, n_samples=s.n_samples,
-                                       locked=True, gravity=s.gravity)
-    else:
-        name, kind, friction = model.name, model.capabilities.kind, model.capabilities.friction
-
-        def sim(q0, qd0, s):
-            return model.simulate((q0, qd0), s.t_end, n_samples=s.n_samples, locked=True,
-                                  gravity=s.gravity)
     s = setup(case, params, kind, friction, **overrides)
     start = time.perf_counter()
     trajs = [sim(q0, qd0, s) for q0, qd0 in s.runs]
@@ -383,12 +378,14 @@ QUICK_CASES = ("straight_line", "slope", "sliding")
 
 
 def run_on_models(case: str, models: dict, params: RobotParams) -> dict:
-    """``case`` on every model it applies to (``models``: name -> "lagrangian" or an engine
-    adapter); {case, formula, expected, models: {name: run_case's result}, not_applicable}."""
+    """``case`` on every model it applies to (``models``: name -> an adapter, or a registered
+    model's name, as in :func:`run_case`); {case, formula, expected, models: {name: run_case's
+    result}, not_applicable}."""
     out = {"case": case, "models": {}, "not_applicable": {}}
     for name, model in models.items():
-        kind = "exact" if model == "lagrangian" else model.capabilities.kind
-        if model != "lagrangian" and not model.capabilities.locked_runs:
+        model = as_model(model, params)
+        kind = model.capabilities.kind
+        if not model.capabilities.locked_runs:
             out["not_applicable"][name] = (f"{name}'s simulate has no locked= / gravity= "
                                            f"(capabilities.locked_runs is False)")
             continue

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -21,8 +21,9 @@ from crossval.foundations.params import PAPER, RobotParams
 from crossval.oracle import diagnose, grading
 from crossval.oracle import reference as ref
 from crossval.oracle.bounds import bound, tolerance
+from crossval.oracle.reference import DATA_VERSION
+from crossval.oracle.verdict import OracleCheck, _failure_text
 
-DATA_VERSION = 2  #: 2: any robot (params), per-scenario verification record
 REQUIRED_METHODS = ("mass_matrix", "bias", "gravity")
 OPTIONAL_METHODS = ("energy", "constraint_matrix", "simulate")
 MATRIX_CHECKS = ("mass_matrix", "bias", "gravity", "energy", "constraint")
@@ -58,48 +59,6 @@ class Implementation(Protocol):
 
 
 @dataclass
-class OracleCheck:
-    """One named check: status "pass", "fail" or "skip"."""
-
-    name: str
-    status: str
-    value: float = math.nan
-    tolerance: float = math.nan
-    tolerance_name: str = ""
-    quantity: str = ""
-    where: str = ""
-    diagnosis: str = ""
-    note: str = ""
-    seconds: float = 0.0
-    details: dict = field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        return self.status == "pass"
-
-    @property
-    def message(self) -> str:
-        """One line: status, name, worst error against tolerance, quantity and where."""
-        if self.status == "skip":
-            return f"SKIP {self.name}: {self.note}"
-        rel = "<=" if self.value <= self.tolerance else ">"
-        s = (f"{self.status.upper()} {self.name}: {self.quantity} error {self.value:.3g} {rel} "
-             f"{self.tolerance:.0e} ({self.tolerance_name}) at {self.where}")
-        if self.details.get("profile"):
-            s += "; " + grading.summary(self.details["profile"])
-        if self.note:
-            s += f"; {self.note}"
-        if self.diagnosis:
-            s += f"; likely cause: {self.diagnosis}"
-        return s
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["message"] = self.message
-        return d
-
-
-@dataclass
 class Report:
     implementation: str
     checks: list[OracleCheck]
@@ -130,11 +89,6 @@ def _coord_pair(i: int, j: int) -> str:
 
 def _label(c) -> str:
     return f"config {c.name!r} ({c.note})"
-
-
-def _failure_text(exc: BaseException) -> str:
-    first = (str(exc).strip().splitlines() or [""])[0]
-    return f"{type(exc).__name__}: {first}"[:300]
 
 
 # -- matrix-type checks ---------------------------------------------------------------------

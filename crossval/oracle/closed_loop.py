@@ -34,7 +34,8 @@ every check carries its grade and each tier's horizon, as the trajectory checks 
 * ``closed_loop:completed``: the log reaches the horizon (the scenario's end, or ``t_end``); a
   shorter log is graded on its ticks and fails this check (incomplete, never a shorter pass).
 
-The exact reference is the scenario on Pinocchio (:func:`reference_run`: computed once per
+The exact reference is the scenario on the closed loop's exact comparator (Pinocchio:
+:func:`crossval.engines.closed_loop_comparator`; :func:`reference_run`: computed once per
 scenario per process). A file that cannot be used raises a one-line
 :class:`~crossval.errors.DataFileError` naming the file, row and column; an unknown scenario or
 tier a :class:`~crossval.errors.ParameterError`.
@@ -53,10 +54,9 @@ from pathlib import Path
 
 import numpy as np
 
-from crossval.closedloop.plants import LAGRANGIAN
 from crossval.closedloop.scenarios import get_closed_loop_scenario, run_scenario
 from crossval.closedloop.sensors import CHANNELS
-from crossval.closedloop.study import REFERENCE, closed_loop_job
+from crossval.closedloop.study import closed_loop_job
 from crossval.errors import ParameterError
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER
@@ -85,13 +85,15 @@ _REFERENCES: dict = {}
 
 
 def reference_run(scenario: str):
-    """The exact reference of a closed-loop scenario (Pinocchio, the paper robot, the scenario's
-    whole horizon), computed once per scenario per process."""
+    """The exact reference of a closed-loop scenario (the closed loop's exact comparator,
+    Pinocchio; the paper robot, the scenario's whole horizon), computed once per scenario per
+    process."""
     sc = get_closed_loop_scenario(scenario)
     if sc.name not in _REFERENCES:
-        from crossval.engines import get_engine
+        from crossval.engines import closed_loop_comparator, get_engine
 
-        _REFERENCES[sc.name] = run_scenario(sc.name, get_engine(REFERENCE, PAPER), PAPER)
+        _REFERENCES[sc.name] = run_scenario(sc.name, get_engine(closed_loop_comparator(), PAPER),
+                                            PAPER)
     return _REFERENCES[sc.name]
 
 
@@ -325,7 +327,12 @@ def check_controller(controller_factory, scenario: str, engines=None, *,
     {model: {"stopped", "tracking", "sensor_diff", "path_diff", "wall_time_s"}}, "not_run",
     "results" (the closed_loop_* CheckResult dicts, bounds from the tolerance table),
     "passed"}."""
-    from crossval.engines import available_engines, get_engine
+    from crossval.engines import (
+        available_engines,
+        closed_loop_comparator,
+        get_engine,
+        reference_engine,
+    )
 
     sc = get_closed_loop_scenario(scenario)
     if t_end is not None:
@@ -333,13 +340,14 @@ def check_controller(controller_factory, scenario: str, engines=None, *,
     _check_factory(controller_factory, sc)
     names = [n for n, why in available_engines().items() if why is None] if engines is None \
         else list(engines)
-    models = {LAGRANGIAN: LAGRANGIAN, REFERENCE: get_engine(REFERENCE, PAPER)}
+    comparator = closed_loop_comparator()
+    models = {name: get_engine(name, PAPER) for name in (reference_engine(), comparator)}
     for name in names:
         if name not in models:
             models[name] = get_engine(name, PAPER)
     out = closed_loop_job(sc, models, PAPER, controller_factory=controller_factory)
     keep = ("stopped", "tracking", "sensor_diff", "path_diff", "wall_time_s")
-    return {"scenario": sc.name, "t_end": sc.t_end, "reference": REFERENCE,
+    return {"scenario": sc.name, "t_end": sc.t_end, "reference": comparator,
             "models": {m: {k: e[k] for k in keep} for m, e in out["models"].items()},
             "not_run": out["not_run"], "results": out["results"],
             "passed": all(r["passed"] for r in out["results"])}

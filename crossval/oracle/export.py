@@ -46,7 +46,7 @@ from crossval import lagrangian
 from crossval.checks.metrics import energy_drift, relative_error
 from crossval.checks.tolerances import bound as table_bound
 from crossval.checks.tolerances import tolerance as table_tolerance
-from crossval.checks.trajectories import MIN_NORMAL_FRACTION
+from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.errors import CrossvalError, ParameterError
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
@@ -172,7 +172,7 @@ def _scenario_data(name, t_end, pin, params: RobotParams = PAPER, mode: str = "s
                                 f"Lagrangian's disagree on scenario {name!r}: acceleration error "
                                 f"{acc:.3e} > {lim:.0e}; nothing written")
         drift = energy_drift(tr, params, until=n)
-        lim_e = table_bound("energy_drift", "lagrangian")
+        lim_e = table_bound("energy_drift", REFERENCE)
         if not drift <= lim_e:
             raise CrossvalError(f"oracle export: scenario {name!r} breaks the energy-work balance: "
                                 f"{drift:.3e} > {lim_e:.0e}; nothing written")
@@ -264,7 +264,7 @@ def _tolerances(pin, mode: str, table1: bool) -> dict:
              if t.quantity != "oracle_export_accelerations" or verified]
     tols = {n: {"name": n, "bound": tolerance(n).bound, "reason": tolerance(n).reason}
             for n in names}
-    extra = [("energy_drift", "lagrangian")] if verified else []
+    extra = [("energy_drift", REFERENCE)] if verified else []
     if verified and mode == "integration":
         extra.append(("trajectory_state", pin.name))
     if table1:

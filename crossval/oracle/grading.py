@@ -287,9 +287,7 @@ def reports_json(reports) -> str:
     """The reports of one ``crossval check`` run as one JSON document, by the project's one
     JSON policy (:func:`crossval.foundations.jsonio.jsonable`: a non-finite number is written as
     "inf", "-inf" or "nan", never as null, which would hide a failure)."""
-    from crossval.oracle.checks import DATA_VERSION
-
-    doc = {"format": "crossval-oracle-report", "data_version": DATA_VERSION,
+    doc = {"format": "crossval-oracle-report", "data_version": ref.DATA_VERSION,
            "passed": all(r.passed for r in reports),
            "reports": [report_as_dict(r) for r in reports]}
     return json.dumps(doc, allow_nan=False)

@@ -46,7 +46,7 @@ def run_known_check(impl, case: str, quick: bool = False, *, tier: str | None = 
     """One ``known:<case>`` check of ``impl`` (module docstring); ``quick``: only
     :data:`crossval.known.cases.QUICK_CASES` run, the others are skipped (never passed)."""
     from crossval.oracle import grading
-    from crossval.oracle.checks import OracleCheck, _failure_text
+    from crossval.oracle.verdict import OracleCheck, _failure_text
 
     name = f"known:{case}"
     tol = grading.tier_tolerance(tier)

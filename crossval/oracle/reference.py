@@ -42,6 +42,9 @@ from crossval.foundations.params import PAPER, RobotParams, bob_positions, motor
 from crossval.foundations.sampling import random_configurations
 from crossval.foundations.scenarios import PAPER_POSE, SCENARIOS, get_scenario
 
+#: The version of the oracle's data (the exported files and the reports' JSON). 2: any robot
+#: (params), per-scenario verification record.
+DATA_VERSION = 2
 #: Sample spacing of every reference trajectory (s).
 SAMPLE_DT = 0.01
 #: Horizon cap of ``quick`` checks (s).

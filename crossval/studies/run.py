@@ -34,6 +34,7 @@ import numpy as np
 
 from crossval import __version__, lagrangian, models
 from crossval.checks import metrics, mutations
+from crossval.checks import model_parity as modelcheck
 from crossval.checks.matrices import DEFAULT_SEED, check_matrices
 from crossval.checks.pipeline import run_scenario
 from crossval.checks.results import CheckResult, make_result, summarize
@@ -45,7 +46,6 @@ from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import RobotParams, bob_positions, resolve_params
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
 from crossval.foundations.workers import terminate, worker_initializer
-from crossval.models import check as modelcheck
 
 SCHEMA_VERSION = "1.1"
 #: Samples kept per trajectory in results.json (for the figures).
@@ -166,16 +166,16 @@ def resolve_engines(options: RunOptions) -> tuple[tuple[str, ...], dict[str, str
 
 def engine_table(ran: tuple[str, ...], missing: dict[str, str]) -> dict:
     """Per registered engine: whether it ran (or why not) and its declared capabilities."""
-    import dataclasses as dc
-
-    out = {REFERENCE: {"ran": True, "reason": "", "kind": "reference", "color": "#222222",
-                       "linestyle": "-", "lift_off_by": "normal_force", "notes": ["the exact reference"]}}
+    ref = engine_class(REFERENCE).capabilities
+    out = {REFERENCE: {"ran": True, "reason": "", "kind": "reference", "color": ref.color,
+                       "linestyle": ref.linestyle, "lift_off_by": ref.lift_off_by,
+                       "notes": list(ref.notes)}}
     for name in engine_names():
         entry = {"ran": name in ran, "reason": missing.get(name, "" if name in ran else "not selected")}
         if name in ran:
             caps = engine_class(name).capabilities
-            entry.update({k: v for k, v in dc.asdict(caps).items() if k != "notes"},
-                         kind=caps.kind, lift_off_by=caps.lift_off_by, notes=list(caps.notes))
+            entry.update(caps.recorded(), kind=caps.kind, lift_off_by=caps.lift_off_by,
+                         notes=list(caps.notes))
         out[name] = entry
     return out
 
@@ -247,6 +247,14 @@ def animation_frames(ref, params, trajectories: dict | None = None, n: int = 120
 _WORKER_ENGINES: dict = {}
 
 
+def _worker_engine(name: str, params: RobotParams):
+    """The model ``name`` loaded for ``params``, once per process (the reference included)."""
+    key = (name, params)
+    if key not in _WORKER_ENGINES:
+        _WORKER_ENGINES[key] = get_engine(name, params)
+    return _WORKER_ENGINES[key]
+
+
 def checkable_scenarios(names, params: RobotParams) -> tuple[tuple[str, ...], dict[str, str]]:
     """(scenarios whose exact reference starts in contact, {other: why}): a scenario whose
     normal force is below MIN_NORMAL_FRACTION of the weight at t = 0 for this robot (its
@@ -268,15 +276,10 @@ def checkable_scenarios(names, params: RobotParams) -> tuple[tuple[str, ...], di
 
 
 def _scenario_job(scenario: str, engines: tuple[str, ...], params: RobotParams,
-                  quick: bool, figures: bool = False) -> dict:
-    """One scenario on the Lagrangian and every engine (a pool job); with ``figures``, also its
-    report figures, drawn here (out["svgs"], see crossval.report.builder.scenario_svgs)."""
-    loaded = {}
-    for name in engines:
-        key = (name, params)
-        if key not in _WORKER_ENGINES:
-            _WORKER_ENGINES[key] = get_engine(name, params)
-        loaded[name] = _WORKER_ENGINES[key]
+                  quick: bool, draw: Callable | None = None) -> dict:
+    """One scenario on the Lagrangian and every engine (a pool job); with ``draw`` (the
+    report's ``scenario_svgs``), also its report figures, drawn here (out["svgs"])."""
+    loaded = {name: _worker_engine(name, params) for name in engines}
     sc = get_scenario(scenario)
     n_samples = 501
     if quick and sc.t_end > 1.0:
@@ -302,10 +305,8 @@ def _scenario_job(scenario: str, engines: tuple[str, ...], params: RobotParams,
     ratio = ref.friction_ratio[ok]
     out["friction_ratio_max"] = float(np.max(ratio)) if ratio.size else None
     out["animation"] = animation_frames(ref, params, outcome.trajectories)
-    if figures:
-        from crossval.report.builder import scenario_svgs
-
-        out["svgs"] = scenario_svgs(scenario, out, engine_table(engines, {}))
+    if draw is not None:
+        out["svgs"] = draw(scenario, out, engine_table(engines, {}))
     return out
 
 
@@ -320,12 +321,7 @@ def _known_job(case: str, engines: tuple[str, ...], params: RobotParams) -> dict
     except ParameterError as exc:
         return {"case": case, "not_run": str(exc)}
 
-    loaded = {"lagrangian": "lagrangian"}
-    for name in engines:
-        key = (name, params)
-        if key not in _WORKER_ENGINES:
-            _WORKER_ENGINES[key] = get_engine(name, params)
-        loaded[name] = _WORKER_ENGINES[key]
+    loaded = {name: _worker_engine(name, params) for name in (REFERENCE, *engines)}
     start = time.perf_counter()
     out = known_cases.run_on_models(case, loaded, params)
     out["wall_time_s"] = time.perf_counter() - start
@@ -336,13 +332,7 @@ def _closed_loop_job(scenario: str, name: str, params: RobotParams):
     """One closed-loop scenario on one model (a pool job): crossval.closedloop.study.model_run."""
     from crossval.closedloop.study import model_run
 
-    model = "lagrangian"
-    if name != "lagrangian":
-        key = (name, params)
-        if key not in _WORKER_ENGINES:
-            _WORKER_ENGINES[key] = get_engine(name, params)
-        model = _WORKER_ENGINES[key]
-    return model_run(scenario, name, model, params)
+    return model_run(scenario, name, _worker_engine(name, params), params)
 
 
 def known_checks(known: dict) -> list[CheckResult]:
@@ -454,10 +444,12 @@ def _run_serially(args, known, cl_jobs, engines, params, steps, scen_out, known_
         steps.done(f"closed loop {c} on {m}")
 
 
-def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_out):
+def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_out,
+             figures=None):
     """Wait for every pool job ({future: tag}), filing each output where it belongs; returns
     Table 1's result (None when it did not run). When ``svgs`` is wanted, a closed-loop
-    scenario whose last model is done adds a job drawing its figures, beside the others."""
+    scenario whose last model is done adds a job drawing its figures (``figures``, the
+    report's drawing functions), beside the others."""
     table = None
     while futures:
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
@@ -473,11 +465,10 @@ def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_
                 steps.done(f"closed loop {tag[1]} on {tag[2]}")
                 if svgs is not None and len(closed[tag[1]]) == 1 + len(engines):
                     futures[pool.submit(_timed, _closed_figures_job, tag[1], closed[tag[1]],
-                                        engines)] = ("closed figures", tag[1])
+                                        engines, figures.closed_loop_svgs)] = (
+                        "closed figures", tag[1])
             elif tag[0] == "closed figures":
-                from crossval.report.builder import closed_loop_key
-
-                svgs[closed_loop_key(tag[1])] = out
+                svgs[figures.closed_loop_key(tag[1])] = out
             elif tag[0] == "known":
                 known_out[tag[1]] = out
                 steps.done(f"known answer {tag[1]}")
@@ -487,28 +478,27 @@ def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_
     return table
 
 
-def _closed_figures_job(scenario: str, done: dict, engines: tuple[str, ...]) -> list[str]:
+def _closed_figures_job(scenario: str, done: dict, engines: tuple[str, ...],
+                        draw: Callable) -> list[str]:
     """A closed-loop scenario's report figures (a pool job), from its models' runs: what the
-    report would draw from the assembled results (crossval.report.builder.closed_loop_svgs)."""
+    report would draw from the assembled results (``draw``: the report's closed_loop_svgs)."""
     from crossval.closedloop.study import assemble
-    from crossval.report.builder import closed_loop_svgs
 
-    out = assemble(scenario, {m: done[m] for m in ("lagrangian", *engines)})
-    return closed_loop_svgs(out, engine_table(engines, {}))
+    out = assemble(scenario, {m: done[m] for m in (REFERENCE, *engines)})
+    return draw(out, engine_table(engines, {}))
 
 
-def _prefork_imports(figures: bool) -> None:
+def _prefork_imports(figures=None) -> None:
     """Import, before the pool forks its workers, what every worker would import again for
     itself: scipy.integrate (with scipy.optimize: 0.9-1.1 s a process here; the Lagrangian's
     integrator, the known cases' body search, and the parent's planted-bug trajectory need it)
-    and, when the workers draw report figures, matplotlib's pyplot (1-1.9 s). Forked workers
+    and, when the workers draw report figures (``figures``, the report's drawing functions),
+    what drawing needs (``figures.prepare()``: matplotlib's pyplot, 1-1.9 s). Forked workers
     inherit the imported modules, so the work is done once instead of once per process."""
     import scipy.integrate  # noqa: F401
 
-    if figures:
-        from crossval.report.figures import _plt
-
-        _plt()
+    if figures is not None:
+        figures.prepare()
 
 
 def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
@@ -517,23 +507,27 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                      known_not_run: dict | None = None,
                      svgs: dict | None = None,
                      closed: dict | None = None,
-                     meanwhile: Callable[[], None] | None = None) -> tuple[dict, dict | None, dict]:
+                     meanwhile: Callable[[], None] | None = None,
+                     figures=None) -> tuple[dict, dict | None, dict]:
     """Every scenario on every engine, in ``options.jobs`` processes, and the ``known``
     known-answer cases beside them; with ``table1_job``, Table 1 too, as one more job submitted
     first (the longest one: the pool packs the others around it). Returns (scenario outputs,
     Table 1 result or None, known-answer outputs; a case whose job found no body of its shape
-    is left out of them and named in ``known_not_run``). With ``svgs`` (a dict), each scenario's
+    is left out of them and named in ``known_not_run``). With ``svgs`` (a dict) and ``figures``
+    (the report's drawing functions, :mod:`crossval.report.run_figures`), each scenario's
     report figures are drawn in its job and put there, {scenario: figures}. ``closed``:
     {closed-loop scenario: {}} to fill with {model: model_run's result}, one job per scenario
     and model (crossval.closedloop.study). ``meanwhile``: the parent's own work, called once the
     jobs are submitted (before them without a pool); a failure in it stops the workers."""
     scen_out, table, known_out = {}, None, {}
     closed = {} if closed is None else closed
-    cl_jobs = [(c, m) for c in closed for m in ("lagrangian", *engines)]
+    cl_jobs = [(c, m) for c in closed for m in (REFERENCE, *engines)]
     params = options.robot()  # the parameter file read once, not once per job
-    args = [(s, engines, params, options.quick, svgs is not None) for s in options.scenarios]
+    figures = figures if svgs is not None else None
+    draw = None if figures is None else figures.scenario_svgs
+    args = [(s, engines, params, options.quick, draw) for s in options.scenarios]
     if options.jobs > 1 and len(args) + len(known) + len(cl_jobs) > 1:
-        _prefork_imports(figures=svgs is not None)
+        _prefork_imports(figures)
         pool = cf.ProcessPoolExecutor(max_workers=options.jobs, initializer=worker_initializer)
         try:
             futures = {}
@@ -550,7 +544,8 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
                 futures[pool.submit(_timed, _known_job, c, engines, params)] = ("known", c)
             if meanwhile is not None:
                 meanwhile()
-            table = _collect(pool, futures, steps, engines, svgs, closed, known_out, scen_out)
+            table = _collect(pool, futures, steps, engines, svgs, closed, known_out, scen_out,
+                             figures)
         except BaseException:  # Ctrl-C or a failed job: stop the workers now, not after their jobs
             terminate(pool)
             raise
@@ -617,11 +612,11 @@ def _scenarios_to_check(options: RunOptions, params: RobotParams) -> tuple[RunOp
 
 
 def _parent_phases(params, engines, options, n_configs, steps, checks, parent: dict,
-                   svgs: dict | None) -> None:
+                   svgs: dict | None, figures=None) -> None:
     """The parent's own phases, which no pool job depends on, run while the pool works: the
     models check and the matrices (their checks into ``checks``, before the scenarios'), the
     planted-bug mutations (into ``parent``, added after the closed loop's), and, with ``svgs``,
-    the report's robot drawing and heat map (:func:`crossval.report.builder.early_svgs`)."""
+    the report's robot drawing and heat map (``figures.early_svgs``)."""
     t0 = steps.start("models check")
     _models_phase(params, engines, options, checks)
     steps.done("models check", "models", t0)
@@ -633,16 +628,18 @@ def _parent_phases(params, engines, options, n_configs, steps, checks, parent: d
         parent["mutation_rows"] = _mutations_phase(params, parent["mutation_checks"])
         steps.done("mutations", "mutations", t0)
     if svgs is not None:  # the report's first figures (and its imports: matplotlib 1.5 s)
-        from crossval.report.builder import early_svgs
-
-        svgs.update(early_svgs(params.as_dict(), parent["mat"]["heatmaps"]))
+        svgs.update(figures.early_svgs(params.as_dict(), parent["mat"]["heatmaps"]))
 
 
 def run_validation(options: RunOptions, progress: Progress = _noop,
-                   svgs: dict | None = None) -> dict:
+                   svgs: dict | None = None, figures=None) -> dict:
     """Run every area; returns the results dict (see report/schema.json). With ``svgs`` (a
-    dict), each scenario's report figures are drawn in its worker, beside the other jobs, and
-    put there for :func:`crossval.report.write_outputs` (they are not part of the results)."""
+    dict) and ``figures`` (the report's drawing functions: :mod:`crossval.report.run_figures`),
+    each scenario's report figures are drawn in its worker, beside the other jobs, and put
+    there for :func:`crossval.report.write_outputs` (they are not part of the results)."""
+    if (svgs is None) != (figures is None):
+        raise ValueError("run_validation: svgs and figures go together (the figures drawn, "
+                         "and the report's functions drawing them)")
     options.validate()
     params = options.robot()
     options, not_run = _scenarios_to_check(options, params)
@@ -660,16 +657,17 @@ def run_validation(options: RunOptions, progress: Progress = _noop,
     parent: dict = {"mutation_rows": [], "mutation_checks": []}
 
     def meanwhile() -> None:
-        _parent_phases(params, engines, options, n_configs, steps, checks, parent, svgs)
+        _parent_phases(params, engines, options, n_configs, steps, checks, parent, svgs, figures)
 
     t0 = time.perf_counter()
     beside = not options.quick and options.jobs > 1 and len(options.scenarios) > 1
     scen_out, table, known_out = _scenarios_phase(engines, options, steps, checks,
                                                   table1_job=beside, known=known,
                                                   known_not_run=known_not_run, svgs=svgs,
-                                                  closed=closed, meanwhile=meanwhile)
+                                                  closed=closed, meanwhile=meanwhile,
+                                                  figures=figures)
     mat, mutation_rows = parent["mat"], parent["mutation_rows"]
-    closed_out = {c: assemble(c, {m: done[m] for m in ("lagrangian", *engines)})
+    closed_out = {c: assemble(c, {m: done[m] for m in (REFERENCE, *engines)})
                   for c, done in closed.items()}
     for out in closed_out.values():
         checks += [CheckResult.from_dict(d) for d in out.pop("results")]

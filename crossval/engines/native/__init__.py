@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crossval.engines.charts import CHART_MAX_ANGLE, CHART_MAX_SPAN
 from crossval.errors import (
     CrossvalError,
     EngineNotAvailable,
@@ -289,8 +290,6 @@ class NativeSegments:
                  kkt: int | None = None):
         if tau_fn is not None:
             raise ValueError("NativeSegments: a constant torque only (tau_fn must be None)")
-        from crossval.engines import pinocchio_ as pm
-
         self.eng, self.locked, self.project = eng, bool(locked), bool(project)
         self.tau_const = tau_const
         self.nfev = self.steps = self.charts = 0
@@ -305,7 +304,7 @@ class NativeSegments:
         ns, order, tab, (safety, min_f, max_f) = _tableau()
         p = eng.params
         cfg = _arr([rtol, -eng.CONTACT_OFFSET * p.R, p.R, p.b_motor, p.b_roll,
-                    pm.CHART_MAX_SPAN, pm.CHART_MAX_ANGLE, safety, min_f, max_f,
+                    CHART_MAX_SPAN, CHART_MAX_ANGLE, safety, min_f, max_f,
                     GIMBAL_LOCK_SIN])
         kkt = KKT_DEFAULT if kkt is None else kkt
         icfg = _arr([int(self.locked), int(self.project), kkt, order, ns, *eng._pend_idx_v,

@@ -22,9 +22,9 @@ The robot is always the paper's (:data:`~crossval.foundations.params.PAPER`: the
 tolerance rows were measured on it), the horizon :data:`HORIZON` of the kind (6 s, 8 s for
 stop) unless a case is built with its own ``t_end`` (the tests' short cases).
 
-Rows (:func:`run_closed_loop_case`): every model -- the Lagrangian ("lagrangian"), Pinocchio
-(:data:`crossval.closedloop.study.REFERENCE`, the comparisons' reference, added to the engines
-if they lack it) and the sweep's engines -- runs the case's scenario by
+Rows (:func:`run_closed_loop_case`): every model -- the reference (the Lagrangian), the closed
+loop's exact comparator (:func:`crossval.engines.closed_loop_comparator`: Pinocchio, added to the
+engines if they lack it) and the sweep's engines -- runs the case's scenario by
 :func:`crossval.closedloop.study.model_run`, and :func:`crossval.closedloop.study.assemble`
 makes its checks (``closed_loop_completed``, ``closed_loop_tracking``, and against Pinocchio
 ``closed_loop_<channel>`` and ``closed_loop_path``): one row per model and check, its
@@ -34,7 +34,8 @@ built-in scenario (the bounds were measured on those: the sweep is there to find
 not hold). The row's ``kind`` is ``closed_loop:<kind>``, its ``closed_loop`` column the kind,
 ``closed_loop_label`` ``cl-<seed>``, ``closed_loop_check`` the check, ``closed_loop_<parameter>``
 the drawn parameters. A Lagrangian run stopped at a gimbal lock of the paper's coordinates
-(a known limitation of them, not of the model) gives ``skipped`` rows naming it; any other
+(a known limitation of them, not of the model: ``capabilities.gimbal_lock``) gives
+``skipped`` rows naming it; any other
 early stop fails ``closed_loop_completed``. An engine without a closed-loop plant is a
 ``skipped`` row; one that does not load or raises an ``error`` row.
 
@@ -51,10 +52,11 @@ from functools import partial
 
 import numpy as np
 
+from crossval.checks.trajectories import REFERENCE
 from crossval.closedloop import study as cl_study
 from crossval.closedloop.controllers import HeadingSpeedController, PointToPointController
-from crossval.closedloop.plants import LAGRANGIAN
 from crossval.closedloop.scenarios import PULSE, SCENARIOS, ClosedLoopScenario
+from crossval.engines import closed_loop_comparator, declares, engine_names, get_engine
 from crossval.errors import ParameterError
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.studies.sweep.cases import DEFAULT_SEED
@@ -253,15 +255,18 @@ def make_closed_loop_cases(n: int, seed: int = DEFAULT_SEED,
 
 # -- rows ------------------------------------------------------------------------------------------
 def with_reference(engines) -> tuple[str, ...]:
-    """The sweep's engines with Pinocchio (the comparisons' reference) first if they lack it."""
+    """The sweep's engines with the closed loop's exact comparator (Pinocchio:
+    :func:`crossval.engines.closed_loop_comparator` of the registered engines) first if they
+    lack it and it is not the reference."""
     engines = tuple(engines)
-    return engines if cl_study.REFERENCE in engines else (cl_study.REFERENCE, *engines)
+    comparator = closed_loop_comparator(engine_names())
+    return engines if comparator in (REFERENCE, *engines) else (comparator, *engines)
 
 
 def check_row(cc: ClosedLoopCase, check: dict, run=None) -> dict:
     """The row of one of :func:`crossval.closedloop.study.assemble`'s checks: its value
     against the table's bound for (check, model, kind), recomputed here; ``skipped`` where the
-    model's run is a Lagrangian one stopped at a gimbal lock."""
+    model has ``capabilities.gimbal_lock`` (the Lagrangian) and its run stopped at one."""
     from crossval.checks.results import make_result
 
     q, name = check["quantity"], check["engine"]
@@ -273,7 +278,7 @@ def check_row(cc: ClosedLoopCase, check: dict, run=None) -> dict:
                    wall_s=math.nan if run is None else float(run.meta.get("wall_time_s",
                                                                           math.nan)))
     row = fill_row(row, [result])
-    if name == LAGRANGIAN and stopped and stopped.startswith(GIMBAL_LOCK):
+    if stopped and stopped.startswith(GIMBAL_LOCK) and declares(name, "gimbal_lock"):
         row.update(status="skipped", failing="",
                    message=f"gimbal lock of the paper's coordinates (a known limitation): "
                            f"{stopped}")
@@ -306,10 +311,11 @@ def run_closed_loop_case(cc: ClosedLoopCase, engines=None, *, mutation: str | No
     sc = cc.scenario()
     done: dict = {}
     t0 = time.perf_counter()
-    current = LAGRANGIAN
+    current = REFERENCE
     try:
         with Deadline(timeout, on_fire=_deadline_notice()):
-            for name, model in ((LAGRANGIAN, LAGRANGIAN), *loaded.items()):
+            reference = get_engine(REFERENCE, cc.params)
+            for name, model in ((REFERENCE, reference), *loaded.items()):
                 current = name
                 t1 = time.perf_counter()
                 try:
@@ -323,19 +329,19 @@ def run_closed_loop_case(cc: ClosedLoopCase, engines=None, *, mutation: str | No
     except CaseTimeout:
         drop_cached(cc.params)
         message = f"CaseTimeout: case over {timeout:g} s (in {current})"
-        for name in (LAGRANGIAN, *engines):
+        for name in (REFERENCE, *engines):
             rows.setdefault(name, [make_row(cc, name, "timeout", message=message,
                                             wall_s=time.perf_counter() - t0)])
-        return [r for name in (LAGRANGIAN, *engines) for r in rows[name]]
+        return [r for name in (REFERENCE, *engines) for r in rows[name]]
     except Exception as exc:  # noqa: BLE001 - the comparison failed: every model's error
-        for name in (LAGRANGIAN, *engines):
+        for name in (REFERENCE, *engines):
             rows.setdefault(name, [make_row(cc, name, "error", message=one_line(exc))])
-        return [r for name in (LAGRANGIAN, *engines) for r in rows[name]]
+        return [r for name in (REFERENCE, *engines) for r in rows[name]]
     runs = {n: r for n, (r, _) in done.items() if r is not None}
     rows.update(assembled_rows(cc, out, runs))
     for name, why in out["not_run"].items():
         rows[name] = [make_row(cc, name, "skipped", message=why)]
-    return [r for name in (LAGRANGIAN, *engines) for r in rows[name]]
+    return [r for name in (REFERENCE, *engines) for r in rows[name]]
 
 
 def run_closed_loop_task(cc: ClosedLoopCase, engines=None, mutation: str | None = None,

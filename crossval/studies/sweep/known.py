@@ -52,6 +52,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from crossval.checks.trajectories import REFERENCE
+from crossval.engines import get_engine
 from crossval.errors import ParameterError
 from crossval.foundations import jsonio
 from crossval.foundations.params import PAPER, RobotParams
@@ -207,7 +208,7 @@ def known_row(kc: KnownCase, name: str, result: dict, d: float = math.nan) -> di
 
 def _model_row(kc: KnownCase, name: str, model, d: float) -> dict:
     """One model's row (``skipped`` where the case does not apply, ``error`` if it raises)."""
-    kind = "exact" if model == "lagrangian" else model.capabilities.kind
+    kind = model.capabilities.kind
     if not known_cases.applies(kc.known, kind):
         return make_row(kc, name, "skipped", known_d=d,
                         message=f"{kc.known} applies to contact models only ({name} is {kind})")
@@ -238,7 +239,7 @@ def run_known_case(kc: KnownCase, engines=None, *, mutation: str | None = None,
     try:
         with Deadline(timeout, on_fire=_deadline_notice()):
             d = _offset(kc)  # the body's shape search (a few s for a new robot) counts too
-            rows[REFERENCE] = _model_row(kc, REFERENCE, "lagrangian", d)
+            rows[REFERENCE] = _model_row(kc, REFERENCE, get_engine(REFERENCE, params), d)
             for name, eng in loaded.items():
                 current = name
                 rows[name] = _model_row(kc, name, eng, d)

@@ -21,10 +21,10 @@ Modules, by job:
 * :mod:`.prototype`: Sect. 5.4 (power factor, effective torque arm, static inertia, variants);
 * :mod:`.engines`: the four-pendulum column through every engine that loads;
 * :mod:`.table`: :func:`compute_table`, verdicts, :func:`cells`, :func:`format_table`;
-* :mod:`.cli`: ``crossval table``.
+* :mod:`.cli`: ``crossval table`` (not imported here: it reads :func:`compute_table` from this
+  package when the command runs, so that a replacement here is the one called).
 """
 
-from crossval.studies.table1.cli import add_cli
 from crossval.studies.table1.designs import (
     DESIGNS,
     CableMass,
@@ -72,7 +72,6 @@ __all__ = [
     "GimbalPendulum",
     "SinglePendulum",
     "_check",
-    "add_cli",
     "cells",
     "compute_table",
     "directionality",
