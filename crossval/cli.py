@@ -246,10 +246,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from crossval.foundations.interrupt import latched
     from crossval.foundations.workers import single_thread_blas
 
     try:
-        with single_thread_blas():  # tiny linear algebra: threads only cost (foundations/blas.py)
+        with latched(), single_thread_blas():  # tiny linear algebra: threads only cost
             return args.func(args)
     except CrossvalError as exc:
         print(f"crossval: {exc}", file=sys.stderr)

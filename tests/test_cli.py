@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -147,8 +148,10 @@ def test_unwritable_output_fails_at_once(command, tmp_path, monkeypatch, capsys)
 #: benchmarks/bench_interrupt.py, not here: a test that a busy machine fails judges nothing.
 STOP_BOUND_S = 30.0
 
-#: The run interrupted by the test and the benchmark: the scenarios in two worker processes.
-INTERRUPTED_RUN = ("run", "--quick", "--jobs", "2", "--engines", "pinocchio", "mujoco",
+#: The run interrupted by the test and the benchmark: the scenarios (whole horizons), the
+#: known answers and Table 1 in two worker processes, tens of seconds of work, so that the
+#: signal always lands in the middle of it (a --quick run can end before it on a fast machine).
+INTERRUPTED_RUN = ("run", "--jobs", "2", "--engines", "pinocchio", "mujoco",
                    "--scenarios", "paper_free", "double_half", "free_slow")
 
 
@@ -175,8 +178,15 @@ def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
         time.sleep(settle_s)
         t0 = time.perf_counter()
         os.killpg(proc.pid, signal.SIGINT)
-        rest, stdout = proc.stderr.read(), proc.stdout.read()
-        proc.wait(timeout=2 * STOP_BOUND_S)
+        # a run that does not stop is killed (and fails the test) rather than hanging it: the
+        # reads below wait for the end of output, which the pool's workers hold open too
+        watchdog = threading.Timer(2 * STOP_BOUND_S, os.killpg, (proc.pid, signal.SIGKILL))
+        watchdog.start()
+        try:
+            rest, stdout = proc.stderr.read(), proc.stdout.read()
+            proc.wait()
+        finally:
+            watchdog.cancel()
         stopped = time.perf_counter() - t0
     finally:
         if proc.poll() is None:
@@ -206,6 +216,58 @@ def test_ctrl_c_stops_with_one_line_and_the_previous_report_intact(tmp_path):
     assert "Traceback" not in "".join(got["progress"]) + rest + got["stdout"]
     assert got["stopped_s"] < STOP_BOUND_S, got["stopped_s"]
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+class _InterruptsWhenCollected:
+    """An object whose finalizer sends this process SIGINT: the handler then raises inside
+    ``__del__``, where Python swallows the KeyboardInterrupt ("Exception ignored in ...")."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):  # bytecodes after the kill: the handler runs here, inside __del__
+            pass
+
+
+def test_a_ctrl_c_swallowed_in_a_finalizer_is_raised_at_the_next_safe_point(capsys):
+    """A SIGINT that lands in a finalizer is not lost and prints no traceback: the latch keeps
+    it and a progress step (a safe point) raises it."""
+    from crossval.foundations import interrupt
+    from crossval.foundations.progress import ProgressBar
+
+    bar = ProgressBar(sys.stderr)
+    with interrupt.latched():
+        _InterruptsWhenCollected()  # collected at once: the interrupt is swallowed in __del__
+        assert interrupt.pending()
+        with pytest.raises(KeyboardInterrupt):
+            bar("next step", 1, 2)
+    assert not interrupt.pending()
+    err = capsys.readouterr().err
+    assert "Exception ignored" not in err and "Traceback" not in err and "next step" not in err
+
+
+def test_a_swallowed_ctrl_c_keeps_the_previous_output(tmp_path):
+    """Output files are renamed into place only if no Ctrl-C is pending: all old files stay."""
+    from crossval.foundations import interrupt
+    from crossval.report.builder import write_atomically
+
+    old = {tmp_path / "results.json": "old json", tmp_path / "index.html": "old html"}
+    for path, text in old.items():
+        path.write_text(text)
+    with interrupt.latched():
+        _InterruptsWhenCollected()
+        with pytest.raises(KeyboardInterrupt):
+            write_atomically({path: "new" for path in old})
+    assert {p: p.read_text() for p in old} == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["index.html", "results.json"]
+
+
+def test_outside_the_latch_sigint_is_pythons_own():
+    from crossval.foundations import interrupt
+
+    before, hook = signal.getsignal(signal.SIGINT), sys.unraisablehook
+    with interrupt.latched():
+        assert signal.getsignal(signal.SIGINT) is not before and sys.unraisablehook is not hook
+    assert signal.getsignal(signal.SIGINT) is before and sys.unraisablehook is hook
 
 
 # -- --quick, the printed summary, progress ---------------------------------------------------

@@ -3,6 +3,8 @@ long step takes (``crossval run``, ``crossval table``, ``crossval oracle export`
 
 from __future__ import annotations
 
+from crossval.foundations.interrupt import check as check_interrupt
+
 
 class ProgressBar:
     """A one-line progress bar on a terminal; plain lines elsewhere (CI logs)."""
@@ -12,6 +14,7 @@ class ProgressBar:
         self.tty = hasattr(stream, "isatty") and stream.isatty()
 
     def __call__(self, label: str, done: int, total: int) -> None:
+        check_interrupt()  # a step is a safe point: a swallowed Ctrl-C is raised here
         filled = int(self.width * done / max(total, 1))
         line = f"[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {label}"
         if self.tty:

@@ -16,6 +16,7 @@ from pathlib import Path
 import jinja2
 from markupsafe import Markup
 
+from crossval.foundations.interrupt import check as check_interrupt
 from crossval.report import figures
 from crossval.studies.table1 import cells as table1_cells
 from crossval.studies.table1 import format_table as table1_format
@@ -894,6 +895,7 @@ def write_atomically(files: dict) -> None:
     try:
         for path, text in files.items():
             temps.append(_write_temp(Path(path), text))
+        check_interrupt()  # a Ctrl-C swallowed while rendering: keep the old files, all of them
         for tmp, path in zip(temps, files):
             os.replace(tmp, path)
     except BaseException:

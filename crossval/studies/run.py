@@ -43,6 +43,7 @@ from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.engines import available_engines, engine_class, engine_names, get_engine
 from crossval.errors import DataFileError, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
+from crossval.foundations.interrupt import check as check_interrupt
 from crossval.foundations.params import RobotParams, bob_positions, resolve_params
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
 from crossval.foundations.workers import terminate, worker_initializer
@@ -453,6 +454,7 @@ def _collect(pool, futures: dict, steps, engines, svgs, closed, known_out, scen_
     table = None
     while futures:
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        check_interrupt()  # a Ctrl-C swallowed since the last job (foundations/interrupt.py)
         for fut in done:
             tag = futures.pop(fut)
             out, secs = fut.result()
