@@ -3,7 +3,8 @@
     python mutation/explain.py EXPL.json [...]
 
 EXPL.json: {"<mutant name>": {"kind": "equivalent" | "accepted", "why": "..."}}. Each named
-mutant's module and diff are taken from mutation/result.json (the run being explained), so an
+mutant's module and diff are taken from mutation/result.json or a package's record in
+mutation/packages/ (the run being explained), so an
 entry always records the exact change it explains; entries already in survivors.toml are kept
 (a later entry for the same module and diff replaces an earlier one).
 """
@@ -25,13 +26,15 @@ def _toml_string(s: str) -> str:
 def main(paths: list[str]) -> int:
     result = json.loads((HERE / "result.json").read_text())
     by_name = {s["name"]: s for s in result["survivors"]}
+    for record in sorted((HERE / "packages").glob("*.json")):  # the packages' runs
+        by_name.update({s["name"]: s for s in json.loads(record.read_text())["survivors"]})
     path = HERE / "survivors.toml"
     rows = tomllib.loads(path.read_text()).get("survivor", []) if path.exists() else []
     entries = {(r["module"], r["diff"].strip()): r for r in rows}
     for p in paths:
         for name, note in json.loads(Path(p).read_text()).items():
             if name not in by_name:
-                print(f"explain.py: {name} is not a survivor of mutation/result.json (killed "
+                print(f"explain.py: {name} is not a survivor of mutation/result.json or packages/ (killed "
                       "now, or renumbered): skipped", file=sys.stderr)
                 continue
             if note.get("kind") not in ("equivalent", "accepted") or not note.get("why"):
