@@ -1,10 +1,11 @@
 """The architecture, checked: engine packages are imported only by the adapters, no model's name
-(an engine's or the Lagrangian's) decides behaviour outside crossval/engines/, and functions stay
-short."""
+(an engine's or the Lagrangian's) decides behaviour outside crossval/engines/, functions stay
+short, and the code tells no history (dates and issue numbers belong in commit messages)."""
 
 from __future__ import annotations
 
 import ast
+import re
 import sys
 from pathlib import Path
 
@@ -337,3 +338,34 @@ def test_layers_are_folders():
                       "oracle", "report"}
     flat = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert flat == ["__init__.py", "cli.py", "errors.py"], flat
+
+
+#: What narrates a module's history rather than saying what it is: a date, an issue or session
+#: number, "re-measured". History belongs in commit messages.
+HISTORY = re.compile(r"\b20\d\d-\d\d-\d\d\b|\b[Ii]ssues? #?\d+|\bsession \d+|\bre-measured\b")
+
+
+def _history_lines(text: str) -> list[tuple[int, str]]:
+    return [(n, line.strip()) for n, line in enumerate(text.splitlines(), 1)
+            if HISTORY.search(line)]
+
+
+@pytest.mark.source_scan
+def test_code_and_docstrings_tell_no_history():
+    """No date, issue number or "re-measured" in crossval's code, docstrings, templates or
+    compiled sources (generated code aside): they say what the code is."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*")):
+        rel = path.relative_to(ROOT).as_posix()
+        if (not path.is_file() or "_generated" in rel or "__pycache__" in rel
+                or path.suffix not in (".py", ".cpp", ".j2", ".js", ".toml")):
+            continue
+        found += [f"{rel}:{n}: {line}" for n, line in _history_lines(path.read_text())]
+    assert not found, "\n".join(found)
+
+
+def test_the_history_guard_sees_each_form():
+    planted = ("# measured 2026-12-17", "see issue 17", "(issue #28)", "in session 27",
+               "# re-measured after the change")
+    assert [n for n, _ in _history_lines("\n".join(planted))] == [1, 2, 3, 4, 5]
+    assert _history_lines("seed 20161; dt 1e-4; version 2.0; the issue of units") == []

@@ -652,9 +652,6 @@ CLOSED_LOOP_MEASURED = {
         "two exact models (DOP853 at rtol 1e-12 in paper coordinates against RKMK-DOP853 on the "
         "free-flyer manifold): their integration differences (~1e-13) pass through the feedback "
         "and, for the accelerometer, through its 1-ms difference quotient (x 1e3)",
-        # re-measured 2026-12-17 after the controller's arithmetic changed at round-off level
-        # (precomputed geometry, a closed-form pseudo-inverse): the path and tracker rose from
-        # 2.1e-13 to 3.0e-13 (their bounds from 5e-13 to 1e-12), the others fell or held
         {"encoder": (1.60e-13, "line"), "encoder_rate": (1.42e-13, "stop"),
          "gyro": (7.93e-14, "stop"), "accel": (1.35e-12, "stop"), "tracker": (2.96e-13, "turn"),
          "path": (3.03e-13, "turn")}),

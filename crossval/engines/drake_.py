@@ -7,88 +7,67 @@ Models loaded (both committed URDFs, checked by :func:`validated_model_file` fir
   ``M vdot + C(q, v) v = tau_g(q) + tau``: ``CalcGravityGeneralizedForces`` is tau_g on the right-
   hand side, so the paper's G = -tau_g and V + G = ``CalcBiasTerm`` - tau_g.
 * ``floating`` URDF in a discrete plant (contact simulation) and in a continuous one (facts): the
-  shell becomes a free body with q = [quat wxyz, W_p] and v = [W_omega, W_v] (angular velocity and
+  shell is a free body with q = [quat wxyz, W_p] and v = [W_omega, W_v] (angular velocity and
   the centre's velocity, both in the world frame), read through ``EvalBodyPoseInWorld`` and
   ``EvalBodySpatialVelocityInWorld``.
 
-Every Drake default that changes the contact physics, with the value used and why (the numbers are
-this module's constants; the measurements are benchmarks/convergence_drake.py on the six contact
-scenarios, Drake 1.51.1, paper robot, against the Lagrangian at rtol 1e-12):
+Drake's defaults that change the contact physics, each with the value used (this module's
+constants) and why; ``benchmarks/convergence_drake.py`` measures the error and cost of the time
+step and the discrete solver on the contact scenarios, and with ``--checks`` every check's value
+at any other setting:
 
-* time stepping: discrete plant, ``time_step`` = DEFAULT_DT = 1e-4 s (shrunk so that a whole
-  number of steps falls between samples). Drake's discrete stepping is first order: the contact
-  path error is proportional to dt (double_half over 1 s: 1.2e-3, 1.2e-4, 1.2e-5 at dt 1e-3,
-  1e-4, 1e-5) and insensitive to every contact parameter below, so only dt buys accuracy. At
-  1e-4 the six scenarios took 21-23 s of wall time on a shared 2-core machine.
-* ``discrete_contact_approximation`` = DISCRETE_CONTACT_APPROXIMATION = "tamsi" (Drake's default
-  is "lagged", a SAP variant): SAP ("sap") gave the same errors to 3 digits at 3-5x the cost
-  per step (six scenarios at dt 2e-4: 9.2 s TAMSI, 34.7 s SAP). NB: Drake 1.51 logs that TAMSI
-  is deprecated (removal announced for 2026-09-01); the SAP fallback is one constant away.
-* continuous integrators are not used: the experimental convex integrator ("cenic", error
-  controlled, first order) needed 1.3-2x TAMSI's wall time for the same error; explicit Runge-Kutta
-  needs ~4e5 steps per second (shared ENGINE-NOTES); hydroelastic contact of a meshed sphere was
-  2x slower and ~100x less accurate over 0.5 s (the mesh's facets).
-* ``contact_model`` = CONTACT_MODEL = "point" (default "hydroelastic_with_fallback"): the shell is
-  a sphere on a plane; point contact puts the force at the deepest point, as the paper's rolling
-  constraint does.
+* ``time_step`` = DEFAULT_DT = 1e-4 s, discrete plant (shrunk so that a whole number of steps
+  falls between samples). The stepping is first order: the contact path error is proportional
+  to dt and insensitive to the contact parameters below, so only dt buys accuracy.
+* ``discrete_contact_approximation`` = DISCRETE_CONTACT_APPROXIMATION = "tamsi" (default
+  "lagged", a SAP variant): the same errors as SAP at a fraction of its cost per step. Drake
+  1.51 announces TAMSI as deprecated; SAP is the fallback (one constant), and pyproject.toml
+  keeps Drake below 1.52.
+* no continuous integrator: the convex integrator ("cenic") costs more for the same error,
+  explicit Runge-Kutta needs ~4e5 steps per simulated second on this stiff contact, and
+  hydroelastic contact of a meshed sphere is less accurate (the mesh's facets).
+* ``contact_model`` = CONTACT_MODEL = "point" (default "hydroelastic_with_fallback"): a sphere
+  on a plane, the force at the deepest point, as the paper's rolling constraint has it.
 * ground: a ``HalfSpace`` at z = 0 on the world body (the URDF has none).
 * ``point_contact_stiffness`` = POINT_STIFFNESS = 1e7 N/m on both geometries (default 1e6):
-  Drake combines them in series, k = 5e6 N/m, so the robot rests 3.9e-6 R deep (at 1e6: 3.9e-5 R
-  and ~10x the slip); the path changed by at most 12 % between 1e6 and 1e7; at 1e8 (with the
-  default dissipation) TAMSI failed to converge when paper_free lands after its hop (t = 0.78 s).
-* ``hunt_crossley_dissipation`` = HUNT_CROSSLEY_DISSIPATION = 0 s/m on both (Drake's default is
-  50): the contact path is the same to 3 digits at 0, 5 and 50, but TAMSI's Newton iteration
-  fails at paper_free's landing with dissipation (d = 50: at dt >= 5e-4; d = 500: already at
-  1e-4), and converges at every dt up to 1e-3 without it (paper_free, paper_single,
-  paper_double; prototype preset: paper_free too, paper_single only up to dt 2e-4). On all six
-  scenarios path, orientation, slip and penetration were the same as with d = 50 to 3 digits,
-  the energy drift within 8 %.
-* ``relaxation_time`` = RELAXATION_TIME = 5e-5 s on both (SAP only; ignored by TAMSI; Drake's
-  default 0.1 s, summed over the pair, makes the normal direction sink over ~0.1 s).
-* friction: ``CoulombFriction(FRICTION, FRICTION)`` with FRICTION = models.CONTACT_FRICTION = 10
-  on both geometries (Drake combines mu = 2 mu1 mu2 / (mu1 + mu2) = 10; the discrete solvers use
-  the dynamic coefficient only). The URDF's collision geometry carries no friction, so the
-  shell's proximity properties are replaced (``AssignRole(..., RoleAssign.kReplace)``). Drake's
-  point contact has no rolling or torsional friction, as the paper's model.
-* ``stiction_tolerance`` = STICTION_TOLERANCE = 1e-4 m/s (Drake's default): 1e-5 gave the same
-  path to 3 digits (slip within 11 %) on single_reduced (the scenario needing the most friction)
-  and paper_free.
-* ``penetration_allowance`` = PENETRATION_ALLOWANCE = 1e-3 (Drake's default): it only sets the
-  stiffness and dissipation of geometries that lack them; both of ours set them, so it has no
-  effect. ``sap_near_rigid_threshold`` = 1.0 (default, SAP only). No contact margin (default).
-* start height: START_HEIGHT = "static": the centre at z0 = R - (M + 4m) g / k, the static
-  penetration under the robot's weight, instead of R ("touching"); the first step then has no
-  drop. With k = 5e6 the checks of the two differ by < 1 % (paper_free, single_reduced).
+  combined in series, k = 5e6 N/m, the robot rests 3.9e-6 R deep; stiffer makes TAMSI fail to
+  converge where paper_free lands after its hop.
+* ``hunt_crossley_dissipation`` = HUNT_CROSSLEY_DISSIPATION = 0 s/m on both (default 50): the
+  same contact path, and TAMSI's Newton iteration converges at paper_free's landing, which it
+  does not with dissipation.
+* ``relaxation_time`` = RELAXATION_TIME = 5e-5 s on both (SAP only; the default 0.1 s, summed
+  over the pair, makes the normal direction sink over ~0.1 s).
+* friction: ``CoulombFriction(FRICTION, FRICTION)``, FRICTION = models.CONTACT_FRICTION = 10 on
+  both (combined mu = 2 mu1 mu2 / (mu1 + mu2) = 10; the discrete solvers use the dynamic
+  coefficient). The URDF's collision geometry carries no friction, so the shell's proximity
+  properties are replaced (``AssignRole(..., RoleAssign.kReplace)``). Point contact has no
+  rolling or torsional friction, as the paper's model.
+* ``stiction_tolerance`` = STICTION_TOLERANCE = 1e-4 m/s and ``penetration_allowance`` =
+  PENETRATION_ALLOWANCE = 1e-3 (Drake's defaults; the
+  allowance only sets the stiffness and dissipation of geometries that lack them, and both of
+  ours set them). ``sap_near_rigid_threshold`` = 1.0 (default, SAP only). No contact margin.
+* START_HEIGHT = "static": the centre starts at z0 = R - (M + 4m) g / k, the static penetration
+  under the robot's weight (on a slope the load along the ground normal), so the first step has
+  no drop.
 * ``use_sampled_output_ports`` = False (default True): contact results are computed from the
-  current state on demand (the force of the next step), so the normal force exists at t = 0 too,
-  and stepping is ~30 % faster without the per-step copy.
-* joint damping: params.b_motor on the four pendulum joints (``set_default_damping``; the URDF
-  writes 0; implicit in the discrete step). params.b_roll: a generalized force -b_roll (xd, yd)
-  on the free body's world x, y velocities from a small LeafSystem wired to the applied
-  generalized force port, evaluated from the state at the start of each step (explicit, first
-  order as the stepping); not added when b_roll = 0.
-* motors: four ``JointActuator`` on the pendulum joints (the URDF has no transmissions), effort
-  limit infinite, rotor inertia 0, gear ratio 1 (Drake's defaults): no reflected inertia.
-* gravity: (0, 0, -params.g) on every plant; the URDF's joint limits (+-1e6) are never reached.
-  ``simulate(gravity=g_W)`` (a slope of angle alpha is g_W = g (sin alpha, 0, -cos alpha), the
-  ground staying z = 0) writes g_W into the contact plant's ``UniformGravityFieldElement``
-  (``mutable_gravity_field().set_gravity_vector``) for that run only and restores (0, 0, -g) after
-  it. Drake allows this after ``Finalize``: the vector is a plain member read at every evaluation
-  (not a context parameter, nothing derived from it at Finalize, since both geometries set their
-  stiffness and dissipation), and every run rewrites the state, which invalidates the caches;
-  a rig built with g_W before Finalize gives the same doubles (tests/test_locked_drake.py), so the
-  rig cache is not keyed by gravity. Drake's ``CalcPotentialEnergy`` follows the field:
-  U = -sum_b m_b g_W . p_b (world centres of mass, zero at the origin; equal to that sum to the
-  last bit at a tilt of 0.1 rad). The static start depth uses the load along the ground normal,
-  M_tot (-g_W[2]) / k (M_tot g cos alpha on a slope).
+  current state on demand, so the normal force exists at t = 0 too, and no per-step copy.
+* joint damping: params.b_motor on the four pendulum joints (``set_default_damping``; implicit in
+  the discrete step); params.b_roll as a generalized force -b_roll (xd, yd) on the free body's
+  world x, y velocities, from a LeafSystem wired to the applied generalized force port and
+  evaluated at the start of each step (not added when b_roll = 0).
+* motors: four ``JointActuator`` on the pendulum joints, effort limit infinite, rotor inertia 0,
+  gear ratio 1 (Drake's defaults): no reflected inertia.
+* gravity: (0, 0, -params.g); ``simulate(gravity=g_W)`` writes g_W into the contact plant's
+  ``UniformGravityFieldElement`` for that run only and restores it after (allowed after
+  ``Finalize``: nothing derived from it there, since both geometries set their contact
+  parameters; every run rewrites the state, which invalidates the caches; tests/
+  test_locked_drake.py checks a rig built with g_W gives the same doubles). Drake's
+  ``CalcPotentialEnergy`` follows the field: U = -sum_b m_b g_W . p_b.
 * locked pendulums (``simulate(locked=True)``): ``Joint.Lock(context)`` on the four pendulum
-  joints after the initial state is written (Drake sets each joint's ``is_locked`` context
-  parameter and zeroes its rate; Drake supports locking in discrete plants only, and its TAMSI
-  and SAP steps then solve for the unlocked velocities alone). Measured over a 1-s roll at 1 R/s:
-  max |a(t) - a(0)| = 0.0 exactly with both, at no extra cost per step (TAMSI 0.45 s of wall
-  time per simulated second locked and free, SAP 1.7 s). Every run starts from
-  ``SetDefaultContext``, which resets the parameter (unlocked), and the joints are unlocked again
-  after a locked run. Locked pendulums see no actuation (refused) and no damping (zero rate).
+  joints after the initial state is written (discrete plants only; TAMSI and SAP then solve for
+  the unlocked velocities alone, and the pendulum angles stay exactly constant). Every run
+  starts from ``SetDefaultContext``, which unlocks them. Locked pendulums see no actuation
+  (refused) and no damping (zero rate).
 
 Logging: every Drake log line and Python warning raised while loading or stepping is captured, not
 printed (loading always logs that the URDF's ``world`` link has an ``<inertial>``, which Drake

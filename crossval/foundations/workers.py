@@ -3,10 +3,9 @@
 **One BLAS thread** (:func:`single_thread_blas`, :func:`worker_initializer`). crossval's
 arithmetic is thousands of tiny linear-algebra calls (3 x 3 eigenproblems, 10 x 10 solves,
 optimiser steps on a few variables). The OpenBLAS libraries bundled with numpy and scipy hand
-even such calls to their thread pools, whose hand-offs cost far more than the arithmetic:
-measured here (2-core Xeon, 2026-12-17), scipy's L-BFGS-B driver took 3 ms per iteration with
-two BLAS threads on a busy machine and 0.15 ms with one, and ``crossval table`` took 34 s
-instead of 56 s. The processes crossval starts are the parallelism it uses (its process pools,
+even such calls to their thread pools, whose hand-offs cost far more than the arithmetic
+(scipy's L-BFGS-B driver: about 20x per iteration with two BLAS threads on a busy machine,
+``crossval table`` 1.6x overall). The processes crossval starts are the parallelism it uses (its process pools,
 Dask workers); BLAS threads inside them only compete with those. The limit is set with
 threadpoolctl (the libraries' own ``*_set_num_threads`` entry points). Numbers may differ at
 rounding level only (a kernel may sum in another order).

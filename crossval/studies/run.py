@@ -51,8 +51,8 @@ from crossval.foundations.workers import terminate, worker_initializer
 SCHEMA_VERSION = "1.1"
 #: Samples kept per trajectory in results.json (for the figures).
 PLOT_SAMPLES = 201
-#: Wall seconds of each known-answer job on every model, measured here (2-core Xeon, 2026-12-17,
-#: paper robot): only the order in which crossval run submits them (longest first).
+#: Relative wall seconds of each known-answer job on every model (paper robot): only the order
+#: in which crossval run submits them (longest first).
 KNOWN_JOB_COST_S = {"rocking_1": 12.7, "rocking_2": 11.7, "routh": 4.9, "straight_line": 2.4,
                     "slope": 2.3, "sliding": 0.5}
 #: ``crossval run --quick``'s scenarios: the paper's own three (Sect. 4, Figs. 4-6).

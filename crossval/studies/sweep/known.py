@@ -63,7 +63,8 @@ from crossval.studies.sweep.engines import drop_cached, resolve_engines
 from crossval.studies.sweep.mutations import check_mutation
 from crossval.studies.sweep.rows import fill_row, make_row, one_line, sort_rows
 
-#: First entropy word of the known-answer cases' seed stream (issue 17).
+#: First entropy word of the known-answer cases' seed stream (their seeds differ from the
+#: random scenarios' for the same sweep seed).
 KNOWN_ENTROPY = 17
 #: The cases drawn (uniformly).
 DRAWN = tuple(known_cases.CASES)
