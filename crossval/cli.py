@@ -68,7 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     import time
 
     started = time.perf_counter()
-    from crossval.foundations.outputs import writable_folder
+    from crossval.foundations.outputs import folder_lock, writable_folder
     from crossval.studies import run as run_module
 
     options = run_module.RunOptions(
@@ -80,6 +80,16 @@ def _run(args: argparse.Namespace) -> int:
     )
     options.validate()
     out = writable_folder(args.out or (QUICK_OUT if args.quick else "reports"), "--out")
+    with folder_lock(out, "--out"):  # one run at a time into a folder
+        return _run_into(options, out, started)
+
+
+def _run_into(options, out, started: float) -> int:
+    """``crossval run``'s work and report, into the folder ``out`` (held by :func:`_run`)."""
+    import time
+
+    from crossval.studies import run as run_module
+
     bar = ProgressBar(sys.stderr)
     last = [0, 1]
 
@@ -246,19 +256,46 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from crossval.foundations.interrupt import latched
+    from crossval.foundations.interrupt import latched, pending
     from crossval.foundations.workers import single_thread_blas
 
     try:
         with latched(), single_thread_blas():  # tiny linear algebra: threads only cost
             return args.func(args)
     except CrossvalError as exc:
+        if pending():  # an error that a Ctrl-C caused is the Ctrl-C
+            return _interrupted()
         print(f"crossval: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("crossval: interrupted; earlier output left as it was", file=sys.stderr)
-        return 130
+        return _interrupted()
+    except Exception:
+        # a Ctrl-C inside a C extension's import or call can surface as another exception
+        # (e.g. ImportError "initialization failed"): once a SIGINT arrived, it is the Ctrl-C
+        if pending():
+            return _interrupted()
+        raise
+
+
+INTERRUPTED = "crossval: interrupted; earlier output left as it was"
+
+
+def _interrupted() -> int:
+    print(INTERRUPTED, file=sys.stderr)
+    return 130
+
+
+def entry() -> None:
+    """The ``crossval`` command: :func:`main`'s status as the process's. After a Ctrl-C the
+    process exits at once (``os._exit``, output flushed): the worker pool it stopped can leave
+    concurrent.futures' exit handler waiting on a queue a killed worker held."""
+    status = main()
+    if status == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(status)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -30,7 +30,8 @@ class SingularConfiguration(CrossvalError, ArithmeticError):
 
 
 class DataFileError(CrossvalError):
-    """A data file (CSV, JSON) that cannot be used (names the file, row and column)."""
+    """A data file (CSV, JSON) that cannot be used (names the file, and the row and column
+    where there are ones)."""
 
 
 class NativeUnavailable(CrossvalError):

@@ -5,6 +5,7 @@ in its own folder."""
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import os
 import signal
@@ -35,6 +36,26 @@ def _cli(*args, **kw):
 def test_version():
     out = _cli("--version")
     assert out.returncode == 0 and out.stdout == f"crossval {__version__}\n" and out.stderr == ""
+
+
+def test_version_is_pyprojects(capsys):
+    """``crossval --version`` (in this process) prints the version pyproject.toml declares."""
+    import tomllib
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out == f"crossval {declared}\n"
+
+
+def test_a_lazy_command_registered_with_another_help_is_refused():
+    """cli.py registers each lazily filled command with its help; a module whose ``add_cli``
+    passes another is a programming error, named with both texts."""
+    registered = cli._Registered({"x": object()}, {"x": "the help"})
+    with pytest.raises(RuntimeError) as exc:
+        registered.add_parser("x", help="another help")
+    assert "'x'" in str(exc.value) and "'the help'" in str(exc.value) and \
+        "'another help'" in str(exc.value)
 
 
 def test_help_names_the_presets_and_scenarios(capsys):
@@ -240,7 +261,9 @@ def test_a_ctrl_c_swallowed_in_a_finalizer_is_raised_at_the_next_safe_point(caps
         assert interrupt.pending()
         with pytest.raises(KeyboardInterrupt):
             bar("next step", 1, 2)
-    assert not interrupt.pending()
+    assert interrupt.pending()  # still readable for the caller's report, until the next block
+    with interrupt.latched():
+        assert not interrupt.pending()
     err = capsys.readouterr().err
     assert "Exception ignored" not in err and "Traceback" not in err and "next step" not in err
 
@@ -259,6 +282,28 @@ def test_a_swallowed_ctrl_c_keeps_the_previous_output(tmp_path):
             write_atomically({path: "new" for path in old})
     assert {p: p.read_text() for p in old} == old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["index.html", "results.json"]
+
+
+def test_an_error_a_ctrl_c_caused_is_reported_as_the_ctrl_c(monkeypatch, capsys):
+    """A SIGINT inside a C extension's import can surface as another exception (ImportError
+    "initialization failed"); once the latch holds a SIGINT, main reports the interrupt: one
+    line, status 130, no traceback. Without a SIGINT the same error is not hidden."""
+    def interrupted_import(args):
+        _InterruptsWhenCollected()
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args",
+                        lambda self, argv=None: argparse.Namespace(func=interrupted_import))
+    assert cli.main([]) == 130
+    assert capsys.readouterr().err.splitlines() == [INTERRUPTED]
+
+    def plain_error(args):
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args",
+                        lambda self, argv=None: argparse.Namespace(func=plain_error))
+    with pytest.raises(ImportError):
+        cli.main([])
 
 
 def test_outside_the_latch_sigint_is_pythons_own():

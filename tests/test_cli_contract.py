@@ -27,6 +27,7 @@ import json
 import re
 import shutil
 import sys
+import time
 import tomllib
 import types
 import xml.etree.ElementTree as ET
@@ -172,6 +173,8 @@ def plugin_engines(monkeypatch):
 def test_models_build_check_exits_1_on_a_real_stale_file_and_0_when_fresh(tmp_path, capsys):
     """Class (a): ``--check`` that returns 0 on a stale file (its help: "exit 1 if any file is
     stale"), or that writes; class (b): ``--check`` not passed on (the build rewrites)."""
+    stale_status = int(_stated(_help(capsys, "models", "build"),
+                               r"--check write nothing; exit (\d) if any file is stale(?!\w)"))
     out = tmp_path / "m"
     code, text = _main(capsys, "models", "build", "--params", THIRD, "--out", out)
     assert code == 0 and text.count("wrote ") == 3, text
@@ -181,7 +184,7 @@ def test_models_build_check_exits_1_on_a_real_stale_file_and_0_when_fresh(tmp_pa
     edited.write_text(edited.read_text() + "<!-- edited by hand -->\n")
     before = edited.read_text()
     code, text = _main(capsys, "models", "build", "--check", "--params", THIRD, "--out", out)
-    assert code == 1
+    assert code == stale_status
     assert text.splitlines() == [f"stale: {edited} differs from what 'crossval models build' "
                                  "writes"]
     assert edited.read_text() == before  # --check writes nothing
@@ -234,15 +237,42 @@ def _edit_paper_bob_mass(models_dir: Path) -> Path:
 def test_models_build_default_folder_is_models(models_copy, capsys):
     """Class (c): the help's "--out DIR ... (default: every preset's committed files in
     models/)": without --out the check reads models/ (here a copy, one file edited) and names
-    exactly that file."""
-    stated = _stated(_help(capsys, "models", "build"), r"\(default: every preset's committed "
-                                                       r"files in (\w+)/\)")
+    exactly that file; the help's layout "DIR/urdf/ and DIR/mjcf/" is that of models/."""
+    urdf, mjcf, stated = re.search(
+        r"--out DIR write the robot's files into DIR/(\w+)/ and DIR/(\w+)/ \(default: every "
+        r"preset's committed files in (\w+)/\)(?!\w)", _help(capsys, "models", "build")).groups()
     assert stated == models_copy.name
+    assert sorted(p.name for p in models_copy.iterdir()) == sorted([urdf, mjcf])
     assert _main(capsys, "models", "build", "--check") == (0, "all model files are fresh\n")
     edited = _edit_paper_bob_mass(models_copy)
     code, text = _main(capsys, "models", "build", "--check")
     assert code == 1 and text == (f"stale: {edited} differs from what 'crossval models build' "
                                   "writes\n")
+
+
+def test_models_build_says_when_nothing_is_written_and_names_its_faults(tmp_path, capsys):
+    """What the command prints when every file is already what it would write (nothing
+    rewritten), and its one-line errors (cli.py: "crossval: <message>", status 2, before any
+    file is written): ``--params`` without ``--out`` (another robot's files never go over the
+    presets' committed ones in models/) and an ``--out`` that cannot be written, each naming
+    the option at fault."""
+    out = tmp_path / "m"
+    assert _main(capsys, "models", "build", "--params", THIRD, "--out", out)[0] == 0
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    assert _main(capsys, "models", "build", "--params", THIRD, "--out", out) == (
+        0, "model files already up to date\n")
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == stamps
+    assert cli.main(["models", "build", "--params", str(THIRD)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "crossval: --params: another robot's files go to a folder of their own: give --out DIR "
+        "(models/ holds the presets' committed files)"]
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert cli.main(["models", "build", "--params", str(THIRD), "--out",
+                     str(blocker / "m")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.splitlines() == [
+        f"crossval: --out: cannot write to {blocker / 'm'} (Not a directory)"]
 
 
 # =============================================================================================
@@ -383,6 +413,7 @@ def test_run_out_default_is_reports(run_options, tmp_path, capsys):
     stated = _stated(_help(capsys, "run"), r"--out OUT output folder \(default (\w+)/;")
     _handed(capsys, "run")
     assert [p.name for p in tmp_path.iterdir()] == [stated]
+    assert list((tmp_path / stated).iterdir()) == []  # that folder itself, not one inside it
 
 
 @pytest.mark.parametrize("cores, expected", [(8, "2"), (1, "1")])
@@ -441,6 +472,119 @@ def test_run_quick_is_what_its_help_and_readme_say(run_options, capsys):
     stated = re.search(r"`crossval run --quick` runs (\w+), (\w+) and (\w+) and names the others",
                        README)
     assert stated and known_cases_for(options)[0] == stated.groups()
+
+
+def test_run_prints_the_summary_and_progress_readme_describes(monkeypatch, tmp_path, capsys):
+    """What ``crossval run`` prints around its checks, with the checks replaced by a stand-in
+    (their results are the other tests'): README's "a summary line per area", an engine that
+    does not load "listed ... as NOT RUN with the reason", a scenario the robot cannot run
+    "named as not run", where the report went and how long it took, and the total; on stderr
+    "a progress line per step ..., the report's rendering included" (the run's own steps, then
+    the report as one more). The results handed to the report carry the figures the workers
+    drew and the summary of an earlier sweep in the same folder (README: "the report's sweep
+    section")."""
+    from crossval import report
+    from crossval.report import run_figures
+    from crossval.studies import run as run_module
+
+    out = tmp_path / "r"
+    out.mkdir()
+    sweep = {"distributions": {}, "worst": {}, "n_cases": 3}
+    (out / "sweep_summary.json").write_text(json.dumps(sweep))
+    summary = {"areas": {"matrices": {"passed": 3, "failed": 1},
+                         "scenarios": {"passed": 5, "failed": 0}},
+               "engines_missing": {"drake": "No module named 'pydrake'"},
+               "scenarios_not_run": {"slope": "starts off the ground"},
+               "total": {"passed": 8, "failed": 1}, "ok": False}
+
+    def run_validation(options, progress, svgs, figures):
+        assert figures is run_figures
+        for i, label in enumerate(["models check", "M, V, G against the Lagrangian"]):
+            progress(label, i, 2)
+            progress(label, i + 1, 2)
+        svgs["free_slow"] = "<svg/>"
+        return {"summary": summary, "timings_s": {"total": 12.34}}
+
+    handed = {}
+
+    def write_outputs(results, out_dir, svgs):
+        handed.update(results=results, out_dir=out_dir, svgs=svgs)
+        return out_dir / "results.json", out_dir / "index.html"
+
+    monkeypatch.setattr(run_module, "run_validation", run_validation)
+    monkeypatch.setattr(report, "write_outputs", write_outputs)
+    t0 = time.perf_counter()
+    code = cli.main(["run", "--out", str(out)])
+    wall = time.perf_counter() - t0
+    captured = capsys.readouterr()
+    assert code == 1
+    assert handed["out_dir"] == out and handed["svgs"] == {"free_slow": "<svg/>"}
+    assert handed["results"]["sweep"] == {"source": str(out / "sweep_summary.json"),
+                                          "summary": sweep}
+    *lines, wrote, total = captured.out.splitlines()
+    assert lines == ["matrices: 3 passed, 1 failed", "scenarios: 5 passed, 0 failed",
+                     "NOT RUN: drake (No module named 'pydrake')",
+                     "NOT RUN: scenario slope (starts off the ground)"]
+    m = re.fullmatch(rf"wrote {re.escape(str(out / 'index.html'))} and "
+                     rf"{re.escape(str(out / 'results.json'))} in ([\d.]+) s \(the checks 12\.3 "
+                     r"s, then the report\)", wrote)
+    assert m and 0 <= float(m.group(1)) <= wall + 0.05, wrote
+    assert total == "8 passed, 1 failed"
+    steps = [re.fullmatch(r"\[[#.]+\] (\d+)/(\d+) (.*)", ln).groups()
+             for ln in captured.err.splitlines()]
+    assert steps == [("0", "3", "models check"), ("1", "3", "models check"),
+                     ("1", "3", "M, V, G against the Lagrangian"),
+                     ("2", "3", "M, V, G against the Lagrangian"),
+                     ("2", "3", "report: figures, index.html, results.json"),
+                     ("3", "3", "report written")]
+
+
+def test_run_interrupted_stops_with_one_line_and_status_130(monkeypatch, tmp_path, capsys):
+    """README: "Ctrl-C stops ... with `crossval: interrupted; earlier output left as it was`
+    and status 130" (the real signal, in a fresh process: tests/test_cli.py)."""
+    from crossval.studies import run as run_module
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_module, "run_validation", interrupted)
+    assert cli.main(["run", "--out", str(tmp_path / "r")]) == 130
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.splitlines() == [
+        _stated(README, r"Ctrl-C stops within about \d+ s with `([^`]+)` and status 130")]
+    assert int(_stated(README, r"`crossval: interrupted; [^`]+` and status (\d+)")) == 130
+
+
+def test_run_jobs_default_on_a_machine_of_unknown_core_count(run_options, monkeypatch, capsys):
+    """``os.cpu_count()`` is None where the count cannot be read: the default is then one
+    process, as ``oracle export`` chooses on such a machine (its own rule, crossval's for every
+    pool: "one on a 1-core machine")."""
+    export = importlib.import_module("crossval.oracle.export")
+    monkeypatch.setattr(cli.os, "cpu_count", lambda: None)
+    calls = _recorder(monkeypatch, export, "_compute_scenarios")
+    _handed(capsys, "oracle", "export", "o", "--quick", "--verify", "none")
+    _handed(capsys, "run")
+    assert run_options[0]["options"].jobs == calls[0]["jobs"] == 1
+
+
+def test_run_into_a_folder_in_use_names_the_option(monkeypatch, tmp_path, capsys):
+    """A second ``crossval run`` into a folder another run holds stops before any work with one
+    line naming ``--out`` and the folder (cli.py: one line naming the option at fault, status
+    2; the lock itself: tests/test_cli_newcomer.py)."""
+    from crossval.foundations.outputs import folder_lock
+    from crossval.studies import run as run_module
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the run started in a folder another run holds")
+
+    monkeypatch.setattr(run_module, "run_validation", no_work)
+    folder = tmp_path / "r"
+    folder.mkdir()
+    with folder_lock(folder, "held here"):
+        assert cli.main(["run", "--out", str(folder)]) == 2
+    captured = capsys.readouterr()
+    (line,) = captured.err.splitlines()
+    assert captured.out == "" and line.startswith(f"crossval: --out {folder}: "), line
 
 
 # =============================================================================================
@@ -942,7 +1086,7 @@ def test_sweep_defaults_are_the_documented_ones(sweep_calls, tmp_path, capsys):
 def test_sweep_case_options_reach_their_case(option, module, function, monkeypatch, capsys):
     """Class (b): each rerun option's seed, the engines, --timeout and --mutation handed to the
     case runner as typed (the --t-end of --case into its case)."""
-    calls = _recorder(monkeypatch, sys.modules[module], function)
+    calls = _recorder(monkeypatch, importlib.import_module(module), function)
     with pytest.raises(Handed):
         cli.main(["sweep", option, "77", "--engines", "mujoco", "--timeout", "9",
                   "--mutation", "missing_coriolis", "--t-end", "0.4"])
@@ -974,3 +1118,204 @@ def test_sweep_case_shrink_reaches_shrink(k, monkeypatch, capsys):
         assert call["case"].seed in (CASE_SEED, CASE_SEED + 1) and call["case"].t_end == 0.2
         assert (call["engine"], call["mutation"], call["timeout"]) == ("pinocchio", MUTATION,
                                                                       60.0)
+
+
+# =============================================================================================
+# --help against README
+# =============================================================================================
+def _parsers(parser=None, path=()):
+    """Every (command path, parser) of the command line, the lazily filled ones filled."""
+    import argparse
+
+    parser = parser or cli.build_parser()
+    parser.format_usage()  # fills a lazy parser
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def _wide_help(monkeypatch, capsys, *argv) -> str:
+    """The ``--help`` text of a command as printed on a terminal wide enough for no line to
+    wrap (argparse's lines follow $COLUMNS), whitespace collapsed."""
+    monkeypatch.setenv("COLUMNS", "1000")
+    return _help(capsys, *argv)
+
+
+def _says(text: str, phrase: str) -> bool:
+    """``phrase`` in ``text`` as whole words (case as written)."""
+    return re.search(rf"(?<!\w){re.escape(phrase)}(?!\w)", text) is not None
+
+
+def _commands_entries(monkeypatch, capsys, *argv) -> dict[str, str]:
+    """{sub-command: its line} in the list of sub-commands of ``crossval ARGV --help``."""
+    monkeypatch.setenv("COLUMNS", "1000")
+    with pytest.raises(SystemExit):
+        cli.main([*argv, "--help"])
+    text = capsys.readouterr().out
+    return dict(re.findall(r"^    (\S+)(?: +(.*))?$", text, flags=re.M))
+
+
+#: Each command's words in README.md and in its line of its parent's --help.
+COMMAND_WORDS = {
+    ("models",): ["model files", "build", "check"],
+    ("models", "build"): ["write", "URDF", "MJCF"],
+    ("models", "check"): ["engine parity", "lint", "freshness"],
+    ("run",): ["whole validation", "reports/index.html", "results.json"],
+    ("table",): ["Table 1"],
+    ("oracle",): ["reference"],
+    ("check",): ["check", "oracle"],
+    ("sweep",): ["Dask"],
+    ("compare",): ["differs"],
+}
+
+
+def test_every_command_says_in_its_parents_help_what_readme_says_it_does(monkeypatch, capsys):
+    """``crossval --help`` (and ``crossval models --help``) list every sub-command with a
+    description in README's words (its "Commands" block; for ``run``, its opening: "the whole
+    validation ... writes `reports/index.html` ... and `reports/results.json`")."""
+    commands = {path for path, _ in _parsers() if len(path) == 1 or path[:1] == ("models",)}
+    assert commands == set(COMMAND_WORDS)
+    for path, words in COMMAND_WORDS.items():
+        line = _commands_entries(monkeypatch, capsys, *path[:-1])[path[-1]]
+        assert line, f"{' '.join(path)} has no description in its parent's --help"
+        for w in words:
+            assert _says(README, w), w
+            assert _says(line, w), (path, w, line)
+
+
+def test_every_option_has_a_help_text():
+    """Each option of every command says what it does in its --help."""
+    for path, parser in _parsers():
+        for action in parser._actions:
+            if action.option_strings:
+                assert action.help and action.help.strip(), (path, action.option_strings)
+
+
+#: Where a README usage writes an option's value shorter than --help does: (command, option,
+#: README's placeholder) -> the help's ("{choices}": the option's choices).
+README_SHORTHAND = {
+    ("run", "--out", "DIR"): "OUT", ("run", "--jobs", "N"): "JOBS",
+    ("run", "--seed", "S"): "SEED", ("run", "--params", "FILE"): "FILE.toml",
+    ("table", "--seed", "S"): "SEED", ("table", "--n-samples", "N"): "N_SAMPLES",
+    ("check", "--tier", "NAME"): "{choices}", ("check closed-loop", "--tier", "T"): "{choices}",
+    ("sweep", "--out", "DIR"): "OUT", ("sweep", "--workers", "K"): "WORKERS",
+    ("sweep", "--t-end", "T"): "T_END",
+}
+
+
+def _readme_usages() -> list[list[str]]:
+    """README's usages of the command line, as tokens (brackets and "|" apart): each entry of
+    its "Commands" block (continuation lines starting with "[" included) and each inline
+    `crossval ...` code span."""
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"^## Commands\n\n```\n(.*?)\n```", text, flags=re.S | re.M).group(1)
+    usages: list[str] = []
+    for line in block.splitlines():
+        if line.startswith("crossval "):
+            usages.append(re.split(r"\s{2,}", line)[0])
+        elif line.lstrip().startswith("["):
+            usages[-1] += " " + re.split(r"\s{2,}", line.strip())[0]
+    assert len(usages) >= 10, "README's Commands block is no longer where this test reads it"
+    usages += re.findall(r"`(crossval [^`]*)`", text)
+    return [u.replace("[", " [ ").replace("]", " ] ").replace(" | ", " |  ").split()
+            for u in usages]
+
+
+def test_readme_usages_are_the_help_s(capsys):
+    """Every option a README usage names is an option of that command, written as its --help
+    writes it: the same placeholder (FILE.toml, DIR, NAME, [NAME ...]: the ones crossval
+    chose; README_SHORTHAND lists where README writes a shorter one), ``...`` for one or more
+    values, and ``a|b|c`` the option's choices or the values its help names. (Literal example
+    values, e.g. ``--engines pinocchio``, are not placeholders.)"""
+    parsers = dict(_parsers())
+    checked = 0
+    for tokens in _readme_usages():
+        path, i = (), 1
+        while i < len(tokens) and (*path, tokens[i]) in parsers:
+            path, i = (*path, tokens[i]), i + 1
+        if tokens[i:i + 1] == ["run:"]:  # an error message quoted in the text
+            continue
+        parser = parsers[path]
+        formatter = parser._get_formatter()
+        options = {o: a for a in parser._actions for o in a.option_strings}
+        for j in range(i, len(tokens)):
+            opt = tokens[j]
+            if not re.fullmatch(r"--?[a-z][\w-]*", opt):
+                continue
+            assert opt in options, f"README: crossval {' '.join(path)} {opt}: no such option"
+            action = options[opt]
+            shown = formatter._format_action_invocation(action)
+            nxt = tokens[j + 1:j + 5]
+            if nxt[:1] == ["..."]:
+                assert re.fullmatch(rf"{opt} (\S+) \[\1 \.\.\.\]", shown), (path, opt, shown)
+            elif nxt[:1] == ["["] and nxt[2:4] == ["...", "]"]:
+                assert shown == f"{opt} [{nxt[1]} ...]", (path, opt, shown)
+            elif nxt and "|" in nxt[0] and nxt[0] != "|":
+                values = nxt[0].split("|")
+                if action.choices:
+                    assert values == list(action.choices), (path, opt, values)
+                else:
+                    assert all(_says(action.help, v) for v in values), (path, opt, action.help)
+            elif nxt and re.fullmatch(r"[A-Z][\w.]*", nxt[0]):
+                written = README_SHORTHAND.get((" ".join(path), opt, nxt[0]), nxt[0])
+                if written == "{choices}":
+                    written = "{" + ",".join(action.choices) + "}"
+                assert shown in (f"{opt} {written}", f"{opt} {written} [{written} ...]"), (
+                    path, opt, nxt[0], shown)
+            else:
+                continue
+            checked += 1
+    assert checked >= 25
+
+
+def test_models_and_oracle_without_a_sub_command_are_one_line(capsys):
+    """``crossval models`` and ``crossval oracle`` (a group of sub-commands) without one: the
+    one-line error of a missing argument, status 2, naming it as the other group does."""
+    for group in ("models", "oracle"):
+        with pytest.raises(SystemExit) as exc:
+            cli.main([group])
+        assert exc.value.code == 2
+        assert capsys.readouterr().err.splitlines() == [
+            f"crossval {group}: the following arguments are required: {group}_command (see "
+            f"crossval {group} --help)"]
+
+
+def test_help_says_what_crossval_is_and_lists_the_presets_and_scenarios(monkeypatch, capsys):
+    """``crossval --help`` describes crossval as pyproject.toml's description does, and it and
+    the helps that list presets or scenarios (README: "`crossval run --help` lists the presets
+    and scenarios") list exactly the registered ones, in their order."""
+    from crossval.foundations.params import PRESETS
+    from crossval.foundations.scenarios import SCENARIOS
+
+    described = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["description"]
+    text = _wide_help(monkeypatch, capsys)
+    for phrase in ("multibody dynamics libraries",
+                   "four-pendulum spherical robot of DeJong et al. (2016)"):
+        assert _says(described, phrase) and _says(text, phrase), phrase
+
+    def listed(pattern, help_text):
+        return _stated(help_text, pattern).split(", ")
+
+    assert listed(r"presets: ([\w, ]+)\.", text) == list(PRESETS)
+    assert listed(r"scenarios: ([\w, ]+)\.", text) == list(SCENARIOS)
+    run = _wide_help(monkeypatch, capsys, "run")
+    assert listed(r"subset of the named scenarios \(([\w, ]+)\)", run) == list(SCENARIOS)
+    assert listed(r"robot preset \(([\w, ]+); default paper\)", run) == list(PRESETS)
+    check = _wide_help(monkeypatch, capsys, "models", "check")
+    assert listed(r"preset to check \(([\w, ]+); repeatable; default all\)", check) == \
+        list(PRESETS)
+
+
+def test_run_engines_help_states_readme_s_default(monkeypatch, capsys):
+    """README: "(default engines: every registered one that loads)" and "A registered engine
+    whose package does not import is listed in the report as NOT RUN ..., and never counted as
+    a pass" (tests/test_cli_contract.py's run tests: the default is every engine; the NOT RUN
+    line printed): the help of --engines says both."""
+    assert "(default engines: every registered one that loads)" in README
+    assert "and never counted as a pass" in README
+    text = _wide_help(monkeypatch, capsys, "run")
+    assert re.search(r"--engines NAME \[NAME \.\.\.\] registered engines to run \(default: "
+                     r"every one that loads; one that does not is named in the report and never "
+                     r"counted as a pass\)(?!\S)", text), text

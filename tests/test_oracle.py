@@ -197,7 +197,7 @@ def _edit(text: str, kind: str) -> str:
 
 @pytest.mark.parametrize("kind,expected", [
     ("missing_column", r"row 5, column theta: missing column"),
-    ("units", r"row 1, column -: units header says 'deg, m, s'; expected 'rad, R, s'"),
+    ("units", r"row 1: units header says 'deg, m, s'; expected 'rad, R, s'"),
     ("nan", r"row 10, column x: nan \(NaN or infinity\)"),
     ("sparse", r"row 12, column t: t jumps from 0.05 to 0.12 s; samples must be at most "
                r"0.05 s apart"),

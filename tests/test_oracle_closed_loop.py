@@ -118,7 +118,7 @@ def test_bad_input_is_a_one_line_error(mujoco_log, tmp_path, edit, match):
 
 
 def test_missing_file_unknown_scenario_and_tier(mujoco_log, tmp_path):
-    with pytest.raises(DataFileError, match=r"nope\.csv: row -, column -: cannot read"):
+    with pytest.raises(DataFileError, match=r"nope\.csv: cannot read the file \(No such file or directory\)"):
         check_closed_loop_file(tmp_path / "nope.csv", "line")
     with pytest.raises(ParameterError, match=r"line\.csv: closed-loop scenario: unknown 'zig'"):
         check_closed_loop_file(mujoco_log, "zig")

@@ -266,7 +266,7 @@ def test_scenario_from_the_header_and_a_conflict(tmp_path, capsys, free1):
     assert "PASS trajectory:free_slow" in out and "tier exact: grade exact" in out
     assert cli.main(["check", "--trajectory", str(p), "--scenario", "paper_free"]) == 2
     err = capsys.readouterr().err
-    assert err == (f"crossval: {p}: row 1, column -: the header says scenario=free_slow, "
+    assert err == (f"crossval: {p}: row 1: the header says scenario=free_slow, "
                    "checked as paper_free\n")
     text = p.read_text().replace("scenario=free_slow; ", "")
     p.write_text(text)

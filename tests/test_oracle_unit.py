@@ -1464,7 +1464,8 @@ def test_read_trajectory_csv_missing_column(tmp_path, col):
 ])
 def test_read_trajectory_csv_bad_file(tmp_path, lines, row, col, what):
     p = _write(tmp_path, lines)
-    assert _raises(p, files.read_trajectory_csv, "paper_free") == f"{p}: row {row}, column {col}: {what}"
+    where = f"row {row}" if col == "-" else f"row {row}, column {col}"  # "-": no column
+    assert _raises(p, files.read_trajectory_csv, "paper_free") == f"{p}: {where}: {what}"
 
 
 def test_read_trajectory_csv_scenario_is_checked_only_when_both_are_named(tmp_path):
@@ -1477,12 +1478,12 @@ def test_read_trajectory_csv_scenario_is_checked_only_when_both_are_named(tmp_pa
 def test_read_trajectory_csv_unreadable(tmp_path):
     p = tmp_path / "empty.csv"
     p.write_text("")
-    assert _raises(p) == f"{p}: row 0, column -: no column header row (expected t,phi,theta,psi,x,y,a1,a2,a3,a4)"
+    assert _raises(p) == f"{p}: row 0: no column header row (expected t,phi,theta,psi,x,y,a1,a2,a3,a4)"
     p = tmp_path / "missing.csv"
-    assert _raises(p) == f"{p}: row -, column -: cannot read the file (FileNotFoundError)"
+    assert _raises(p) == f"{p}: cannot read the file (No such file or directory)"
     p = tmp_path / "latin1.csv"
     p.write_bytes(b"# units: rad, R, s\n\xff\xfe\n")
-    assert _raises(p) == f"{p}: row -, column -: cannot read the file (UnicodeDecodeError)"
+    assert _raises(p) == f"{p}: cannot read the file (not UTF-8 text)"
 
 
 
@@ -1654,7 +1655,7 @@ def test_trajectory_file_length(tmp_path):
 def test_trajectory_file_scenario(tmp_path):
     p = _csv_file(tmp_path)
     assert _raises(p, files.check_trajectory_file, "double_half", quick=True) == (
-        f"{p}: row 1, column -: the header says scenario=paper_free, checked as double_half")
+        f"{p}: row 1: the header says scenario=paper_free, checked as double_half")
     # an unknown scenario is a ParameterError (naming it) before the file is read
     with pytest.raises(ParameterError, match="unknown scenario 'no_such_scenario'"):
         files.check_trajectory_file(p, "no_such_scenario")
@@ -1805,12 +1806,12 @@ _C = "row 1 (configurations[1])"
      "theta = 0 is at gimbal lock"),
     (lambda d: d["configurations"][1]["q"].__setitem__(1, math.pi), f"{_C}, column q",
      "theta = 3.14 is at gimbal lock"),
-    (lambda d: d["configurations"].__setitem__(1, [1, 2]), f"{_C}, column -", "expected an object"),
-    (lambda d: d.pop("configurations"), "row -, column configurations",
+    (lambda d: d["configurations"].__setitem__(1, [1, 2]), f"{_C}", "expected an object"),
+    (lambda d: d.pop("configurations"), "column configurations",
      "expected an object with a non-empty list 'configurations'"),
-    (lambda d: d.__setitem__("configurations", []), "row -, column configurations",
+    (lambda d: d.__setitem__("configurations", []), "column configurations",
      "expected an object with a non-empty list 'configurations'"),
-    (lambda d: d.__setitem__("configurations", {"a": 1}), "row -, column configurations",
+    (lambda d: d.__setitem__("configurations", {"a": 1}), "column configurations",
      "expected an object with a non-empty list 'configurations'"),
 ])
 def test_bad_matrices_file(tmp_path, edit, where, what):
@@ -1845,7 +1846,7 @@ def test_matrices_file_theta_just_off_gimbal_lock_is_read(tmp_path):
 def test_matrices_file_not_an_object_or_not_json(tmp_path):
     p = _json(tmp_path, [1, 2])
     assert _raises(p, files.read_matrices_json) == (
-        f"{p}: row -, column configurations: expected an object with a non-empty list "
+        f"{p}: column configurations: expected an object with a non-empty list "
         "'configurations'")
     p = _json(tmp_path, '{"configurations": [\n  {"q": [1, 2,,]}]}')
     assert _raises(p, files.read_matrices_json) == (
@@ -1853,8 +1854,8 @@ def test_matrices_file_not_an_object_or_not_json(tmp_path):
     p = tmp_path / "bad.json"
     p.write_bytes(b'{"configurations": "\xff"}')
     assert _raises(p, files.read_matrices_json) == (
-        f"{p}: row -, column -: not valid JSON (UnicodeDecodeError)")
+        f"{p}: cannot read the file (not UTF-8 text)")
     p = tmp_path / "missing.json"
     assert _raises(p, files.read_matrices_json) == (
-        f"{p}: row -, column -: cannot read the file (FileNotFoundError)")
+        f"{p}: cannot read the file (No such file or directory)")
     assert issubclass(DataFileError, CrossvalError)

@@ -138,7 +138,8 @@ def test_a_planted_failure_fails_its_row(short_case):
     assert "closed_loop_gyro mismatch (mujoco, planted)" in row["message"]
     s = sweep_summary({"settings": {"n": 1, "closed_loop": 1}, "rows": sort_rows([*rows, row])})
     assert not s["ok"] and s["worst"][0]["closed_loop_check"] == "closed_loop_gyro"
-    assert "(closed_loop:disturbance) mujoco fail 3x bound closed_loop_gyro" in format_summary(s)
+    assert ("(closed_loop:disturbance) mujoco fail 3x the closed_loop_gyro bound closed_loop_gyro"
+            in format_summary(s))
 
 
 def test_a_planted_bug_fails_the_engine():

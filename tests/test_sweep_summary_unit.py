@@ -147,10 +147,10 @@ DISTRIBUTIONS = {
 
 
 def worst_entry(c: Case, engine, status, failing="", flag="", worst_ratio=NAN, message="",
-                command="") -> dict:
+                command="", quantity="") -> dict:
     return {"case": c.index, "seed": c.seed, "engine": engine, "status": status,
-            "failing": failing, "flag": flag, "worst_ratio": worst_ratio, "message": message,
-            "command": command}
+            "failing": failing, "flag": flag, "worst_ratio": worst_ratio,
+            "worst_quantity": quantity, "message": message, "command": command}
 
 
 WORST = [
@@ -159,17 +159,20 @@ WORST = [
     worst_entry(C1, "drake", "timeout", message="CaseTimeout: case over 5 s (in drake)",
                 command="crossval sweep --case 202 --t-end 0.5 --engines drake"),
     worst_entry(C1, "pinocchio", "fail", failing="trajectory_state", worst_ratio=1.5,
-                command="crossval sweep --case 202 --t-end 0.5 --engines pinocchio"),
+                command="crossval sweep --case 202 --t-end 0.5 --engines pinocchio",
+                quantity="trajectory_state"),
     worst_entry(C2, "lagrangian", "pass", worst_ratio=1.0,
-                command="crossval sweep --case 303 --t-end 0.5"),
+                command="crossval sweep --case 303 --t-end 0.5", quantity="constraint_residual"),
     worst_entry(C2, "pinocchio", "pass", worst_ratio=1.0,
-                command="crossval sweep --case 303 --t-end 0.5 --engines pinocchio"),
+                command="crossval sweep --case 303 --t-end 0.5 --engines pinocchio",
+                quantity="trajectory_state"),
     worst_entry(C1, "lagrangian", "pass", worst_ratio=0.2,
-                command="crossval sweep --case 202 --t-end 0.5"),
+                command="crossval sweep --case 202 --t-end 0.5", quantity="energy_drift"),
     worst_entry(C0, "pinocchio", "pass", worst_ratio=0.1,
-                command=f"crossval sweep --case {SEED0} --t-end 0.5 --engines pinocchio"),
+                command=f"crossval sweep --case {SEED0} --t-end 0.5 --engines pinocchio",
+                quantity="trajectory_state"),
     worst_entry(C0, "lagrangian", "pass", worst_ratio=0.04,
-                command=f"crossval sweep --case {SEED0} --t-end 0.5"),
+                command=f"crossval sweep --case {SEED0} --t-end 0.5", quantity="energy_drift"),
     worst_entry(C2, "drake", "skipped", flag=FLAG, message="nothing to compare before lift-off",
                 command="crossval sweep --case 303 --t-end 0.5 --engines drake"),
 ]
@@ -201,17 +204,17 @@ WORST_LINES = [
     f"    crossval sweep --case {SEED0} --t-end 0.5 --engines drake",
     "  case 1 drake timeout  CaseTimeout: case over 5 s (in drake)\n"
     "    crossval sweep --case 202 --t-end 0.5 --engines drake",
-    "  case 1 pinocchio fail 1.5x bound trajectory_state\n"
+    "  case 1 pinocchio fail 1.5x the trajectory_state bound trajectory_state\n"
     "    crossval sweep --case 202 --t-end 0.5 --engines pinocchio",
-    "  case 2 lagrangian pass 1x bound pass\n"
+    "  case 2 lagrangian pass 1x the constraint_residual bound pass\n"
     "    crossval sweep --case 303 --t-end 0.5",
-    "  case 2 pinocchio pass 1x bound pass\n"
+    "  case 2 pinocchio pass 1x the trajectory_state bound pass\n"
     "    crossval sweep --case 303 --t-end 0.5 --engines pinocchio",
-    "  case 1 lagrangian pass 0.2x bound pass\n"
+    "  case 1 lagrangian pass 0.2x the energy_drift bound pass\n"
     "    crossval sweep --case 202 --t-end 0.5",
-    "  case 0 pinocchio pass 0.1x bound pass\n"
+    "  case 0 pinocchio pass 0.1x the trajectory_state bound pass\n"
     f"    crossval sweep --case {SEED0} --t-end 0.5 --engines pinocchio",
-    "  case 0 lagrangian pass 0.04x bound pass\n"
+    "  case 0 lagrangian pass 0.04x the energy_drift bound pass\n"
     f"    crossval sweep --case {SEED0} --t-end 0.5",
     "  case 2 drake skipped  nothing to compare before lift-off"
     " [contact_unsafe: lift-off at t = 0 s]\n"

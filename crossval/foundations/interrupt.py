@@ -39,7 +39,8 @@ def _quiet_unraisable(previous):
 
 
 def pending() -> bool:
-    """Whether a SIGINT arrived under :func:`latched` (and has not been handled)."""
+    """Whether a SIGINT arrived under the last :func:`latched` block (reset when the next one
+    starts)."""
     return _pending
 
 
@@ -64,7 +65,6 @@ def latched():
     sys.unraisablehook = _quiet_unraisable(old_hook)
     try:
         yield
-    finally:
+    finally:  # pending() stays readable after the block (the caller reports the interrupt)
         signal.signal(signal.SIGINT, old_handler)
         sys.unraisablehook = old_hook
-        _pending = False

@@ -22,6 +22,7 @@ import functools
 import hashlib
 import os
 import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -69,9 +70,12 @@ def _first_line(text: str) -> str:
     return lines[0] if lines else "(no output)"
 
 
-def build(name: str, source: str, command: list[str], suffix: str = ".c") -> Path:
+def build(name: str, source: str, command: list[str], suffix: str = ".c",
+          announce: str | None = None) -> Path:
     """The shared library of ``source``, compiled by ``command`` (the compiler first, then its
     flags; ``{src}`` and ``{out}`` stand for the file names) unless the cache has it.
+    ``announce``: a line printed on stderr just before this process compiles (never when the
+    cache has the library, nor in a process that waited while another one built it).
     Raises NativeUnavailable with a one-line reason (the compiler's first error line)."""
     version = compiler_version(command[0])
     key = hashlib.sha256("\0".join([source, *command, version]).encode()).hexdigest()[:16]
@@ -89,6 +93,8 @@ def build(name: str, source: str, command: list[str], suffix: str = ".c") -> Pat
             tmp = folder / f"{name}.so.{os.getpid()}.{threading.get_ident()}.tmp"
             src.write_text(source)
             cmd = [a.format(src=str(src), out=str(tmp)) for a in command]
+            if announce:
+                print(announce, file=sys.stderr, flush=True)
             try:
                 r = subprocess.run(cmd, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
                 if r.returncode != 0 or not tmp.is_file():

@@ -7,22 +7,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
+from collections.abc import Mapping
 
 
 def _export(args: argparse.Namespace) -> int:
     import sys
     import time
 
+    from crossval.foundations.outputs import folder_lock, writable_folder
     from crossval.foundations.params import resolve_params
     from crossval.foundations.progress import ProgressBar
     from crossval.oracle.export import export
 
     started = time.perf_counter()
     params = resolve_params(params_file=args.params)
-    bar = ProgressBar(sys.stderr)
-    files = export(args.directory, quick=args.quick, table1=args.table1, verify=args.verify,
-                   params=params, progress=bar)
-    bar.close()
+    out = writable_folder(args.directory, "oracle export DIRECTORY")
+    with folder_lock(out, "oracle export"):  # one export (or run) at a time into a folder
+        bar = ProgressBar(sys.stderr)
+        files = export(args.directory, quick=args.quick, table1=args.table1,
+                       verify=args.verify, params=params, progress=bar)
+        bar.close()
     total = sum(p.stat().st_size for p in files)
     doc = json.loads(files[0].read_text())
     print(f"wrote {len(files)} files ({total / 1e6:.2f} MB) to {args.directory}: oracle.json, "
@@ -72,6 +77,99 @@ def load_implementation(spec: str):
     return obj
 
 
+def _no_space(text: str) -> str:
+    return re.sub(r"\s+", "", text)
+
+
+def file_kind(path) -> str | None:
+    """The kind of a file to check, from its content: ``"matrices"`` (JSON whose top level has
+    ``configurations``), ``"trajectory"`` (a trajectory CSV) or ``"closed-loop"`` (a closed-loop
+    log, :mod:`crossval.oracle.closed_loop`); None when it is none of them.
+
+    A CSV is told by its column header (the first line that is not blank or a comment): the
+    coordinates phi..a4 or their rates make it a trajectory, the sensors (encoder1..4,
+    encoder_rate1..4, gyro_*, accel_*) a closed-loop log; a header with both or neither is told
+    by the ``units:`` comment (``rad, R, s``; ``rad, rad/s, R, s``). DataFileError when the file
+    cannot be read."""
+    from pathlib import Path
+
+    from crossval.oracle import closed_loop
+    from crossval.oracle.files import RATE_COLUMNS, REQUIRED_COLUMNS, UNITS, read_text
+
+    path = Path(path)
+    text = read_text(path)
+    if text.lstrip().startswith("{"):
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError:  # its error is the matrices reader's, row and column
+            return "matrices" if '"configurations"' in text else None
+        return "matrices" if isinstance(doc, dict) and "configurations" in doc else None
+    header, units = set(), None
+    for line in text.splitlines():
+        s = line.strip()
+        if s.startswith("#"):
+            m = re.search(r"units:\s*([^;]*)", s)
+            units = _no_space(m.group(1)) if m and units is None else units
+        elif s:
+            header = {c.strip() for c in s.split(",")}
+            break
+    shared = {"t", "x", "y", "z"}
+    trajectory = bool(header & (set(REQUIRED_COLUMNS + RATE_COLUMNS) - shared - {"x_d", "y_d"}))
+    closed = bool(header & (set(closed_loop.COLUMNS) - shared))
+    if trajectory != closed:
+        return "trajectory" if trajectory else "closed-loop"
+    return {_no_space(UNITS): "trajectory",
+            _no_space(closed_loop.UNITS): "closed-loop"}.get(units)
+
+
+#: The flags and the sub-command of ``crossval check`` that name what they check, and with FILE
+#: (its kind read from its content) everything it can be given, named in its errors.
+CHECK_FLAGS = ("--trajectory FILE.csv [--scenario NAME], --matrices FILE.json, --impl "
+               "MODULE:OBJECT or closed-loop FILE.csv --scenario NAME")
+CHECK_INPUTS = "FILE (a trajectory CSV, closed-loop log or matrices JSON), " + CHECK_FLAGS
+
+
+def _check_file(args: argparse.Namespace, path: str) -> int | None:
+    """``crossval check FILE``: the file's kind read from its content (:func:`file_kind`), and
+    the file put where the flag for that kind puts it (``args.trajectory``, ``args.matrices``;
+    None: :func:`_check` goes on) or checked as ``crossval check closed-loop FILE`` is (its exit
+    status)."""
+    from crossval.errors import ParameterError
+
+    kind = file_kind(path)
+    if kind is None:
+        raise ParameterError(f"{path}: not a trajectory CSV (columns t,phi,...), closed-loop log "
+                             "(t,x,y,z,encoder1,...) or matrices JSON ({\"configurations\": "
+                             f"...}}) by its content; name what it is: {CHECK_FLAGS}")
+    if kind == "closed-loop":
+        given = [flag for flag, value in (
+            ("--trajectory", args.trajectory), ("--matrices", args.matrices),
+            ("--impl", args.impl), ("--quick", args.quick), ("--params", args.params),
+            ("--html", getattr(args, "html", None))) if value]
+        if given:
+            raise ParameterError(f"{path}: a closed-loop log: {', '.join(given)} "
+                                 f"{'does' if len(given) == 1 else 'do'} not apply to it "
+                                 "(crossval check closed-loop FILE.csv --scenario NAME "
+                                 "[--tier T] [--t-end S] [--json])")
+        scenario = args.scenario
+        if scenario is None:
+            from crossval.oracle.closed_loop import read_closed_loop_log
+
+            scenario = read_closed_loop_log(path)["scenario"]
+            if scenario is None:
+                raise ParameterError(f"{path}: a closed-loop log with no scenario: give "
+                                     "--scenario NAME or a header line '# ... scenario=NAME ...'")
+        return _check_closed_loop(argparse.Namespace(
+            file=path, scenario=scenario, tier=getattr(args, "tier", None), t_end=None,
+            json=getattr(args, "json", False)))
+    flag = "trajectory" if kind == "trajectory" else "matrices"
+    if getattr(args, flag):
+        raise ParameterError(f"{path}: a {kind} file, and --{flag} {getattr(args, flag)} too: "
+                             f"one {kind} file at a time")
+    setattr(args, flag, path)
+    return None
+
+
 def _check(args: argparse.Namespace) -> int:
     from crossval.errors import ParameterError
     from crossval.foundations.params import resolve_params
@@ -79,6 +177,10 @@ def _check(args: argparse.Namespace) -> int:
     from crossval.oracle.files import check_matrices_file, check_trajectory_file
     from crossval.oracle.grading import reports_json
 
+    if getattr(args, "file", None) is not None:
+        status = _check_file(args, args.file)
+        if status is not None:
+            return status
     tier = getattr(args, "tier", None)
     html = getattr(args, "html", None)
     if html:  # before any work: an unwritable folder is a one-line error, not a lost run
@@ -107,8 +209,7 @@ def _check(args: argparse.Namespace) -> int:
         if html:
             samples[reports[-1].implementation] = impl.samples
     if not reports:
-        raise ParameterError("check: give --trajectory FILE [--scenario NAME], --matrices FILE "
-                             "or --impl module:object")
+        raise ParameterError(f"check: give {CHECK_INPUTS}")
     if getattr(args, "json", False):
         print(reports_json(reports))
     else:
@@ -134,12 +235,57 @@ def _check_closed_loop(args: argparse.Namespace) -> int:
     return 0 if report.passed else 1
 
 
+class _AnyWord(Mapping):
+    """The sub-command parsers by name (a live view of ``parsers``), as argparse's ``choices``,
+    that admit any other word too (a FILE): argparse's "invalid choice" never applies."""
+
+    def __init__(self, parsers: dict):
+        self._parsers = parsers
+
+    def __getitem__(self, name):
+        return self._parsers[name]
+
+    def __iter__(self):
+        return iter(self._parsers)
+
+    def __len__(self) -> int:
+        return len(self._parsers)
+
+    def __contains__(self, word) -> bool:
+        return True
+
+
+class _FileOrCommand(argparse._SubParsersAction):
+    """``crossval check``'s positional: the sub-command ``closed-loop`` with its arguments, or
+    any other word as FILE (``args.file``; its kind is read from its content by :func:`_check`),
+    the rest of the line parsed as ``check``'s options."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.choices = _AnyWord(self._name_parser_map)  # add_parser fills the map
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values[0] in self._name_parser_map:  # a sub-command
+            return super().__call__(parser, namespace, values, option_string)
+        if getattr(namespace, "file", None) is not None:
+            parser.error(f"one FILE at a time (got {namespace.file} and {values[0]})")
+        namespace.file = values[0]
+        _, rest = parser.parse_known_args(values[1:], namespace)
+        if rest:
+            vars(namespace).setdefault(argparse._UNRECOGNIZED_ARGS_ATTR, []).extend(rest)
+
+
 def _add_closed_loop_cli(check_parser) -> None:
-    """``crossval check closed-loop FILE --scenario NAME [--tier T] [--t-end S] [--json]``."""
+    """``crossval check closed-loop FILE --scenario NAME [--tier T] [--t-end S] [--json]``, and
+    ``crossval check FILE`` in the same place (:class:`_FileOrCommand`)."""
     from crossval.closedloop.scenarios import SCENARIOS
     from crossval.oracle.grading import DEFAULT_TIER, TIERS
 
-    sub = check_parser.add_subparsers(dest="check_command", metavar="closed-loop")
+    sub = check_parser.add_subparsers(
+        dest="check_command", metavar="FILE | closed-loop", action=_FileOrCommand,
+        help="FILE: a file to check, its kind read from its content (a trajectory CSV, a "
+             "closed-loop log or a matrices JSON), checked as --trajectory FILE, closed-loop "
+             "FILE or --matrices FILE would check it; closed-loop: the sub-command")
     cl = sub.add_parser("closed-loop", help="check a closed-loop log (CSV of the 100-Hz control "
                         "ticks: t,x,y,z,encoder1..4,encoder_rate1..4,gyro_x..z,accel_x..z) "
                         "against the exact reference (crossval/oracle/closed_loop.py)")
@@ -182,7 +328,8 @@ def add_cli(subparsers) -> None:
     c = subparsers.add_parser("check", help="check another implementation against the oracle")
     c.add_argument("--trajectory", metavar="FILE.csv", help="trajectory CSV (oracle format)")
     c.add_argument("--scenario", metavar="NAME",
-                   help="scenario of --trajectory (default: the file header's scenario=NAME)")
+                   help="scenario of --trajectory or FILE (default: the file header's "
+                        "scenario=NAME)")
     c.add_argument("--matrices", metavar="FILE.json", help="M, bias, G at configurations (JSON)")
     c.add_argument("--impl", metavar="MODULE:OBJECT", help="a Python implementation")
     c.add_argument("--quick", action="store_true", help="0.5-s horizons, 10 configurations")

@@ -39,8 +39,10 @@ Matrices JSON (``crossval check --matrices FILE.json``; the export's ``oracle.js
 
 The reference is evaluated at each file's own q, qd (copy the export's to cover the oracle's
 near-singular and symmetric configurations). A file that cannot be used raises
-:class:`crossval.errors.DataFileError` with one line naming the file, row and column (for JSON:
-the configuration index as the row, the field as the column).
+:class:`crossval.errors.DataFileError` with one line naming the file and the row and column
+where the error has them (for JSON: the configuration index as the row, the field as the
+column): ``<file>: row 4, column x: 'abc' is not a number``, ``<file>: cannot read the file (No
+such file or directory)``.
 """
 
 from __future__ import annotations
@@ -71,7 +73,19 @@ TIME_ATOL = 1e-9
 
 
 def _err(path, row, column, what) -> DataFileError:
-    return DataFileError(f"{path}: row {row}, column {column}: {what}")
+    """``"<path>: row R, column C: <what>"``; a row or column given as ``"-"`` (the error has
+    none) is left out."""
+    where = ", ".join(f"{name} {v}" for name, v in (("row", row), ("column", column))
+                      if v != "-")
+    return DataFileError(f"{path}: {where}: {what}" if where else f"{path}: {what}")
+
+
+def _unreadable(path, exc: Exception) -> DataFileError:
+    """``"<path>: cannot read the file (<reason>)"``: the OS's reason (No such file or
+    directory, Permission denied, Is a directory) or that the file is not UTF-8 text."""
+    reason = ("not UTF-8 text" if isinstance(exc, UnicodeDecodeError)
+              else getattr(exc, "strerror", None) or type(exc).__name__)
+    return DataFileError(f"{path}: cannot read the file ({reason})")
 
 
 def parse_row(path, lineno: int, header: list[str], cells: list[str]) -> list[float]:
@@ -96,8 +110,7 @@ def read_text(path: Path) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{path}: row -, column -: cannot read the file "
-                            f"({type(exc).__name__})") from None
+        raise _unreadable(path, exc) from None
 
 
 def read_trajectory_csv(path, scenario: str | None = None) -> dict:
@@ -267,14 +280,10 @@ def read_matrices_json(path, robot: str | None = None) -> list[dict]:
     path = Path(path)
     try:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise DataFileError(f"{path}: row -, column -: cannot read the file "
-                            f"({type(exc).__name__})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        line = getattr(exc, "lineno", "-")
-        col = getattr(exc, "colno", "-")
-        raise DataFileError(f"{path}: row {line}, column {col}: not valid JSON "
-                            f"({getattr(exc, 'msg', type(exc).__name__)})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _unreadable(path, exc) from None
+    except json.JSONDecodeError as exc:
+        raise _err(path, exc.lineno, exc.colno, f"not valid JSON ({exc.msg})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("configurations"), list) \
             or not doc["configurations"]:
         raise _err(path, "-", "configurations", "expected an object with a non-empty list "
@@ -322,3 +331,4 @@ def check_matrices_file(path, *, params: RobotParams = PAPER) -> Report:
             continue
         checks.append(matrix_check(kind, [e[fld] for e in entries], configs, params=params))
     return Report(implementation=str(path), checks=checks, robot=params.name)
+

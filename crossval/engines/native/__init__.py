@@ -7,7 +7,8 @@ Build: ``g++`` (``$CROSSVAL_CXX`` if set) against the headers and ``libpinocchio
 into ``$CROSSVAL_CACHE_DIR`` (default ``~/.cache/crossval/native``), folder ``rolling-<hash>``
 with the hash of the source, the compile command, the Pinocchio version and ``<compiler>
 --version``; an fcntl lock makes concurrent processes (xdist workers, a run's process pool)
-build once, compiling to a temporary name and renaming. One compile: 48 s and 1.35 GB here.
+build once, compiling to a temporary name and renaming; the process that compiles first prints
+one line on stderr (:data:`COMPILING`). One compile: 48 s and 1.35 GB here.
 
 ``$CROSSVAL_NATIVE`` (the switch of :mod:`crossval.foundations.native`): ``0`` forces the
 Python integrator; ``require`` makes an unavailable build an error
@@ -58,6 +59,9 @@ RECORD_COLUMNS = ("energy", "work", "resid", "normal", "height", "tangential_x",
 KKT_CRBA, KKT_FORWARD_DYNAMICS = 1, 0
 KKT_DEFAULT = KKT_CRBA
 _ERR = 512
+#: The line on stderr before the library is compiled (a cold cache: tens of seconds of silence
+#: otherwise); nothing is printed when the cache has it.
+COMPILING = "crossval: compiling the exact rolling reference (once per machine, about a minute)..."
 
 
 def _pinocchio_prefix() -> Path:
@@ -118,7 +122,8 @@ def _build() -> tuple[Path, str]:
         version = shared.compiler_version(cxx)
         prefix = _pinocchio_prefix()
         cmd = _command(cxx, prefix, _eigen_dir(prefix), pinocchio.__version__)
-        path = shared.build("rolling", SOURCE.read_text(), cmd, suffix=".cpp")
+        path = shared.build("rolling", SOURCE.read_text(), cmd, suffix=".cpp",
+                            announce=COMPILING)
     except NativeUnavailable as exc:
         raise EngineNotAvailable(f"native rolling reference: {exc}") from None
     return path, version.strip().splitlines()[0]

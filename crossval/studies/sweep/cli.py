@@ -122,7 +122,7 @@ def _run_seeds(args: argparse.Namespace) -> int:
 def _cli(args: argparse.Namespace) -> int:
     if args.cases or args.known_cases or args.closed_loop_cases:
         return _run_seeds(args)
-    from crossval.foundations.outputs import writable_folder
+    from crossval.foundations.outputs import folder_lock, writable_folder
 
     if args.known < 0:
         raise ParameterError(f"--known: {args.known} must be an integer >= 0")
@@ -130,7 +130,15 @@ def _cli(args: argparse.Namespace) -> int:
         raise ParameterError(f"--closed-loop: {args.closed_loop} must be an integer >= 0")
     extra = args.known or args.closed_loop
     n = args.n if args.n is not None else (0 if extra else DEFAULT_N)
-    writable_folder(args.out, "--out")  # before any case runs
+    out = writable_folder(args.out, "--out")  # before any case runs
+    with folder_lock(out, "--out"):  # one sweep or run at a time into a folder
+        return _sweep_into(args, n, extra)
+
+
+def _sweep_into(args: argparse.Namespace, n: int, extra: int) -> int:
+    """The sweep's cases (``n`` random ones, then those of ``--known`` and ``--closed-loop``,
+    which ``extra`` is nonzero for), summary and files, into ``args.out`` (held by
+    :func:`_cli`)."""
     results = None
     if n or not extra:  # -n 0 alone: run_sweep's own error
         results = run_sweep(n, seed=args.seed, engines=args.engines, scheduler=args.scheduler,

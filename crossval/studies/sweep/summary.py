@@ -109,10 +109,25 @@ def _distributions(rows: list[dict]) -> dict:
     return out
 
 
+def worst_quantity(row: dict) -> str:
+    """The quantity of a row's ``worst_ratio``: the first whose value / bound is the largest
+    over the row's checked quantities (those with a finite bound); "" when none was checked."""
+    best, name = -math.inf, ""
+    for key, bound in row.items():
+        q = key[len("bound_"):]
+        if key.startswith("bound_") and _finite(bound) and _number(row.get(q)):
+            r = ratio(row[q], bound)
+            if r > best:
+                best, name = r, q
+    return name
+
+
 def _worst(rows: list[dict], settings: dict, n_worst: int) -> list[dict]:
-    """The first n_worst rows (sorted worst first), the reference's own checks included."""
-    keep = ("case", "seed", "engine", "status", "failing", "flag", "worst_ratio", "message")
-    return [{**{k: r[k] for k in keep}, **({"known": r["known"]} if r.get("known") else {}),
+    """The first n_worst rows (sorted worst first), the reference's own checks included, each
+    with the quantity of its worst ratio (``worst_quantity``)."""
+    keep = ("case", "seed", "engine", "status", "failing", "flag", "worst_ratio")
+    return [{**{k: r[k] for k in keep}, "worst_quantity": worst_quantity(r),
+             "message": r["message"], **({"known": r["known"]} if r.get("known") else {}),
              **({"closed_loop": r["kind"], "closed_loop_check": r["closed_loop_check"]}
                 if r.get("closed_loop") else {}),
              "command": reproduce_command(r, settings,
@@ -189,8 +204,9 @@ def _worst_lines(summary: dict) -> list[str]:
     lines = ["worst cases:"]
     for w in summary["worst"]:
         what = w["failing"] or w["message"] or "pass"
-        worst = w["worst_ratio"]
-        rstr = f"{worst:.3g}x bound" if _finite(worst) else ""
+        worst, quantity = w["worst_ratio"], w.get("worst_quantity")  # absent: the ratio alone
+        rstr = (f"{worst:.3g}x the {quantity} bound" if quantity else f"{worst:.3g}x bound") \
+            if _finite(worst) else ""
         case = f"{w['case']} ({w['known']})" if w.get("known") else w["case"]
         if w.get("closed_loop"):
             case = f"{w['case']} ({w['closed_loop']})"
