@@ -121,3 +121,65 @@ def test_bob_directions_to_angles_roundtrip(params):
     v = (bob_positions(params, alpha) - motor_positions(params)) / params.r_p
     assert np.max(np.abs(bodies.angles_for_directions(v) - alpha)) <= 4e-15
     assert np.array_equal(b.alpha, alpha)
+
+
+# -- the searches themselves (the shapes are cached per robot: an earlier call may have filled the
+# cache, so these call the uncached functions) ------------------------------------------------------
+@pytest.mark.parametrize("params", ROBOTS, ids=IDS)
+def test_centred_isotropic_search_is_deterministic_and_wrapped(params):
+    """Fixed seeds: two searches find the same angles to the last bit, wrapped to [-pi, pi); the
+    body at those angles, by the model pipeline's own facts, is centred and isotropic."""
+    first, again = (bodies.isotropic_centred.__wrapped__(params) for _ in range(2))
+    assert np.array_equal(first.alpha, again.alpha)
+    assert np.all((first.alpha >= -math.pi) & (first.alpha < math.pi)), first.alpha
+    f = expected_facts(params, first.alpha)
+    scale = f.total_mass * params.R**2
+    assert np.max(np.abs(f.com)) <= 1e-13 * params.R
+    assert np.max(np.abs(f.inertia - np.trace(f.inertia) / 3 * np.eye(3))) <= 1e-13 * scale
+
+
+def test_routh_search_afresh():
+    """The Routh search run anew on the paper robot: angles wrapped to [-pi, pi), and by the
+    model pipeline's facts (I_G by the parallel-axis rule written out here) the centre of mass
+    sits on a principal axis e_3 of I_G with the two moments across it equal."""
+    b = bodies.routh_body.__wrapped__(PAPER)
+    assert np.all((b.alpha >= -math.pi) & (b.alpha < math.pi)), b.alpha
+    f = expected_facts(PAPER, b.alpha)
+    c, Mt = np.asarray(f.com), f.total_mass
+    I_G = f.inertia - Mt * (c @ c * np.eye(3) - np.outer(c, c))
+    d = float(np.linalg.norm(c))
+    e3 = c / d
+    assert d > 0.02 * PAPER.R
+    assert np.linalg.norm(I_G @ e3 - (e3 @ I_G @ e3) * e3) <= 1e-13 * Mt * PAPER.R**2
+    f1 = np.cross(e3, [1.0, 0.0, 0.0])
+    f1 /= np.linalg.norm(f1)
+    f2 = np.cross(e3, f1)
+    assert abs(f1 @ I_G @ f1 - f2 @ I_G @ f2) <= 1e-13 * Mt * PAPER.R**2
+    assert abs(f1 @ I_G @ f2) <= 1e-13 * Mt * PAPER.R**2
+
+
+def test_search_stops_at_the_solutions_wanted():
+    """Every seed solves sin(a_1) = 0: the search returns ``wanted`` solutions, one unless told."""
+    def residual(a):
+        return np.array([math.sin(a[0])])
+
+    assert len(bodies._search(residual, PAPER, "sin(a_1) = 0")) == 1
+    assert len(bodies._search(residual, PAPER, "sin(a_1) = 0", wanted=3)) == 3
+
+
+def test_rigid_body_keeps_four_float_angles():
+    """``alpha`` (4,) float whatever the caller passes (integers, a column)."""
+    b = bodies.rigid_body(PAPER, [0, 1, 2, 3])
+    assert b.alpha.dtype == np.float64 and b.alpha.shape == (4,)
+    assert bodies.rigid_body(PAPER, np.zeros((4, 1))).alpha.shape == (4,)
+
+
+def test_pose_at_gimbal_lock_names_where():
+    """``down`` along a body axis the z-x-z angles cannot represent (body z straight down): the
+    error names the pose it was making, and nothing when not told."""
+    from crossval.errors import SingularConfiguration
+
+    with pytest.raises(SingularConfiguration, match=r"^theta = "):
+        bodies.pose([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], np.zeros(4))
+    with pytest.raises(SingularConfiguration, match=r"^the start: theta = "):
+        bodies.pose([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], np.zeros(4), where="the start")
