@@ -431,6 +431,7 @@ def test_context_every_key(calls):
     assert json.loads(ctx["animation_json"]) == {  # an older result: the reference's frames only
         "default": "double_half", "colors": {"lagrangian": "#222222", "pinocchio": "#1f77b4",
                                              "drake": "#7f7f7f", "twin": "#7f7f7f"},
+        "reference": "lagrangian",  # the engine table's entry of kind "reference"
         "scenarios": {"double_half": {
             "t": ANIMATION["t"], "R": ANIMATION["R"], "source": ANIMATION["source"],
             "models": {ANIMATION["source"]: {"centre": ANIMATION["centre"],

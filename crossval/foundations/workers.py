@@ -4,8 +4,7 @@
 arithmetic is thousands of tiny linear-algebra calls (3 x 3 eigenproblems, 10 x 10 solves,
 optimiser steps on a few variables). The OpenBLAS libraries bundled with numpy and scipy hand
 even such calls to their thread pools, whose hand-offs cost far more than the arithmetic
-(scipy's L-BFGS-B driver: about 20x per iteration with two BLAS threads on a busy machine,
-``crossval table`` 1.6x overall). The processes crossval starts are the parallelism it uses (its process pools,
+(most of all on a busy machine). The processes crossval starts are the parallelism it uses (its process pools,
 Dask workers); BLAS threads inside them only compete with those. The limit is set with
 threadpoolctl (the libraries' own ``*_set_num_threads`` entry points). Numbers may differ at
 rounding level only (a kernel may sum in another order).

@@ -9,13 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from crossval import lagrangian as _lag
+from crossval.engines import reference_engine
 from crossval.foundations.params import PAPER
 
 
 class LagrangianImplementation:
     """crossval.lagrangian behind the oracle protocol (every optional method)."""
 
-    name = "lagrangian"
+    name = reference_engine()  #: the registered reference's name (its capabilities say so)
 
     def __init__(self, params=PAPER):
         self.params = params

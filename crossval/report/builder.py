@@ -564,8 +564,10 @@ def animation(results: dict) -> dict | None:
         return None
     first = results["options"].get("animation_scenario")
     colors = {e: v.get("color", figures.DEFAULT_STYLE[0]) for e, v in results["engines"].items()}
+    reference = next((e for e, v in results["engines"].items() if v.get("kind") == "reference"),
+                     None)
     return {"default": first if first in scenarios else next(iter(scenarios)),
-            "scenarios": scenarios, "colors": colors}
+            "scenarios": scenarios, "colors": colors, "reference": reference}
 
 
 def _windows(results: dict, name: str, series: dict) -> dict:

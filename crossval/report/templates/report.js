@@ -5,12 +5,12 @@
   var origError = console.error;
   console.error = function () { errors.push(Array.prototype.join.call(arguments, " ")); origError.apply(console, arguments); };
 
-  var data = JSON.parse(document.getElementById("anim-data").textContent);
+  var data = JSON.parse(document.getElementById("anim-data").textContent);  // REF: data.reference
   var top = document.getElementById("anim-top"), side = document.getElementById("anim-side");
   var slider = document.getElementById("anim-slider"), play = document.getElementById("anim-play");
   var label = document.getElementById("anim-time");
   var pickScenario = document.getElementById("anim-scenario"), pickModel = document.getElementById("anim-model");
-  var frame = 0, timer = null, sc = null, model = null, REF = "lagrangian";
+  var frame = 0, timer = null, sc = null, model = null, REF = data && data.reference;
   window.crossvalAnimation = { frame: function () { return frame; } };
   if (!data) { play.disabled = true; return; }
   Object.keys(data.scenarios).forEach(function (n) { pickScenario.add(new Option(n, n, n === data.default, n === data.default)); });

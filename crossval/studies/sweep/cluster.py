@@ -80,8 +80,8 @@ def dask_client(scheduler: str | None, n_workers: int):
     if scheduler is None:
         import dask
 
-        # no statistical profiler in the workers (it samples each task's stack every 10 ms,
-        # about 15 % of a sweep's time; the workers inherit this config)
+        # no statistical profiler in the workers (it samples each task's stack every 10 ms, a
+        # cost per task the sweep has no use for; the workers inherit this config)
         with dask.config.set({"distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
