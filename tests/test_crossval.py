@@ -8,7 +8,7 @@ import functools
 
 import pytest
 
-from crossval.checks import mutations
+from crossval.checks import planted_bugs
 from crossval.checks.matrices import check_matrices
 from crossval.checks.pipeline import reference_trajectory, run_scenario
 from crossval.checks.trajectories import check_trajectory
@@ -87,9 +87,9 @@ def test_contact_safe_scenarios_stay_on_the_ground(name):
     assert (ref.details["t_reference"] is None) == SCENARIOS[name].contact_safe, name
 
 
-@pytest.mark.parametrize("name", list(mutations.MUTATIONS))
+@pytest.mark.parametrize("name", list(planted_bugs.MUTATIONS))
 def test_mutation_is_caught(name):
-    result = mutations.run_mutation(name)
+    result = planted_bugs.run_mutation(name)
     assert result.caught, f"mutation {name!r} ({result.description}) passed all {result.checks_run} checks"
     quantities = {"mass_matrix", "bias", "gravity", "trajectory_state", "contact_path", "energy_drift"}
     assert any(msg.split()[0] in quantities and "mismatch" in msg for msg in result.failing), result.failing

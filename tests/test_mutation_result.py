@@ -1,5 +1,5 @@
-"""The committed mutation result of the checking code (mutation/result.json, written by
-``python mutation/run.py``) meets the target, explains every survivor, and is the result of the
+"""The committed mutation result of the checking code (mutation_testing/result.json, written by
+``python mutation_testing/run.py``) meets the target, explains every survivor, and is the result of the
 configuration in pyproject.toml (the module list and the test selection), not of another."""
 
 import json
@@ -7,7 +7,7 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-RESULT = ROOT / "mutation" / "result.json"
+RESULT = ROOT / "mutation_testing" / "result.json"
 
 
 def _result():
@@ -20,7 +20,7 @@ def _config():
 
 def test_score_is_the_counts_and_the_target_is_the_issues():
     """The recorded score is killed / total, against the 90 % target. Whether the target is met
-    is the mutation command's verdict (``python mutation/run.py`` exits 1 below it or with an
+    is the mutation command's verdict (``python mutation_testing/run.py`` exits 1 below it or with an
     unexplained survivor) and is shown as measured in the README and the report; this test
     keeps the record honest, not the score high."""
     res = _result()
@@ -39,7 +39,7 @@ def test_every_survivor_is_listed_with_its_diff_and_verdict():
 
 
 def test_every_explanation_is_well_formed():
-    rows = tomllib.loads((ROOT / "mutation" / "survivors.toml").read_text())["survivor"]
+    rows = tomllib.loads((ROOT / "mutation_testing" / "survivors.toml").read_text())["survivor"]
     run = _run_py()
     modules = set(_config()["only_mutate"]).union(
         *(run.package_modules(p) for p in run.packages()))
@@ -64,7 +64,7 @@ def test_per_module_counts_add_up():
     assert sum(sum(c.values()) for c in res["per_module"].values()) == res["total"]
     assert sum(c.get("killed", 0) + c.get("timeout", 0)
                for c in res["per_module"].values()) == res["killed"]
-    assert res["date"] and res["command"] == "python mutation/run.py"
+    assert res["date"] and res["command"] == "python mutation_testing/run.py"
     assert res["tool"].startswith("mutmut ")
 
 
@@ -88,11 +88,11 @@ def test_the_run_reads_the_committed_score(tmp_path):
         checking_code_mutation(bad)
 
 
-# -- the whole package, a package at a time (mutation/packages.toml) -------------------------
+# -- the whole package, a package at a time (mutation_testing/packages.toml) -------------------------
 def _run_py():
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("mutation_run", ROOT / "mutation" / "run.py")
+    spec = importlib.util.spec_from_file_location("mutation_run", ROOT / "mutation_testing" / "run.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -118,10 +118,10 @@ def test_every_module_is_mutated_by_exactly_one_run():
 
 
 def test_package_records_add_up_and_explain_their_survivors():
-    """Each committed package record (mutation/packages/*.json) is of its package's modules and
+    """Each committed package record (mutation_testing/packages/*.json) is of its package's modules and
     tests, its counts add up, and each survivor has its diff and verdict."""
     run = _run_py()
-    for f in sorted((ROOT / "mutation" / "packages").glob("*.json")):
+    for f in sorted((ROOT / "mutation_testing" / "packages").glob("*.json")):
         res = json.loads(f.read_text())
         package = res["package"]
         assert f.name == package.replace("/", ".") + ".json"

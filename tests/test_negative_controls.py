@@ -412,15 +412,15 @@ _register([("lint_problems", "*", "*"), ("stale_model_files", "*", "*")], _model
 
 
 def _mutations_control(key, count, ctx) -> list[bool]:
-    from crossval.checks import mutations
+    from crossval.checks import planted_bugs
     from crossval.studies import run as run_module
 
-    ran = [mutations.MutationResult("caught", "a planted bug", caught=True),
-           mutations.MutationResult("missed", "a planted bug", caught=not count),
-           mutations.MutationResult("skipped", "engine missing", caught=False, skipped="no")]
+    ran = [planted_bugs.MutationResult("caught", "a planted bug", caught=True),
+           planted_bugs.MutationResult("missed", "a planted bug", caught=not count),
+           planted_bugs.MutationResult("skipped", "engine missing", caught=False, skipped="no")]
     checks: list[CheckResult] = []
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(mutations, "mutation_score", lambda params, n=20: (0.5, ran))
+        mp.setattr(planted_bugs, "mutation_score", lambda params, n=20: (0.5, ran))
         run_module._mutations_phase(PAPER, checks)
     return [_result(checks, key).passed]
 

@@ -184,7 +184,7 @@ def test_native_simulate_is_the_python_simulate(case, lib, monkeypatch):
 def test_the_planted_rolling_mutant_runs_compiled_and_stays_wrong(lib, monkeypatch):
     """FlippedRolling changes CONTACT_OFFSET only, which the compiled segments read: they run it,
     agreeing with its Python run (and not with the correct model)."""
-    from crossval.engines.mutants import mutant
+    from crossval.engines.adapter_mutants import mutant
 
     bad = mutant("flipped_rolling_sign", PAPER)
     monkeypatch.setenv("CROSSVAL_NATIVE", "0")

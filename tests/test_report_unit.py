@@ -1144,7 +1144,7 @@ def test_json_default_in_json_dumps():
 # both mutation scores (issue 13): the physics mutants of this run and the checking code's
 
 
-CHECKING = {"date": "2026-12-16", "command": "python mutation/run.py", "tool": "mutmut 3.8.1",
+CHECKING = {"date": "2026-12-16", "command": "python mutation_testing/run.py", "tool": "mutmut 3.8.1",
             "total": 200, "killed": 187, "score": 0.935, "target": 0.9, "unexplained": 0,
             "survivors": 13}
 
@@ -1161,7 +1161,7 @@ def test_both_mutation_scores_are_shown_with_date_and_command():
     assert f"Physics mutants: {caught}/{len(r['mutations'])} caught in this run (2026-01-02, " \
            "crossval run)" in text
     assert ("Checking code: 187/200 mutants killed (93.5 %, target 90 %; 13 survivors, 0 "
-            "unexplained) on 2026-12-16, python mutation/run.py (mutmut 3.8.1)") in text
+            "unexplained) on 2026-12-16, python mutation_testing/run.py (mutmut 3.8.1)") in text
     jsonschema.validate(r, _schema())
 
 

@@ -108,7 +108,7 @@ class Capabilities:
             gimbal lock (theta = 0 or pi): a limitation of the coordinates, not of the model.
             The closed loop's exact comparator is a model without it when one ran
             (:func:`crossval.engines.closed_loop_comparator`).
-        model_file_mutations: the planted model-file bugs (:mod:`crossval.checks.mutations`)
+        model_file_mutations: the planted model-file bugs (:mod:`crossval.checks.planted_bugs`)
             are checked on it: Pinocchio (the URDFs) and MuJoCo (the MJCF).
         color, linestyle: how figures draw the engine (matplotlib colour and line style).
         notes: one-line descriptions for the report.

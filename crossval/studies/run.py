@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from crossval import __version__, lagrangian, models
-from crossval.checks import metrics, mutations
+from crossval.checks import metrics, planted_bugs
 from crossval.checks import model_parity as modelcheck
 from crossval.checks.matrices import DEFAULT_SEED, check_matrices
 from crossval.checks.pipeline import run_scenario
@@ -570,8 +570,8 @@ def _scenarios_phase(engines, options, steps: _Steps, checks: list[CheckResult],
     return scen_out, table, known_out
 
 
-#: The committed mutation result of the checking code (written by ``python mutation/run.py``).
-CHECKING_MUTATION_RESULT = Path(__file__).resolve().parents[2] / "mutation" / "result.json"
+#: The committed mutation result of the checking code (written by ``python mutation_testing/run.py``).
+CHECKING_MUTATION_RESULT = Path(__file__).resolve().parents[2] / "mutation_testing" / "result.json"
 
 
 def checking_code_mutation(path: Path = CHECKING_MUTATION_RESULT) -> dict | None:
@@ -590,7 +590,7 @@ def checking_code_mutation(path: Path = CHECKING_MUTATION_RESULT) -> dict | None
 
 
 def _mutations_phase(params, checks: list[CheckResult]) -> list[dict]:
-    score, mres = mutations.mutation_score(params, n=20)
+    score, mres = planted_bugs.mutation_score(params, n=20)
     ran = [r for r in mres if not r.skipped]
     where = f"{len(ran)} planted bugs" + (f" ({len(mres) - len(ran)} not run: engine missing)"
                                           if len(ran) < len(mres) else "")

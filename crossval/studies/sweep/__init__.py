@@ -54,7 +54,7 @@ Failures are shrunk by :func:`shrink` and printed as ready-to-paste pytest tests
 (:func:`pytest_case`).
 
 Planted bugs (``mutation=``), so that tests can check the sweep finds them: an adapter mutant
-of :mod:`crossval.engines.mutants` (e.g. ``flipped_rolling_sign``) or ``bob_mass:<engine>``
+of :mod:`crossval.engines.adapter_mutants` (e.g. ``flipped_rolling_sign``) or ``bob_mass:<engine>``
 (:mod:`.mutations`).
 """
 
@@ -86,7 +86,7 @@ from crossval.studies.sweep.engines import (
     get_cached_engine,
     resolve_engines,
 )
-from crossval.studies.sweep.mutations import (
+from crossval.studies.sweep.planted_failures import (
     BOB_MASS,
     MUTATION_MASS_FACTOR,
     check_mutation,

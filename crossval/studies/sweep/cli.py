@@ -10,7 +10,7 @@ from crossval.studies.sweep import closed_loop, known
 from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, make_case
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT
 from crossval.studies.sweep.engines import resolve_engines
-from crossval.studies.sweep.mutations import BOB_MASS, adapter_mutants, check_mutation
+from crossval.studies.sweep.planted_failures import BOB_MASS, adapter_mutants, check_mutation
 from crossval.studies.sweep.rows import sort_rows
 from crossval.studies.sweep.runner import run_case
 from crossval.studies.sweep.shrink import shrink
@@ -67,7 +67,7 @@ def add_cli(subparsers) -> argparse.ArgumentParser:
                    help=f"wall-clock limit per case, s (default {DEFAULT_TIMEOUT:g})")
     p.add_argument("--mutation", type=_mutation, metavar="NAME",
                    help="plant a bug (to test the sweep): an adapter mutant of "
-                        f"crossval.engines.mutants ({', '.join(adapter_mutants())}) or "
+                        f"crossval.engines.adapter_mutants ({', '.join(adapter_mutants())}) or "
                         f"{BOB_MASS}ENGINE (ENGINE's model files written with bob mass 1.05 m)")
     p.add_argument("--case", type=int, action="append", metavar="SEED", dest="cases",
                    help="run only the case of this case seed (repeatable), serially")

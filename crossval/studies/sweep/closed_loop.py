@@ -62,7 +62,7 @@ from crossval.foundations.params import PAPER, RobotParams
 from crossval.studies.sweep.cases import DEFAULT_SEED
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT, CaseTimeout, Deadline
 from crossval.studies.sweep.engines import drop_cached, resolve_engines
-from crossval.studies.sweep.mutations import check_mutation
+from crossval.studies.sweep.planted_failures import check_mutation
 from crossval.studies.sweep.rows import fill_row, make_row, one_line, sort_rows
 
 #: First entropy word of the closed-loop cases' seed stream (its own: known-answer is 17).

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 from crossval.errors import ParameterError
 from crossval.foundations.params import RobotParams
-from crossval.studies.sweep.mutations import file_params, is_adapter_mutant, mutated_engine
+from crossval.studies.sweep.planted_failures import file_params, is_adapter_mutant, mutated_engine
 
 _ENGINE_CACHE: OrderedDict[tuple, object] = OrderedDict()
 _ENGINE_CACHE_SIZE = 24
@@ -76,7 +76,7 @@ def _build_engine(name: str, loaded_params: RobotParams, mutation: str | None):
 
     files = model_files(file_params(loaded_params, mutation))
     if is_adapter_mutant(mutation):
-        from crossval.engines.mutants import mutant
+        from crossval.engines.adapter_mutants import mutant
 
         return mutant(mutation, loaded_params, files=files)
     return get_engine(name, loaded_params, files=files)

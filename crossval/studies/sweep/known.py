@@ -60,7 +60,7 @@ from crossval.known import cases as known_cases
 from crossval.studies.sweep.cases import BOB_INERTIA_LEVELS, DEFAULT_SEED, MASS_LEVELS, ROD_LEVELS
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT, CaseTimeout, Deadline
 from crossval.studies.sweep.engines import drop_cached, resolve_engines
-from crossval.studies.sweep.mutations import check_mutation
+from crossval.studies.sweep.planted_failures import check_mutation
 from crossval.studies.sweep.rows import fill_row, make_row, one_line, sort_rows
 
 #: First entropy word of the known-answer cases' seed stream (their seeds differ from the

@@ -18,7 +18,7 @@ from crossval.checks.trajectories import REFERENCE, check_reference_energy, hori
 from crossval.studies.sweep.cases import Case
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT, CaseTimeout, Deadline
 from crossval.studies.sweep.engines import drop_cached, get_cached_engine, resolve_engines
-from crossval.studies.sweep.mutations import check_mutation
+from crossval.studies.sweep.planted_failures import check_mutation
 from crossval.studies.sweep.rows import error_rows, fill_row, make_row, one_line
 
 #: Topic of the Dask event a task sends when its deadline passes (:mod:`.cluster` watches it to

@@ -9,7 +9,7 @@ from crossval.studies.sweep.cases import DEFAULT_SEED, DEFAULT_T_END, make_cases
 from crossval.studies.sweep.cluster import run_cases
 from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT
 from crossval.studies.sweep.engines import resolve_engines
-from crossval.studies.sweep.mutations import check_mutation
+from crossval.studies.sweep.planted_failures import check_mutation
 from crossval.studies.sweep.rows import sort_rows
 from crossval.studies.sweep.shrink import shrink
 from crossval.studies.sweep.summary import sweep_summary, write_outputs
@@ -50,7 +50,7 @@ def run_sweep(n: int, *, seed: int = DEFAULT_SEED, engines=None, scheduler: str 
             "serial" to run the same task function in this process.
         out_dir: when given, writes sweep_results.csv and sweep_summary.json there.
         t_end: horizon of every case (s). timeout: wall-clock limit per case (s, None = none).
-        mutation: plant one bug (:mod:`crossval.studies.sweep.mutations`).
+        mutation: plant one bug (:mod:`crossval.studies.sweep.planted_failures`).
         shrink_failures: shrink up to this many failing cases per engine (serially,
             in this process) and attach the pytest test of each to the summary.
     """

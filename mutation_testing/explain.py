@@ -1,10 +1,10 @@
-"""Merge explanations of surviving mutants into mutation/survivors.toml.
+"""Merge explanations of surviving mutants into mutation_testing/survivors.toml.
 
-    python mutation/explain.py EXPL.json [...]
+    python mutation_testing/explain.py EXPL.json [...]
 
 EXPL.json: {"<mutant name>": {"kind": "equivalent" | "accepted", "why": "..."}}. Each named
-mutant's module and diff are taken from mutation/result.json or a package's record in
-mutation/packages/ (the run being explained), so an
+mutant's module and diff are taken from mutation_testing/result.json or a package's record in
+mutation_testing/packages/ (the run being explained), so an
 entry always records the exact change it explains; entries already in survivors.toml are kept
 (a later entry for the same module and diff replaces an earlier one).
 """
@@ -34,7 +34,7 @@ def main(paths: list[str]) -> int:
     for p in paths:
         for name, note in json.loads(Path(p).read_text()).items():
             if name not in by_name:
-                print(f"explain.py: {name} is not a survivor of mutation/result.json or packages/ (killed "
+                print(f"explain.py: {name} is not a survivor of mutation_testing/result.json or packages/ (killed "
                       "now, or renumbered): skipped", file=sys.stderr)
                 continue
             if note.get("kind") not in ("equivalent", "accepted") or not note.get("why"):
@@ -43,7 +43,7 @@ def main(paths: list[str]) -> int:
             entries[(s["module"], s["diff"].strip())] = {
                 "module": s["module"], "diff": s["diff"].strip(), "kind": note["kind"],
                 "why": note["why"], "mutant": name}
-    out = ["# Surviving mutants of the checking code and why each is safe (mutation/README.md).",
+    out = ["# Surviving mutants of the checking code and why each is safe (mutation_testing/README.md).",
            "# Keyed by module and diff; `mutant` is the name it had when it was explained.", ""]
     for e in sorted(entries.values(), key=lambda e: (e["module"], e.get("mutant", ""))):
         out += ["[[survivor]]", f"module = {_toml_string(e['module'])}",

@@ -2,7 +2,7 @@
 
 They live beside the adapters because each plants its bug in one adapter's conventions (the
 place such a bug would really be written). :func:`mutant` builds one by its mistake name from
-:mod:`crossval.checks.mistakes`; the engine package is imported only then.
+:mod:`crossval.checks.mistake_catalogue`; the engine package is imported only then.
 """
 
 from __future__ import annotations

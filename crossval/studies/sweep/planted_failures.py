@@ -2,10 +2,10 @@
 
 Two kinds, neither tied to an engine's name here:
 
-* an adapter mutant of :mod:`crossval.engines.mutants` (for example ``flipped_rolling_sign``,
+* an adapter mutant of :mod:`crossval.engines.adapter_mutants` (for example ``flipped_rolling_sign``,
   the no-slip constraint at +R e_z instead of -R e_z in the exact-rolling adapter): the engine
-  it mutates is :func:`crossval.engines.mutants.mutant_engine`'s, the adapter
-  :func:`crossval.engines.mutants.mutant`'s;
+  it mutates is :func:`crossval.engines.adapter_mutants.mutant_engine`'s, the adapter
+  :func:`crossval.engines.adapter_mutants.mutant`'s;
 * ``bob_mass:<engine>``: that engine's model files written with bob mass 1.05 m (its adapter
   still told m), for any registered engine.
 
@@ -24,16 +24,16 @@ MUTATION_MASS_FACTOR = 1.05
 
 
 def adapter_mutants() -> tuple[str, ...]:
-    """The adapter mutants' names (crossval.engines.mutants)."""
-    from crossval.engines.mutants import mutant_names
+    """The adapter mutants' names (crossval.engines.adapter_mutants)."""
+    from crossval.engines.adapter_mutants import mutant_names
 
     return mutant_names()
 
 
 def describe_mutations() -> dict[str, str]:
     """Mutation name (or pattern) -> description, for help texts and error messages."""
-    from crossval.checks.mistakes import MISTAKES
-    from crossval.engines.mutants import mutant_engine
+    from crossval.checks.mistake_catalogue import MISTAKES
+    from crossval.engines.adapter_mutants import mutant_engine
 
     out = {}
     for name in adapter_mutants():
@@ -66,7 +66,7 @@ def mutated_engine(mutation: str | None) -> str | None:
         return None
     if mutation.startswith(BOB_MASS):
         return mutation[len(BOB_MASS):]
-    from crossval.engines.mutants import mutant_engine
+    from crossval.engines.adapter_mutants import mutant_engine
 
     return mutant_engine(mutation)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from crossval import models
 from crossval.checks.matrices import check_matrices
-from crossval.checks.mistakes import MISTAKES, planted
+from crossval.checks.mistake_catalogue import MISTAKES, planted
 from crossval.checks.pipeline import reference_trajectory
 from crossval.checks.results import CheckResult
 from crossval.checks.trajectories import check_trajectory
@@ -24,7 +24,7 @@ from crossval.engines.base import ModelFiles
 from crossval.errors import EngineNotAvailable
 from crossval.foundations.params import PAPER, TETRAHEDRAL_ANGLE, RobotParams
 
-#: name -> description of every planted bug (from the one catalogue, crossval.checks.mistakes)
+#: name -> description of every planted bug (from the one catalogue, crossval.checks.mistake_catalogue)
 MUTATIONS = planted()
 #: The capability of the engines that load a model-file mutation (Pinocchio the URDFs, MuJoCo
 #: the MJCF; any engine with M would do).
@@ -104,7 +104,7 @@ def _model_file_results(name: str, params: RobotParams, tmp: Path, n: int) -> li
 def run_mutation(name: str, params: RobotParams = PAPER, n: int = 20) -> MutationResult:
     """Plant one mutation, run the checks that could see it, report whether any failed.
     Raises EngineNotAvailable when the engine it needs does not load."""
-    from crossval.engines.mutants import mutant
+    from crossval.engines.adapter_mutants import mutant
 
     if name not in MUTATIONS:
         from crossval.errors import ParameterError

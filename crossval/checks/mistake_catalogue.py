@@ -1,8 +1,8 @@
 """The one catalogue of known mistakes: what the mutation score plants and the oracle names.
 
 Each :class:`Mistake` is a realistic bug in a model of this robot. ``planted`` says how the
-mutation score (:mod:`crossval.checks.mutations`) plants it ("model_files": written into the
-model files; "adapter": an adapter subclass in :mod:`crossval.engines.mutants`; "" = not
+mutation score (:mod:`crossval.checks.planted_bugs`) plants it ("model_files": written into the
+model files; "adapter": an adapter subclass in :mod:`crossval.engines.adapter_mutants`; "" = not
 planted); ``diagnosis`` names the oracle's hypothesis that recognises it in a user's
 implementation (:mod:`crossval.oracle.diagnose`; "" = not diagnosed).
 """
