@@ -404,7 +404,7 @@ def oracle_configurations(export_dir=None):
     if export_dir is not None:
         doc = json.loads((Path(export_dir) / "oracle.json").read_text(encoding="utf-8"))
         return [(c["name"], c["q"], c["qd"]) for c in doc["configurations"]]
-    from crossval.oracle.reference import CONFIGURATIONS
+    from crossval.grading.reference import CONFIGURATIONS
 
     return [(c.name, c.q, c.qd) for c in CONFIGURATIONS]
 

@@ -13,8 +13,8 @@ import numpy as np
 from crossval import lagrangian as L
 from crossval.foundations.conventions import euler_rates_to_body_omega_matrix
 from crossval.foundations.params import PAPER
-from crossval.oracle import diagnose
-from crossval.oracle import reference as ref
+from crossval.grading import diagnose
+from crossval.grading import reference as ref
 from crossval.oracle.adapters import LagrangianImplementation
 
 DEG = np.ones(9)
@@ -197,7 +197,7 @@ EXPECTED = {
 # the reference samples); DIAGNOSES says which checks fail with which diagnosis name and extras.
 class _SignedPermutationModel(LagrangianImplementation):
     """Slot k of the submission's q is paper coordinate PERM[k] times SIGNS[k] (in and out),
-    by indexing (independent of crossval.oracle.diagnose_search's matrices)."""
+    by indexing (independent of crossval.grading.diagnose_search's matrices)."""
 
     PERM = tuple(range(9))
     SIGNS = (1.0,) * 9
@@ -348,7 +348,7 @@ class WrongRodModel(LagrangianImplementation):
     name = "fake_wrong_rod"
 
     def __init__(self):
-        from crossval.oracle.diagnose_search import with_field
+        from crossval.grading.diagnose_search import with_field
         super().__init__(with_field(PAPER, "r_p", WRONG_R_P))
 
 

@@ -259,7 +259,7 @@ def test_python_check_with_params(third):
 def test_export_refuses_a_broken_energy_balance(monkeypatch, tmp_path):
     import importlib
 
-    from crossval.oracle import reference as ref
+    from crossval.grading import reference as ref
 
     export_mod = importlib.import_module("crossval.oracle.export")
     real = ref.reference_trajectory

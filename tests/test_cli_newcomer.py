@@ -41,7 +41,7 @@ def _main(capsys, *argv) -> tuple[int, str, str]:
 # =============================================================================================
 def _trajectory_csv(tmp_path: Path, name="mine.csv", units="rad, R, s", n=3) -> Path:
     """The first ``n`` samples of double_half's quick reference, in the oracle's CSV format."""
-    from crossval.oracle import reference as ref
+    from crossval.grading import reference as ref
 
     traj, _ = ref.scenario_reference("double_half", True)
     lines = [f"# my simulator; scenario=double_half; units: {units}",

@@ -19,7 +19,8 @@ import pytest
 from crossval.cli import main
 from crossval.errors import ParameterError
 from crossval.foundations.params import PAPER
-from crossval.oracle import check, conformance, grading
+from crossval.grading import tiers as grading
+from crossval.oracle import check, conformance
 from crossval.oracle.adapters import LagrangianImplementation
 from crossval.oracle.conformance import RecordingImplementation, tier_cells, write_conformance
 from tests.oracle_fakes import DegreesModel

@@ -111,7 +111,7 @@ def test_start_height_holds_the_exact_models_initial_load():
     """delta0 = N(0) / k_eff with N(0) the reference's normal force at t = 0 (the export's
     normal_force column): the penetration then holds; starting at the weight's penetration it
     sinks by ~30 % within 0.01 s (measured 3.924e-6 -> 2.742e-6 R)."""
-    from crossval.oracle import reference as ref
+    from crossval.grading import reference as ref
 
     sc = get_scenario("double_half")
     N0 = float(ref.scenario_reference("double_half", quick=True)[0].normal_force[0])

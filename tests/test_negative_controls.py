@@ -519,7 +519,7 @@ class _OracleImplementation:
     the oracle's error units (energy: at one configuration, with its own zero of U)."""
 
     def __init__(self, kind: str, rel: float):
-        from crossval.oracle import reference as ref
+        from crossval.grading import reference as ref
 
         self.kind, self.rel = kind, rel
         configs = ref.configurations(quick=True)
@@ -534,7 +534,7 @@ class _OracleImplementation:
         return M
 
     def bias(self, q, qd):
-        from crossval.oracle import reference as ref
+        from crossval.grading import reference as ref
 
         b, G = ref.bias(q, qd), L.gravity(q)
         if self.kind == "bias":
@@ -582,8 +582,8 @@ def _oracle_trajectory_control(key, factor, ctx) -> list[bool]:
     """trajectory_check (what run_trajectory_check compares with) at the entry's tier on the
     reference's samples with a pendulum angle off, over 0.1 s; the check's grade and that
     tier's horizon must say the same."""
+    from crossval.grading import reference as ref
     from crossval.oracle import checks as oracle
-    from crossval.oracle import reference as ref
 
     tier = key[0][len("oracle_tier_"):]
     traj = ref.reference_trajectory("free_slow", 0.1)
@@ -658,9 +658,9 @@ _register([("oracle_export_accelerations", "*", "*")], _oracle_export_control,
 def _oracle_diagnosis_control(key, factor, ctx) -> list[bool]:
     """A wrong implementation (x and y exchanged) further than factor x bound from the
     exchanged reference: past the bound the oracle must no longer name the mistake."""
+    from crossval.grading import diagnose
+    from crossval.grading import reference as ref
     from crossval.oracle import checks as oracle
-    from crossval.oracle import diagnose
-    from crossval.oracle import reference as ref
 
     rel = factor * _bound(key)
     if key[0] == "oracle_diagnosis":

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from crossval.errors import CrossvalError, DataFileError
+from crossval.grading import reference as ref
 from crossval.oracle import (
     add_cli,
     check,
@@ -24,7 +25,6 @@ from crossval.oracle import (
     check_trajectory_file,
     format_report,
 )
-from crossval.oracle import reference as ref
 from tests import oracle_fakes
 
 #: One xdist worker runs this module's tests (they share an expensive fixture).

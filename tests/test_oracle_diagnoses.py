@@ -1,4 +1,4 @@
-"""The oracle names the mistake a failing check shows (crossval/oracle/diagnose.py,
+"""The oracle names the mistake a failing check shows (crossval/grading/diagnose.py,
 diagnose_search.py): each fake of tests/oracle_fakes.py.DIAGNOSES plants one mistake in the
 exact Lagrangian and must get exactly its diagnosis (name and parameters) and no other; the
 correct model gets none; ambiguity names every explanation; an unexplained error gets its
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from crossval import lagrangian as L
+from crossval.grading import reference as ref
 from crossval.oracle import checks
-from crossval.oracle import reference as ref
 from crossval.oracle.adapters import LagrangianImplementation
 from tests import oracle_fakes as fakes
 

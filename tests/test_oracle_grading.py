@@ -1,4 +1,4 @@
-"""Graded trajectory verdicts (crossval/oracle/grading.py): tiers, grade and first divergence
+"""Graded trajectory verdicts (crossval/grading/tiers.py): tiers, grade and first divergence
 from planted error profiles whose answers are worked out here by hand; any horizon and any time
 grid of a trajectory file; the grid rule's one-line errors; --scenario from the CSV header;
 --json; the MuJoCo adapter graded with per-tier horizons."""
@@ -17,8 +17,9 @@ from crossval import cli
 from crossval import lagrangian as L
 from crossval.checks.tolerances import tolerance as table_tolerance
 from crossval.errors import ParameterError
-from crossval.oracle import adapters, checks, files, grading
-from crossval.oracle import reference as ref
+from crossval.grading import reference as ref
+from crossval.grading import tiers as grading
+from crossval.oracle import adapters, checks, files
 
 export_mod = importlib.import_module("crossval.oracle.export")
 

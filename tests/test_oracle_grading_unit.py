@@ -1,4 +1,4 @@
-"""Unit tests of crossval/oracle/grading.py, function by function: tier horizons at their
+"""Unit tests of crossval/grading/tiers.py, function by function: tier horizons at their
 boundaries, the finite-difference rates (edge order, unwrapping), the slip and lift-off profiles,
 compact series, the profile's fields and the JSON of checks and reports. Every expected value
 is worked out here by hand or by a second, simple implementation (never by the function under
@@ -15,8 +15,9 @@ import pytest
 
 from crossval import lagrangian as L
 from crossval.foundations.params import PAPER, PROTOTYPE
-from crossval.oracle import checks, grading
-from crossval.oracle import reference as ref
+from crossval.grading import reference as ref
+from crossval.grading import tiers as grading
+from crossval.oracle import checks
 
 POSE = [0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # A(q) = [[0,0,R,1,0..],[0,R,0,0,1..]]
 BOUNDS = {"exact": 1e-7, "tight_contact": 1e-5, "contact": 1e-3, "qualitative": 1e-1}

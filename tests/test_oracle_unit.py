@@ -29,10 +29,11 @@ from crossval.checks.tolerances import TOLERANCES, Tolerance
 from crossval.errors import CrossvalError, DataFileError, ParameterError
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import PAPER, PRESETS
-from crossval.oracle import bounds, checks, diagnose, files
-from crossval.oracle import reference as ref
+from crossval.grading import bounds, diagnose
+from crossval.grading import reference as ref
+from crossval.grading.schema import SCHEMA
+from crossval.oracle import checks, files
 from crossval.oracle.checks import OracleCheck, Report
-from crossval.oracle.schema import SCHEMA
 from tests import oracle_fakes as fakes
 
 export_mod = importlib.import_module("crossval.oracle.export")

@@ -1,7 +1,7 @@
 """Trajectory files and closed-loop logs whose angles are wrapped, as users' simulators often
 write them: to (-pi, pi], to [0, 2 pi), or carrying whole turns.
 
-crossval's rule (README's error-measure table, crossval.oracle.grading and
+crossval's rule (README's error-measure table, crossval.grading.tiers and
 crossval.oracle.closed_loop): orientation is compared through the rotation matrices, pendulum
 angles and encoders modulo 2 pi, and finite-difference rates unwrap the angles along time. So a
 wrapped file must get exactly the grade of the unwrapped one. The tests take the reference of
@@ -26,11 +26,11 @@ import numpy as np
 import pytest
 
 from crossval.closedloop.loop import ClosedLoopRun
+from crossval.grading import reference as ref
+from crossval.grading.tiers import check_as_dict
 from crossval.oracle import check_closed_loop_file, files, write_closed_loop_log
-from crossval.oracle import reference as ref
 from crossval.oracle.closed_loop import COLUMNS as LOG_COLUMNS
 from crossval.oracle.closed_loop import read_closed_loop_log, reference_run
-from crossval.oracle.grading import check_as_dict
 
 export_mod = importlib.import_module("crossval.oracle.export")
 

@@ -4,7 +4,7 @@ Each :class:`Mistake` is a realistic bug in a model of this robot. ``planted`` s
 mutation score (:mod:`crossval.checks.planted_bugs`) plants it ("model_files": written into the
 model files; "adapter": an adapter subclass in :mod:`crossval.engines.adapter_mutants`; "" = not
 planted); ``diagnosis`` names the oracle's hypothesis that recognises it in a user's
-implementation (:mod:`crossval.oracle.diagnose`; "" = not diagnosed).
+implementation (:mod:`crossval.grading.diagnose`; "" = not diagnosed).
 """
 
 from __future__ import annotations

@@ -415,7 +415,7 @@ _ENTRIES = [
               "by any invertible row combination); Pinocchio's contact Jacobian measures <= 9.7e-16",
               measured=9.693e-16, headroom=2e5,
               measured_at=f"{ORACLE} (pinocchio, full)"),
-    # graded trajectory verdicts (crossval/oracle/grading.py): the per-sample max of contact path
+    # graded trajectory verdicts (crossval/grading/tiers.py): the per-sample max of contact path
     # (R), orientation angle (rad) and pendulum angles (rad) against the Lagrangian (DOP853 rtol
     # 1e-12) until its normal force falls below 0.1 weight; a tier is held while it stays below
     Tolerance("oracle_tier_exact", "*", 1e-7,

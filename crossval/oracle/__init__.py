@@ -8,8 +8,8 @@
   (``--crossval-impl=package.module:object``);
 * :func:`check_trajectory_file` and :func:`check_matrices_file` check files written by an
   implementation in any language; :func:`format_report` prints the diff report;
-* a failing check names its likely causes (:mod:`crossval.oracle.diagnose`); a trajectory check
-  is graded against the tiers of :mod:`crossval.oracle.grading`;
+* a failing check names its likely causes (:mod:`crossval.grading.diagnose`); a trajectory check
+  is graded against the tiers of :mod:`crossval.grading.tiers`;
 * :func:`check_closed_loop_file` checks a closed-loop log (the reference controller on another
   simulator; :func:`write_closed_loop_log` writes one), :func:`check_controller` runs a user's
   controller in closed loop on every model (:mod:`crossval.oracle.closed_loop`);
@@ -18,7 +18,7 @@
 
 from __future__ import annotations
 
-from crossval.oracle.bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/checks/tolerances.py)
+from crossval.grading.bounds import ORACLE_TOLERANCES  # noqa: F401  (entries to merge into crossval/checks/tolerances.py)
 from crossval.oracle.checks import (  # noqa: F401
                      DATA_VERSION,
                      Implementation,

@@ -3,7 +3,7 @@
 A report is a list of small named checks: ``mass_matrix``, ``bias``, ``gravity``, ``energy``,
 ``constraint`` and ``trajectory:<scenario>`` for every named scenario. Each gives pass / fail /
 skip, the worst error, where it occurred, the tolerance and, for a failure whose pattern is
-recognised, a likely cause (:mod:`crossval.oracle.diagnose`).
+recognised, a likely cause (:mod:`crossval.grading.diagnose`).
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ import numpy as np
 from crossval import lagrangian
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.oracle import diagnose, grading
-from crossval.oracle import reference as ref
-from crossval.oracle.bounds import bound, tolerance
-from crossval.oracle.reference import DATA_VERSION
-from crossval.oracle.verdict import OracleCheck, _failure_text
+from crossval.grading import diagnose
+from crossval.grading import reference as ref
+from crossval.grading import tiers as grading
+from crossval.grading.bounds import bound, tolerance
+from crossval.grading.reference import DATA_VERSION
+from crossval.grading.verdict import OracleCheck, _failure_text
 
 REQUIRED_METHODS = ("mass_matrix", "bias", "gravity")
 OPTIONAL_METHODS = ("energy", "constraint_matrix", "simulate")
@@ -219,8 +220,8 @@ def matrix_check(kind: str, values, configs, *, source: str = "",
 
 
 def diagnose_matrices(kind, values, configs, err_ref, params=PAPER) -> str:
-    """The likely causes of a failing matrix check (:func:`crossval.oracle.diagnose.diagnose_matrices`):
-    a :class:`crossval.oracle.diagnose.Diagnosis` (a str carrying the structured entries)."""
+    """The likely causes of a failing matrix check (:func:`crossval.grading.diagnose.diagnose_matrices`):
+    a :class:`crossval.grading.diagnose.Diagnosis` (a str carrying the structured entries)."""
     return diagnose.diagnose_matrices(
         kind, values, configs, err_ref, params=params, bound=bound("oracle_diagnosis"),
         check_tol=bound(SPECS[kind].tol_name),
@@ -288,7 +289,7 @@ def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
                      lift_off: dict | None = None,
                      params: RobotParams = PAPER) -> OracleCheck:
     """Implementation samples Q (n, 9) (QD optional) against the reference's first n samples,
-    pass/fail at ``tier`` (:mod:`crossval.oracle.grading`; None: its DEFAULT_TIER), with the
+    pass/fail at ``tier`` (:mod:`crossval.grading.tiers`; None: its DEFAULT_TIER), with the
     accuracy profile in ``details["profile"]``. ``lift_off``: {"reference_s": ..., "t": ...,
     "normal_force" | "height": ...} (the submission's columns, all its rows), else the
     reference's lift-off time (``traj.lift_off_time``)."""
@@ -336,7 +337,7 @@ def trajectory_check(scenario: str, t, Q, QD, traj, n: int, *, source: str = "",
 def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref, params=PAPER,
                         tier: str | None = None) -> str:
     """The likely causes of a failing trajectory check
-    (:func:`crossval.oracle.diagnose.diagnose_trajectory`); ``tier``: the check's pass/fail
+    (:func:`crossval.grading.diagnose.diagnose_trajectory`); ``tier``: the check's pass/fail
     tier (grading; None: the default), whose bound is the check's tolerance."""
     return diagnose.diagnose_trajectory(
         scenario, t, Q, QD, Qref, err_ref, params=params,
@@ -398,7 +399,7 @@ def missing_methods(impl) -> list[str]:
 def run_check(impl, name: str, quick: bool = False, *, tier: str | None = None,
               params: RobotParams = PAPER) -> OracleCheck:
     """One named check (see :func:`check_names`); ``tier``: the pass/fail tier of trajectory
-    checks (:mod:`crossval.oracle.grading`; None: its DEFAULT_TIER, "exact"); ``params``: the
+    checks (:mod:`crossval.grading.tiers`; None: its DEFAULT_TIER, "exact"); ``params``: the
     robot the implementation models."""
     if name in MATRIX_CHECKS:
         return run_matrix_check(impl, name, quick, params)

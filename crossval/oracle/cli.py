@@ -173,9 +173,9 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
 def _check(args: argparse.Namespace) -> int:
     from crossval.errors import ParameterError
     from crossval.foundations.params import resolve_params
+    from crossval.grading.tiers import reports_json
     from crossval.oracle.checks import check, format_report
     from crossval.oracle.files import check_matrices_file, check_trajectory_file
-    from crossval.oracle.grading import reports_json
 
     if getattr(args, "file", None) is not None:
         status = _check_file(args, args.file)
@@ -226,9 +226,9 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _check_closed_loop(args: argparse.Namespace) -> int:
+    from crossval.grading.tiers import reports_json
     from crossval.oracle.checks import format_report
     from crossval.oracle.closed_loop import check_closed_loop_file
-    from crossval.oracle.grading import reports_json
 
     report = check_closed_loop_file(args.file, args.scenario, tier=args.tier, t_end=args.t_end)
     print(reports_json([report]) if args.json else format_report(report))
@@ -279,7 +279,7 @@ def _add_closed_loop_cli(check_parser) -> None:
     """``crossval check closed-loop FILE --scenario NAME [--tier T] [--t-end S] [--json]``, and
     ``crossval check FILE`` in the same place (:class:`_FileOrCommand`)."""
     from crossval.closedloop.scenarios import SCENARIOS
-    from crossval.oracle.grading import DEFAULT_TIER, TIERS
+    from crossval.grading.tiers import DEFAULT_TIER, TIERS
 
     sub = check_parser.add_subparsers(
         dest="check_command", metavar="FILE | closed-loop", action=_FileOrCommand,
@@ -336,7 +336,7 @@ def add_cli(subparsers) -> None:
     c.add_argument("--params", metavar="FILE.toml",
                    help="the robot the implementation models (" + PARAMS_HELP[2:] + "; default "
                         "the paper preset)")
-    from crossval.oracle.grading import DEFAULT_TIER, TIERS
+    from crossval.grading.tiers import DEFAULT_TIER, TIERS
 
     c.add_argument("--tier", choices=TIERS, default=None,
                    help=f"pass/fail tier of the trajectory checks (default {DEFAULT_TIER}; every "

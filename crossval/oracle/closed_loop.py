@@ -24,7 +24,7 @@ what the controller saw at every control tick::
 * one row per control tick t_k = k / 100 s, k = 1, 2, ..., n in order (to 1e-9 s), t_n at most
   the scenario's end, at least 2 rows; every value a finite number.
 
-Checks (pass/fail at the chosen tier of :mod:`crossval.oracle.grading`, default ``exact``;
+Checks (pass/fail at the chosen tier of :mod:`crossval.grading.tiers`, default ``exact``;
 every check carries its grade and each tier's horizon, as the trajectory checks do):
 
 * ``closed_loop:path``: the horizontal distance of (x, y) to the exact reference's tracker at the
@@ -60,8 +60,8 @@ from crossval.closedloop.study import closed_loop_job
 from crossval.errors import ParameterError
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER
-from crossval.oracle import grading
-from crossval.oracle.bounds import tolerance
+from crossval.grading import tiers as grading
+from crossval.grading.bounds import tolerance
 from crossval.oracle.checks import OracleCheck, Report
 from crossval.oracle.files import _err, parse_row, read_text
 

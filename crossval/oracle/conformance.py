@@ -2,7 +2,7 @@
 
 :func:`write_conformance` writes ``DIR/index.html`` (one self-contained page: the main report's
 CSS inline, figures as inline SVG with alt text, no network) and ``DIR/conformance.json`` (the
-reports as :func:`crossval.oracle.grading.reports_json` gives them, plus the settings the page
+reports as :func:`crossval.grading.tiers.reports_json` gives them, plus the settings the page
 shows under ``"conformance"``). The page shows:
 
 * a first screen: the verdict at the chosen tier, the implementation(s), the robot (its name
@@ -36,9 +36,9 @@ from markupsafe import Markup
 from crossval.errors import ParameterError
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.oracle import grading
-from crossval.oracle import reference as ref
-from crossval.oracle.bounds import tolerance
+from crossval.grading import reference as ref
+from crossval.grading import tiers as grading
+from crossval.grading.bounds import tolerance
 
 #: Colour, legend label and unit of each graded state group in the error figure.
 GROUP_STYLE = (("path", "contact path |(x, y) - ref| / R", "R"),
@@ -424,7 +424,7 @@ def build_html(reports, params: RobotParams = PAPER, tier: str | None = None,
 
 
 def conformance_json(reports, params: RobotParams = PAPER, tier: str | None = None) -> str:
-    """:func:`crossval.oracle.grading.reports_json`'s document plus ``"conformance"``: the
+    """:func:`crossval.grading.tiers.reports_json`'s document plus ``"conformance"``: the
     settings of :func:`settings`."""
     doc = json.loads(grading.reports_json(reports))
     doc["conformance"] = jsonable(settings(reports, params, grading.tier_name(tier)))

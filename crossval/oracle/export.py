@@ -4,7 +4,7 @@ Writes into ``directory``:
 
 * ``oracle.json`` (schema ``oracle.schema.json``, ``data_version`` 2): parameters, tolerances,
   the configurations with q, qd, M, V, G, bias = V + G, energy and A (see
-  :mod:`crossval.oracle.reference`), the scenarios with q0, qd0, tau and their trajectories as
+  :mod:`crossval.grading.reference`), the scenarios with q0, qd0, tau and their trajectories as
   rows (the CSV columns), and, with ``table1=True`` (``--table1``), Table 1
   (``crossval.studies.table1.compute_table`` cells and numbers; ~50 s, and no oracle check
   uses it: ``crossval table --json`` gives the same numbers);
@@ -52,10 +52,10 @@ from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, scaled_state
 from crossval.foundations.workers import terminate, worker_initializer
-from crossval.oracle import reference as ref
-from crossval.oracle.bounds import ORACLE_TOLERANCES, tolerance
+from crossval.grading import reference as ref
+from crossval.grading.bounds import ORACLE_TOLERANCES, tolerance
+from crossval.grading.schema import SCHEMA
 from crossval.oracle.checks import DATA_VERSION, compare_values
-from crossval.oracle.schema import SCHEMA
 
 COLUMNS = (["t"] + list(ref.COORDINATES) + [f"{c}_d" for c in ref.COORDINATES]
            + ["energy", "work", "normal_force"])

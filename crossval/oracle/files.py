@@ -22,7 +22,7 @@ Trajectory CSV (the export's format; ``crossval check --trajectory FILE.csv [--s
   the oracle's diagnosable mistakes reach 1e-2 within 0.1 s); any uniform or non-uniform grid
   and any horizon up to t_end is accepted. The check covers the file's horizon capped at the
   scenario's check horizon (its whole horizon, or until just before the reference's normal
-  force falls below 0.1 weight; ``quick``: at most 0.5 s; see :mod:`crossval.oracle.reference`),
+  force falls below 0.1 weight; ``quick``: at most 0.5 s; see :mod:`crossval.grading.reference`),
   and the report says which horizon it checked. Where every time is one of the reference's
   0.01-s grid times (to 1e-12 s) the reference is the exported one; otherwise it is the same
   integration (DOP853, rtol 1e-12) evaluated at the file's own times (``t_eval``), not
@@ -58,8 +58,8 @@ import numpy as np
 from crossval.errors import DataFileError, ParameterError
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, get_scenario
-from crossval.oracle import grading
-from crossval.oracle import reference as ref
+from crossval.grading import reference as ref
+from crossval.grading import tiers as grading
 from crossval.oracle.checks import OracleCheck, Report, matrix_check, trajectory_check
 
 UNITS = "rad, R, s"
@@ -204,7 +204,7 @@ def check_trajectory_file(path, scenario: str | None = None, *, quick: bool = Fa
                           tier: str | None = None, params: RobotParams = PAPER) -> Report:
     """Check a trajectory CSV (format above) against the scenario's reference over its
     horizon, capped at the check horizon; ``scenario`` None: the file header's
-    ``scenario=NAME``; ``tier``: the pass/fail tier (:mod:`crossval.oracle.grading`; None:
+    ``scenario=NAME``; ``tier``: the pass/fail tier (:mod:`crossval.grading.tiers`; None:
     "exact"); every check carries its grade and per-tier horizons."""
     tier = grading.tier_name(tier)
     if scenario is not None and scenario not in SCENARIOS:

@@ -14,7 +14,7 @@ contact models only.
 
 Each check measures the case's quantity (a frequency, an acceleration, a drift of the
 integrals, ...) as for the suite's own models, and its *relative* error to the formula is graded
-on the trajectory tiers (:mod:`crossval.oracle.grading`: exact 1e-7, tight_contact 1e-5,
+on the trajectory tiers (:mod:`crossval.grading.tiers`: exact 1e-7, tight_contact 1e-5,
 contact 1e-3, qualitative 1e-1); pass/fail is at the chosen tier.
 """
 
@@ -45,8 +45,8 @@ def run_known_check(impl, case: str, quick: bool = False, *, tier: str | None = 
                     params: RobotParams = PAPER):
     """One ``known:<case>`` check of ``impl`` (module docstring); ``quick``: only
     :data:`crossval.known.cases.QUICK_CASES` run, the others are skipped (never passed)."""
-    from crossval.oracle import grading
-    from crossval.oracle.verdict import OracleCheck, _failure_text
+    from crossval.grading import tiers as grading
+    from crossval.grading.verdict import OracleCheck, _failure_text
 
     name = f"known:{case}"
     tol = grading.tier_tolerance(tier)

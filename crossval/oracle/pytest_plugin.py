@@ -9,7 +9,7 @@ with no arguments. One test item per named check (``crossval-oracle::mass_matrix
 from any directory, an empty one included. A failure prints the check's one-line message (worst
 quantity, where, error and tolerance, likely cause); a missing optional method is a skip.
 Trajectory checks pass or fail at ``--crossval-tier`` (exact, tight_contact, contact,
-qualitative; default exact: :mod:`crossval.oracle.grading`); every message carries the grade
+qualitative; default exact: :mod:`crossval.grading.tiers`); every message carries the grade
 and each tier's horizon. Without ``--crossval-impl`` the plugin does nothing.
 """
 

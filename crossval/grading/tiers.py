@@ -30,7 +30,7 @@ trajectory check therefore carries a *profile* (``OracleCheck.details["profile"]
 * ``lift_off``: the submission's lift-off time from its ``normal_force`` (first N < 0) or
   ``height`` (centre above R (1 + 1e-5)) column when the file has one, against the reference's
   (first N < 0); otherwise the reference's lift-off time only (``source: "reference"``): the
-  check horizon ends before it (normal force rule, :mod:`crossval.oracle.reference`);
+  check horizon ends before it (normal force rule, :mod:`crossval.grading.reference`);
 * ``series``: a compact time series for figures (at most :data:`SERIES_POINTS` points: the
   maximum of each group over consecutive bins of samples, at the bin's last time).
 
@@ -58,8 +58,8 @@ from crossval import lagrangian
 from crossval.errors import ParameterError
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER
-from crossval.oracle import reference as ref
-from crossval.oracle.bounds import tolerance
+from crossval.grading import reference as ref
+from crossval.grading.bounds import tolerance
 
 #: Tier names, tightest first; bound of tier X: the table entry ``oracle_tier_X``.
 TIERS = ("exact", "tight_contact", "contact", "qualitative")

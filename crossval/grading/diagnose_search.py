@@ -1,4 +1,4 @@
-"""Hypotheses that are searched or fitted rather than listed (used by :mod:`crossval.oracle.diagnose`).
+"""Hypotheses that are searched or fitted rather than listed (used by :mod:`crossval.grading.diagnose`).
 
 * coordinate maps of the reference: a signed permutation T (q_paper = T q_sub; permuted
   coordinates, pendulums in another order, one axis with its sign flipped) or another Euler
@@ -32,7 +32,7 @@ from crossval.foundations.conventions import (
     wrap_angle,
 )
 from crossval.foundations.params import PAPER
-from crossval.oracle import reference as ref
+from crossval.grading import reference as ref
 
 COORDS = ref.COORDINATES
 IDENTITY = tuple(range(9))

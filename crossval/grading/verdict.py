@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-from crossval.oracle import grading
+from crossval.grading import tiers as grading
 
 
 @dataclass

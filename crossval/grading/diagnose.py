@@ -24,7 +24,7 @@ Recognised (each has a deliberately wrong implementation in tests/oracle_fakes.p
 * ``paper_literal``: the paper's Eq. 22-24 as printed (the bobs' rotational kinetic energy
   counted twice): ``crossval.lagrangian.mass_matrix(q, variant="paper_literal")``.
 
-Added by :func:`extra_hypotheses` and :mod:`crossval.oracle.diagnose_search` (fakes in
+Added by :func:`extra_hypotheses` and :mod:`crossval.grading.diagnose_search` (fakes in
 tests/oracle_fakes.py ``DIAGNOSES``, tests in tests/test_oracle_diagnoses.py):
 ``permuted_coordinates`` (any order in and out; M and G searched by branch and bound, the
 named orders listed for every kind), ``block_layout`` for any output order (M, G, bias),
@@ -53,8 +53,8 @@ from crossval.foundations.conventions import (
     quat_wxyz_to_matrix,
 )
 from crossval.foundations.params import PAPER, RobotParams
-from crossval.oracle import diagnose_search as ds
-from crossval.oracle import reference as ref
+from crossval.grading import diagnose_search as ds
+from crossval.grading import reference as ref
 
 _DEG = np.ones(9)
 _DEG[list(ref.ANGLE_INDEX)] = math.pi / 180.0  # q_rad = _DEG * q_read_as_degrees
@@ -268,7 +268,7 @@ KINEMATIC_TEXT = {"rolling_sign": TEXT["rolling_sign"],
 
 # == the diagnosis of a failing check ===========================================================
 # The listed hypotheses above keep their order and texts; the ones below are added by
-# :func:`extra_hypotheses` (fixed lists) and :mod:`crossval.oracle.diagnose_search` (searched
+# :func:`extra_hypotheses` (fixed lists) and :mod:`crossval.grading.diagnose_search` (searched
 # permutations, one fitted parameter).
 class Diagnosis(str):
     """The diagnosis text (what ``OracleCheck.diagnosis`` holds) carrying the structured

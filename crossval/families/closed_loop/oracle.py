@@ -1,0 +1,3 @@
+"""The closed loop family's oracle part (to be written)."""
+
+PART = None

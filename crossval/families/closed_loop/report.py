@@ -1,0 +1,3 @@
+"""The closed loop family's report part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The closed loop family's run part (to be written)."""
+
+PART = None

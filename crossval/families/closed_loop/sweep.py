@@ -1,0 +1,3 @@
+"""The closed loop family's sweep part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The known answers family's report part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The known answers family's run part (to be written)."""
+
+PART = None

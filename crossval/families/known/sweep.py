@@ -1,0 +1,3 @@
+"""The known answers family's sweep part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The model files and parity family's run part (to be written)."""
+
+PART = None

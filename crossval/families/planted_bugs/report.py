@@ -1,0 +1,3 @@
+"""The planted physics bugs family's report part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The planted physics bugs family's run part (to be written)."""
+
+PART = None

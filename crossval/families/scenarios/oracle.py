@@ -1,0 +1,3 @@
+"""The scenario trajectories family's oracle part (to be written)."""
+
+PART = None

@@ -1,0 +1,3 @@
+"""The scenario trajectories family's sweep part (to be written)."""
+
+PART = None

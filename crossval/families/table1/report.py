@@ -1,0 +1,3 @@
+"""The the paper's table 1 family's report part (to be written)."""
+
+PART = None
