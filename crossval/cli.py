@@ -97,11 +97,10 @@ def _run_into(options, out, started: float) -> int:
         last[:] = [done, total]
         bar(label, done, total + 1)
 
-    from crossval.report import run_figures, write_outputs
+    from crossval.report import write_outputs
 
-    svgs: dict = {}  # the scenarios' figures, drawn in their workers by the report's functions
-    results = run_module.run_validation(options, progress=progress, svgs=svgs,
-                                        figures=run_figures)
+    svgs: dict = {}  # the report's figures, drawn in the run's jobs by the families' functions
+    results = run_module.run_validation(options, progress=progress, svgs=svgs)
     results["sweep"] = run_module.load_sweep(out)
     bar("report: figures, index.html, results.json", last[1], last[1] + 1)
     json_path, html_path = write_outputs(results, out, svgs)

@@ -1,7 +1,7 @@
 """The shape of a check family: what `crossval run`, `crossval sweep`, the oracle and the report
 need from one kind of check, and nothing they know of any kind by name.
 
-A :class:`Family` has a name and up to four parts, each optional:
+A :class:`Family` has a name and up to five parts, each optional:
 
 * ``run`` (:class:`RunPart`): the fixed cases of ``crossval run`` as :class:`Job` s, and the
   checks and results section made from their outputs;
@@ -10,7 +10,9 @@ A :class:`Family` has a name and up to four parts, each optional:
 * ``oracle`` (:class:`OraclePart`): the checks a submission (a Python object) gets, graded on
   the oracle's tiers;
 * ``report`` (:class:`ReportPart`): its report section (data for a template; nothing computed
-  in the template) and its findings.
+  in the template);
+* ``findings`` (:class:`FindingsPart`): where the paper is not reproduced or is wrong, read
+  from the results, each with its evidence.
 
 Jobs and sweep tasks run in worker processes (a process pool, Dask), so what they call is a
 module-level function and its arguments are picklable. Built-in families are listed in
@@ -30,7 +32,7 @@ Example, a family with one check of a model fact (the total mass, kg) on every m
         def plan(self, ctx):
             return Plan([Job(("mass", m), total_mass, (m, ctx.params), label=f"mass on {m}")
                          for m in ctx.engines])
-        def collect(self, ctx, outputs):
+        def collect(self, ctx, plan, outputs, earlier):
             checks = [make_result("mass", "mass_error", key[1], "total mass",
                                   abs(out - ctx.params.total_mass)) for key, out in outputs.items()]
             return Collected(checks=checks, data={"mass": {k[1]: v for k, v in outputs.items()}})
@@ -67,22 +69,26 @@ class Job:
 
 @dataclass
 class Plan:
-    """A family's jobs for one run and {case: why it is not run} for the cases left out (named in
-    the results and the report, never counted as a pass)."""
+    """A family's jobs for one run. ``options``: the run options it narrowed (e.g. the scenarios
+    that can be checked for this robot), recorded in the results' ``options``; ``found``: what
+    planning found that :meth:`RunPart.collect` needs (e.g. the cases not run, with why)."""
 
     jobs: list[Job] = field(default_factory=list)
-    not_run: dict[str, str] = field(default_factory=dict)
+    options: dict[str, Any] = field(default_factory=dict)
+    found: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
 class Collected:
     """What a family adds to the results of one run: its checks (in order), its sections of
-    ``results.json`` ({top-level key: value}), the report figures drawn in its jobs ({key: [svg]}),
-    and provenance read from the engines it loaded ({"versions": {...}, "engine_settings":
-    {...}})."""
+    ``results.json`` ({top-level key: value}), entries of the results' ``summary`` (e.g. the
+    cases not run, with why: named in the report, never counted as a pass), the report figures
+    drawn in its jobs ({key: [svg]}), and provenance read from the engines it loaded
+    ({"versions": {...}, "engine_settings": {...}})."""
 
     checks: list[CheckResult] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
     svgs: dict[str, list[str]] = field(default_factory=dict)
     provenance: dict[str, dict] = field(default_factory=dict)
 
@@ -111,12 +117,15 @@ class RunPart:
     def plan(self, ctx: RunContext) -> Plan:
         raise NotImplementedError
 
-    def followups(self, ctx: RunContext, key: tuple, outputs: dict) -> list[Job]:
+    def followups(self, ctx: RunContext, plan: Plan, key: tuple, outputs: dict) -> list[Job]:
         """Jobs to add once the job ``key`` is done (``outputs``: the family's outputs so far),
         e.g. the figures of a case whose last model is done. None by default."""
         return []
 
-    def collect(self, ctx: RunContext, outputs: dict[tuple, Any]) -> Collected:
+    def collect(self, ctx: RunContext, plan: Plan, outputs: dict[tuple, Any],
+                earlier: list[CheckResult]) -> Collected:
+        """The family's checks and sections from its jobs' outputs ({job key: output}, in the
+        order of ``plan``'s jobs); ``earlier``: the checks of the families before it."""
         raise NotImplementedError
 
 
@@ -173,8 +182,7 @@ class OraclePart:
 
 class ReportPart:
     """A family's part of the report: one section (``anchor``, ``title``, a Jinja template
-    ``template``: a file name under a template folder or the source text itself) and its
-    findings."""
+    ``template``: a file name under a template folder or the source text itself)."""
 
     anchor: str = ""
     title: str = ""
@@ -186,8 +194,12 @@ class ReportPart:
         """The template's data for these results (None: nothing to show in this run)."""
         return None
 
-    def findings(self, results: dict) -> list[dict]:
-        """Where the paper is not reproduced or is wrong, each with its evidence."""
+
+class FindingsPart:
+    """A family's findings: where the paper is not reproduced or is wrong."""
+
+    def collect(self, results: dict) -> list[dict]:
+        """The findings these results support, each {"title", "verdict", "evidence", ...}."""
         return []
 
 
@@ -201,5 +213,6 @@ class Family:
     sweep: SweepPart | None = None
     oracle: OraclePart | None = None
     report: ReportPart | None = None
+    findings: FindingsPart | None = None
     #: where the family comes from: "crossval" or the distribution that registered it
     source: str = "crossval"
