@@ -740,6 +740,26 @@ def register(rows, engine: str) -> None:
         TOLERANCES[key] = row
 
 
+def register_family_rows(rows, family: str) -> None:
+    """Add the rows a check family declares (a plugin family's ``tolerances``, for its own
+    quantities) to the one table: each follows the table's rule (:func:`problems`), carries a
+    reason, and adds a key the table does not have (a family cannot loosen an existing bound)."""
+    from crossval.errors import ParameterError
+
+    for row in rows:
+        if not isinstance(row, Tolerance) or not row.reason.strip():
+            raise ParameterError(f"check family {family!r}: tolerance row {row!r} must be a "
+                                 "Tolerance with a reason")
+        key = (row.quantity, row.engine, row.case)
+        found = problems(row)
+        if found:
+            raise ParameterError(f"check family {family!r}: tolerance row {key} must record "
+                                 f"measured, measured_at and headroom: {'; '.join(found)}")
+        if key in TOLERANCES and TOLERANCES[key] != row:
+            raise ParameterError(f"check family {family!r}: tolerance row {key} already exists")
+        TOLERANCES[key] = row
+
+
 def register_adapter_rows(name: str, cls) -> None:
     """Register the rows an engine adapter class declares (``cls.TOLERANCES``, a plugin's) for
     engine ``name``: called by the engine registry for each adapter it loads."""

@@ -8,10 +8,12 @@ names a :class:`crossval.families.base.Family` or a function returning one), sor
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib.metadata
 import re
 
+from crossval.checks.tolerances import register_family_rows
 from crossval.errors import ParameterError
 from crossval.families.base import Family
 
@@ -47,7 +49,7 @@ def _load(ep) -> Family:
         raise ParameterError(f"{where}: {type(fam).__name__} is not a crossval.families.base.Family")
     dist = getattr(ep, "dist", None)
     source = dist.name if dist is not None else ep.value.split(":")[0]
-    return Family(fam.name, fam.title, fam.run, fam.sweep, fam.oracle, fam.report, source)
+    return dataclasses.replace(fam, source=source)
 
 
 @functools.lru_cache(maxsize=1)
@@ -64,6 +66,7 @@ def families() -> tuple[Family, ...]:
         if fam.name in {f.name for f in out}:
             raise ParameterError(f"entry point {ep.name!r} of group {ENTRY_POINT_GROUP!r}: a family "
                                  f"named {fam.name!r} is already registered")
+        register_family_rows(fam.tolerances, fam.name)
         out.append(fam)
     return tuple(out)
 
@@ -78,5 +81,5 @@ def family(name: str) -> Family:
 
 
 def with_part(part: str) -> tuple[Family, ...]:
-    """The families that have ``part`` ("run", "sweep", "oracle" or "report")."""
+    """The families that have ``part`` ("run", "sweep", "oracle", "report" or "findings")."""
     return tuple(f for f in families() if getattr(f, part) is not None)
