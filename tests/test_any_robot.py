@@ -242,7 +242,7 @@ def test_python_check_with_params(third):
 
     rep = check(LagrangianImplementation(third), quick=True, scenarios=["double_half"],
                 params=third)
-    from crossval.oracle.known import KNOWN_CHECKS
+    from crossval.families.known.oracle import KNOWN_CHECKS
 
     assert rep.passed and rep.robot == "third_robot"
     assert len(rep.checks) == 6 + len(KNOWN_CHECKS)
@@ -282,10 +282,10 @@ def test_scenarios_that_start_off_the_ground(tmp_path):
     1 N m torque: its pendulum kicks the shell off at once, N(0) = -25.6 N against a weight of
     2.9 N): the export leaves it out with the reason, the run names it as not run, and neither
     counts it; the oracle's check of it is a skip."""
+    from crossval.families.scenarios.run import checkable_scenarios
     from crossval.oracle import check
     from crossval.oracle.adapters import LagrangianImplementation
     from crossval.oracle.export import build
-    from crossval.studies.run import checkable_scenarios
 
     tiny = PAPER.replace(name="tiny", R=0.05, M=0.1, m=0.05, r_m=0.05 / math.sqrt(3.0),
                          r_p=0.05 * math.sqrt(2.0 / 3.0))

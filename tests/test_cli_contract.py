@@ -459,7 +459,7 @@ def test_run_quick_is_what_its_help_and_readme_say(run_options, capsys):
     known-answer cases ... no closed loop" (help) and "runs straight_line, slope and sliding"
     (README), with 1-s horizons and 20 configurations (README); the expectation is those
     texts."""
-    from crossval.studies.run import known_cases_for
+    from crossval.families.known.run import known_cases_for
 
     text = _help(capsys, "run")
     assert "the paper's three scenarios (unless --scenarios) at 1-s horizons, 20 configurations" \
@@ -484,7 +484,6 @@ def test_run_prints_the_summary_and_progress_readme_describes(monkeypatch, tmp_p
     drew and the summary of an earlier sweep in the same folder (README: "the report's sweep
     section")."""
     from crossval import report
-    from crossval.report import run_figures
     from crossval.studies import run as run_module
 
     out = tmp_path / "r"
@@ -497,8 +496,7 @@ def test_run_prints_the_summary_and_progress_readme_describes(monkeypatch, tmp_p
                "scenarios_not_run": {"slope": "starts off the ground"},
                "total": {"passed": 8, "failed": 1}, "ok": False}
 
-    def run_validation(options, progress, svgs, figures):
-        assert figures is run_figures
+    def run_validation(options, progress, svgs):
         for i, label in enumerate(["models check", "M, V, G against the Lagrangian"]):
             progress(label, i, 2)
             progress(label, i + 1, 2)
@@ -876,8 +874,8 @@ def test_check_impl_options_reach_the_check(argv, expected, monkeypatch, capsys)
 def closed_loop_log(tmp_path_factory):
     """The exact reference's own run of the closed-loop scenario ``line`` (6 s at 100 Hz) as a
     log file: it agrees with the reference exactly."""
+    from crossval.families.closed_loop.oracle import reference_run
     from crossval.oracle import write_closed_loop_log
-    from crossval.oracle.closed_loop import reference_run
 
     return write_closed_loop_log(reference_run("line"),
                                  tmp_path_factory.mktemp("closed_loop") / "line.csv")
@@ -963,17 +961,31 @@ def test_sweep_exit_status_follows_the_rows_and_writes_to_out(tmp_path, capsys):
 
 @pytest.fixture
 def sweep_calls(monkeypatch, tmp_path):
-    """The sweep's three studies and its output writer replaced by recorders, in a temporary
-    working folder (the default --out is relative to it): {"random", "known", "closed",
-    "outputs"}: their recorded calls. The random study returns a stand-in; the others stop."""
+    """The sweep's study and its output writer replaced by recorders, in a temporary working
+    folder (the default --out is relative to it): {"random", "outputs"}: their recorded calls.
+    The study returns a stand-in."""
     from crossval.studies.sweep import cli as sweep_cli
-    from crossval.studies.sweep import closed_loop, known
 
     monkeypatch.chdir(tmp_path)
     return {"random": _recorder(monkeypatch, sweep_cli, "run_sweep", result="random results"),
-            "known": _recorder(monkeypatch, known, "run_known_sweep"),
-            "closed": _recorder(monkeypatch, closed_loop, "run_closed_loop_sweep"),
             "outputs": _recorder(monkeypatch, sweep_cli, "write_outputs")}
+
+
+@pytest.fixture
+def family_calls(monkeypatch, tmp_path):
+    """The sweep's runner of one family's cases replaced by a recorder returning an empty
+    stand-in result, and the output writer by one that stops, in a temporary working folder:
+    a function of a family name giving the runner's recorded calls for that family."""
+    from crossval.families.registry import family
+    from crossval.studies.sweep import cli as sweep_cli
+    from crossval.studies.sweep import study
+
+    monkeypatch.chdir(tmp_path)
+    stand_in = {"settings": {"n": 0}, "execution": {"wall_s": 0.0, "case_wall_s": []},
+                "rows": []}
+    calls = _recorder(monkeypatch, study, "run_family", result=stand_in)
+    _recorder(monkeypatch, sweep_cli, "write_outputs")
+    return lambda name: [c for c in calls if c["part"] is family(name).sweep]
 
 
 @pytest.mark.parametrize("argv, expected", [
@@ -1008,12 +1020,12 @@ def test_sweep_out_reaches_the_writer(sweep_calls, tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, study, n, first_index", [
     (["--known", "3"], "known", 3, 0),
-    (["--closed-loop", "2"], "closed", 2, 0),
+    (["--closed-loop", "2"], "closed_loop", 2, 0),
     (["-n", "4", "--known", "3"], "known", 3, 4),
     (["-n", "4", "--known", "3", "--closed-loop", "2"], "known", 3, 4),
 ], ids=["known", "closed-loop", "n-and-known", "n-known-and-closed-loop"])
 def test_sweep_known_and_closed_loop_reach_their_studies(argv, study, n, first_index,
-                                                         sweep_calls, capsys):
+                                                         family_calls, capsys):
     """Class (b): ``--known K`` and ``--closed-loop K`` handed to their studies with the seed,
     engines, workers, timeout and mutation; class (c): the help's "-n ... none with --known
     unless given" (no random cases then) and case numbers after the random ones."""
@@ -1022,24 +1034,20 @@ def test_sweep_known_and_closed_loop_reach_their_studies(argv, study, n, first_i
     with pytest.raises(Handed):
         cli.main(["sweep", *argv, *opts])
     capsys.readouterr()
-    assert len(sweep_calls["random"]) == int("-n" in argv)
-    (call,) = sweep_calls[study]
+    assert len(family_calls("scenarios")) == int("-n" in argv)
+    (call,) = family_calls(study)
     assert call["n"] == n and call["first_index"] == first_index
     assert (call["seed"], call["engines"], call["n_workers"], call["timeout"],
             call["mutation"]) == (5, ["mujoco"], 3, 7.0, "missing_coriolis")
 
 
-def test_sweep_closed_loop_study_follows_the_known_cases(monkeypatch, sweep_calls, capsys):
+def test_sweep_closed_loop_study_follows_the_known_cases(family_calls, capsys):
     """Class (b): with --known and --closed-loop both, the closed-loop cases are numbered after
     the random and the known-answer ones."""
-    from crossval.studies.sweep import known
-
-    monkeypatch.setattr(known, "run_known_sweep", lambda *a, **k: "known results")
-    monkeypatch.setattr(known, "combine", lambda a, b: "combined")
     with pytest.raises(Handed):
         cli.main(["sweep", "-n", "4", "--known", "3", "--closed-loop", "2"])
     capsys.readouterr()
-    (call,) = sweep_calls["closed"]
+    (call,) = family_calls("closed_loop")
     assert (call["n"], call["first_index"]) == (2, 7)
 
 
@@ -1078,15 +1086,17 @@ def test_sweep_defaults_are_the_documented_ones(sweep_calls, tmp_path, capsys):
     assert sweep_calls["outputs"][0]["out_dir"] == out
 
 
-@pytest.mark.parametrize("option, module, function", [
-    ("--case", "crossval.studies.sweep.cli", "run_case"),
-    ("--known-case", "crossval.studies.sweep.known", "run_known_case"),
-    ("--closed-loop-case", "crossval.studies.sweep.closed_loop", "run_closed_loop_case"),
+@pytest.mark.parametrize("option, name", [
+    ("--case", "scenarios"),
+    ("--known-case", "known"),
+    ("--closed-loop-case", "closed_loop"),
 ], ids=["case", "known-case", "closed-loop-case"])
-def test_sweep_case_options_reach_their_case(option, module, function, monkeypatch, capsys):
+def test_sweep_case_options_reach_their_case(option, name, monkeypatch, capsys):
     """Class (b): each rerun option's seed, the engines, --timeout and --mutation handed to the
-    case runner as typed (the --t-end of --case into its case)."""
-    calls = _recorder(monkeypatch, importlib.import_module(module), function)
+    case runner (its family's) as typed (the --t-end of --case into its case)."""
+    from crossval.families.registry import family
+
+    calls = _recorder(monkeypatch, family(name).sweep, "run_case")
     with pytest.raises(Handed):
         cli.main(["sweep", option, "77", "--engines", "mujoco", "--timeout", "9",
                   "--mutation", "missing_coriolis", "--t-end", "0.4"])
@@ -1105,9 +1115,10 @@ def test_sweep_case_shrink_reaches_shrink(k, monkeypatch, capsys):
     failing for real under the mutation) handed to shrink, each with its engine, mutation and
     timeout (the shrinking itself takes ~30 s a case: intercepted, and the summary's text of
     its stand-in results too)."""
+    from crossval.families.registry import family
     from crossval.studies.sweep import cli as sweep_cli
 
-    calls = _recorder(monkeypatch, sweep_cli, "shrink", result={"stand-in": True})
+    calls = _recorder(monkeypatch, family("scenarios").sweep, "shrink", result={"stand-in": True})
     monkeypatch.setattr(sweep_cli, "format_summary", lambda summary: "summary")
     code, text = _main(capsys, "sweep", "--case", CASE_SEED, "--case", CASE_SEED + 1,
                        "--engines", "pinocchio", "--t-end", "0.2", "--mutation", MUTATION,

@@ -34,6 +34,7 @@ LAYERS = (
     ("closedloop", ("crossval/closedloop/",), "controllers, sensors, plants, the loop"),
     ("table1", ("crossval/studies/table1/",), "the paper's Table 1, computed"),
     ("grading", ("crossval/grading/",), "the oracle's bounds, tiers, verdicts and diagnoses"),
+    ("families", ("crossval/families/",), "the check families and what they share"),
     ("studies", ("crossval/studies/",), "crossval run and its findings, compare, the sweep"),
     ("report", ("crossval/report/",), "the HTML report and its figures"),
     ("oracle", ("crossval/oracle/",), "the test oracle for other code, its conformance page"),

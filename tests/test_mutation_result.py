@@ -74,7 +74,7 @@ def test_the_run_reads_the_committed_score(tmp_path):
     import pytest
 
     from crossval.errors import DataFileError
-    from crossval.studies.run import CHECKING_MUTATION_RESULT, checking_code_mutation
+    from crossval.families.planted_bugs.run import CHECKING_MUTATION_RESULT, checking_code_mutation
 
     assert CHECKING_MUTATION_RESULT == RESULT
     got, res = checking_code_mutation(), _result()

@@ -230,14 +230,11 @@ def _moving_com_offset(rel: float) -> float:
 def _models_phase(mp, engines=(), get_engine=None) -> list[CheckResult]:
     """The models area of ``crossval run`` (parity, lint, freshness, warnings at rest)."""
     from crossval.checks import model_parity as modelcheck
-    from crossval.studies import run as run_module
+    from crossval.families.models.run import models_checks
 
     if get_engine is not None:
         mp.setattr(modelcheck, "get_engine", get_engine)
-    checks: list[CheckResult] = []
-    run_module._models_phase(PAPER, tuple(engines), SimpleNamespace(quick=True, seed=SEED),
-                             checks)
-    return checks
+    return models_checks(PAPER, tuple(engines), True, SEED)
 
 
 # -- controls ------------------------------------------------------------------------------------
@@ -413,7 +410,7 @@ _register([("lint_problems", "*", "*"), ("stale_model_files", "*", "*")], _model
 
 def _mutations_control(key, count, ctx) -> list[bool]:
     from crossval.checks import planted_bugs
-    from crossval.studies import run as run_module
+    from crossval.families.planted_bugs.run import planted_bugs_job
 
     ran = [planted_bugs.MutationResult("caught", "a planted bug", caught=True),
            planted_bugs.MutationResult("missed", "a planted bug", caught=not count),
@@ -421,7 +418,7 @@ def _mutations_control(key, count, ctx) -> list[bool]:
     checks: list[CheckResult] = []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(planted_bugs, "mutation_score", lambda params, n=20: (0.5, ran))
-        run_module._mutations_phase(PAPER, checks)
+        checks += planted_bugs_job(PAPER)["checks"]
     return [_result(checks, key).passed]
 
 
@@ -434,7 +431,7 @@ def _table1_crosscheck_control(key, factor, ctx) -> list[bool]:
     """run's Table 1 step, its engine cross-check through an engine whose bobs' CoM is off by
     factor x bound x R (the table itself replaced: computing it takes ~20 s)."""
     import crossval.engines
-    from crossval.studies import run as run_module
+    from crossval.families.table1.run import table1_checks, table1_job
     from crossval.studies import table1
 
     def compute_table(params, seed, engines):
@@ -447,8 +444,7 @@ def _table1_crosscheck_control(key, factor, ctx) -> list[bool]:
         mp.setattr(table1, "compute_table", compute_table)
         mp.setattr(crossval.engines, "get_engine", lambda name, params, files=None: _FactsEngine(
             com_offset=_moving_com_offset(factor * _bound(key))))
-        run_module._table1(SimpleNamespace(quick=False, robot=lambda: PAPER, seed=SEED), checks,
-                           ("negative_control",))
+        checks += table1_checks(table1_job(PAPER, SEED, ("negative_control",)))
     return [_result(checks, key).passed]
 
 
@@ -563,7 +559,7 @@ class _OracleImplementation:
 
 
 def _oracle_matrix_control(key, factor, ctx) -> list[bool]:
-    from crossval.oracle import checks as oracle
+    from crossval.families.matrices import oracle
 
     kind = key[0][len("oracle_"):]
     chk = oracle.run_matrix_check(_OracleImplementation(kind, factor * _bound(key)), kind,
@@ -582,8 +578,8 @@ def _oracle_trajectory_control(key, factor, ctx) -> list[bool]:
     """trajectory_check (what run_trajectory_check compares with) at the entry's tier on the
     reference's samples with a pendulum angle off, over 0.1 s; the check's grade and that
     tier's horizon must say the same."""
+    from crossval.families.scenarios import oracle
     from crossval.grading import reference as ref
-    from crossval.oracle import checks as oracle
 
     tier = key[0][len("oracle_tier_"):]
     traj = ref.reference_trajectory("free_slow", 0.1)
@@ -658,9 +654,10 @@ _register([("oracle_export_accelerations", "*", "*")], _oracle_export_control,
 def _oracle_diagnosis_control(key, factor, ctx) -> list[bool]:
     """A wrong implementation (x and y exchanged) further than factor x bound from the
     exchanged reference: past the bound the oracle must no longer name the mistake."""
+    from crossval.families.matrices.oracle import matrix_check
+    from crossval.families.scenarios.oracle import trajectory_check
     from crossval.grading import diagnose
     from crossval.grading import reference as ref
-    from crossval.oracle import checks as oracle
 
     rel = factor * _bound(key)
     if key[0] == "oracle_diagnosis":
@@ -671,12 +668,12 @@ def _oracle_diagnosis_control(key, factor, ctx) -> list[bool]:
             H = swap.mass_matrix(np.array(c.q)).copy()
             H[0, 0] += rel * np.linalg.norm(H)
             values.append(H)
-        chk = oracle.matrix_check("mass_matrix", values, configs)
+        chk = matrix_check("mass_matrix", values, configs)
     else:
         traj = ref.reference_trajectory("paper_free", 0.1)
         Q = traj.q[:, [0, 1, 2, 4, 3, 5, 6, 7, 8]].copy()
         Q[len(Q) // 2, 5] += rel
-        chk = oracle.trajectory_check("paper_free", traj.t, Q, None, traj, len(traj.t))
+        chk = trajectory_check("paper_free", traj.t, Q, None, traj, len(traj.t))
     assert chk.status == "fail"  # x and y exchanged: wrong either way
     return [diagnose.TEXT["xy_swap"] in chk.diagnosis]
 
@@ -953,8 +950,8 @@ def _known_trajs(s, eps: float) -> list:
 
 
 def _known_control(key, factor, ctx) -> list[bool]:
+    from crossval.families.known.run import known_checks
     from crossval.known import cases
-    from crossval.studies.run import known_checks
 
     _, engine, case = key
     kind = capabilities(engine).kind if engine != REFERENCE else "exact"

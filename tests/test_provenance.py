@@ -360,9 +360,9 @@ def test_lagrangian_records_what_it_passes_to_solve_ivp(monkeypatch):
     sig = inspect.signature(lagrangian.simulate).parameters
     assert (sig["rtol"].default, sig["atol"].default) == (1e-12, 1e-14)
     assert (sig["integrator"].default, sig["method"].default) == ("DOP853", "kkt")
-    from crossval.studies.run import reference_settings
+    from crossval.engines import get_engine, reference_engine
 
-    assert reference_settings() == {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL,
+    assert get_engine(reference_engine()).settings() == {"integrator": "DOP853", "rtol": lagrangian.DEFAULT_RTOL,
                                     "atol": lagrangian.DEFAULT_ATOL}
 
 
@@ -405,8 +405,8 @@ def _stop_at_design_cells(monkeypatch) -> list:
 
 def test_table1_default_sample_count_reaches_the_computation(monkeypatch):
     from crossval import cli
+    from crossval.families.table1.run import table1_job
     from crossval.studies import table1
-    from crossval.studies.run import RunOptions, _table1
     from crossval.studies.table1.cli import add_cli
 
     default = table1.DEFAULT_N_SAMPLES
@@ -419,7 +419,7 @@ def test_table1_default_sample_count_reaches_the_computation(monkeypatch):
     with pytest.raises(_Reached):
         cli.main(["table", "--json"])
     with pytest.raises(_Reached):
-        _table1(RunOptions(), [], ("pinocchio",))
+        table1_job(PAPER, 1, ("pinocchio",))
     assert seen == [default, default]
     # an explicit count reaches it unchanged, and is what the result's metadata records
     with pytest.raises(_Reached):
@@ -460,8 +460,8 @@ def test_sweep_records_what_each_case_ran_with(monkeypatch):
     """Seed, horizon, samples, timeout and engines of a sweep's settings, against what reached
     each case's reference, engine and deadline (the seeds: tests/test_sweep_bookkeeping.py)."""
     from crossval.engines.pinocchio_ import PinocchioEngine
+    from crossval.families.scenarios import sweep as runner
     from crossval.studies import sweep
-    from crossval.studies.sweep import runner
 
     ran = {"lagrangian": [], "pinocchio": [], "deadline": []}
     real_ref, real_pin, real_deadline = lagrangian.simulate, PinocchioEngine.simulate, \
@@ -488,10 +488,10 @@ def test_sweep_records_what_each_case_ran_with(monkeypatch):
     s = res["settings"]
     assert (s["n"], s["seed"], s["engines"], s["timeout_s"]) == (2, 9, ["pinocchio"], 30.0)
     assert ran["deadline"] == [s["timeout_s"]] * 2
-    starts = [c.initial[0] for c in sweep.make_cases(s["n"], s["seed"], s["t_end"])]
+    starts = [c.initial[0] for c in runner.make_cases(s["n"], s["seed"], s["t_end"])]
     for model in ("lagrangian", "pinocchio"):
         assert [(t, n) for t, n, _ in ran[model]] == [(s["t_end"], s["n_samples"])] * 2
         assert all(np.array_equal(q0, want) for (_, _, q0), want in zip(ran[model], starts))
     assert s["n_samples"] == 3 and s["sample_spacing_s"] == t_end / 2
     ref_rows = [r for r in res["rows"] if r["engine"] == "lagrangian"]
-    assert sorted(r["seed"] for r in ref_rows) == sorted(sweep.case_seeds(2, 9))
+    assert sorted(r["seed"] for r in ref_rows) == sorted(runner.case_seeds(2, 9))

@@ -1,6 +1,7 @@
-"""The report's closed-loop section (crossval/report/builder.py ``closed_loop_section``,
-templates/sections/closed_loop.html.j2, figures ``closed_loop_path_figure`` and
-``closed_loop_sensor_figure``, ``closed_loop_difference_figure``) on a small hand-made results
+"""The report's closed-loop section (crossval/families/closed_loop/report.py
+``closed_loop_section``, crossval/report/templates/sections/closed_loop.html.j2, the figures
+``closed_loop_path_figure``, ``closed_loop_sensor_figure`` and ``closed_loop_difference_figure``
+of crossval/families/closed_loop/figures.py) on a small hand-made results
 dict.
 
 No engine runs. The ``closed_loop`` part has the layout ``crossval run`` writes
@@ -21,7 +22,11 @@ import numpy as np
 import pytest
 
 from crossval.checks.results import CheckResult, make_result, summarize
-from crossval.report import builder, figures
+from crossval.families.closed_loop import figures
+from crossval.families.closed_loop import report as closed_loop_report
+from crossval.families.common import figures as draw
+from crossval.families.common.format import fmt
+from crossval.report import builder
 from tests.test_report_known import make_results as known_results
 
 SCENARIO = "line"
@@ -160,7 +165,7 @@ def page() -> _Page:
 
 
 def _bound(c: dict) -> str:
-    return "bound <= " + builder._fmt(c["bound"])
+    return "bound <= " + fmt(c["bound"])
 
 
 def test_every_model_has_its_tracking_value_bound_and_verdict_from_its_check(page):
@@ -169,7 +174,7 @@ def test_every_model_has_its_tracking_value_bound_and_verdict_from_its_check(pag
         cells = page.row(m)
         c = _check(r, m, "tracking")
         assert c["passed"] and c["bound"] > 0
-        assert cells[1].startswith(f"cross_track_max {builder._fmt(c['value'])} {_bound(c)} PASS")
+        assert cells[1].startswith(f"cross_track_max {fmt(c['value'])} {_bound(c)} PASS")
         assert cells[0].startswith(m) and "PASS" in cells[0]
     assert "(reference)" in page.row(REFERENCE)[0]
     assert "compared with it" in page.row(REFERENCE)[3]  # no difference of the reference to itself
@@ -182,9 +187,9 @@ def test_every_difference_shows_its_checks_value_bound_and_verdict(page):
         assert len(cells) == 4 + len(CHANNELS)  # model, tracking, completed, path, channels
         for cell, quantity in zip(cells[3:], ("path", *CHANNELS)):
             c = _check(r, m, quantity)
-            assert cell == f"{builder._fmt(c['value'])} {_bound(c)} PASS", (m, quantity)
+            assert cell == f"{fmt(c['value'])} {_bound(c)} PASS", (m, quantity)
         assert cells[0] == f"{m} PASS ({3 + len(CHANNELS)} checks) wall time " \
-            f"{builder._fmt(r['closed_loop']['scenarios'][SCENARIO]['models'][m]['wall_time_s'])} s"
+            f"{fmt(r['closed_loop']['scenarios'][SCENARIO]['models'][m]['wall_time_s'])} s"
 
 
 def test_a_failed_check_shows_as_failed():
@@ -197,7 +202,7 @@ def test_a_failed_check_shows_as_failed():
     p = _Page(builder.build_html(r))
     cells = p.row("mujoco")
     assert cells[3 + 1 + CHANNELS.index("accel")] == \
-        f"{builder._fmt(failed['value'])} {_bound(failed)} FAIL"
+        f"{fmt(failed['value'])} {_bound(failed)} FAIL"
     assert cells[0].startswith("mujoco FAIL: accel")
     assert "PASS" in p.row("lagrangian")[0]  # the others untouched
     n = sum(c["area"] == "closed_loop" for c in r["checks"])
@@ -223,7 +228,7 @@ def test_a_missing_check_is_never_shown_as_passed():
     _set_checks(r, [c for c in r["checks"] if c is not gyro])
     cells = _Page(builder.build_html(r)).row("lagrangian")
     value = r["closed_loop"]["scenarios"][SCENARIO]["models"]["lagrangian"]["sensor_diff"]["gyro"]
-    assert cells[3 + 1 + CHANNELS.index("gyro")] == f"{builder._fmt(value)} bound - NO CHECK"
+    assert cells[3 + 1 + CHANNELS.index("gyro")] == f"{fmt(value)} bound - NO CHECK"
     assert cells[0].startswith("lagrangian NO CHECK")
 
 
@@ -254,14 +259,14 @@ def test_results_without_a_closed_loop_have_no_section():
     del r["closed_loop"]
     p = _Page(builder.build_html(r))
     assert "closed-loop" not in p.sections and "#closed-loop" not in p.nav and not p.figures
-    assert builder.closed_loop_section(r) is None
-    assert builder.closed_loop_section({**r, "closed_loop": {}}) is None
+    assert closed_loop_report.closed_loop_section(r) is None
+    assert closed_loop_report.closed_loop_section({**r, "closed_loop": {}}) is None
 
 
 def test_each_scenario_has_its_three_figures_with_every_model(page):
     assert page.figures == ["closed-loop-path", "closed-loop-sensors", "closed-loop-differences"]
     r = make_results()
-    (job_path, job_sensors, job_diff) = builder.closed_loop_jobs(r)
+    (job_path, job_sensors, job_diff) = closed_loop_report.closed_loop_jobs(r)
     assert job_path[0] is figures.closed_loop_path_figure
     assert job_sensors[0] is figures.closed_loop_sensor_figure
     assert job_diff[0] is figures.closed_loop_difference_figure
@@ -275,14 +280,14 @@ def test_each_scenario_has_its_three_figures_with_every_model(page):
 
 def _drawn_lines(fn, args, monkeypatch) -> list[list[tuple[str, np.ndarray]]]:
     """(label, y data) of every line of each axes of the figure ``fn(*args)`` as drawn."""
-    svg, seen = figures._svg, []
+    svg, seen = draw.to_svg, []
 
     def keep(fig, alt, tight=True):
         seen.append([[(ln.get_label(), np.asarray(ln.get_ydata(), dtype=float)) for ln in ax.lines]
                      for ax in fig.axes])
         return svg(fig, alt, tight)
 
-    monkeypatch.setattr(figures, "_svg", keep)
+    monkeypatch.setattr(draw, "to_svg", keep)
     fn(*args)
     monkeypatch.undo()
     (lines,) = seen
@@ -299,7 +304,7 @@ def test_the_difference_figure_shows_each_models_difference_from_the_reference(m
     models["mujoco"]["series"]["x"][3] += 3e-3  # a planted path difference of 5e-3 m at t = 3 s
     models["mujoco"]["series"]["y"][3] += 4e-3
     models["lagrangian"]["series"]["accel"][2][4] += 0.7  # a planted 0.7 m/s^2 in accel z
-    (job,) = [j for j in builder.closed_loop_jobs(r) if j[0] is figures.closed_loop_difference_figure]
+    (job,) = [j for j in closed_loop_report.closed_loop_jobs(r) if j[0] is figures.closed_loop_difference_figure]
     svg = job[0](*job[1])
     assert svg.startswith("<svg") and 'aria-label="Closed loop: difference from the reference' in svg
     for m in ("lagrangian", "mujoco"):
@@ -327,7 +332,7 @@ def test_the_difference_figure_shows_each_models_difference_from_the_reference(m
         for i, (drawn, mine) in enumerate(zip((path, accel), want[m])):
             np.testing.assert_array_equal(drawn, mine)
             np.testing.assert_array_equal(lines[i][k][1], mine)
-    caption = builder.closed_loop_section(r)["scenarios"][0]["captions"]["differences"]
+    caption = closed_loop_report.closed_loop_section(r)["scenarios"][0]["captions"]["differences"]
     for words in (f"reference {REFERENCE}", "log scale", "(lagrangian, mujoco)",
                   "|(x, y) - (x_ref, y_ref)|", "accelerometer",
                   "every 100th control tick",  # 1-s samples at 100 Hz
@@ -349,9 +354,9 @@ def test_a_run_that_stopped_early_is_compared_where_it_ran():
 @pytest.mark.parametrize("name", ["closed_loop_path_figure", "closed_loop_sensor_figure",
                                   "closed_loop_difference_figure"])
 def test_the_figures_are_drawn_once_and_hold_everything(name, monkeypatch):
-    """Laid out by _fit (one draw), everything inside the figure with a small margin, and a
+    """Laid out by fit (one draw), everything inside the figure with a small margin, and a
     reused figure draws the same SVG as a new one."""
-    svg, seen = figures._svg, []
+    svg, seen = draw.to_svg, []
 
     def check(fig, alt, tight=True):
         assert not tight, "drawn twice"
@@ -367,13 +372,13 @@ def test_the_figures_are_drawn_once_and_hold_everything(name, monkeypatch):
         e["series"]["gyro"] = [[100 * v for v in g] for g in e["series"]["gyro"]]
         e["series"]["accel"] = [[100 * v for v in a] for a in e["series"]["accel"]]
     fn = getattr(figures, name)
-    (args,) = [a for f, a in builder.closed_loop_jobs(r) if f is fn]
-    (args2,) = [a for f, a in builder.closed_loop_jobs(other) if f is fn]
-    figures._SHELLS.clear()
+    (args,) = [a for f, a in closed_loop_report.closed_loop_jobs(r) if f is fn]
+    (args2,) = [a for f, a in closed_loop_report.closed_loop_jobs(other) if f is fn]
+    draw._SHELLS.clear()
     new = fn(*args)
     fn(*args2)
     assert fn(*args) == new
-    monkeypatch.setattr(figures, "_svg", check)
+    monkeypatch.setattr(draw, "to_svg", check)
     fn(*args)
     fn(*args2)
     for margins in seen:

@@ -1,6 +1,7 @@
 """The report's figures as drawn (matplotlib): the fixed layout holds everything drawn, a reused
 figure gives the same SVG as a new one, and figures drawn in worker processes are the same as
-figures drawn here (crossval/report/figures.py: _fit, _subplots/_empty, render).
+figures drawn here (crossval/families/common/figures.py: fit, subplots/_empty, render; the
+figures of crossval/families/*/figures.py and crossval/report/figures.py).
 
 Synthetic series (three engines of the three kinds, 201 samples), so no engine runs; a few
 seconds.
@@ -11,8 +12,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from crossval.families.common import figures as draw
+from crossval.families.matrices import figures as matrices_figures
+from crossval.families.scenarios import figures as scenarios_figures
 from crossval.foundations.params import PRESETS
-from crossval.report import figures
+from crossval.report import figures as report_figures
+
+#: The module of each figure function tested here.
+MODULES = {"path_figure": draw, "states_figure": scenarios_figures,
+           "energy_figure": scenarios_figures, "error_figure": scenarios_figures,
+           "contact_figure": scenarios_figures, "heatmap_figure": matrices_figures,
+           "robot_figure": report_figures}
+
+
+def _figure(name: str):
+    return getattr(MODULES[name], name)
 
 ENGINES = {"lagrangian": {"kind": "reference", "color": "#000000", "linestyle": "-"},
            "pinocchio": {"kind": "exact", "color": "#1f77b4", "linestyle": "--"},
@@ -59,9 +73,9 @@ CASES = {
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_fixed_layout_holds_everything_drawn(name, monkeypatch):
     """What bbox_inches="tight" would keep (every text, tick label, legend) lies inside the
-    figure laid out by _fit, with a margin of at least 0.02 in, and nowhere is there more than
+    figure laid out by fit, with a margin of at least 0.02 in, and nowhere is there more than
     0.75 in of empty margin (the figure is cropped about as tightly as before)."""
-    svg, seen = figures._svg, []
+    svg, seen = draw.to_svg, []
 
     def check(fig, alt, tight=True):
         assert not tight, "drawn twice"
@@ -70,9 +84,9 @@ def test_fixed_layout_holds_everything_drawn(name, monkeypatch):
         seen.append((box.x0, box.y0, w - box.x1, h - box.y1))
         return svg(fig, alt, tight)
 
-    monkeypatch.setattr(figures, "_svg", check)
+    monkeypatch.setattr(draw, "to_svg", check)
     for args in CASES[name]:
-        assert getattr(figures, name)(*args).startswith("<svg")
+        assert _figure(name)(*args).startswith("<svg")
     assert len(seen) == len(CASES[name])
     for margins in seen:
         assert all(0.02 <= m <= 0.75 for m in margins), (name, margins)
@@ -82,23 +96,23 @@ def test_fixed_layout_holds_everything_drawn(name, monkeypatch):
                                   "error_figure", "contact_figure"])
 def test_a_reused_figure_draws_the_same_svg_as_a_new_one(name):
     first, other = CASES[name]
-    fn = getattr(figures, name)
-    figures._SHELLS.clear()
+    fn = _figure(name)
+    draw._SHELLS.clear()
     new = fn(*first)
-    assert name.split("_")[0] in figures._SHELLS  # kept for reuse ...
+    assert name.split("_")[0] in draw._SHELLS  # kept for reuse ...
     fn(*other)
     assert fn(*first) == new  # ... and nothing of the other figure is left in it
     fn(*other)
-    figures._SHELLS.clear()
+    draw._SHELLS.clear()
     assert fn(*other) == fn(*other)
 
 
 def test_render_in_workers_is_the_same_as_here():
-    jobs = [(figures.error_figure, CASES["error_figure"][0]),
-            (figures.path_figure, CASES["path_figure"][1]),
-            (figures.error_figure, CASES["error_figure"][1])]
-    here = figures.render(jobs, workers=1)
-    assert figures.render(jobs, workers=2) == here
+    jobs = [(scenarios_figures.error_figure, CASES["error_figure"][0]),
+            (draw.path_figure, CASES["path_figure"][1]),
+            (scenarios_figures.error_figure, CASES["error_figure"][1])]
+    here = draw.render(jobs, workers=1)
+    assert draw.render(jobs, workers=2) == here
     assert here[0] != here[2]
 
 
@@ -109,7 +123,7 @@ def test_render_runs_here_what_a_worker_could_not_import():
         made.append(x)
         return f"<svg>{x}</svg>"
 
-    assert figures.render([(local, (1,)), (local, (2,))], workers=2) == ["<svg>1</svg>",
-                                                                       "<svg>2</svg>"]
+    assert draw.render([(local, (1,)), (local, (2,))], workers=2) == ["<svg>1</svg>",
+                                                                    "<svg>2</svg>"]
     assert made == [1, 2]  # drawn in this process, in order
-    assert figures._importable(figures.error_figure) and not figures._importable(local)
+    assert draw._importable(scenarios_figures.error_figure) and not draw._importable(local)

@@ -1,8 +1,8 @@
-"""The report's known-answers section (crossval/report/builder.py ``known_answers``,
-templates/sections/known.html.j2) on a small hand-made results dict.
+"""The report's known-answers section (crossval/families/known/report.py ``known_answers``,
+crossval/report/templates/sections/known.html.j2) on a small hand-made results dict.
 
 No engine runs: the ``known_answers`` part has the layout ``crossval run`` writes
-(crossval/studies/run.py), and its checks are made by the run's own ``known_checks`` (so their
+(crossval/families/known/run.py), and its checks are made by the run's own ``known_checks`` (so their
 bounds and reasons are the tolerance table's). The dict has four cases: ``straight_line``
 passing on every model, ``rocking_1`` failing on MuJoCo (3e-8 against its 5e-9 bound),
 ``sliding`` not applicable to the exact models, ``routh`` not run; and the energy-work balance
@@ -21,8 +21,9 @@ import jsonschema
 import pytest
 
 from crossval.checks.results import CheckResult, summarize
+from crossval.families.known import report as known_report
+from crossval.families.known.run import known_checks
 from crossval.report import builder
-from crossval.studies.run import known_checks
 
 MODELS = ("lagrangian", "pinocchio", "mujoco")
 FORMULA = {"straight_line": "x = v0 t, y = 0, omega constant (centred, isotropic body)",
@@ -224,7 +225,8 @@ def test_a_failing_known_check_shows_as_failed(page):
     assert line[1] == "omega = 2.008 rad/s"
     assert line[4] == "omega 2.008 error 3.00e-08 bound <= 5.00e-09 FAIL"
     assert line[2].endswith("error 2.50e-12 bound <= 1.00e-11 pass")
-    ka = builder.context(make_results())["known"]
+    (ka,) = [s["data"] for s in builder.context(make_results())["family_sections"]
+             if s["name"] == "known"]
     (row,) = [r for r in ka["rows"] if r["case"] == "rocking_1"]
     assert (row["severity"], row["cells"][2]["severity"]) == ("fail", "fail")
     assert ka["counts"] == {"passed": 6, "failed": 1, "cases": 3, "not_run": 1}
@@ -285,7 +287,7 @@ def test_the_energy_work_row_gives_each_engines_balance_check(page):
 def test_a_case_no_model_ran_is_not_a_pass():
     r = make_results()
     r["known_answers"]["cases"]["sliding"]["models"] = {}
-    ka = builder.known_answers(r)
+    ka = known_report.known_answers(r)
     (row,) = [x for x in ka["rows"] if x["case"] == "sliding"]
     assert (row["severity"], row["verdict"]) == ("near", "no model ran")
-    assert builder.known_answers({**r, "known_answers": {}}) is None
+    assert known_report.known_answers({**r, "known_answers": {}}) is None

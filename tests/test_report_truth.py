@@ -1,6 +1,8 @@
 """What the report says follows from the results it is given: the findings
-(crossval/studies/findings.py) and the figures (crossval/report/figures.py, their arguments
-assembled in crossval/report/builder.py).
+(crossval/studies/findings.py: each family's findings part) and the figures
+(crossval/families/*/figures.py, crossval/families/common/figures.py and
+crossval/report/figures.py, their arguments assembled in the families' report parts,
+crossval/families/*/report.py, and crossval/report/builder.py).
 
 Findings: starting from a real quick run (the session's ``quick_report``, with the session's
 ``table1_result`` as its Table 1), a failure is planted in the checks each finding is about
@@ -14,7 +16,7 @@ the results (the checks, the reference's series) or with closed forms.
 
 Figures: each kind of figure is drawn (from the real run, or from a small input chosen here)
 and the data on its axes read back from the matplotlib Figure just before it is saved (a
-stand-in for ``figures._svg``, the hook every figure goes through). The drawn data must be the
+stand-in for ``crossval.families.common.figures.to_svg``, the hook every figure goes through). The drawn data must be the
 quantity the check bounds, computed here from the same results: each engine's contact-path
 distance from the reference's x, y, its energy balance over the energy scale, the slip, the
 shaded window from the checks' horizons, the weight line from the robot's masses, the heat
@@ -37,7 +39,14 @@ from matplotlib.colors import to_hex
 from matplotlib.patches import Circle, Rectangle
 
 from crossval.checks.results import CheckResult
-from crossval.report import builder, figures
+from crossval.families.closed_loop import figures as closed_loop_figures
+from crossval.families.closed_loop import report as closed_loop_report
+from crossval.families.common import figures as draw
+from crossval.families.matrices import figures as matrices_figures
+from crossval.families.scenarios import figures as scenarios_figures
+from crossval.families.scenarios import report as scenarios_report
+from crossval.report import builder
+from crossval.report import figures as report_figures
 from crossval.studies import findings
 
 #: With tests/test_run.py's Table 1 test and tests/test_table1.py: both session fixtures are
@@ -137,9 +146,9 @@ ABOUT = {
     "friction_required": lambda c: False,  # the reference's friction ratio (no check)
     "energy_error": lambda c: c["quantity"] == "energy_drift" and c["engine"] == REF,
     "qualitative_claims": lambda c: False,  # the reference's paths
-    "table1": lambda c: False,  # Table 1's cells against the paper's (no check)
     "known_answers": lambda c: c["area"] == "known",
     "closed_loop": lambda c: c["area"] == "closed_loop",
+    "table1": lambda c: False,  # Table 1's cells against the paper's (no check)
 }
 #: The verdict each finding gives for the real quick run, where every check passes.
 MET = {
@@ -474,15 +483,15 @@ def _axes(ax) -> dict:
 
 def _drawn(monkeypatch, fn, *args) -> list[dict]:
     """What ``fn(*args)`` drew, per axes (:func:`_axes`), as it was when it was saved."""
-    real, seen = figures._svg, []
+    real, seen = draw.to_svg, []
 
     def keep(fig, alt, tight=True):
         seen.append([_axes(ax) for ax in fig.axes])
         return real(fig, alt, tight)
 
-    monkeypatch.setattr(figures, "_svg", keep)
+    monkeypatch.setattr(draw, "to_svg", keep)
     assert fn(*args).startswith("<svg")
-    monkeypatch.setattr(figures, "_svg", real)
+    monkeypatch.setattr(draw, "to_svg", real)
     (axes,) = seen
     return axes
 
@@ -502,7 +511,7 @@ def _log(y: np.ndarray) -> np.ndarray:
 
 def _scenario_args(r: dict, name: str) -> dict:
     """{figure function name: its arguments} as the report assembles them for a scenario."""
-    jobs = builder._scenario_figures(r, name, r["scenarios"][name], r["engines"])
+    jobs = scenarios_report.scenario_figures(r, name, r["scenarios"][name], r["engines"])
     return {fn.__name__: args for fn, args in jobs}
 
 
@@ -536,7 +545,7 @@ def test_error_figure_draws_each_engines_checked_path_distance(quick_report, mon
     column, another engine's curve, the reference, a signed or scaled error, or shifted times."""
     r = quick_report[0]
     series, engines = r["scenarios"][name]["series"], r["engines"]
-    (ax,) = _drawn(monkeypatch, figures.error_figure, *_scenario_args(r, name)["error_figure"])
+    (ax,) = _drawn(monkeypatch, scenarios_figures.error_figure, *_scenario_args(r, name)["error_figure"])
     assert ax["yscale"] == "log"
     q_ref = np.array(series[REF]["q"])
     lines = _data(ax, len(q_ref))
@@ -564,7 +573,7 @@ def test_energy_figure_draws_the_balance_each_energy_check_bounds(quick_report, 
     r = quick_report[0]
     series = r["scenarios"][name]["series"]
     p = r["params"]
-    top, low = _drawn(monkeypatch, figures.energy_figure, *_scenario_args(r, name)["energy_figure"])
+    top, low = _drawn(monkeypatch, scenarios_figures.energy_figure, *_scenario_args(r, name)["energy_figure"])
     n = len(series[REF]["t"])
     labelled = [ln for ln in _data(top, n) if not ln["label"].startswith("_")]
     grey = [ln for ln in _data(top, n) if ln["color"] == "#999999"]
@@ -594,7 +603,7 @@ def test_contact_figure_draws_the_force_the_weight_line_and_the_checked_slip(qui
     from the wrong key, a range from another model, the slip of the wrong models or column."""
     r = quick_report[0]
     series, engines, p = r["scenarios"][name]["series"], r["engines"], r["params"]
-    top, low = _drawn(monkeypatch, figures.contact_figure,
+    top, low = _drawn(monkeypatch, scenarios_figures.contact_figure,
                       *_scenario_args(r, name)["contact_figure"])
     n = len(series[REF]["t"])
     lines = _data(top, n)
@@ -641,7 +650,7 @@ def test_the_shaded_window_and_lift_offs_are_the_checks_and_the_series(quick_rep
     for fn, shown in (("states_figure", [set(series)] * 3), ("energy_figure", [set(series)] * 2),
                       ("error_figure", [set(series)]),
                       ("contact_figure", [set(series), contact])):
-        axes = _drawn(monkeypatch, getattr(figures, fn), *args[fn])
+        axes = _drawn(monkeypatch, getattr(scenarios_figures, fn), *args[fn])
         assert len(axes) == len(shown), fn
         for ax, models in zip(axes, shown):
             assert len(ax["spans"]) == len(span), fn
@@ -658,7 +667,7 @@ def test_path_figure_draws_each_models_contact_point_and_its_marks(quick_report,
     and a lift-off mark one sample off."""
     r = quick_report[0]
     series, engines = r["scenarios"]["paper_free"]["series"], r["engines"]
-    (ax,) = _drawn(monkeypatch, figures.path_figure,
+    (ax,) = _drawn(monkeypatch, draw.path_figure,
                    *_scenario_args(r, "paper_free")["path_figure"])
     n = len(series[REF]["t"])
     lines = _data(ax, n)
@@ -683,7 +692,7 @@ def test_states_figure_draws_every_coordinate_of_every_model(quick_report, monke
     Catches a wrong or repeated column, or a coordinate under another's colour."""
     r = quick_report[0]
     series = r["scenarios"]["double_half"]["series"]
-    axes = _drawn(monkeypatch, figures.states_figure,
+    axes = _drawn(monkeypatch, scenarios_figures.states_figure,
                   *_scenario_args(r, "double_half")["states_figure"])
     n = len(series[REF]["t"])
     dashes = None
@@ -701,7 +710,7 @@ def test_states_figure_draws_every_coordinate_of_every_model(quick_report, monke
         for e, dash in zip(series, model_dash):
             q = np.array(series[e]["q"])
             for k, i in enumerate(cols):
-                ln = got[(dash, to_hex(figures.COORD_COLOURS[k]))]
+                ln = got[(dash, to_hex(draw.COORD_COLOURS[k]))]
                 np.testing.assert_array_equal(ln["x"], series[e]["t"])
                 np.testing.assert_array_equal(ln["y"], q[:, i])
 
@@ -718,7 +727,7 @@ def test_heatmap_draws_each_engines_own_entrywise_error(quick_report, monkeypatc
     own = {c["engine"]: np.array(c["details"]["entrywise_max_abs"])
            for c in _checks(r, quantity="mass_matrix")}
     own["mujoco"][2, 7], own["drake"][0, 0] = 3e-13, 0.0
-    axes = _drawn(monkeypatch, figures.heatmap_figure, heat)
+    axes = _drawn(monkeypatch, matrices_figures.heatmap_figure, heat)
     panels = [ax for ax in axes if ax["images"]]
     assert [ax["title"] for ax in panels] == list(own)
     for ax, e in zip(panels, own):
@@ -750,7 +759,7 @@ def test_robot_figure_draws_the_papers_geometry(quick_report, monkeypatch):
     Catches a drawing at other angles, a swapped view, a wrong motor or rod."""
     p = quick_report[0]["params"]
     motors, bobs = _paper_geometry(p["r_m"], p["r_p"])
-    axes = _drawn(monkeypatch, figures.robot_figure, builder._robot(quick_report[0]["params"]))
+    axes = _drawn(monkeypatch, report_figures.robot_figure, builder._robot(quick_report[0]["params"]))
     for ax, (i, j) in zip(axes, ((0, 2), (0, 1))):
         assert ax["circles"] == [((0.0, 0.0), p["R"])]
         squares = [(ln["x"][0], ln["y"][0]) for ln in ax["lines"] if ln["marker"] == "s"]
@@ -773,7 +782,7 @@ def closed(quick_report):
     r = quick_report[0]
     out = r["closed_loop"]["scenarios"]["line"]
     assert out["reference"] == CL_REF
-    jobs = {fn.__name__: args for fn, args in builder.closed_loop_jobs(r)}
+    jobs = {fn.__name__: args for fn, args in closed_loop_report.closed_loop_jobs(r)}
     return r, out, jobs
 
 
@@ -786,7 +795,7 @@ def test_closed_loop_path_figure_draws_each_models_centre(closed, monkeypatch):
     labelled as the reference; the start at the first sample. Catches a wrong column, the
     wrong model taken as the reference, the reference drawn under the others."""
     r, out, jobs = closed
-    (ax,) = _drawn(monkeypatch, figures.closed_loop_path_figure, *jobs["closed_loop_path_figure"])
+    (ax,) = _drawn(monkeypatch, closed_loop_figures.closed_loop_path_figure, *jobs["closed_loop_path_figure"])
     order = _reference_last(out["models"], CL_REF)
     n = len(out["models"][CL_REF]["series"]["t"])
     lines = _data(ax, n)
@@ -807,7 +816,7 @@ def test_closed_loop_sensor_figure_draws_the_named_components(closed, monkeypatc
     (components 0, 1, 2), each model's series against its times, the reference last.
     Catches a component under another's label."""
     r, out, jobs = closed
-    axes = _drawn(monkeypatch, figures.closed_loop_sensor_figure,
+    axes = _drawn(monkeypatch, closed_loop_figures.closed_loop_sensor_figure,
                   *jobs["closed_loop_sensor_figure"])
     order = _reference_last(out["models"], CL_REF)
     n = len(out["models"][CL_REF]["series"]["t"])
@@ -831,7 +840,7 @@ def test_closed_loop_differences_drawn_stay_within_the_checked_ones(closed, monk
     Catches a drawn difference that is not the checked distance (a sign slip, another
     reference); tests/test_report_closed_loop.py checks it on hand-made series."""
     r, out, jobs = closed
-    top, low = _drawn(monkeypatch, figures.closed_loop_difference_figure,
+    top, low = _drawn(monkeypatch, closed_loop_figures.closed_loop_difference_figure,
                       *jobs["closed_loop_difference_figure"])
     others = [m for m in out["models"] if m != CL_REF]
     assert [ln["label"] for ln in top["lines"]] == others

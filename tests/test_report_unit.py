@@ -1,4 +1,6 @@
-"""Unit tests of the report builder (crossval/report/builder.py) on a small synthetic results dict.
+"""Unit tests of the report builder (crossval/report/builder.py), the families' report parts
+(crossval/families/*/report.py) and the report's formatting and files
+(crossval/families/common/format.py, crossval/report/files.py) on a small synthetic results dict.
 
 No engine runs and no ``crossval run``: the results dict below has the structure of
 ``run_validation``'s (crossval/studies/run.py) and satisfies report/schema.json, with six
@@ -31,7 +33,14 @@ import pytest
 from markupsafe import Markup, escape
 
 from crossval.checks.results import CheckResult, summarize
-from crossval.report import builder, figures
+from crossval.families.common import figures as draw
+from crossval.families.common import format as report_format
+from crossval.families.matrices import figures as matrices_figures
+from crossval.families.scenarios import figures as scenarios_figures
+from crossval.families.scenarios import report as scenarios_report
+from crossval.families.table1 import report as table1_report
+from crossval.report import builder, files
+from crossval.report import figures as report_figures
 
 NAN, INF = float("nan"), float("inf")
 
@@ -78,7 +87,7 @@ CHECKS = [
            "one-sided lift-off"),
 ]
 
-#: _check_rows of CHECKS, in the order the report shows them.
+#: check_rows of CHECKS, in the order the report shows them.
 ROWS = [
     {"area": "energy", "quantity": "energy_drift", "engine": "lagrangian",
      "where": "double_half, 0-1 s (until lift-off)", "value": "3.00e-06", "bound": "<= 1.00e-06",
@@ -213,8 +222,25 @@ def _schema() -> dict:
 # ---------------------------------------------------------------------------------------------
 # Figure stubs: the real ones (matplotlib) are slow; these record their arguments.
 
-FIGURES = ("path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure",
-           "heatmap_figure", "robot_figure")
+#: Each figure function and the module it is drawn from.
+FIGURES = {"path_figure": draw, "states_figure": scenarios_figures,
+           "energy_figure": scenarios_figures, "error_figure": scenarios_figures,
+           "contact_figure": scenarios_figures, "heatmap_figure": matrices_figures,
+           "robot_figure": report_figures}
+#: The page's sections of these results, in page order.
+SECTIONS = ("summary", "robot", "matrices", "scenarios", "mutations", "table1", "findings",
+            "animation", "provenance")
+
+
+def _section(ctx: dict, name: str) -> dict:
+    """The data of the family ``name``'s section in a report context."""
+    (data,) = [s["data"] for s in ctx["family_sections"] if s["name"] == name]
+    return data
+
+
+def _with_scenarios(*names) -> dict:
+    """Results holding only scenarios of these names (what a finding's links are read from)."""
+    return {"scenarios": dict.fromkeys(names, {})}
 
 
 @pytest.fixture(autouse=True)
@@ -229,8 +255,8 @@ def calls(monkeypatch):
             return f'<svg class="stub" data-figure="{name}" data-of="{of}"></svg>'
         return fig
 
-    for name in FIGURES:
-        monkeypatch.setattr(figures, name, stub(name))
+    for name, module in FIGURES.items():
+        monkeypatch.setattr(module, name, stub(name))
     return made
 
 
@@ -251,7 +277,7 @@ def test_synthetic_results_are_consistent():
 
 
 # ---------------------------------------------------------------------------------------------
-# _fmt
+# fmt
 
 
 @pytest.mark.parametrize(("value", "text"), [
@@ -268,7 +294,7 @@ def test_synthetic_results_are_consistent():
     ("abc", "abc"), ("", ""), ("nan", "nan"), ([1e-06, 2.0], "[1e-06, 2.0]"),
 ])
 def test_fmt(value, text):
-    assert builder._fmt(value) == text
+    assert report_format.fmt(value) == text
 
 
 # ---------------------------------------------------------------------------------------------
@@ -292,11 +318,11 @@ def test_json_script_escapes_every_closing_tag():
 
 
 # ---------------------------------------------------------------------------------------------
-# _check_rows
+# check_rows
 
 
 def test_check_rows_failures_first_then_near_then_pass_stable():
-    assert builder._check_rows(make_results()) == ROWS
+    assert report_format.check_rows(make_results()) == ROWS
 
 
 def test_check_rows_margin_and_bound_text():
@@ -306,7 +332,7 @@ def test_check_rows_margin_and_bound_text():
         _check("table1", "q", "e", "w", 5.0, 0.0, "why", expect_above=True),
         _check("table1", "q", "e", "w", NAN, 2.0, "why"),
     ]}
-    rows = builder._check_rows(r)
+    rows = report_format.check_rows(r)
     assert [(x["severity"], x["value"], x["bound"], x["margin"]) for x in rows] == [
         ("fail", "nan", "<= 2", "nan"),
         ("near", "3", "> 2", "1.5"),
@@ -316,7 +342,7 @@ def test_check_rows_margin_and_bound_text():
 
 
 def test_check_rows_empty():
-    assert builder._check_rows({"checks": []}) == []
+    assert report_format.check_rows({"checks": []}) == []
 
 
 # ---------------------------------------------------------------------------------------------
@@ -327,22 +353,24 @@ def test_context_every_key(calls):
     r = make_results()
     ctx = builder.context(r)
     assert set(ctx) == {
-        "title", "ok", "summary_areas", "summary_total", "engines", "engines_missing", "checks",
-        "params", "model_hashes", "versions", "machine", "engine_settings", "options", "seed",
-        "created", "schema_version", "matrix_rows", "matrix_n", "heatmap_svg", "literal",
-        "scenarios", "table1_rows", "table1_text", "findings", "mutations", "animation_json",
-        "timings", "sweep", "sections", "checking_mutation", "quick", "verdict_text",
-        "agreement", "lift_off_table", "table1_counts", "robot_svg", "scenarios_not_run",
-        "scenarios_not_run_by_reason", "known", "closed_loop"}
+        "title", "ok", "summary_areas", "summary_total", "summary_rows", "summary_parts",
+        "not_run_notes", "engines", "engines_missing", "checks", "params", "model_hashes",
+        "versions", "machine", "engine_settings", "options", "seed", "created",
+        "schema_version", "family_sections", "findings", "animation_json", "timings", "sweep",
+        "sections", "quick", "quick_note", "verdict_text", "agreement", "robot_svg"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
     assert ctx["quick"] is True
+    assert ctx["quick_note"] == (
+        "20 configurations, 1-s horizons, the paper's three scenarios unless "
+        "<code>--scenarios</code> names others, three known-answer cases, no Table 1")
+    assert isinstance(ctx["quick_note"], Markup)
     assert ctx["ok"] is False
     assert ctx["summary_areas"] == [
-        {"area": "matrices", "passed": 2, "failed": 0, "near": 0, "meaning": ""},
-        {"area": "trajectory", "passed": 1, "failed": 0, "near": 1, "meaning": ""},
-        {"area": "energy", "passed": 0, "failed": 1, "near": 0, "meaning": ""},
-        {"area": "models", "passed": 1, "failed": 0, "near": 0, "meaning": ""},
-        {"area": "contact", "passed": 0, "failed": 1, "near": 0, "meaning": ""}]
+        {"area": "matrices", "passed": 2, "failed": 0, "near": 0, "meaning": "", "href": ""},
+        {"area": "trajectory", "passed": 1, "failed": 0, "near": 1, "meaning": "", "href": ""},
+        {"area": "energy", "passed": 0, "failed": 1, "near": 0, "meaning": "", "href": ""},
+        {"area": "models", "passed": 1, "failed": 0, "near": 0, "meaning": "", "href": ""},
+        {"area": "contact", "passed": 0, "failed": 1, "near": 0, "meaning": "", "href": ""}]
     assert ctx["verdict_text"] == (
         "No: 2 of 6 checks fail, in energy_drift (lagrangian), lift_off_time (pinocchio), each "
         "against the hand-derived Lagrangian within a bound that gives its reason (the table "
@@ -363,10 +391,13 @@ def test_context_every_key(calls):
         {"quantity": "lift_off_time", "cells": [None, {
             "value": "inf", "bound": "<= 0.01", "ratio": "inf", "severity": "fail",
             "where": "free_slow"}]}]}
-    assert ctx["lift_off_table"] == {"engines": ["lagrangian", "pinocchio"], "rows": [
-        {"scenario": "free_slow", "t_end": "1", "times": ["0.5", "-"]},
-        {"scenario": "double_half", "t_end": "0.5", "times": ["-", "not run"]}]}
-    assert ctx["table1_counts"] is None
+    assert ctx["summary_parts"] == [{
+        "template": "scenarios_summary.html.j2", "template_dir": None,
+        "data": {"lift_off_table": {"engines": ["lagrangian", "pinocchio"], "rows": [
+            {"scenario": "free_slow", "t_end": "1", "times": ["0.5", "-"]},
+            {"scenario": "double_half", "t_end": "0.5", "times": ["-", "not run"]}]}}}]
+    assert ctx["summary_rows"] == []  # no Table 1: no count of its cells
+    assert ctx["not_run_notes"] == []
     assert ctx["summary_total"] == {"passed": 4, "failed": 2, "near": 1}
     assert ctx["engines"] == [
         {"name": "lagrangian", "kind": "reference", "ran": True, "reason": "",
@@ -408,18 +439,28 @@ def test_context_every_key(calls):
     assert ctx["seed"] == 20161
     assert ctx["created"] == "2026-01-02T03:04:05+00:00"
     assert ctx["schema_version"] == "1.1"
-    assert ctx["matrix_rows"] == [
+    assert [(s["name"], s["anchor"], s["template"], s["template_dir"])
+            for s in ctx["family_sections"]] == [
+        ("matrices", "matrices", "matrices.html.j2", None),
+        ("scenarios", "scenarios", "scenarios.html.j2", None),
+        ("planted_bugs", "mutations", "mutations.html.j2", None),
+        ("table1", "table1", "table1.html.j2", None)]  # no known answers, no closed loop
+    mat = _section(ctx, "matrices")
+    assert mat["matrix_rows"] == [
         {"engine": "pinocchio", "quantity": "mass_matrix", "value": "2.50e-15",
          "bound": "1.00e-12", "severity": "pass", "where": "paper, 20 configurations"},
         {"engine": "pinocchio", "quantity": "paper_literal", "value": "0.25", "bound": "0.05",
          "severity": "pass", "where": "paper, min at config 3"}]
-    assert ctx["matrix_n"] == 20
-    assert ctx["literal"] == {"pinocchio": "25.0%", "mujoco": "12.3%"}
-    assert ctx["table1_rows"] == [] and ctx["table1_text"] == ""
+    assert mat["matrix_n"] == 20
+    assert mat["literal"] == {"pinocchio": "25.0%", "mujoco": "12.3%"}
+    assert _section(ctx, "table1") == {"table1_rows": [], "table1_text": ""}
     assert ctx["findings"] == [{"title": "Energy <drift>", "verdict": "not reproduced",
                                 "evidence": "E - E0 = 3e-6 & more", "id": "energy_error",
                                 "links": []}]
-    assert ctx["mutations"] == [
+    mutations = _section(ctx, "planted_bugs")
+    assert mutations["created"] == "2026-01-02T03:04:05+00:00"
+    assert mutations["checking_mutation"] is None
+    assert mutations["mutations"] == [
         {"name": "sign_of_gravity", "description": "g -> -g", "caught": "caught",
          "first": "energy_drift", "n_failing": 2, "checks_run": 12},
         {"name": "no_coriolis", "description": "drop V(q, qd)", "caught": "MISSED",
@@ -439,30 +480,29 @@ def test_context_every_key(calls):
     assert "</" not in ctx["animation_json"]
     assert ctx["timings"] == {"models": "0.0 s", "total": "12.3 s"}
     assert ctx["sweep"] is None
-    assert ctx["sections"] == ("summary", "robot", "matrices", "scenarios", "table1", "findings",
-                               "mutations", "animation", "provenance")
-    assert ctx["sections"] == builder.SECTIONS
+    assert ctx["sections"] == ("summary", "robot", "matrices", "scenarios", "mutations", "table1",
+                               "findings", "animation", "provenance")
+    assert ctx["sections"] == SECTIONS
 
 
 def test_context_scenarios_and_their_figures(calls):
     r = make_results()
     ctx = builder.context(r)
-    s1, s2 = ctx["scenarios"]
+    s1, s2 = _section(ctx, "scenarios")["scenarios"]
     n_fig = 5
-    assert [c[0] for c in calls] == (
-        ["path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure"] * 2
-        + ["heatmap_figure"])
+    assert [c[0] for c in calls] == ["heatmap_figure"] + (  # in page order
+        ["path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure"] * 2)
     for k, name in enumerate(["free_slow", "double_half"]):
         window = {"t_end": r["scenarios"][name]["t_end"],
                   "horizon": {e: None for e in r["scenarios"][name]["series"]}}
-        for name_fig, args in calls[k * n_fig:(k + 1) * n_fig]:
+        for name_fig, args in calls[1 + k * n_fig:1 + (k + 1) * n_fig]:
             assert len(args) == (4 if name_fig == "contact_figure" else 3), name_fig
             assert args[0] is r["scenarios"][name]["series"] and args[1] is r["engines"]
             assert args[2] == window
             if name_fig == "contact_figure":
                 assert args[3] is None  # no setup recorded: no weight line
-    assert calls[-1] == ("heatmap_figure", (r["matrices"]["entrywise_max_abs"],))
-    assert calls[-1][1][0] is r["matrices"]["entrywise_max_abs"]
+    assert calls[0] == ("heatmap_figure", (r["matrices"]["entrywise_max_abs"],))
+    assert calls[0][1][0] is r["matrices"]["entrywise_max_abs"]
     stub = '<svg class="stub" data-figure="{}" data-of="{}"></svg>'.format
     two, one = "lagrangian pinocchio", "lagrangian"
     assert s1 == {
@@ -496,8 +536,8 @@ def test_context_scenarios_and_their_figures(calls):
     for s in (s1, s2):
         for key in ("path_svg", "states_svg", "energy_svg", "error_svg", "contact_svg"):
             assert isinstance(s[key], Markup)
-    assert ctx["heatmap_svg"] == stub("heatmap_figure", "pinocchio")
-    assert isinstance(ctx["heatmap_svg"], Markup)
+    assert _section(ctx, "matrices")["heatmap_svg"] == stub("heatmap_figure", "pinocchio")
+    assert isinstance(_section(ctx, "matrices")["heatmap_svg"], Markup)
 
 
 def test_context_scenario_checks_match_the_name_exactly():
@@ -510,7 +550,7 @@ def test_context_scenario_checks_match_the_name_exactly():
         _check("trajectory", "q", "e", "in free_slow, 0-1 s", 0.75, 2.0, ""),
         _check("trajectory", "q", "e", "double_half,", 0.125, 2.0, ""),
     ]
-    s1, s2 = builder.context(r)["scenarios"]
+    s1, s2 = _section(builder.context(r), "scenarios")["scenarios"]
     assert [c["value"] for c in s1["checks"]] == ["1.5", "1"]  # near first
     assert [c["value"] for c in s2["checks"]] == ["0.125"]
 
@@ -524,7 +564,7 @@ def test_context_defaults_and_empty_parts(calls):
     r["summary"]["ok"] = True
     ctx = builder.context(r)
     assert ctx["engines_missing"] == {}
-    assert ctx["heatmap_svg"] == ""
+    assert _section(ctx, "matrices")["heatmap_svg"] == ""
     assert "heatmap_figure" not in [c[0] for c in calls]
     assert str(ctx["animation_json"]) == "null"
     assert ctx["ok"] is True
@@ -555,19 +595,26 @@ def test_context_table1(monkeypatch):
     seen = []
     rows = [{"c": 1, "verdict": "reproduced"}, {"c": 2, "verdict": "not reproduced"},
             {"c": 3, "verdict": "reproduced"}]
-    monkeypatch.setattr(builder, "table1_cells", lambda t: seen.append(("cells", t)) or rows)
-    monkeypatch.setattr(builder, "table1_format", lambda t: seen.append(("text", t)) or "TEXT")
+    monkeypatch.setattr(table1_report, "table1_cells",
+                        lambda t: seen.append(("cells", t)) or rows)
+    monkeypatch.setattr(table1_report, "table1_format",
+                        lambda t: seen.append(("text", t)) or "TEXT")
     r = make_results()
     ctx = builder.context(r)
-    assert ctx["table1_rows"] == [] and seen == [] and ctx["table1_counts"] is None
+    assert _section(ctx, "table1")["table1_rows"] == [] and seen == []
+    assert ctx["summary_rows"] == []
     assert "Table 1" not in ctx["verdict_text"]
     r["table1"] = table = {"designs": {}}
     ctx = builder.context(r)
-    assert ctx["table1_rows"] == rows and ctx["table1_text"] == "TEXT"
-    assert ctx["table1_counts"] == {"reproduced": 2, "not_reproduced": 1, "total": 3}
+    assert _section(ctx, "table1") == {"table1_rows": rows, "table1_text": "TEXT"}
+    assert table1_report.table1_counts(rows) == {"reproduced": 2, "not_reproduced": 1,
+                                                 "total": 3}
+    assert ctx["summary_rows"] == [{
+        "label": "Table 1 cells", "href": "#table1", "text": "2 reproduced, 1 not reproduced (of 3)",
+        "meaning": "findings on the paper, not pass/fail of the engines", "severity": "near"}]
     assert "The paper's Table 1: 2 of 3 cells reproduced, 1 not." in ctx["verdict_text"]
-    assert seen == [("cells", table), ("text", table)]
-    assert seen[0][1] is table and seen[1][1] is table
+    assert seen == [("cells", table), ("cells", table), ("text", table)]  # summary, section
+    assert all(t is table for _, t in seen)
 
 
 def test_context_with_a_sweep():
@@ -576,10 +623,10 @@ def test_context_with_a_sweep():
     ctx = builder.context(r)
     assert ctx["sweep"] == builder._sweep(SWEEP)
     assert ctx["sweep"]["rows"] == SWEEP_ROWS
-    assert ctx["sections"] == builder.SECTIONS + ("sweep",)
+    assert ctx["sections"] == SECTIONS + ("sweep",)
     r["sweep"] = None
     ctx = builder.context(r)
-    assert ctx["sweep"] is None and ctx["sections"] == builder.SECTIONS
+    assert ctx["sweep"] is None and ctx["sections"] == SECTIONS
 
 
 # ---------------------------------------------------------------------------------------------
@@ -673,8 +720,7 @@ def test_env_is_strict_escaping_and_trims_blocks():
 
 def test_build_html_every_section_and_the_verdict():
     p = _Page(builder.build_html(make_results()))
-    assert p.sections == ["summary", "robot", "matrices", "scenarios", "table1", "findings",
-                          "mutations", "animation", "provenance"]
+    assert p.sections == list(SECTIONS)
     assert " ".join(p.texts["verdict"].split()) == (
         "FAIL: 4 passed, 2 failed (1 near their bound); NOT RUN: drake "
         "(a missing engine is not a pass)")
@@ -690,7 +736,9 @@ def test_scenarios_not_run_are_named_on_the_first_screen():
     assert "scenarios-not-run" not in _Page(builder.build_html(r)).texts
     r["summary"]["scenarios_not_run"] = {"paper_single": "why one", "paper_free": "why two",
                                          "free_slow": "why one"}
-    assert builder.context(r)["scenarios_not_run"] == r["summary"]["scenarios_not_run"]
+    assert builder.context(r)["not_run_notes"] == [{
+        "id": "scenarios-not-run", "title": "Scenarios", "not_run": r["summary"]["scenarios_not_run"],
+        "by_reason": [(["paper_single", "free_slow"], "why one"), (["paper_free"], "why two")]}]
     assert " ".join(_Page(builder.build_html(r)).texts["scenarios-not-run"].split()) == (
         "Scenarios not run (not a pass): paper_single, free_slow: why one; "
         "paper_free: why two")
@@ -700,7 +748,7 @@ def test_a_quick_run_says_so_and_a_full_one_does_not():
     r = make_results()
     p = _Page(builder.build_html(r))
     assert " ".join(p.texts["quick-note"].split()) == (
-        "Quick run (crossval run --quick): 1-s horizons, 20 configurations, the paper's three "
+        "Quick run (crossval run --quick): 20 configurations, 1-s horizons, the paper's three "
         "scenarios unless --scenarios names others, three known-answer cases, no Table 1. "
         "A smoke test, not the full validation.")
     r["options"]["quick"] = False
@@ -726,48 +774,51 @@ def test_window_setup_and_links():
                details={"horizon": 0.2}),
     ]
     series = r["scenarios"]["free_slow"]["series"]
-    w = builder._windows(r, "free_slow", series)
+    w = scenarios_report.windows(r, "free_slow", series)
     assert w == {"t_end": 1.0, "horizon": {"lagrangian": None, "pinocchio": 0.4}}
-    assert builder._window_text(w) == ("compared over 0-1 s except pinocchio to 0.4 s (after "
+    assert scenarios_report.window_text(w) == ("compared over 0-1 s except pinocchio to 0.4 s (after "
                                        "lift-off or once the contact is unsafe; shaded)")
-    assert builder._window_text({"t_end": 1.0, "horizon": {"a": 1.0, "b": None}}) == (
+    assert scenarios_report.window_text({"t_end": 1.0, "horizon": {"a": 1.0, "b": None}}) == (
         "every model is compared over the whole horizon, 0-1 s")
     setup = {"q0": [0.0, 1.5, 0.25, 0, 0, 0, 0, 0, 1.0], "qd0": [0, 0, 0, 0.5, 0, 0, 0, 0, 0],
              "tau": [0.0, -0.5, 0.0, 0.0], "b_motor": 0.0, "b_roll": 0.0}
-    assert builder._setup_text(setup) == (
+    assert scenarios_report.setup_text(setup) == (
         "Start: phi = 0, theta = 1.5, psi = 0.25, x = 0, y = 0, a1 = 0, a2 = 0, a3 = 0, a4 = 1 "
         "(rad, m); initial rates: dx/dt = 0.5 (rad/s, m/s); constant torques tau2 = -0.5 N m; "
         "no damping.")
     still = {**setup, "qd0": [0] * 9, "tau": [0] * 4, "b_roll": 0.01}
-    assert builder._setup_text(still).endswith(
+    assert scenarios_report.setup_text(still).endswith(
         "initial rates: at rest (rad/s, m/s); no motor torque; damping b_motor = 0, "
         "b_roll = 0.01.")
-    assert builder._setup_text(None) == ""
+    assert scenarios_report.setup_text(None) == ""
     f = {"id": "contact_loss", "title": "Lift-off", "evidence": "at paper_free: t = 0.44 s",
          "figures": {"double_half": {"x": 1}}}
-    assert builder.evidence_links(f, ["paper_free", "double_half", "free_slow"]) == [
+    assert builder.evidence_links(f, _with_scenarios("paper_free", "double_half",
+                                                     "free_slow")) == [
         ("scenario paper_free", "#scenario-paper_free"),
         ("scenario double_half", "#scenario-double_half")]
     f = {"id": "eq22", "title": "Eq. 22", "evidence": "the mass matrix", "figures": {}}
-    assert builder.evidence_links(f, ["a"]) == [("mass matrices", "#matrices")]
+    assert builder.evidence_links(f, _with_scenarios("a")) == [("mass matrices", "#matrices")]
     f = {"id": "table1_cells", "title": "x", "evidence": "", "figures": {"paper_literal": 1}}
-    assert builder.evidence_links(f, []) == [("mass matrices", "#matrices"),
-                                             ("Table 1", "#table1")]
-    assert builder.evidence_links({"id": "y", "title": "Table 1 cells"}, []) == [
+    assert builder.evidence_links(f, _with_scenarios()) == [("mass matrices", "#matrices"),
+                                                            ("Table 1", "#table1")]
+    assert builder.evidence_links({"id": "y", "title": "Table 1 cells"}, _with_scenarios()) == [
         ("Table 1", "#table1")]
-    assert builder.evidence_links({"id": "closed_loop", "title": "Closed loop"}, []) == [
-        ("closed loop", "#closed-loop")]
+    assert builder.evidence_links({"id": "closed_loop", "title": "Closed loop"},
+                                  _with_scenarios()) == [("closed loop", "#closed-loop")]
 
 
 def test_robot_drawing_from_the_results_parameters(calls):
     from crossval.foundations.params import PAPER
 
-    svg = builder._robot_svg(PAPER.as_dict())
-    assert calls == [("robot_figure", (PAPER,))] and svg == (
-        '<svg class="stub" data-figure="robot_figure" data-of="RobotParams"></svg>')
-    assert isinstance(svg, Markup)
-    assert builder._robot_svg({**PAPER.as_dict(), "R": -1.0}) == ""  # invalid: no drawing
+    svg = builder.robot_svgs(PAPER.as_dict())
+    assert calls == [("robot_figure", (PAPER,))] and svg == {builder.ROBOT_SVG: (
+        '<svg class="stub" data-figure="robot_figure" data-of="RobotParams"></svg>')}
+    assert builder.robot_svgs({**PAPER.as_dict(), "R": -1.0}) == {}  # invalid: no drawing
     assert len(calls) == 1
+    ctx = builder.context({**make_results(), "params": PAPER.as_dict()})
+    assert ctx["robot_svg"] == svg[builder.ROBOT_SVG] and isinstance(ctx["robot_svg"], Markup)
+    assert [c for c in calls if c[0] == "robot_figure"] == [("robot_figure", (PAPER,))] * 2
 
 
 @pytest.mark.parametrize("check, ratio", [
@@ -782,7 +833,7 @@ def test_robot_drawing_from_the_results_parameters(calls):
     ({"value": "inf", "bound": 1.0, "expect_above": False}, math.inf),
 ])
 def test_ratio(check, ratio):
-    assert builder._ratio(check) == ratio
+    assert report_format.ratio(check) == ratio
 
 
 def test_agreement_keeps_the_check_nearest_its_bound():
@@ -873,7 +924,7 @@ def test_build_html_sweep_section():
 
 
 # ---------------------------------------------------------------------------------------------
-# _write_temp and _remove
+# files._write_temp and files._remove
 
 
 def test_write_temp_beside_the_path_utf8_and_shared_mode(tmp_path, umask_022, monkeypatch):
@@ -881,7 +932,7 @@ def test_write_temp_beside_the_path_utf8_and_shared_mode(tmp_path, umask_022, mo
     real_fsync = os.fsync
     monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd) or real_fsync(fd))
     target = tmp_path / "a" / "b" / "index.html"  # parents created
-    tmp = builder._write_temp(target, "θ <p>\n")
+    tmp = files._write_temp(target, "θ <p>\n")
     assert isinstance(tmp, str)
     p = Path(tmp)
     assert p.parent == target.parent
@@ -892,7 +943,7 @@ def test_write_temp_beside_the_path_utf8_and_shared_mode(tmp_path, umask_022, mo
     assert os.umask(0o022) == 0o022  # restored
     assert len(synced) == 1 and isinstance(synced[0], int)
     assert not target.exists()
-    tmp2 = builder._write_temp(target, "")  # the folder exists already
+    tmp2 = files._write_temp(target, "")  # the folder exists already
     assert tmp2 != tmp and Path(tmp2).read_bytes() == b""
     assert sorted(x.name for x in target.parent.iterdir()) == sorted([p.name, Path(tmp2).name])
 
@@ -900,7 +951,7 @@ def test_write_temp_beside_the_path_utf8_and_shared_mode(tmp_path, umask_022, mo
 def test_write_temp_mode_follows_the_umask(tmp_path):
     old = os.umask(0o077)
     try:
-        tmp = builder._write_temp(tmp_path / "x.json", "{}")
+        tmp = files._write_temp(tmp_path / "x.json", "{}")
     finally:
         os.umask(old)
     assert stat.S_IMODE(os.stat(tmp).st_mode) == 0o600
@@ -910,7 +961,7 @@ def test_write_temp_is_utf8_whatever_the_locale(tmp_path):
     old = locale.setlocale(locale.LC_CTYPE)
     try:
         locale.setlocale(locale.LC_CTYPE, "C")  # an ASCII locale (unless Python's UTF-8 mode)
-        tmp = builder._write_temp(tmp_path / "x.html", "θ")
+        tmp = files._write_temp(tmp_path / "x.html", "θ")
     finally:
         locale.setlocale(locale.LC_CTYPE, old)
     assert Path(tmp).read_bytes() == b"\xce\xb8"
@@ -918,19 +969,19 @@ def test_write_temp_is_utf8_whatever_the_locale(tmp_path):
 
 def test_write_temp_failure_leaves_nothing(tmp_path):
     with pytest.raises(UnicodeEncodeError):
-        builder._write_temp(tmp_path / "index.html", "a\ud800b")  # a lone surrogate
+        files._write_temp(tmp_path / "index.html", "a\ud800b")  # a lone surrogate
     assert list(tmp_path.iterdir()) == []
 
 
 def test_remove(tmp_path):
     f = tmp_path / "f"
     f.write_text("x")
-    builder._remove(str(f))
+    files._remove(str(f))
     assert not f.exists()
-    builder._remove(str(f))  # already gone: no error
+    files._remove(str(f))  # already gone: no error
     (tmp_path / "d").mkdir()
     with pytest.raises(OSError):
-        builder._remove(str(tmp_path / "d"))  # any other error is raised
+        files._remove(str(tmp_path / "d"))  # any other error is raised
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1070,7 +1121,7 @@ def test_read_only_folder_keeps_both_previous_files(previous):
 
 
 # ---------------------------------------------------------------------------------------------
-# finite and _json_default
+# finite and json_default
 
 
 @pytest.mark.parametrize(("value", "expected"), [
@@ -1078,13 +1129,13 @@ def test_read_only_folder_keeps_both_previous_files(previous):
     (np.float64("-inf"), "-inf"), (np.float32("inf"), "inf"), (np.float16("nan"), "nan"),
 ])
 def test_finite_names_non_finite_floats(value, expected):
-    assert builder.finite(value) == expected
+    assert files.finite(value) == expected
 
 
 @pytest.mark.parametrize("value", [1.5, 0.0, -0.0, -2.5e-300, 1e308, 5e-324, 0, -3, True, False,
                                    None, "nan", "", "inf"])
 def test_finite_keeps_everything_else(value):
-    out = builder.finite(value)
+    out = files.finite(value)
     assert out == value and type(out) is type(value)
 
 
@@ -1092,7 +1143,7 @@ def test_finite_recurses_and_copies():
     data = {"a": [1.0, NAN, (INF, {"b": -INF, "c": 2})], "d": {"e": {"f": NAN}}, "g": (),
             "h": "x", 3: [None]}
     before = copy.deepcopy(data)
-    out = builder.finite(data)
+    out = files.finite(data)
     assert out == {"a": [1.0, "nan", ["inf", {"b": "-inf", "c": 2}]], "d": {"e": {"f": "nan"}},
                    "g": [], "h": "x", 3: [None]}
     assert isinstance(out["a"][2], list) and isinstance(out["g"], list)
@@ -1102,7 +1153,7 @@ def test_finite_recurses_and_copies():
 
 
 def test_finite_numpy_values():
-    out = builder.finite({"arr": np.array([1.0, np.nan, np.inf, -np.inf]),
+    out = files.finite({"arr": np.array([1.0, np.nan, np.inf, -np.inf]),
                           "mat": np.array([[0.5, np.nan], [2.0, 3.0]]),
                           "ints": np.arange(3), "f32": np.float32(0.5), "i64": np.int64(-3),
                           "b": np.bool_(True)})
@@ -1119,7 +1170,7 @@ def test_finite_numpy_values():
     (np.array([]), [], list),
 ])
 def test_json_default_numpy(value, expected, kind):
-    out = builder._json_default(value)
+    out = files.json_default(value)
     assert out == expected and type(out) is kind
     assert json.dumps(out) == json.dumps(expected)  # plain Python values
 
@@ -1131,13 +1182,13 @@ def test_json_default_refuses_the_rest(value, name):
     if name == "PosixPath" and sys.platform == "win32":
         name = "WindowsPath"
     with pytest.raises(TypeError) as exc:
-        builder._json_default(value)
+        files.json_default(value)
     assert str(exc.value) == f"not JSON serialisable: {name}"
 
 
 def test_json_default_in_json_dumps():
     assert json.dumps({"a": np.float64(1.5), "b": np.array([1, 2])},
-                      default=builder._json_default) == '{"a": 1.5, "b": [1, 2]}'
+                      default=files.json_default) == '{"a": 1.5, "b": [1, 2]}'
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1179,7 +1230,7 @@ TAIL = (", each against the hand-derived Lagrangian within a bound that gives it
         "table below: the check nearest its bound per engine and quantity).")
 
 
-def test_verdict_paragraph_when_everything_passes():
+def test_verdict_paragraph_when_everything_passes(monkeypatch):
     r = make_results()
     r["summary"]["total"] = {"passed": 7, "failed": 0, "near": 1}
     r["summary"]["engines_run"] = ["pinocchio", "mujoco"]
@@ -1194,8 +1245,10 @@ def test_verdict_paragraph_when_everything_passes():
     assert builder.verdict_paragraph(r).startswith("Yes: all 7 checks pass for no engine,")
     r["findings"] = [{"id": "a"}, {"id": "b"}]
     r["mutations"] = [{"caught": True}, {"caught": True, "skipped": ""}, {"caught": False}]
-    t1 = {"reproduced": 11, "not_reproduced": 4, "total": 15}
-    assert builder.verdict_paragraph(r, t1) == (
+    r["table1"] = {"designs": {}}  # 11 of its 15 cells reproduced
+    monkeypatch.setattr(table1_report, "table1_cells", lambda t: [
+        {"verdict": "reproduced" if k < 11 else "not reproduced"} for k in range(15)])
+    assert builder.verdict_paragraph(r) == (
         "Yes: all 7 checks pass for no engine" + TAIL + " The checks caught 2 of 3 planted "
         "physics bugs. The paper's Table 1: 11 of 15 cells reproduced, 4 not. 2 findings on the "
         "paper, with their evidence, below.")
@@ -1224,11 +1277,12 @@ def test_scenario_parts_and_captions(calls):
                     "b_roll": 0.0, "weight": 19.62}
     r["checks"] = [_check("trajectory", "contact_path", "pinocchio", "free_slow, 0-0.5 s", 1.0,
                           2.0, "", details={"horizon": 0.5})]
-    s = builder._scenario(r, "free_slow", out, r["engines"])
+    jobs = scenarios_report.scenario_figures(r, "free_slow", out, r["engines"])
+    s = scenarios_report.scenario(r, "free_slow", out, draw.render(jobs))
     w = ("compared over 0-1 s except pinocchio to 0.5 s (after lift-off or once the contact is "
          "unsafe; shaded)")
     assert (s["description"], s["paper_ref"], s["window"]) == ("Rolls <slowly>.", "Sect. 4.1", w)
-    assert s["setup"] == builder._setup_text(out["setup"])
+    assert s["setup"] == scenarios_report.setup_text(out["setup"])
     assert s["captions"] == {
         "path": "Path of the contact point (lagrangian, pinocchio); each engine's against the "
                 "Lagrangian's, the whole horizon drawn.",
@@ -1250,24 +1304,24 @@ def test_scenario_parts_and_captions(calls):
 
 def test_scenario_of():
     names = ["free_slow", "double_half"]
-    assert builder._scenario_of("free_slow, 0-1 s", names) == "free_slow"
-    assert builder._scenario_of("free_slow", names) == "free_slow"
-    assert builder._scenario_of("free_slowest, 0-1 s", names) is None
-    assert builder._scenario_of("paper, 20 configurations", names) is None
+    assert scenarios_report.scenario_of("free_slow, 0-1 s", names) == "free_slow"
+    assert scenarios_report.scenario_of("free_slow", names) == "free_slow"
+    assert scenarios_report.scenario_of("free_slowest, 0-1 s", names) is None
+    assert scenarios_report.scenario_of("paper, 20 configurations", names) is None
 
 
 def test_scenario_of_takes_the_text_before_the_first_comma():
-    assert builder._scenario_of("free_slow, 0-1 s, until lift-off", ["free_slow"]) == "free_slow"
+    assert scenarios_report.scenario_of("free_slow, 0-1 s, until lift-off", ["free_slow"]) == "free_slow"
 
 
 def test_setup_and_window_texts_join_several_items():
     setup = {"q0": [0.0] * 9, "qd0": [0, 0, 0, 0.5, -0.25, 0, 0, 0, 0],
              "tau": [0.1, 0.0, 0.0, -0.2], "b_motor": 0.0, "b_roll": 0.0}
-    text = builder._setup_text(setup)
+    text = scenarios_report.setup_text(setup)
     assert "initial rates: dx/dt = 0.5, dy/dt = -0.25 (rad/s, m/s)" in text
     assert "constant torques tau1 = 0.1 N m, tau4 = -0.2 N m;" in text
     w = {"t_end": 2.0, "horizon": {"a": 0.5, "b": None, "c": 1.25}}
-    assert builder._window_text(w) == ("compared over 0-2 s except a to 0.5 s, c to 1.25 s "
+    assert scenarios_report.window_text(w) == ("compared over 0-2 s except a to 0.5 s, c to 1.25 s "
                                        "(after lift-off or once the contact is unsafe; shaded)")
 
 
@@ -1281,7 +1335,7 @@ def test_windows_take_the_earliest_end_over_all_checks_of_the_scenario():
         _check("trajectory", "contact_path", "pinocchio", "free_slow, 0-0.42 s", 1.0, 2.0, "",
                details={"horizon": 0.42}),  # later, longer: the earlier end stays
     ]
-    w = builder._windows(r, "free_slow", r["scenarios"]["free_slow"]["series"])
+    w = scenarios_report.windows(r, "free_slow", r["scenarios"]["free_slow"]["series"])
     assert w["horizon"] == {"lagrangian": None, "pinocchio": 0.4}
 
 
@@ -1311,16 +1365,17 @@ def test_area_rows_say_what_table1_counts():
     r["summary"]["areas"]["table1"] = {"passed": 2, "failed": 0, "near": 0}
     assert builder.area_rows(r)[-1] == {"area": "table1", "passed": 2, "failed": 0, "near": 0,
                                         "meaning": "the engines' cross-check of the Table 1 "
-                                                   "geometry"}
+                                                   "geometry", "href": ""}
 
 
 def test_evidence_links_order_and_missing_fields():
     f = {"id": "eq", "title": "t", "evidence": "double_half shows it",
          "figures": {"paper_literal_min_rel": 1}}
-    assert builder.evidence_links(f, ["double_half"]) == [
+    assert builder.evidence_links(f, _with_scenarios("double_half")) == [
         ("mass matrices", "#matrices"), ("scenario double_half", "#scenario-double_half")]
-    assert builder.evidence_links({}, ["double_half"]) == []
-    assert builder.evidence_links({"id": "known_answers", "evidence": "x"}, ["double_half"]) == [
+    assert builder.evidence_links({}, _with_scenarios("double_half")) == []
+    assert builder.evidence_links({"id": "known_answers", "evidence": "x"},
+                                  _with_scenarios("double_half")) == [
         ("known answers", "#known-answers")]
 
 
@@ -1339,7 +1394,7 @@ def test_verdict_paragraph_names_every_missing_engine():
     # not a form it knows: left to mathtext, as it is
     (r"$\mathdefault{10^{-5.30}}$", r"$\mathdefault{10^{-5.30}}$"), (r"$\alpha$", r"$\alpha$")])
 def test_plain_tick_label(label, plain):
-    assert figures.plain_tick_label(label) == plain
+    assert draw.plain_tick_label(label) == plain
 
 
 def test_plain_log_formatter_labels_the_ticks_matplotlib_labels():
@@ -1347,12 +1402,12 @@ def test_plain_log_formatter_labels_the_ticks_matplotlib_labels():
     log scale sets them), in plain text."""
     from matplotlib.ticker import LogFormatterSciNotation
 
-    plain = figures._plain_log_formatter()
+    plain = draw._plain_log_formatter()
     assert [plain(10)(x) for x in (1e-14, 1e-5, 1.0, 100.0)] == ["10⁻¹⁴", "10⁻⁵", "10⁰", "10²"]
     assert plain(10, labelOnlyBase=False)(2e-3) == "2×10⁻³"
     assert plain(10, labelOnlyBase=True)(2e-3) == ""
     for kw in ({}, {"labelOnlyBase": True}, {"labelOnlyBase": False}):
         for x in (1e-9, 3e-7, 1e-3, 0.5, 1.0, 20.0, 1e4):
-            assert plain(10, **kw)(x) == figures.plain_tick_label(
+            assert plain(10, **kw)(x) == draw.plain_tick_label(
                 LogFormatterSciNotation(10, **kw)(x)), (kw, x)
             assert "$" not in plain(10, **kw)(x)

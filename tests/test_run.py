@@ -12,8 +12,14 @@ import pytest
 
 from crossval import cli
 from crossval.checks import tolerances
+from crossval.families.base import Collected, Job, Plan, RunContext, RunPart
+from crossval.families.closed_loop import report as closed_report
+from crossval.families.common.format import fmt
+from crossval.families.matrices.report import HEATMAP_SVG
+from crossval.families.scenarios import report as scenarios_report
 from crossval.foundations.params import PAPER
 from crossval.report import builder
+from crossval.report import files as report_files
 from crossval.studies import run as run_module
 
 #: One xdist worker runs this module's tests (they share an expensive fixture).
@@ -85,7 +91,7 @@ def test_html_numbers_equal_the_json(quick_report):
     rows = _parse(folder).tables["checks"][1:]
     html = sorted((r[2], r[3], r[4], r[5]) for r in rows)
     expected = sorted((c["quantity"], c["engine"], c["where"],
-                       builder._fmt(c["value"] if not isinstance(c["value"], str) else float(c["value"])))
+                       fmt(c["value"] if not isinstance(c["value"], str) else float(c["value"])))
                       for c in data["checks"])
     assert html == expected
     areas = {r[0]: (int(r[1]), int(r[2])) for r in _parse(folder).tables["summary-areas"][1:]}
@@ -102,7 +108,7 @@ def test_other_sections_numbers_equal_the_json(quick_report, table1_result):
     p.feed(builder.build_html(results))
     # M(q) section
     rows = sorted(tuple(r[:3]) for r in p.tables["matrix-checks"][1:])
-    expected = sorted((c["engine"], c["quantity"], builder._fmt(c["value"]))
+    expected = sorted((c["engine"], c["quantity"], fmt(c["value"]))
                       for c in results["checks"] if c["area"] == "matrices")
     assert rows == expected
     # Table 1 section: every cell, its computed text, the paper's and the verdict
@@ -150,7 +156,9 @@ def test_interrupted_run_keeps_the_previous_report(quick_report, tmp_path, monke
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(run_module, "run_scenario", interrupted)
+    from crossval.families.scenarios import run as scenarios_run
+
+    monkeypatch.setattr(scenarios_run, "run_scenario", interrupted)
     assert _cli_run(tmp_path) == 130  # one line, no traceback (tests/test_cli.py: a real Ctrl-C)
     assert _snapshot(tmp_path) == before
 
@@ -160,7 +168,7 @@ def test_failure_while_writing_keeps_the_previous_report(quick_report, tmp_path,
     for name in ("index.html", "results.json"):
         (tmp_path / name).write_bytes((folder / name).read_bytes())
     before = _snapshot(tmp_path)
-    real = builder._write_temp
+    real = report_files._write_temp
     calls = []
 
     def fail_second(path, text):  # the JSON's temporary is written, then the HTML's fails
@@ -169,7 +177,7 @@ def test_failure_while_writing_keeps_the_previous_report(quick_report, tmp_path,
             raise OSError("disk full")
         return real(path, text)
 
-    monkeypatch.setattr(builder, "_write_temp", fail_second)
+    monkeypatch.setattr(report_files, "_write_temp", fail_second)
     results = json.loads((folder / "results.json").read_text())
     with pytest.raises(OSError):
         builder.write_outputs(results, tmp_path)
@@ -213,7 +221,7 @@ def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
     p.feed(html)
     assert "sweep" in p.sections
     dist = sweep.sweep_summary(out)["distributions"]
-    expected = sorted((e, q, k, str(st["n"]), builder._fmt(st["max"]))
+    expected = sorted((e, q, k, str(st["n"]), fmt(st["max"]))
                       for e, qs in dist.items() for q, ks in qs.items() for k, st in ks.items())
     rows = sorted((r[0], r[1], r[2], r[3], r[6]) for r in p.tables["sweep-distributions"][1:])
     assert rows == expected
@@ -234,57 +242,118 @@ def _fake_table1_result(params, seed, engines):
     return {"pid": os.getpid(), "args": [params, seed, list(engines)]}
 
 
-def _fake_scenario_job(scenario, engines, params, quick, figures=False):
-    import time
+def _pid_job(tag, sleep=0.0):
+    import os
 
-    time.sleep(0.2)
-    return {"scenario": scenario, "results": []}
+    time.sleep(sleep)
+    return {"tag": tag, "pid": os.getpid()}
+
+
+class _Part(RunPart):
+    """A run part whose jobs are given, collected as {key: output}."""
+
+    def __init__(self, jobs, follow=None):
+        self.jobs, self.follow = jobs, follow
+
+    def plan(self, ctx):
+        return Plan(list(self.jobs))
+
+    def followups(self, ctx, plan, key, outputs):
+        return self.follow(key, outputs) if self.follow else []
+
+    def collect(self, ctx, plan, outputs, earlier):
+        return Collected(data={"outputs": outputs})
+
+
+def _run_jobs(parts: dict, n_workers: int, labels=None):
+    ctx = RunContext(run_module.RunOptions(), PAPER, (), "reference")
+    plans = {name: p.plan(ctx) for name, p in parts.items()}
+    labels = [] if labels is None else labels
+    steps = run_module._Steps(lambda label, done, total: labels.append((label, done)),
+                              sum(bool(j.label) for p in plans.values() for j in p.jobs))
+    jobs = run_module._Jobs(ctx, plans, parts, steps)
+    jobs.run(n_workers)
+    return jobs, steps
+
+
+def test_pool_jobs_run_in_workers_parent_jobs_here_and_each_output_is_filed():
+    """With two workers the pool jobs run in other processes, the in_parent ones in this one
+    (while the pool works); every output is filed under its family and key; each labelled job
+    advances the progress once; job seconds are summed per family, the parent's apart."""
+    import os
+
+    parts = {"a": _Part([Job(("x",), _pid_job, ("a-x", 0.2), label="a x", cost_s=1.0),
+                         Job(("here",), _pid_job, ("a-here",), label="a here", in_parent=True)]),
+             "b": _Part([Job(("y",), _pid_job, ("b-y", 0.2), label="", cost_s=5.0)])}
+    labels = []
+    jobs, steps = _run_jobs(parts, 2, labels)
+    assert jobs.outputs["a"][("here",)]["pid"] == os.getpid()
+    assert jobs.outputs["a"][("x",)]["pid"] != os.getpid() != jobs.outputs["b"][("y",)]["pid"]
+    assert {k: v["tag"] for k, v in jobs.outputs["a"].items()} == {("x",): "a-x", ("here",): "a-here"}
+    # a job run here is announced when it starts (the count so far) and counted when it is done
+    assert labels == [("a here", 0), ("a here", 1), ("a x", 2)] or labels == [
+        ("a here", 0), ("a x", 1), ("a here", 2)]
+    pre = run_module.JOBS_PREFIX
+    assert set(steps.timings) == {"a", f"{pre}a", f"{pre}b"}
+    assert steps.timings[f"{pre}a"] >= 0.2 and steps.timings[f"{pre}b"] >= 0.2
+    # one worker: every job here, in turn
+    jobs, _ = _run_jobs(parts, 1)
+    assert {o["pid"] for f in jobs.outputs.values() for o in f.values()} == {os.getpid()}
+
+
+def test_followups_run_once_their_job_is_done():
+    """A family's followups are submitted when the job they wait for is filed, pooled or not."""
+    def follow(key, outputs):
+        return [Job(("after", key[0]), _pid_job, (f"after {key[0]}",))] if key[0] != "after" else []
+
+    for n in (1, 2):
+        jobs, _ = _run_jobs({"a": _Part([Job(("p",), _pid_job, ("p",)),
+                                         Job(("q",), _pid_job, ("q",))], follow)}, n)
+        assert {k: v["tag"] for k, v in jobs.outputs["a"].items()} == {
+            ("p",): "p", ("q",): "q", ("after", "p"): "after p", ("after", "q"): "after q"}
 
 
 def test_table1_runs_beside_the_scenarios_in_the_pool(monkeypatch):
-    """With two jobs, Table 1 is one more pool job (in another process), its result returned
-    with the scenarios' in their order; serially (one job, or --quick) it is not."""
+    """With two jobs, Table 1 is one more pool job (in another process), its result in the
+    results; with --quick it is not run (None)."""
     import os
 
-    monkeypatch.setattr(run_module, "_table1_result", _fake_table1_result)
-    monkeypatch.setattr(run_module, "_scenario_job", _fake_scenario_job)
-    labels = []
-    steps = run_module._Steps(lambda label, done, total: labels.append((label, done)), 10)
-    options = run_module.RunOptions(scenarios=("double_half", "free_slow", "paper_free"), jobs=2,
-                                    seed=7)
-    checks = []
-    scen, table, known = run_module._scenarios_phase(("pinocchio",), options, steps, checks,
-                                                     table1_job=True)
-    assert known == {}
-    assert list(scen) == ["double_half", "free_slow", "paper_free"]
-    assert table["args"] == [PAPER, 7, ["pinocchio"]] and table["pid"] != os.getpid()
-    assert sorted(label for label, _ in labels) == [
-        "scenario double_half", "scenario free_slow", "scenario paper_free",
-        "table 1 (beside the scenarios)"]
-    assert [d for _, d in labels] == [1, 2, 3, 4]
-    _, none, _ = run_module._scenarios_phase(("pinocchio",), options, steps, checks)
-    assert none is None
+    from crossval.families.table1 import run as table1_run
+
+    monkeypatch.setattr(table1_run, "table1_job", _fake_table1_result)
+    monkeypatch.setattr(table1_run, "table1_checks", lambda table: [])
+    ctx = RunContext(run_module.RunOptions(jobs=2, seed=7), PAPER, ("pinocchio",), "reference")
+    plan = table1_run.PART.plan(ctx)
+    parts = {"table1": table1_run.PART}
+    steps = run_module._Steps(lambda *a: None, 1)
+    jobs = run_module._Jobs(ctx, {"table1": plan}, parts, steps)
+    jobs.run(2)
+    got = table1_run.PART.collect(ctx, plan, jobs.outputs["table1"], [])
+    assert got.data["table1"]["args"] == [PAPER, 7, ["pinocchio"]]
+    # a single pool job runs here, serially
+    assert got.data["table1"]["pid"] == os.getpid()
+    quick = RunContext(run_module.RunOptions(quick=True), PAPER, ("pinocchio",), "reference")
+    assert table1_run.PART.plan(quick).jobs == []
+    assert table1_run.PART.collect(quick, Plan(), {}, []).data == {"table1": None}
 
 
 def test_known_job_names_a_robot_without_the_shape(monkeypatch):
     from crossval.errors import ParameterError
+    from crossval.families.known import run as known_run
     from crossval.known import cases as known_cases
 
     def no_body(case, params):
         raise ParameterError(f"robot {params.name!r}: no pendulum angles give a Routh sphere")
 
     monkeypatch.setattr(known_cases, "body_of", no_body)
-    out = run_module._known_job("routh", (), PAPER)
+    out = known_run.known_job("routh", (), PAPER)
     assert out == {"case": "routh",
                    "not_run": "robot 'paper': no pendulum angles give a Routh sphere"}
-    options = run_module.RunOptions(scenarios=("double_half",), jobs=1)
-    monkeypatch.setattr(run_module, "_scenario_job", _fake_scenario_job)
-    not_run, checks = {}, []
-    steps = run_module._Steps(lambda *a: None, 10)
-    _, _, known = run_module._scenarios_phase((), options, steps, checks, known=("routh",),
-                                              known_not_run=not_run)
-    assert known == {} and not_run == {"routh": out["not_run"]}
-    assert not any(c.area == "known" for c in checks)
+    ctx = RunContext(run_module.RunOptions(quick=True), PAPER, (), "reference")
+    plan = known_run.PART.plan(ctx)
+    got = known_run.PART.collect(ctx, plan, {("known", "routh"): out}, [])
+    assert got.data["known_answers"]["cases"] == {} and got.checks == []
+    assert got.data["known_answers"]["not_run"]["routh"] == out["not_run"]
 
 
 def test_quick_runs_the_papers_three_scenarios_unless_told():
@@ -314,77 +383,62 @@ def test_quick_runs_the_papers_three_scenarios_unless_told():
     assert run_module.RunOptions(closed_loop=()).closed_loop_names() == ()
 
 
-class _RecordingPool:
-    """A stand-in for ProcessPoolExecutor that runs each job at once, here, and records the
-    order of submission."""
-
-    submitted: list = []
-
-    def __init__(self, *args, **kwargs):
-        _RecordingPool.submitted = []
-
-    def submit(self, fn, *args):
-        import concurrent.futures as cf
-
-        job, rest = (args[0], args[1:]) if fn is run_module._timed else (fn, args)
-        _RecordingPool.submitted.append((job.__name__, rest[0]))
-        fut = cf.Future()
-        fut.set_result(fn(*args))
-        return fut
-
-    def shutdown(self, *args, **kwargs):
-        pass
-
-
 def test_the_pool_gets_the_longest_jobs_first(monkeypatch):
-    """Table 1, then the scenarios by horizon (5-s ones before paper_free's 3 s), then the
-    known-answer cases by their measured cost; the results keep the asked order."""
-    monkeypatch.setattr(run_module.cf, "ProcessPoolExecutor", _RecordingPool)
-    monkeypatch.setattr(run_module, "_table1_result", _fake_table1_result)
-    monkeypatch.setattr(run_module, "_scenario_job", lambda s, e, p, q, f: {"scenario": s,
-                                                                         "results": []})
-    monkeypatch.setattr(run_module, "_known_job", lambda c, e, p: {"case": c, "models": {}})
-    monkeypatch.setattr(run_module, "known_checks", lambda out: [])
-    steps = run_module._Steps(lambda *a: None, 20)
-    options = run_module.RunOptions(scenarios=("paper_free", "double_half"), jobs=2)
-    scen, _, known = run_module._scenarios_phase(
-        ("pinocchio",), options, steps, [], table1_job=True,
-        known=("straight_line", "sliding", "rocking_2", "routh", "rocking_1"))
-    names = [a if isinstance(a, str) else "table1" for _, a in _RecordingPool.submitted]
-    assert names == ["table1", "double_half", "paper_free", "rocking_1", "rocking_2", "routh",
-                     "straight_line", "sliding"]
-    assert list(scen) == ["paper_free", "double_half"]
-    assert list(known) == ["straight_line", "sliding", "rocking_2", "routh", "rocking_1"]
-    # every job ran under its timer, and each kind's time is summed under its own key
-    assert {fn for fn, _ in _RecordingPool.submitted} == {
-        "_fake_table1_result", "<lambda>"}
-    pre = "jobs, summed over the workers: "
-    jobs = {k[len(pre):]: v for k, v in steps.timings.items() if k.startswith(pre)}
-    assert sorted(jobs) == ["known answers", "scenarios", "table 1"]
-    assert all(v >= 0.0 for v in jobs.values())
+    """Pool jobs are submitted longest first (their cost_s; plan order among equals), whatever
+    their family; the outputs keep each family's own order."""
+    submitted = []
+
+    class Recording:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def submit(self, fn, *args):
+            import concurrent.futures as cf
+
+            submitted.append(args[1])
+            fut = cf.Future()
+            fut.set_result(fn(*args))
+            return fut
+
+        def shutdown(self, *args, **kwargs):
+            pass
+
+    monkeypatch.setattr(run_module.cf, "ProcessPoolExecutor", Recording)
+    parts = {"a": _Part([Job(("s",), _pid_job, ("short",), cost_s=1.0),
+                         Job(("l",), _pid_job, ("long",), cost_s=9.0)]),
+             "b": _Part([Job(("m",), _pid_job, ("middle",), cost_s=5.0),
+                         Job(("m2",), _pid_job, ("middle too",), cost_s=5.0)])}
+    jobs, _ = _run_jobs(parts, 2)
+    assert submitted == ["long", "middle", "middle too", "short"]
+    assert list(jobs.outputs["a"]) in ([("l",), ("s",)], [("s",), ("l",)])
+    # the built-in families' costs: Table 1 first, then the known-answer and closed-loop jobs
+    # (each several seconds), then the scenarios by horizon, the short known cases last
+    from crossval.families.closed_loop.run import JOB_COST_S as CLOSED
+    from crossval.families.known.run import JOB_COST_S as KNOWN
+    from crossval.families.table1.run import JOB_COST_S as TABLE1
+
+    assert TABLE1 > max(KNOWN.values()) and CLOSED > 5.0 > KNOWN["sliding"]
 
 
 def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
     """crossval run draws each scenario's figures in its job (two workers here), each
-    closed-loop scenario's in a job once its last model is done, and the robot and the heat map
-    in the parent while the pool works, and hands them to the report: the page is the one the
+    closed-loop scenario's in a job once its last model is done, and the heat map in the parent
+    while the pool works, and hands them to the report: the page is the one the
     report draws from the results alone, and
     neither results.json nor the results dict holds a figure."""
-    from crossval.report import builder, run_figures
-
     svgs: dict = {}
     res = run_module.run_validation(run_module.RunOptions(
         quick=True, engines=("pinocchio", "mujoco"), scenarios=("paper_free", "double_half"),
-        jobs=2, mutations=False, closed_loop=("line",)), svgs=svgs, figures=run_figures)
-    line = builder.closed_loop_key("line")  # drawn in a job once its last model was done
-    assert len(svgs[line]) == len(builder.CLOSED_LOOP_FIGURES)
+        jobs=2, mutations=False, closed_loop=("line",)), svgs=svgs)
+    line = closed_report.closed_loop_key("line")  # drawn in a job once its last model was done
+    assert len(svgs[line]) == len(closed_report.CLOSED_LOOP_FIGURES)
     assert all(s.startswith("<svg") for s in svgs[line])
     assert builder.build_html(res, {**svgs, line: ["<svg>planted</svg>"] * 3}).count(
         "<svg>planted</svg>") == 3  # the figures handed over are the ones shown
-    assert sorted(svgs) == sorted([builder.ROBOT_SVG, builder.HEATMAP_SVG, "paper_free",
+    assert sorted(svgs) == sorted([HEATMAP_SVG, "paper_free",
                                    "double_half", line])
-    assert all(svgs[k].startswith("<svg") for k in (builder.ROBOT_SVG, builder.HEATMAP_SVG))
-    assert all(len(svgs[k]) == len(builder.SCENARIO_FIGURES) and all(s.startswith("<svg")
+    assert svgs[HEATMAP_SVG].startswith("<svg")  # the robot: drawn by the report itself
+    assert all(len(svgs[k]) == len(scenarios_report.SCENARIO_FIGURES) and all(s.startswith("<svg")
                                                                      for s in svgs[k])
                for k in ("paper_free", "double_half"))
     assert "svgs" not in res["scenarios"]["paper_free"]
@@ -393,14 +447,3 @@ def test_figures_drawn_in_the_workers_are_the_reports_own(tmp_path):
     assert "<svg" not in (tmp_path / "results.json").read_text()
 
 
-def test_job_times_are_measured_where_they_run_and_summed_per_kind():
-    out, secs = run_module._timed(lambda x: (time.sleep(0.02), x)[1], 5)
-    assert out == 5 and 0.02 <= secs < 1.0
-    steps = run_module._Steps(lambda *a: None, 3)
-    steps.job("scenario", 1.5)
-    steps.job("scenario", 2.0)
-    steps.job("known", 0.5)
-    assert steps.timings == {"jobs, summed over the workers: scenarios": 3.5,
-                             "jobs, summed over the workers: known answers": 0.5}
-    with pytest.raises(KeyError):
-        steps.job("no such kind", 1.0)

@@ -135,11 +135,28 @@ class SweepPart:
     ``option``: the command-line name of its case count (``--known N``) and of its single cases
     by seed (``--known-case SEED``); None for the sweep's default family (``-n``, ``--case``).
     ``kinds``: the row kinds its cases have (the summary's distributions, in this order).
+    ``help``, ``case_help``: the help of those two options. ``noun``: what the summary's first
+    line calls its cases ("3 known-answer"). ``default_count``: the default family's count when
+    the command line gives no family's count. ``shrinks``: whether :meth:`shrink` applies.
+
+    A row, a worst-case entry of the summary or a case is this family's when :meth:`owns` says
+    so; the default family's are those no other family owns.
     """
 
     option: str | None = None
     kinds: tuple[str, ...] = ()
     help: str = ""
+    case_help: str = ""
+    noun: str = ""
+    default_count: int = 0
+    shrinks: bool = False
+
+    @property
+    def key(self) -> str | None:
+        """``option`` as a Python name (``closed-loop``: ``closed_loop``): the key of its count in
+        a sweep's settings and on the command line (its cases: ``<key>_cases``), and the row
+        column naming its cases; None for the default family."""
+        return None if self.option is None else self.option.replace("-", "_")
 
     def cases(self, n: int, seed: int, first_index: int = 0, t_end: float | None = None) -> list:
         """``n`` cases drawn from ``seed`` (indices from ``first_index``); each has ``index``,
@@ -156,12 +173,95 @@ class SweepPart:
         raise NotImplementedError
 
     def settings(self, n: int, t_end: float | None) -> dict:
-        """Settings of this family's part of a sweep, recorded in its results."""
+        """Settings of this family's part of a sweep, recorded in its results (added to, or
+        replacing, ``n``, ``seed``, ``engines``, ``t_end`` None, ``timeout_s``, ``mutation``)."""
         return {}
+
+    def engines(self, engines: tuple[str, ...]) -> tuple[str, ...]:
+        """The models besides the reference that its cases run on, given the sweep's engines
+        (the same by default)."""
+        return tuple(engines)
+
+    def run_case(self, case, engines=None, *, mutation: str | None = None,
+                 timeout: float | None = None) -> list[dict]:
+        """One case's rows, run in this process (what :meth:`task` runs in a worker; ``timeout``
+        s, None: no limit). Never raises for a failing case."""
+        raise NotImplementedError
+
+    def shrink(self, case, engine: str, *, mutation: str | None = None,
+               timeout: float | None = None) -> dict:
+        """The smallest case that still fails like ``case`` on ``engine``, with a ready-to-paste
+        test (``"pytest"``) and what was shrunk; only where :attr:`shrinks`."""
+        raise NotImplementedError
+
+    def owns(self, item) -> bool:
+        """Whether a row or worst-case entry (a dict) or a case is this family's: by default,
+        one whose :attr:`key` column or attribute is set (never, for the default family)."""
+        if self.key is None:
+            return False
+        value = item.get(self.key) if isinstance(item, dict) else getattr(item, self.key, None)
+        return bool(value)
+
+    def command(self, seed: int, settings: dict) -> str:
+        """``crossval sweep --<option>-case SEED`` (``--case SEED``): the command that reruns the
+        case of ``seed`` in a sweep of ``settings`` (without its engines and mutation)."""
+        option = "--case" if self.option is None else f"--{self.option}-case"
+        return f"crossval sweep {option} {seed}"
+
+    def worst_fields(self, row: dict) -> dict:
+        """What a worst-case entry of the summary adds from this family's ``row``: by default its
+        :attr:`key` column."""
+        return {self.key: row[self.key]} if self.key and row.get(self.key) else {}
+
+    def worst_text(self, entry: dict) -> tuple:
+        """(case, what) of a worst-case line: the case number (with the entry's :attr:`key`
+        value in brackets) and its failing quantities, else its message, else "pass"."""
+        case = entry["case"]
+        if self.key and entry.get(self.key):
+            case = f"{case} ({entry[self.key]})"
+        return case, entry["failing"] or entry["message"] or "pass"
+
+
+@dataclass(frozen=True)
+class FileFormat:
+    """A kind of file a family's oracle part checks (``crossval check FILE``) and how its content
+    tells it from the other kinds: a JSON object with the top-level key ``json_key``, or a CSV
+    whose column header (the first line not blank or a comment) has one of ``columns`` (the
+    columns only this kind has); a header with the columns of two kinds or of none is told by
+    its ``# units: ...`` comment, ``units`` (compared without spaces)."""
+
+    kind: str
+    columns: frozenset[str] = frozenset()
+    units: str | None = None
+    json_key: str | None = None
+
+
+@dataclass
+class FileChecked:
+    """What checking one file gives the oracle's report: the name it is reported under, its
+    checks (:class:`crossval.grading.verdict.OracleCheck`, in order), whether the quick horizons
+    were used and the name of the robot (``RobotParams.name``) it was checked against."""
+
+    implementation: str
+    checks: list
+    quick: bool = False
+    robot: str = "paper"
 
 
 class OraclePart:
-    """A family's part of the oracle: the checks it offers a Python submission."""
+    """A family's part of the oracle: the checks it offers a Python submission
+    (``crossval.oracle.check``, ``run_check``, the pytest plugin) and the files it checks
+    (``crossval check FILE``).
+
+    ``option``: the keyword of ``crossval.oracle.check`` and ``check_names`` that leaves this
+    family's checks out when False (``check(impl, known=False)``); None: always in.
+    ``mandatory``: the methods every submission must have (``check`` refuses one without them,
+    naming them). ``formats``: the kinds of file :meth:`check_file` checks.
+    """
+
+    option: str | None = None
+    mandatory: tuple[str, ...] = ()
+    formats: tuple[FileFormat, ...] = ()
 
     def names(self, scenarios: Sequence[str] | None = None) -> list[str]:
         """The check names (``crossval.oracle.check_names``); ``scenarios`` narrows the
@@ -179,20 +279,94 @@ class OraclePart:
         """The :class:`crossval.grading.verdict.OracleCheck` of ``name`` on ``impl``."""
         raise NotImplementedError
 
+    def check_file(self, kind: str, path, **options) -> FileChecked:
+        """Check the file ``path`` of one of :attr:`formats` (``kind``); ``options``: that
+        kind's (``scenario``, ``quick``, ``tier``, ``params``, ...). A file that cannot be used
+        raises a one-line ``crossval.errors.DataFileError`` naming the file, row and column."""
+        raise NotImplementedError
+
+    def file_scenario(self, kind: str, path) -> str | None:
+        """The scenario the header of the file ``path`` (``kind``) names (``scenario=NAME``),
+        None when it names none; DataFileError for a file that cannot be used."""
+        return None
+
+    def file_samples(self, kind: str, path, **options) -> dict:
+        """The submission's samples in the file ``path`` (``kind``) for the conformance page's
+        figures: {check name: {"t": (n,) s, "q": (n, 9)}}; {} when it has none."""
+        return {}
+
+    def public(self) -> dict[str, Callable]:
+        """Functions this family adds to :mod:`crossval.oracle` by name (``from crossval.oracle
+        import NAME``), e.g. a writer of the files it checks."""
+        return {}
+
 
 class ReportPart:
     """A family's part of the report: one section (``anchor``, ``title``, a Jinja template
-    ``template``: a file name under a template folder or the source text itself)."""
+    ``template``: a file name under a template folder or the source text itself). The
+    template is the section's body, rendered with :meth:`section`'s data; the report puts it
+    in ``<section id="ANCHOR" data-section="ANCHOR"><h2>TITLE</h2> ... </section>`` and names
+    the anchor in its navigation."""
 
     anchor: str = ""
     title: str = ""
     template: str = ""
     #: a folder of templates (None: crossval's own report/templates/sections)
     template_dir: str | None = None
+    #: the check quantities of this family in the first screen's agreement table (per quantity
+    #: and engine the check nearest its bound), in order
+    agreement: tuple[str, ...] = ()
+    #: a template (as :attr:`template`) of this family's part of the first screen, placed after
+    #: the agreement table and rendered with :attr:`ReportSummary.data`; "" for none
+    summary_template: str = ""
 
     def section(self, results: dict, svgs: dict | None = None) -> dict | None:
-        """The template's data for these results (None: nothing to show in this run)."""
+        """The template's data for these results (None: nothing to show in this run).
+        ``svgs``: the figures already drawn, by key (those of :meth:`figures` among them)."""
         return None
+
+    def figures(self, results: dict, svgs: dict) -> dict:
+        """The figures :meth:`section` shows that ``svgs`` lacks, to be drawn: {key: (figure
+        function, args)} for a key of one figure, {key: [(function, args), ...]} for a key of
+        several. The report draws every family's at once (in worker processes when each
+        function is a module-level one) and hands them to :meth:`section` in ``svgs`` under
+        the same keys (an SVG string, or a list in the jobs' order); none by default."""
+        return {}
+
+    def summary(self, results: dict) -> ReportSummary:
+        """This family's part of the report's first screen (nothing by default)."""
+        return ReportSummary()
+
+    def links(self, finding: dict, results: dict) -> list[tuple[str, str]]:
+        """(label, "#anchor") of the places in this family's section that a finding's evidence
+        comes from (``finding``: one of ``results["findings"]``); none by default."""
+        return []
+
+    def frames(self, results: dict) -> dict:
+        """{case: its animation} of the cases this family animates, for the report's animation:
+        {"t": [s], "R": m, "source": str, "models": {model: {"centre": [[x, y, z]] m, "bobs":
+        [[[x, y, z] per bob]] m}}}; none by default."""
+        return {}
+
+
+@dataclass
+class ReportSummary:
+    """A family's part of the report's first screen, each part optional: ``verdict``, its
+    sentence in the verdict paragraph; ``areas``, {check area: what its count means, in
+    words} for the per-area table, and ``area_links``, {area: "#anchor"} for the areas named
+    with a link to the section; ``rows``, rows added under that table, each {"label", "href"
+    ("" for none), "text", "meaning", "severity"}; ``not_run``, {case: why} of its cases not
+    run, named under the verdict ("<title> not run (not a pass)"); ``quick``, what
+    ``crossval run --quick`` changes in this family, a clause of the quick run's note (text or
+    ``markupsafe.Markup``); ``data``, the data of :attr:`ReportPart.summary_template`."""
+
+    verdict: str = ""
+    areas: dict[str, str] = field(default_factory=dict)
+    area_links: dict[str, str] = field(default_factory=dict)
+    rows: list[dict] = field(default_factory=list)
+    not_run: dict[str, str] = field(default_factory=dict)
+    quick: str = ""
+    data: dict | None = None
 
 
 class FindingsPart:
@@ -214,5 +388,8 @@ class Family:
     oracle: OraclePart | None = None
     report: ReportPart | None = None
     findings: FindingsPart | None = None
+    #: tolerance rows of the family's own quantities (:class:`crossval.checks.tolerances.
+    #: Tolerance`), added to the one table when the family is registered
+    tolerances: tuple = ()
     #: where the family comes from: "crossval" or the distribution that registered it
     source: str = "crossval"

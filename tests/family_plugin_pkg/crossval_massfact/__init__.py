@@ -102,11 +102,10 @@ class MassOracle(OraclePart):
 class MassReport(ReportPart):
     anchor = "mass-fact"
     title = "Total mass from M(q)"
-    template = """<section id="mass-fact"><h2>Total mass from M(q)</h2>
-<p>M[3, 3] against the total mass, {{ total }} kg: relative error per model.</p>
+    template = """<p>M[3, 3] against the total mass, {{ total }} kg: relative error per model.</p>
 <table id="mass-fact-table"><tr><th>model</th><th>relative error</th></tr>
 {% for row in rows %}<tr><td>{{ row.model }}</td><td>{{ row.error }}</td></tr>{% endfor %}
-</table></section>"""
+</table>"""
 
     def section(self, results, svgs=None):
         got = results.get("mass_fact")

@@ -1,0 +1,1 @@
+"""What several check families share (drawing, row and deadline helpers, formatting)."""
