@@ -47,6 +47,7 @@ from _env import describe  # noqa: E402
 from bench_oracle import yardstick_pair  # noqa: E402
 
 from crossval import lagrangian  # noqa: E402
+from crossval.families.scenarios.sweep import make_cases  # noqa: E402
 from crossval.studies import sweep  # noqa: E402
 
 
@@ -103,7 +104,7 @@ def main() -> None:
     print()
 
     engines = sweep.default_engines()  # every registered engine that loads, as the sweep's
-    cases = sweep.make_cases(args.sweep, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
+    cases = make_cases(args.sweep, seed=sweep.DEFAULT_SEED, t_end=args.t_end)
     cost = per_engine_cost(cases, engines)
     print(f"MEASURED wall s per simulated s (median [min-max] over {len(cases)} cases, "
           f"t_end {args.t_end:g} s, default settings, 1 process):")

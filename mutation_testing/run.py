@@ -182,12 +182,17 @@ def diffs_of(names: list[str]) -> dict[str, str]:
 
 
 def module_of(name: str) -> str:
-    """'crossval.checks.metrics.x_f__mutmut_3' -> 'crossval/checks/metrics.py'."""
+    """'crossval.checks.metrics.x_f__mutmut_3' -> 'crossval/checks/metrics.py'; a package's own
+    module: 'crossval.models.x_f__mutmut_1' -> 'crossval/models/__init__.py'."""
     dotted = name.split("__mutmut_")[0].rsplit(".", 1)[0]
     parts = dotted.split(".")
-    while parts and not (ROOT / Path(*parts)).with_suffix(".py").exists():
+    while parts:
+        if (ROOT / Path(*parts)).with_suffix(".py").exists():
+            return str(Path(*parts).with_suffix(".py"))
+        if (ROOT / Path(*parts) / "__init__.py").exists():
+            return str(Path(*parts) / "__init__.py")
         parts.pop()  # methods: 'module.xǁClassǁmethod' keeps the module's dotted prefix
-    return str(Path(*parts).with_suffix(".py"))
+    raise ValueError(f"{name}: no module of crossval/ holds this mutant")
 
 
 def _explanations() -> dict[tuple[str, str], dict]:

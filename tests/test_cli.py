@@ -191,7 +191,7 @@ def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
     try:
         for line in proc.stderr:  # progress, one plain line per step (not a terminal)
             lines.append(line)
-            if "M, V, G against the Lagrangian" in line and line.startswith("[") and \
+            if "M, V, G against the reference" in line and line.startswith("[") and \
                     "2/" in line:
                 break
         else:

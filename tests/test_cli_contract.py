@@ -497,7 +497,7 @@ def test_run_prints_the_summary_and_progress_readme_describes(monkeypatch, tmp_p
                "total": {"passed": 8, "failed": 1}, "ok": False}
 
     def run_validation(options, progress, svgs):
-        for i, label in enumerate(["models check", "M, V, G against the Lagrangian"]):
+        for i, label in enumerate(["models check", "M, V, G against the reference"]):
             progress(label, i, 2)
             progress(label, i + 1, 2)
         svgs["free_slow"] = "<svg/>"
@@ -531,8 +531,8 @@ def test_run_prints_the_summary_and_progress_readme_describes(monkeypatch, tmp_p
     steps = [re.fullmatch(r"\[[#.]+\] (\d+)/(\d+) (.*)", ln).groups()
              for ln in captured.err.splitlines()]
     assert steps == [("0", "3", "models check"), ("1", "3", "models check"),
-                     ("1", "3", "M, V, G against the Lagrangian"),
-                     ("2", "3", "M, V, G against the Lagrangian"),
+                     ("1", "3", "M, V, G against the reference"),
+                     ("2", "3", "M, V, G against the reference"),
                      ("2", "3", "report: figures, index.html, results.json"),
                      ("3", "3", "report written")]
 

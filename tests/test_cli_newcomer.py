@@ -21,10 +21,12 @@ import pytest
 
 from crossval import cli
 from crossval.errors import ParameterError
+from crossval.families.closed_loop import oracle as closed_loop
+from crossval.families.scenarios import oracle as trajectories
 from crossval.foundations import native as shared
 from crossval.foundations.outputs import LOCK_NAME, folder_lock
 from crossval.oracle import cli as oracle_cli
-from crossval.oracle import closed_loop, files
+from crossval.oracle import files
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,7 +47,7 @@ def _trajectory_csv(tmp_path: Path, name="mine.csv", units="rad, R, s", n=3) -> 
 
     traj, _ = ref.scenario_reference("double_half", True)
     lines = [f"# my simulator; scenario=double_half; units: {units}",
-             ",".join(files.REQUIRED_COLUMNS)]
+             ",".join(trajectories.REQUIRED_COLUMNS)]
     for k in range(n):
         lines.append(",".join(repr(float(v)) for v in [traj.t[k], *traj.q[k]]))
     p = tmp_path / name
@@ -120,7 +122,7 @@ def test_check_file_is_the_closed_loop_sub_command(tmp_path, capsys, monkeypatch
         calls.append((str(path), scenario, tier, t_end))
         return Report(implementation=str(path), checks=[OracleCheck("closed_loop:path", "pass")])
 
-    monkeypatch.setattr(closed_loop, "check_closed_loop_file", recorder)
+    monkeypatch.setattr(files, "check_closed_loop_file", recorder)
     log = _closed_loop_log(tmp_path)
     assert _main(capsys, "check", log, "--tier", "contact") == \
         _main(capsys, "check", "closed-loop", log, "--scenario", "line", "--tier", "contact")
@@ -184,7 +186,7 @@ def test_messages_keep_the_row_and_column_they_have(tmp_path, capsys):
     traj = _trajectory_csv(tmp_path)
     lines = traj.read_text().splitlines()
     cells = lines[2].split(",")
-    cells[files.REQUIRED_COLUMNS.index("x")] = "abc"  # x of the t = 0 row, the file's row 3
+    cells[trajectories.REQUIRED_COLUMNS.index("x")] = "abc"  # x of the t = 0 row, the file's row 3
     lines[2] = ",".join(cells)
     traj.write_text("\n".join(lines) + "\n")
     assert _main(capsys, "check", traj)[2] == (
@@ -325,9 +327,9 @@ def test_a_lock_file_with_no_holder_is_not_in_use(tmp_path):
 # the sweep's worst cases name their quantity
 # =============================================================================================
 def test_worst_case_lines_name_the_quantity():
+    from crossval.families.common.rows import make_row, sort_rows
+    from crossval.families.scenarios.sweep import Case
     from crossval.studies.sweep import summary as sm
-    from crossval.studies.sweep.cases import Case
-    from crossval.studies.sweep.rows import make_row, sort_rows
 
     case = Case(seed=11, q0=(0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
                 omega=(0.0, 0.0, 0.0), alpha_d=(0.0,) * 4, tau=(0.0,) * 4, t_end=1.0, index=0)

@@ -364,7 +364,7 @@ def _finding_results(track: dict, passed: bool = True) -> dict:
 
 
 def test_closed_loop_finding_reads_its_figures_from_the_results():
-    from crossval.studies.findings import _closed_loop
+    from crossval.families.closed_loop.findings import closed_loop as _closed_loop
 
     f = _closed_loop(_finding_results({"pinocchio": 0.02, "pybullet": 0.0201, "drake": 0.02}))
     assert abs(f["figures"]["tracking_spread"] - 1e-4) < 1e-15

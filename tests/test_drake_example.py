@@ -24,12 +24,12 @@ import pytest
 pytest.importorskip("pydrake", reason="pydrake (pip drake) is not importable")
 
 from crossval import lagrangian  # noqa: E402
+from crossval.families.matrices.oracle import MATRIX_CHECKS  # noqa: E402
 from crossval.foundations.conventions import quat_wxyz_to_matrix  # noqa: E402
 from crossval.foundations.params import PAPER  # noqa: E402
 from crossval.foundations.sampling import random_configurations  # noqa: E402
 from crossval.foundations.scenarios import SCENARIOS, get_scenario  # noqa: E402
 from crossval.oracle import check, check_matrices_file, check_trajectory_file  # noqa: E402
-from crossval.oracle.checks import MATRIX_CHECKS  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 sys.path.insert(0, str(EXAMPLES))

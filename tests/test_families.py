@@ -133,3 +133,51 @@ def test_plugin_family_runs_through_run_and_report(family_site, tmp_path):
     html = (tmp_path / "index.html").read_text()
     assert 'id="mass-fact"' in html and 'id="mass-fact-table"' in html
     assert html.count("<td>pinocchio</td>") >= 1
+
+
+def test_plugin_family_runs_through_the_sweep(family_site, tmp_path):
+    out = _crossval(["sweep", "--mass-fact", "3", "--scheduler", "serial", "--engines",
+                     "pinocchio", "--out", str(tmp_path)], family_site)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads((tmp_path / "sweep_summary.json").read_text())
+    rows = (tmp_path / "sweep_results.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    mass = [dict(zip(header, r.split(","), strict=False)) for r in rows[1:]]
+    assert len(mass) == 6 and {r["status"] for r in mass} == {"pass"}
+    engines = {r["engine"] for r in mass}
+    assert len(engines) == 2 and "pinocchio" in engines  # and the reference
+    assert all(float(r["mass_fact_error"]) <= float(r["bound_mass_fact_error"]) == 1e-12
+               for r in mass)
+    assert summary["ok"] and "--mass-fact-case" in out.stdout
+    # its option is in the sweep's help, from the family's sweep part
+    help_text = _crossval(["sweep", "--help"], family_site).stdout
+    assert "--mass-fact K" in help_text and "--mass-fact-case" in help_text
+
+
+ORACLE_CODE = """
+import numpy as np
+from crossval.oracle import check_names, run_check
+from crossval.oracle.adapters import {impl}
+
+class Heavy:
+    def __init__(self, inner):
+        self.inner = inner
+    def mass_matrix(self, q):
+        M = np.array(self.inner.mass_matrix(q), dtype=float)
+        M[3, 3] *= 1 + 1e-6
+        return M
+
+impl = {impl}()
+print("mass_fact" in check_names())
+good, bad = run_check(impl, "mass_fact"), run_check(Heavy(impl), "mass_fact")
+print(good.status, bad.status, float(bad.value))
+"""
+
+
+def test_plugin_family_runs_through_the_oracle(family_site):
+    out = _python(ORACLE_CODE.format(impl="pinocchio"), family_site)
+    assert out.returncode == 0, out.stderr
+    listed, verdicts = out.stdout.strip().splitlines()
+    assert listed == "True"
+    good, bad, value = verdicts.split()
+    assert (good, bad) == ("pass", "fail") and abs(float(value) - 1e-6) < 1e-9

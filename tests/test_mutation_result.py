@@ -6,6 +6,8 @@ import json
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULT = ROOT / "mutation_testing" / "result.json"
 
@@ -131,3 +133,15 @@ def test_package_records_add_up_and_explain_their_survivors():
         assert len(res["survivors"]) == res["total"] - res["killed"]
         assert all(s["diff"].strip() for s in res["survivors"])
         assert res["unexplained"] == sum(s["kind"] == "UNEXPLAINED" for s in res["survivors"])
+
+
+def test_a_mutant_is_filed_under_its_module_file():
+    """A module's mutant, a method's, and one of a package's own ``__init__``."""
+    run = _run_py()
+    assert run.module_of("crossval.checks.metrics.x_energy_drift__mutmut_2") == \
+        "crossval/checks/metrics.py"
+    assert run.module_of("crossval.engines.base.xǁAdapterBaseǁclose__mutmut_1") == \
+        "crossval/engines/base.py"
+    assert run.module_of("crossval.models.x_write_models__mutmut_7") == "crossval/models/__init__.py"
+    with pytest.raises(ValueError, match="no module of crossval/"):
+        run.module_of("nowhere.x_f__mutmut_1")

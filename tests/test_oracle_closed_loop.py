@@ -7,8 +7,8 @@ import pytest
 
 from crossval import cli
 from crossval.errors import DataFileError, ParameterError
+from crossval.families.closed_loop.oracle import COLUMNS
 from crossval.oracle import check_closed_loop_file, check_controller, write_closed_loop_log
-from crossval.oracle.closed_loop import COLUMNS
 
 pytest.importorskip("mujoco")
 pytest.importorskip("pinocchio")

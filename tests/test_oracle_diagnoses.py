@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from crossval import lagrangian as L
+from crossval.families.matrices import oracle as matrices_oracle
+from crossval.families.scenarios import oracle as scenarios_oracle
 from crossval.grading import reference as ref
 from crossval.oracle import checks
 from crossval.oracle.adapters import LagrangianImplementation
@@ -22,7 +24,7 @@ KINDS = ("mass_matrix", "bias", "gravity", "energy", "constraint")
 
 
 def _value(impl, kind, c):
-    fn = getattr(impl, checks.SPECS[kind].method)
+    fn = getattr(impl, matrices_oracle.SPECS[kind].method)
     q, qd = np.array(c.q), np.array(c.qd)
     return fn(q, qd) if kind in ("bias", "energy") else fn(q)
 
@@ -43,7 +45,7 @@ def _configs(impl, configs=QUICK):
 
 def _check(impl, kind, configs=QUICK):
     cfg = _configs(impl, configs)
-    return checks.matrix_check(kind, [_value(impl, kind, c) for c in cfg], cfg)
+    return matrices_oracle.matrix_check(kind, [_value(impl, kind, c) for c in cfg], cfg)
 
 
 CASES = [(f, k) for f, by_kind in fakes.DIAGNOSES.items() for k in by_kind]
@@ -99,7 +101,7 @@ def test_a_scrambled_gravity_is_found_up_to_what_g_cannot_tell():
 def test_a_general_output_order_is_a_block_layout():
     perm = [2, 0, 1, 4, 3, 8, 5, 6, 7]
     values = [L.mass_matrix(c.q)[np.ix_(perm, perm)] for c in QUICK]
-    chk = checks.matrix_check("mass_matrix", values, QUICK)
+    chk = matrices_oracle.matrix_check("mass_matrix", values, QUICK)
     (d,) = chk.details["diagnoses"]
     assert d["name"] == "block_layout" and d["permutation"] == perm
     assert "[psi, phi, theta, y, x, a4, a1, a2, a3]" in chk.diagnosis
@@ -138,7 +140,7 @@ def test_an_unrecognised_mistake_gets_its_error_structure():
         M[1, 6] += d
         M[6, 1] += d
         values.append(M)
-    chk = checks.matrix_check("mass_matrix", values, QUICK)
+    chk = matrices_oracle.matrix_check("mass_matrix", values, QUICK)
     assert chk.status == "fail" and chk.details["diagnoses"] == []
     es = chk.details["error_structure"]
     assert es["entries_off"] == [[1, 6]] and es["rows_off"] == [1, 6] and es["pattern"] == ""
@@ -154,7 +156,7 @@ def test_a_constant_factor_on_some_rows_is_reported():
         G = L.gravity(c.q)
         G[[2, 5, 6, 7]] *= 0.5
         values.append(G)
-    chk = checks.matrix_check("gravity", values, QUICK)
+    chk = matrices_oracle.matrix_check("gravity", values, QUICK)
     assert chk.details["error_structure"]["entries_off"] == [2, 5, 6, 7]
     assert chk.diagnosis == ("no recognised pattern; error structure: G rows 2, 5..7 "
                              "(psi, a1, a2, a3) off by a constant factor 0.5")
@@ -173,7 +175,7 @@ def test_an_unrecognised_trajectory_names_the_states():
     tr, n = ref.scenario_reference("paper_free", quick=True)
     Q = tr.q[:n].copy()
     Q[:, 6] += 0.02 * np.arange(n) / n  # a2 drifts
-    chk = checks.trajectory_check("paper_free", tr.t[:n], Q, None, tr, n)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t[:n], Q, None, tr, n)
     assert chk.status == "fail" and chk.details["diagnoses"] == []
     assert chk.details["error_structure"]["states_off"] == ["a2"]
     assert chk.diagnosis.startswith("no recognised pattern; error structure: states a2 (max")
@@ -184,6 +186,6 @@ def test_a_failing_matrix_diagnosis_is_fast_on_all_configurations():
     for kind in ("mass_matrix", "gravity", "bias"):
         values = [_value(fakes.DrakeOrderModel(), kind, c) for c in cfg]
         t0 = time.perf_counter()
-        chk = checks.matrix_check(kind, values, cfg)
+        chk = matrices_oracle.matrix_check(kind, values, cfg)
         assert chk.details["diagnoses"][0]["name"] == "permuted_coordinates"
         assert time.perf_counter() - t0 < 4.0, kind  # ~0.2-0.5 s measured; 2 cores busy

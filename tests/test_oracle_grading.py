@@ -17,6 +17,7 @@ from crossval import cli
 from crossval import lagrangian as L
 from crossval.checks.tolerances import tolerance as table_tolerance
 from crossval.errors import ParameterError
+from crossval.families.scenarios import oracle as scenarios_oracle
 from crossval.grading import reference as ref
 from crossval.grading import tiers as grading
 from crossval.oracle import adapters, checks, files
@@ -42,11 +43,11 @@ def _growing(traj):
 
 def test_tiers_grade_and_first_divergence_of_a_growing_error(free1, monkeypatch):
     diagnosed = []
-    real = checks.diagnose_trajectory
-    monkeypatch.setattr(checks, "diagnose_trajectory",
+    real = scenarios_oracle.diagnose_trajectory
+    monkeypatch.setattr(scenarios_oracle, "diagnose_trajectory",
                         lambda *a: diagnosed.append(a) or real(*a))
     Q = _growing(free1)
-    chk = checks.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t))
+    chk = scenarios_oracle.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t))
     p = chk.details["profile"]
     assert p["tier"] == "exact" and chk.status == "fail"  # the default tier
     assert (chk.tolerance, chk.tolerance_name) == (1e-7, "oracle_tier_exact")
@@ -67,26 +68,26 @@ def test_tiers_grade_and_first_divergence_of_a_growing_error(free1, monkeypatch)
         in chk.message
     # the same samples judged at another tier
     diagnosed.clear()
-    ok = checks.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
+    ok = scenarios_oracle.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
                                  tier="contact")
     assert ok.passed and not diagnosed
     assert ok.details["profile"]["first_divergence_s"] is None
     assert ok.details["profile"]["tiers"] == t  # the profile does not depend on the tier
-    tight = checks.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
+    tight = scenarios_oracle.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
                                     tier="tight_contact")
     assert tight.status == "fail" and tight.details["first_divergence_s"] == 0.71
     with pytest.raises(ParameterError, match="tier 'soft': expected one of exact, "
                                              "tight_contact, contact, qualitative"):
-        checks.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
+        scenarios_oracle.trajectory_check("free_slow", free1.t, Q, None, free1, len(free1.t),
                                 tier="soft")
 
 
 def test_grade_none_and_a_tier_never_held(free1, monkeypatch):
-    monkeypatch.setattr(checks, "diagnose_trajectory", lambda *a: "")
+    monkeypatch.setattr(scenarios_oracle, "diagnose_trajectory", lambda *a: "")
     Q = free1.q.copy()
     Q[:, 6] += 0.2  # a2 0.2 rad off from t = 0: above every tier
     Q[50:, 6] -= 0.2 - 5e-4  # from t = 0.5 s: 5e-4 only
-    p = checks.trajectory_check("free_slow", free1.t, Q, None, free1, 101).details["profile"]
+    p = scenarios_oracle.trajectory_check("free_slow", free1.t, Q, None, free1, 101).details["profile"]
     assert p["grade"] == "none"
     assert all(p["tiers"][n]["left_at_s"] == 0.0 and p["tiers"][n]["held_until_s"] == 0.0
                for n in grading.TIERS)
@@ -219,10 +220,10 @@ def test_irregular_times_are_checked_against_the_reference_at_those_times(tmp_pa
     rng = np.random.default_rng(20161)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.002, 0.045, 60))])
     t = t[t <= 1.0]
-    assert np.max(np.diff(t)) <= files.MAX_SPACING and len(t) > 30
+    assert np.max(np.diff(t)) <= scenarios_oracle.MAX_SPACING and len(t) > 30
     sub = L.simulate("free_slow", t_end=float(t[-1]), t_eval=t, rtol=1e-10, atol=1e-12)
     rows = np.column_stack([t, sub.q, sub.qd])
-    cols = ["t", *ref.COORDINATES, *files.RATE_COLUMNS]
+    cols = ["t", *ref.COORDINATES, *scenarios_oracle.RATE_COLUMNS]
     p = tmp_path / "irregular.csv"
     head = "# crossval oracle data v1; scenario=free_slow; units: rad, R, s\n" + ",".join(cols)
     p.write_text(head + "\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in rows) + "\n")
@@ -278,7 +279,7 @@ def test_scenario_from_the_header_and_a_conflict(tmp_path, capsys, free1):
 
 
 def test_json_report_has_the_contract_fields(tmp_path, capsys, free1, monkeypatch):
-    monkeypatch.setattr(checks, "diagnose_trajectory", lambda *a: "D")
+    monkeypatch.setattr(scenarios_oracle, "diagnose_trajectory", lambda *a: "D")
     Q = _growing(free1)
     p = _write(tmp_path / "g.csv", "free_slow", np.column_stack(
         [free1.t, Q, np.zeros((101, len(export_mod.COLUMNS) - 10))]), ["t", *ref.COORDINATES])
@@ -333,7 +334,7 @@ def test_plugin_offers_the_tiers():
 # -- an engine: MuJoCo's soft contact -----------------------------------------------------------
 def test_mujoco_adapter_is_graded_with_per_tier_horizons():
     pytest.importorskip("mujoco")
-    chk = checks.run_trajectory_check(adapters.mujoco(), "paper_free", quick=True,
+    chk = scenarios_oracle.run_trajectory_check(adapters.mujoco(), "paper_free", quick=True,
                                       tier="tight_contact")
     p = chk.details["profile"]
     assert chk.passed and chk.tolerance_name == "oracle_tier_tight_contact", chk.message

@@ -1,5 +1,5 @@
-"""The oracle's known-answer checks (crossval.oracle.known): a user's implementation held to the
-closed forms through its optional simulate_locked."""
+"""The oracle's known-answer checks (crossval.families.known.oracle): a user's implementation
+held to the closed forms through its optional simulate_locked."""
 
 import math
 
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from crossval import lagrangian
+from crossval.families.known.oracle import KNOWN_CHECKS
 from crossval.foundations.params import PAPER
 from crossval.oracle import check, run_check
 from crossval.oracle.adapters import EngineImplementation, LagrangianImplementation
 from crossval.oracle.checks import check_names
-from crossval.oracle.known import KNOWN_CHECKS
 
 
 class _NoLocked:
@@ -153,7 +153,7 @@ def test_nan_output_fails_naming_the_time():
 
 
 def test_slip_column_is_the_rolling_residual():
-    from crossval.oracle.known import _slip
+    from crossval.families.known.oracle import _slip
 
     q = np.zeros((2, 9))
     q[:, 1] = math.pi / 2

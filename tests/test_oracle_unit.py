@@ -1,5 +1,6 @@
 """Fast unit tests of the reference oracle's comparison, file-reading and diagnosis code
-(crossval/oracle/checks.py, files.py, diagnose.py, bounds.py, schema.py).
+(crossval/oracle/checks.py, files.py, the oracle parts crossval/families/matrices/oracle.py and
+crossval/families/scenarios/oracle.py, diagnose.py, bounds.py, schema.py).
 
 These are the fast test selection for mutation testing: every comparison, index, bound and
 message in those modules is pinned by a test here, mostly with small hand-built inputs
@@ -27,9 +28,13 @@ from scipy.spatial.transform import Rotation
 from crossval import lagrangian as L
 from crossval.checks.tolerances import TOLERANCES, Tolerance
 from crossval.errors import CrossvalError, DataFileError, ParameterError
+from crossval.families.common.measures import rowspace_distance
+from crossval.families.known.oracle import KNOWN_CHECKS
+from crossval.families.matrices import oracle as matrices_oracle
+from crossval.families.scenarios import oracle as scenarios_oracle
 from crossval.foundations.conventions import euler_zxz_to_matrix
 from crossval.foundations.params import PAPER, PRESETS
-from crossval.grading import bounds, diagnose
+from crossval.grading import bounds, diagnose, verdict
 from crossval.grading import reference as ref
 from crossval.grading.schema import SCHEMA
 from crossval.oracle import checks, files
@@ -78,8 +83,9 @@ def _synthetic(n: int = 6):
 
 
 def _fixed_tolerance(monkeypatch, value):
-    """Every bound checks.tolerance() gives is `value` (checks.bound is left alone)."""
-    monkeypatch.setattr(checks, "tolerance",
+    """Every bound the matrix checks' tolerance() gives is `value` (their bound() is left
+    alone)."""
+    monkeypatch.setattr(matrices_oracle, "tolerance",
                         lambda name: Tolerance(name, "*", value, "test"))
 
 
@@ -146,8 +152,8 @@ def test_unverified_export_records_no_verifier_bound():
 @pytest.fixture
 def no_diagnosis(monkeypatch):
     """Skip the (tested elsewhere, slower) diagnosis of failures."""
-    monkeypatch.setattr(checks, "diagnose_matrices", lambda *a: "")
-    monkeypatch.setattr(checks, "diagnose_trajectory", lambda *a: "")
+    monkeypatch.setattr(matrices_oracle, "diagnose_matrices", lambda *a: "")
+    monkeypatch.setattr(scenarios_oracle, "diagnose_trajectory", lambda *a: "")
 
 
 @functools.cache
@@ -293,21 +299,21 @@ def test_format_report_exactly():
 
 
 def test_small_helpers():
-    assert checks._coord_pair(3, 8) == "(x, a4)"
-    assert checks._coord_pair(0, 1) == "(phi, theta)"
+    assert matrices_oracle._coord_pair(3, 8) == "(x, a4)"
+    assert matrices_oracle._coord_pair(0, 1) == "(phi, theta)"
     c = ref.CONFIGURATIONS[1]
-    assert checks._label(c) == "config 'paper_pose_at_rest' (rest pose PAPER_POSE at rest (bias = gravity))"
-    assert checks._failure_text(RuntimeError("  first line\nsecond line")) == "RuntimeError: first line"
-    assert checks._failure_text(ValueError()) == "ValueError: "
-    long = checks._failure_text(KeyError("k" * 400))
+    assert matrices_oracle._label(c) == "config 'paper_pose_at_rest' (rest pose PAPER_POSE at rest (bias = gravity))"
+    assert verdict._failure_text(RuntimeError("  first line\nsecond line")) == "RuntimeError: first line"
+    assert verdict._failure_text(ValueError()) == "ValueError: "
+    long = verdict._failure_text(KeyError("k" * 400))
     assert len(long) == 300 and long.startswith("KeyError: 'kkk")
-    assert checks._energy_scale() == pytest.approx(19.62, rel=1e-15)
+    assert matrices_oracle._energy_scale() == pytest.approx(19.62, rel=1e-15)
     proto = PRESETS["prototype"]  # R != 1
-    assert checks._energy_scale(proto) == pytest.approx(proto.total_mass * proto.g * proto.R,
+    assert matrices_oracle._energy_scale(proto) == pytest.approx(proto.total_mass * proto.g * proto.R,
                                                         rel=1e-15)
-    spec = checks._MatrixSpec("n", "m", "t", (2, 9))
+    spec = matrices_oracle._MatrixSpec("n", "m", "t", (2, 9))
     assert (spec.name, spec.method, spec.tol_name, spec.shape) == ("n", "m", "t", (2, 9))
-    assert [(s.name, s.method, s.tol_name, s.shape) for s in checks.SPECS.values()] == [
+    assert [(s.name, s.method, s.tol_name, s.shape) for s in matrices_oracle.SPECS.values()] == [
         ("mass_matrix", "mass_matrix", "oracle_mass_matrix", (9, 9)),
         ("bias", "bias", "oracle_bias", (9,)), ("gravity", "gravity", "oracle_gravity", (9,)),
         ("energy", "energy", "oracle_energy", ()),
@@ -317,11 +323,9 @@ def test_small_helpers():
 def test_check_names_missing_methods_and_unknown_check():
     matrix = ["mass_matrix", "bias", "gravity", "energy", "constraint"]
     every = matrix + [f"trajectory:{s}" for s in ref.SCENARIO_NAMES]
-    from crossval.oracle.known import KNOWN_CHECKS
-
     assert checks.check_names() == every + list(KNOWN_CHECKS)
     assert checks.check_names(known=False) == every
-    assert checks.check_names(["paper_free"], False) == matrix + ["trajectory:paper_free"]
+    assert checks.check_names(["paper_free"], known=False) == matrix + ["trajectory:paper_free"]
     assert checks.check_names([], known=False) == matrix
     impl = SimpleNamespace(mass_matrix=3, gravity=lambda q: q)
     assert checks.missing_methods(impl) == ["mass_matrix", "bias"]
@@ -345,11 +349,11 @@ def test_run_check_splits_the_scenario_at_the_first_colon():
     assert (chk.name, chk.status, chk.note) == ("energy", "skip", "the implementation has no energy()")
 
 
-# == checks.py: the matrix comparisons ==========================================================
+# == matrices/oracle.py: the matrix comparisons =================================================
 def test_reference_value_of_every_kind():
     c = CFG3[2]
     for kind in KINDS:
-        got = checks.reference_value(kind, c.q, c.qd)
+        got = matrices_oracle.reference_value(kind, c.q, c.qd)
         assert np.array_equal(got, _reference(kind, c)), kind
 
 
@@ -357,35 +361,35 @@ def test_hyp_value_calls_with_the_right_arguments():
     h = diagnose.Hypothesis("n", "t", mass_matrix=lambda q: ("M", q), bias=lambda q, qd: ("b", q, qd),
                             gravity=lambda q: ("G", q), energy=lambda q, qd: ("E", q, qd),
                             constraint=lambda q: ("A", q))
-    assert checks._hyp_value(h, "mass_matrix", 1, 2) == ("M", 1)
-    assert checks._hyp_value(h, "bias", 1, 2) == ("b", 1, 2)
-    assert checks._hyp_value(h, "gravity", 1, 2) == ("G", 1)
-    assert checks._hyp_value(h, "energy", 1, 2) == ("E", 1, 2)
-    assert checks._hyp_value(h, "constraint", 1, 2) == ("A", 1)
-    assert checks._hyp_value(diagnose.Hypothesis("n", "t"), "bias", 1, 2) is None
+    assert matrices_oracle._hyp_value(h, "mass_matrix", 1, 2) == ("M", 1)
+    assert matrices_oracle._hyp_value(h, "bias", 1, 2) == ("b", 1, 2)
+    assert matrices_oracle._hyp_value(h, "gravity", 1, 2) == ("G", 1)
+    assert matrices_oracle._hyp_value(h, "energy", 1, 2) == ("E", 1, 2)
+    assert matrices_oracle._hyp_value(h, "constraint", 1, 2) == ("A", 1)
+    assert matrices_oracle._hyp_value(diagnose.Hypothesis("n", "t"), "bias", 1, 2) is None
 
 
 def test_rowspace_distance():
     e = np.eye(9)
     A = np.array([2 * e[0], 3 * e[1] + 4 * e[2]])
     B = np.array([e[0], e[1]])
-    assert checks._rowspace_distance(A, B) == pytest.approx(0.8, rel=1e-12)  # sin of the angle
-    assert checks._rowspace_distance(B, A) == pytest.approx(0.8, rel=1e-12)
+    assert rowspace_distance(A, B) == pytest.approx(0.8, rel=1e-12)  # sin of the angle
+    assert rowspace_distance(B, A) == pytest.approx(0.8, rel=1e-12)
     mix = np.array([[1.0, 2.0], [-3.0, 0.5]]) @ A  # any invertible row combination
-    assert checks._rowspace_distance(mix, A) < 1e-15
-    assert checks._rowspace_distance(1e-12 * A, A) < 1e-15  # scale-free, tiny entries included
-    assert checks._rowspace_distance(np.array([e[0], 2 * e[0]]), B) == math.inf  # rank 1
-    assert checks._rowspace_distance(np.array([e[0], 1e-10 * e[1]]), B) == math.inf  # numerically
-    assert checks._rowspace_distance(B, np.array([e[0], 0 * e[1]])) == math.inf  # a zero row
+    assert rowspace_distance(mix, A) < 1e-15
+    assert rowspace_distance(1e-12 * A, A) < 1e-15  # scale-free, tiny entries included
+    assert rowspace_distance(np.array([e[0], 2 * e[0]]), B) == math.inf  # rank 1
+    assert rowspace_distance(np.array([e[0], 1e-10 * e[1]]), B) == math.inf  # numerically
+    assert rowspace_distance(B, np.array([e[0], 0 * e[1]])) == math.inf  # a zero row
 
 
 def test_compare_energy_single_configuration_error_and_offset():
     refs = [1.0, -3.0, 2.0]
     values = [8.0, 4.0, 9.5]  # offset 7 everywhere, 0.5 more at configuration 2
-    err, k, quantity = checks.compare_values("energy", CFG3, values, refs)
+    err, k, quantity = matrices_oracle.compare_values("energy", CFG3, values, refs)
     assert err == pytest.approx(0.5 / (SCALE_E + 3.0), rel=1e-12)
     assert (k, quantity) == (2, "energy (offset 7)")
-    err, k, quantity = checks.compare_values("energy", CFG3, [0.1234567] * 3, [0.0] * 3)
+    err, k, quantity = matrices_oracle.compare_values("energy", CFG3, [0.1234567] * 3, [0.0] * 3)
     assert (err, k, quantity) == (0.0, 0, "energy (offset 0.123457)")
 
 
@@ -395,7 +399,7 @@ def test_compare_mass_matrix_single_entry_single_configuration(i):
     values = [r.copy() for r in refs]
     j = 8 - i
     values[1][i, j] += 1e-3
-    err, k, quantity = checks.compare_values("mass_matrix", CFG3, values, refs)
+    err, k, quantity = matrices_oracle.compare_values("mass_matrix", CFG3, values, refs)
     assert err == pytest.approx(1e-3 / np.linalg.norm(refs[1]), rel=1e-9)
     assert (k, quantity) == (1, f"M[{i},{j}] ({COORDS[i]}, {COORDS[j]})")
 
@@ -406,7 +410,7 @@ def test_compare_vector_single_component_single_configuration(kind, i):
     refs = [_reference(kind, c) for c in CFG3]
     values = [list(r) for r in refs]  # lists are accepted
     values[2][i] += 1e-3
-    err, k, quantity = checks.compare_values(kind, CFG3, values, refs)
+    err, k, quantity = matrices_oracle.compare_values(kind, CFG3, values, refs)
     r = refs[2]
     scale = (np.linalg.norm(r) + np.linalg.norm(L.gravity(CFG3[2].q)) if kind == "bias"
              else np.linalg.norm(r) + SCALE_G)
@@ -415,7 +419,7 @@ def test_compare_vector_single_component_single_configuration(kind, i):
 
 
 def test_compare_gravity_scale_where_gravity_vanishes():
-    err, k, _ = checks.compare_values("gravity", CFG3[:1], [np.full(9, 0.0) + np.eye(9)[5]],
+    err, k, _ = matrices_oracle.compare_values("gravity", CFG3[:1], [np.full(9, 0.0) + np.eye(9)[5]],
                                       [np.zeros(9)])
     assert err == pytest.approx(1 / SCALE_G, rel=1e-12) and k == 0
 
@@ -423,11 +427,11 @@ def test_compare_gravity_scale_where_gravity_vanishes():
 def test_compare_constraint():
     refs = [L.constraint_matrix(c.q) for c in CFG3]
     values = [np.array([[2.0, 0.0], [1.0, -1.0]]) @ r for r in refs]  # row combinations
-    err, k, quantity = checks.compare_values("constraint", CFG3, values, refs)
+    err, k, quantity = matrices_oracle.compare_values("constraint", CFG3, values, refs)
     assert err < 1e-14 and quantity == "row space of A"
     values[1] = values[1].copy()
     values[1][0, 7] += 0.5
-    err, k, _ = checks.compare_values("constraint", CFG3, values, refs)
+    err, k, _ = matrices_oracle.compare_values("constraint", CFG3, values, refs)
     assert k == 1 and err > 0.1
 
 
@@ -436,15 +440,15 @@ def test_compare_nan_never_passes(no_diagnosis, kind):
     refs = [_reference(kind, c) for c in CFG3]
     values = [np.array(r, dtype=float) for r in refs]
     values[1] = values[1] * np.nan
-    err, k, _ = checks.compare_values(kind, CFG3, values, refs)
+    err, k, _ = matrices_oracle.compare_values(kind, CFG3, values, refs)
     if kind == "energy":  # the median offset is NaN: every error is NaN, which never passes
         assert math.isnan(err) and k == 0
     else:
         assert err == math.inf and k == 1  # a NaN error counts as infinite
-    chk = checks.matrix_check(kind, values, CFG3)
+    chk = matrices_oracle.matrix_check(kind, values, CFG3)
     assert chk.status == "fail"
     values = [v * np.nan for v in values]  # all NaN
-    assert checks.matrix_check(kind, values, CFG3).status == "fail"
+    assert matrices_oracle.matrix_check(kind, values, CFG3).status == "fail"
 
 
 
@@ -460,8 +464,8 @@ def test_compare_values_converts_any_real_numbers_to_float(kind):
     floats[1][(2, 6) if kind == "mass_matrix" else (1, 6) if kind == "constraint" else 6] += 0.5
     decimals = [_DECIMAL(v) for v in floats]
     assert decimals[1].dtype == object and isinstance(decimals[1].flat[0], Decimal)
-    got = checks.compare_values(kind, CFG3, decimals, refs)
-    assert got == checks.compare_values(kind, CFG3, floats, refs)
+    got = matrices_oracle.compare_values(kind, CFG3, decimals, refs)
+    assert got == matrices_oracle.compare_values(kind, CFG3, floats, refs)
     assert got[1] == 1 and got[0] > 1e-3
     assert got[2] == {"mass_matrix": "M[2,6] (psi, a2)", "bias": "b[6] (a2)",
                       "gravity": "G[6] (a2)", "constraint": "row space of A"}[kind]
@@ -471,10 +475,10 @@ def test_compare_energy_rejects_complex_values():
     """An energy is a real number: complex values are refused, not cut to their real part."""
     refs = [L.energy(c.q, c.qd) for c in CFG3]
     with pytest.raises(TypeError, match="not 'complex'"):
-        checks.compare_values("energy", CFG3, [complex(r + 1.0) for r in refs], refs)
+        matrices_oracle.compare_values("energy", CFG3, [complex(r + 1.0) for r in refs], refs)
 
 
-# == checks.py: matrix_check / run_matrix_check ================================================
+# == matrices/oracle.py: matrix_check / run_matrix_check ========================================
 @pytest.mark.parametrize("i", range(9))
 def test_matrix_check_each_coordinate_of_each_matrix_fails(no_diagnosis, i):
     """A submission wrong in one coordinate only, at one configuration only, fails."""
@@ -490,7 +494,7 @@ def test_matrix_check_each_coordinate_of_each_matrix_fails(no_diagnosis, i):
         else:
             values[2][i] += delta
             quantity = f"{kind[0] if kind == 'bias' else 'G'}[{i}] ({COORDS[i]})"
-        chk = checks.matrix_check(kind, values, CFG3)
+        chk = matrices_oracle.matrix_check(kind, values, CFG3)
         assert chk.status == "fail", (kind, chk.message)
         assert (chk.quantity, chk.where) == (quantity, _label(CFG3[2])), kind
         assert chk.details == {"n_configurations": 3, "worst_config": CFG3[2].name}
@@ -499,7 +503,7 @@ def test_matrix_check_each_coordinate_of_each_matrix_fails(no_diagnosis, i):
 def test_matrix_check_fields_and_source():
     values = [L.mass_matrix(c.q) for c in CFG3]
     values[0] = values[0] + 1e-6 * np.eye(9)[[0]].T @ np.eye(9)[[4]]  # M[0, 4] only
-    chk = checks.matrix_check("mass_matrix", values, CFG3, source=" (m.json)")
+    chk = matrices_oracle.matrix_check("mass_matrix", values, CFG3, source=" (m.json)")
     assert chk.name == "mass_matrix" and chk.status == "fail"
     assert chk.value == pytest.approx(1e-6 / np.linalg.norm(L.mass_matrix(CFG3[0].q)), rel=1e-9)
     assert (chk.tolerance, chk.tolerance_name) == (1e-10, "oracle_mass_matrix")
@@ -513,10 +517,10 @@ def test_matrix_check_fields_and_source():
 
 def test_matrix_check_energy_single_configuration():
     values = [L.energy(c.q, c.qd) + 5.0 for c in CFG3]
-    ok = checks.matrix_check("energy", values, CFG3)
+    ok = matrices_oracle.matrix_check("energy", values, CFG3)
     assert ok.status == "pass" and ok.value < 1e-14  # any zero of potential energy
     values[1] += 1e-6
-    chk = checks.matrix_check("energy", values, CFG3)
+    chk = matrices_oracle.matrix_check("energy", values, CFG3)
     assert chk.status == "fail" and chk.where == _label(CFG3[1])
     scale = SCALE_E + max(abs(L.energy(c.q, c.qd)) for c in CFG3)
     assert chk.value == pytest.approx(1e-6 / scale, rel=1e-6)
@@ -525,20 +529,20 @@ def test_matrix_check_energy_single_configuration():
 def test_matrix_check_bound_is_inclusive(monkeypatch):
     values = [L.gravity(c.q) for c in CFG3]
     values[1] = values[1] + 1e-3
-    err, _, _ = checks.compare_values("gravity", CFG3, values,
+    err, _, _ = matrices_oracle.compare_values("gravity", CFG3, values,
                                       [L.gravity(c.q) for c in CFG3])
     _fixed_tolerance(monkeypatch, err)
-    chk = checks.matrix_check("gravity", values, CFG3)
+    chk = matrices_oracle.matrix_check("gravity", values, CFG3)
     assert chk.status == "pass" and chk.value == err == chk.tolerance
     _fixed_tolerance(monkeypatch, err * (1 - 1e-12))
-    assert checks.matrix_check("gravity", values, CFG3).status == "fail"
+    assert matrices_oracle.matrix_check("gravity", values, CFG3).status == "fail"
 
 
 def test_matrix_check_diagnoses_only_failures(monkeypatch):
     values = _values(fakes.DegreesModel(), "gravity")
-    assert checks.matrix_check("gravity", values, CFG3).diagnosis == diagnose.TEXT["degrees"]
+    assert matrices_oracle.matrix_check("gravity", values, CFG3).diagnosis == diagnose.TEXT["degrees"]
     _fixed_tolerance(monkeypatch, 10.0)  # now the same values pass
-    chk = checks.matrix_check("gravity", values, CFG3)
+    chk = matrices_oracle.matrix_check("gravity", values, CFG3)
     assert chk.status == "pass" and chk.diagnosis == ""
 
 
@@ -583,7 +587,7 @@ class _Recorder:
 def test_run_matrix_check_passes_the_exact_model_with_the_configurations(kind):
     impl = _Recorder()
     before = time.perf_counter()
-    chk = checks.run_matrix_check(impl, kind, quick=True)
+    chk = matrices_oracle.run_matrix_check(impl, kind, quick=True)
     after = time.perf_counter()
     assert chk.status == "pass" and chk.name == kind and chk.diagnosis == ""
     assert 0 < chk.seconds <= after - before
@@ -597,7 +601,7 @@ def test_run_matrix_check_passes_the_exact_model_with_the_configurations(kind):
 
 
 def test_run_matrix_check_uses_every_configuration_unless_quick():
-    assert checks.run_matrix_check(_Recorder(), "gravity").details["n_configurations"] == 18
+    assert matrices_oracle.run_matrix_check(_Recorder(), "gravity").details["n_configurations"] == 18
     assert checks.run_check(_Recorder(), "gravity", quick=True).details["n_configurations"] == 10
     assert checks.run_check(_Recorder(), "gravity").details["n_configurations"] == 18
 
@@ -617,7 +621,7 @@ def test_run_matrix_check_uses_every_configuration_unless_quick():
 def test_run_matrix_check_bad_output_fails_at_that_configuration(kind, bad, note):
     impl = _Recorder(wrong={(METHOD[kind], 3): bad})
     before = time.perf_counter()
-    chk = checks.run_matrix_check(impl, kind, quick=True)
+    chk = matrices_oracle.run_matrix_check(impl, kind, quick=True)
     after = time.perf_counter()
     c = ref.configurations(True)[3]
     assert (chk.name, chk.status, chk.value, chk.tolerance) == (kind, "fail", math.inf, 1e-10)
@@ -633,13 +637,13 @@ def test_run_matrix_check_output_types():
 
         def energy(self, q, qd):
             return Fraction(float(super().energy(q, qd)))
-    assert checks.run_matrix_check(Exact(), "gravity", quick=True).status == "pass"
-    assert checks.run_matrix_check(Exact(), "energy", quick=True).status == "pass"
+    assert matrices_oracle.run_matrix_check(Exact(), "gravity", quick=True).status == "pass"
+    assert matrices_oracle.run_matrix_check(Exact(), "energy", quick=True).status == "pass"
 
     class ListEnergy(_Recorder):
         def energy(self, q, qd):
             return [L.energy(q, qd)]
-    chk = checks.run_matrix_check(ListEnergy(), "energy", quick=True)
+    chk = matrices_oracle.run_matrix_check(ListEnergy(), "energy", quick=True)
     assert chk.status == "fail" and chk.note.startswith("energy raised TypeError: float() argument")
 
 
@@ -647,7 +651,7 @@ def test_run_matrix_check_an_exception_is_a_failure():
     class Raises(_Recorder):
         def gravity(self, q):
             raise ZeroDivisionError("oops\ntraceback text")
-    chk = checks.run_matrix_check(Raises(), "gravity", quick=True)
+    chk = matrices_oracle.run_matrix_check(Raises(), "gravity", quick=True)
     assert chk.status == "fail" and chk.note == "gravity raised ZeroDivisionError: oops"
     assert chk.where == _label(ref.CONFIGURATIONS[0])
 
@@ -667,7 +671,7 @@ def test_check_the_exact_model_and_its_name():
     assert report["gravity"].details["n_configurations"] == 18
 
 
-# == checks.py: diagnose_matrices ===============================================================
+# == matrices/oracle.py: diagnose_matrices ======================================================
 def _pendulums_first(kind, c):
     v = _reference(kind, c)
     P = PENDULUMS_FIRST
@@ -696,18 +700,18 @@ def test_matrix_mistake_is_diagnosed(fake, kind, text):
         values = [L.constraint_matrix(c.q)[:, TRANSLATION_FIRST] for c in CFG3]
     else:
         values = _values(getattr(fakes, fake)(), kind)
-    chk = checks.matrix_check(kind, values, CFG3)
+    chk = matrices_oracle.matrix_check(kind, values, CFG3)
     assert chk.status == "fail"
     assert chk.diagnosis == diagnose.TEXT[text]
     if kind != "energy":  # one configuration is enough (energy: an offset absorbs one)
-        assert checks.diagnose_matrices(kind, values[2:], CFG3[2:], chk.value) == \
+        assert matrices_oracle.diagnose_matrices(kind, values[2:], CFG3[2:], chk.value) == \
             diagnose.TEXT[text]
 
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_correct_matrices_get_no_diagnosis(kind):
     values = [_reference(kind, c) for c in CFG3]
-    chk = checks.matrix_check(kind, values, CFG3)
+    chk = matrices_oracle.matrix_check(kind, values, CFG3)
     assert chk.status == "pass" and chk.diagnosis == ""
 
 
@@ -715,7 +719,7 @@ def test_a_near_miss_is_not_diagnosed_as_a_hypothesis_equal_to_the_reference():
     # x/y swapped leaves G unchanged: it matches the reference as closely as the submission
     # does, so it is not 100 times closer and is not named
     values = [L.gravity(c.q) + 1e-7 for c in CFG3]
-    chk = checks.matrix_check("gravity", values, CFG3)
+    chk = matrices_oracle.matrix_check("gravity", values, CFG3)
     assert chk.status == "fail" and chk.value < 1e-6 and chk.details["diagnoses"] == []
     assert chk.diagnosis.startswith("no recognised pattern; error structure: G rows 0..8")
     assert "constant offset 1e-07" in chk.diagnosis
@@ -730,9 +734,9 @@ def test_diagnose_matrices_control_flow(monkeypatch):
             H("b", "B", gravity=L.gravity)]
     monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda *a: hyps)
     values = [L.gravity(c.q) for c in CFG3]
-    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == \
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, 1.0) == \
         "A (residual 0) | B (residual 0)"
-    assert checks.diagnose_matrices("gravity", values, CFG3, 0.0).startswith(
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, 0.0).startswith(
         "no recognised pattern")  # not 100 times closer
 
 
@@ -741,25 +745,25 @@ def test_diagnose_matrices_bounds(monkeypatch):
     monkeypatch.setattr(diagnose, "matrix_hypotheses", lambda *a: [H("a", "A", gravity=L.gravity)])
     values = [L.gravity(c.q) for c in CFG3]
     values[1] = values[1] + 1e-8
-    e, _, _ = checks.compare_values("gravity", CFG3, values, [L.gravity(c.q) for c in CFG3])
+    e, _, _ = matrices_oracle.compare_values("gravity", CFG3, values, [L.gravity(c.q) for c in CFG3])
     assert 1e-10 < e < 1e-6
-    assert checks.diagnose_matrices("gravity", values, CFG3, e / 0.005) == "A"
-    assert checks.diagnose_matrices("gravity", values, CFG3, e / 0.01).startswith("no recognised pattern")  # e < 1e-2 err: strict
-    assert checks.diagnose_matrices("gravity", values, CFG3, 2 * e).startswith("no recognised pattern")
-    real_bound = checks.bound
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, e / 0.005) == "A"
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, e / 0.01).startswith("no recognised pattern")  # e < 1e-2 err: strict
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, 2 * e).startswith("no recognised pattern")
+    real_bound = matrices_oracle.bound
 
     def bound_is(value):
         return lambda name: value if name == "oracle_diagnosis" else real_bound(name)
-    monkeypatch.setattr(checks, "bound", bound_is(e))
-    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0) == "A"  # e <= bound: inclusive
-    monkeypatch.setattr(checks, "bound", bound_is(e * (1 - 1e-9)))
-    assert checks.diagnose_matrices("gravity", values, CFG3, 1.0).startswith("no recognised pattern")
+    monkeypatch.setattr(matrices_oracle, "bound", bound_is(e))
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, 1.0) == "A"  # e <= bound: inclusive
+    monkeypatch.setattr(matrices_oracle, "bound", bound_is(e * (1 - 1e-9)))
+    assert matrices_oracle.diagnose_matrices("gravity", values, CFG3, 1.0).startswith("no recognised pattern")
 
 
-# == checks.py: trajectories ====================================================================
+# == scenarios/oracle.py: trajectories ==========================================================
 def test_rotations_are_the_z_x_z_matrices(rng):
     E = rng.uniform(-4, 4, size=(7, 3))
-    R = checks._rotations(E)
+    R = scenarios_oracle._rotations(E)
     assert R.shape == (7, 3, 3)
     for e, r in zip(E, R):
         assert np.abs(r - euler_zxz_to_matrix(*e)).max() < 1e-15
@@ -770,7 +774,7 @@ def test_trajectory_errors_of_one_coordinate(i):
     tr = _synthetic(4)
     Q = tr.q.copy()
     Q[2, i] += 3e-3
-    e = checks.trajectory_errors(Q, tr.q)
+    e = scenarios_oracle.trajectory_errors(Q, tr.q)
     expected = np.array([0, 0, 3e-3, 0])
     assert e["per_sample"] == pytest.approx(expected, rel=1e-9, abs=1e-15)
     for key, cols in (("path", (3, 4)), ("orientation", (0, 1, 2)), ("pendulum", (5, 6, 7, 8))):
@@ -783,11 +787,11 @@ def test_trajectory_errors_wrap_angles_not_lengths():
     tr = _synthetic(3)
     Q = tr.q.copy()
     Q[1, [0, 1, 2, 5, 6, 7, 8]] += 2 * math.pi  # the same angles
-    e = checks.trajectory_errors(Q, tr.q)
+    e = scenarios_oracle.trajectory_errors(Q, tr.q)
     assert e["per_sample"].max() < 1e-12 and max(e["columns"].values()) < 1e-12
     Q[1, 3] += 2 * math.pi
     Q[1, 4] -= 2 * math.pi
-    e = checks.trajectory_errors(Q, tr.q)
+    e = scenarios_oracle.trajectory_errors(Q, tr.q)
     assert e["path"][1] == pytest.approx(2 * math.pi * math.sqrt(2), rel=1e-12)
     assert e["columns"]["x"] == e["columns"]["y"] == pytest.approx(2 * math.pi, rel=1e-12)
 
@@ -799,12 +803,12 @@ def test_trajectory_errors_half_turn_and_non_finite():
                 [-0.8259849027725981, -2.382655248196123, 3.5032408690879144]]
     Q2 = Q.copy()
     Q2[:, 0] += math.pi  # a half turn about world z
-    e = checks.trajectory_errors(Q2, Q)
+    e = scenarios_oracle.trajectory_errors(Q2, Q)
     assert e["orientation"] == pytest.approx([math.pi] * 3, rel=1e-7)
     Q2 = Q.copy()
     Q2[0, 5], Q2[1, 3], Q2[2, 0] = np.nan, np.inf, -np.inf
     with np.errstate(invalid="ignore"):  # wrap_angle(inf), cos(inf)
-        assert list(checks.trajectory_errors(Q2, Q)["per_sample"]) == [math.inf] * 3
+        assert list(scenarios_oracle.trajectory_errors(Q2, Q)["per_sample"]) == [math.inf] * 3
 
 
 @pytest.mark.parametrize("i", range(9))
@@ -812,7 +816,7 @@ def test_trajectory_check_one_coordinate_at_the_last_sample_of_the_window(no_dia
     tr = _synthetic(7)
     Q = tr.q.copy()
     Q[5, i] += 3e-4  # the last sample the check uses (n = 6)
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert (chk.name, chk.status, chk.tolerance, chk.tolerance_name) == (
         "trajectory:paper_free", "fail", 1e-7, "oracle_tier_exact")  # the default tier
     assert chk.value == pytest.approx(3e-4, rel=1e-9)
@@ -826,7 +830,7 @@ def test_trajectory_check_one_coordinate_at_the_last_sample_of_the_window(no_dia
     # just outside the window: not compared
     Q = tr.q.copy()
     Q[6, i] += 3e-4
-    ok = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
+    ok = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert ok.status == "pass" and ok.value == 0.0 and ok.note == ""
     assert ok.details["first_divergence_s"] is None
     assert ok.where == "t = 0 s"
@@ -838,7 +842,7 @@ def test_trajectory_check_worst_first_and_per_quantity_maxima(no_diagnosis):
     Q[1, 3] = 3e-4   # x: path 3e-4 at t = 0.01
     Q[2, 0] = 5e-4   # phi: orientation 5e-4 at t = 0.02 (the worst)
     Q[3, 6] = -4e-4  # a2: pendulum 4e-4 at t = 0.03
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6, source=" (f.csv)")
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6, source=" (f.csv)")
     assert chk.value == pytest.approx(5e-4, rel=1e-9)
     assert chk.quantity == "orientation (phi, theta, psi)"
     assert chk.where == "t = 0.02 s (f.csv)"
@@ -854,18 +858,18 @@ def test_trajectory_check_bound_is_inclusive(no_diagnosis):
     tr = _synthetic(6)
     Q = tr.q.copy()
     Q[4, 3] = 1e-7  # path exactly the bound of the default tier (exact)
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert chk.value == 1e-7 and chk.status == "pass"
     assert chk.note == "" and chk.details["first_divergence_s"] is None
     Q[4, 3] = np.nextafter(1e-7, 1)
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert chk.status == "fail" and chk.details["first_divergence_s"] == 0.04
     Q[4, 3] = 1e-3  # a chosen tier's bound is inclusive too
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
     assert (chk.status, chk.tolerance, chk.tolerance_name) == ("pass", 1e-3,
                                                                "oracle_tier_contact")
     Q[4, 3] = np.nextafter(1e-3, 1)
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6, tier="contact")
     assert chk.status == "fail" and chk.details["profile"]["grade"] == "qualitative"
 
 
@@ -875,7 +879,7 @@ def test_trajectory_check_reports_each_rate_column(i):
     QD = tr.qd.copy()
     QD[5, i] = -0.25
     QD[6, i] = 9.0  # outside the window
-    chk = checks.trajectory_check("paper_free", tr.t, tr.q, QD, tr, 6)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, tr.q, QD, tr, 6)
     cols = chk.details["per_column_max_error"]
     assert list(cols) == list(COORDS) + [f"{c}_d" for c in COORDS]
     assert cols == {**{c: 0.0 for c in COORDS},
@@ -886,7 +890,7 @@ def test_trajectory_check_extra_columns_in_the_window():
     tr = _synthetic(7)
     vals = np.zeros(7)
     vals[5], vals[6] = 0.5, 7.0
-    chk = checks.trajectory_check("paper_free", tr.t, tr.q, None, tr, 6,
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, tr.q, None, tr, 6,
                                   extra_columns={"work": (vals, np.full(7, 0.25))})
     assert chk.details["per_column_max_error"]["work"] == 0.25
     assert "phi_d" not in chk.details["per_column_max_error"]
@@ -896,7 +900,7 @@ def test_trajectory_check_nan_never_passes(no_diagnosis):
     tr = _synthetic(6)
     Q = tr.q.copy()
     Q[4, 7] = np.nan
-    chk = checks.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, 6)
     assert chk.status == "fail" and chk.value == math.inf
     assert chk.details["first_divergence_s"] == 0.04
 
@@ -923,7 +927,7 @@ def test_run_trajectory_check_passes_the_reference(free_ref):
     tr, n = free_ref
     impl = _Replay(lambda s, t: np.hstack([tr.q[:n], tr.qd[:n]]))
     before = time.perf_counter()
-    chk = checks.run_trajectory_check(impl, "paper_free", quick=True)
+    chk = scenarios_oracle.run_trajectory_check(impl, "paper_free", quick=True)
     after = time.perf_counter()
     assert chk.name == "trajectory:paper_free"
     assert chk.status == "pass" and chk.value < 1e-15
@@ -935,7 +939,7 @@ def test_run_trajectory_check_passes_the_reference(free_ref):
     assert nine.status == "pass" and "phi_d" not in nine.details["per_column_max_error"]
     assert nine.details["n_samples"] == 43
     # exact numbers are accepted
-    exact = checks.run_trajectory_check(
+    exact = scenarios_oracle.run_trajectory_check(
         _Replay(lambda s, t: [[Fraction(float(v)) for v in row] for row in tr.q[:n]]),
         "paper_free", quick=True)
     assert exact.status == "pass" and exact.value == 0.0
@@ -951,8 +955,8 @@ def test_run_check_passes_quick_on(monkeypatch, free_ref):
         return free_ref
     monkeypatch.setattr(ref, "scenario_reference", scenario_reference)
     impl = _Replay(lambda s, t: tr.q[:n])
-    checks.run_trajectory_check(impl, "paper_free")
-    checks.run_trajectory_check(impl, "paper_free", quick=True)
+    scenarios_oracle.run_trajectory_check(impl, "paper_free")
+    scenarios_oracle.run_trajectory_check(impl, "paper_free", quick=True)
     checks.run_check(impl, "trajectory:paper_free")
     checks.run_check(impl, "trajectory:paper_free", quick=True)
     impl.mass_matrix = impl.bias = impl.gravity = lambda *a: None
@@ -970,7 +974,7 @@ def test_run_trajectory_check_wrong_shape(free_ref, shape):
     def out(s, t):
         return full[:shape[0], :shape[1]] if len(shape) == 2 else tr.q[:shape[0], 0]
     before = time.perf_counter()
-    chk = checks.run_trajectory_check(_Replay(out), "paper_free", quick=True)
+    chk = scenarios_oracle.run_trajectory_check(_Replay(out), "paper_free", quick=True)
     after = time.perf_counter()
     assert (chk.name, chk.status, chk.value, chk.tolerance, chk.tolerance_name) == (
         "trajectory:paper_free", "fail", math.inf, 1e-7, "oracle_tier_exact")
@@ -983,7 +987,7 @@ def test_run_trajectory_check_wrong_shape(free_ref, shape):
 def test_run_trajectory_check_simulate_raises():
     def boom(s, t):
         raise RuntimeError("boom\nmore")
-    chk = checks.run_trajectory_check(_Replay(boom), "paper_free", quick=True)
+    chk = scenarios_oracle.run_trajectory_check(_Replay(boom), "paper_free", quick=True)
     assert chk.status == "fail" and chk.note == "simulate raised RuntimeError: boom"
 
 
@@ -995,7 +999,7 @@ def test_run_trajectory_check_non_finite_output(no_diagnosis, free_ref, row, col
     out[row, col] = value
     out[row + 1:, :] = np.nan  # later ones are not the first
     before = time.perf_counter()
-    chk = checks.run_trajectory_check(_Replay(lambda s, t: out), "paper_free", quick=True)
+    chk = scenarios_oracle.run_trajectory_check(_Replay(lambda s, t: out), "paper_free", quick=True)
     after = time.perf_counter()
     assert (chk.name, chk.status, chk.value, chk.tolerance, chk.tolerance_name) == (
         "trajectory:paper_free", "fail", math.inf, 1e-7, "oracle_tier_exact")
@@ -1035,7 +1039,7 @@ def test_trajectory_mistake_is_diagnosed(free_ref, fake, text):
         Q = _wxyz_read_as_xyzw(tr.q[:N_DIAG])
     else:
         Q = np.asarray(getattr(fakes, fake)().simulate("paper_free", t))[:, :9]
-    chk = checks.trajectory_check("paper_free", t, Q, None, tr, N_DIAG)
+    chk = scenarios_oracle.trajectory_check("paper_free", t, Q, None, tr, N_DIAG)
     assert chk.status == "fail"
     if fake == "WorldOmegaModel":
         assert chk.diagnosis.startswith(text) and chk.diagnosis.endswith(" with A(q))")
@@ -1048,11 +1052,11 @@ def test_correct_trajectory_gets_no_diagnosis(free_ref):
     tr, _ = free_ref
     t = tr.t[:N_DIAG]
     out = fakes.LagrangianImplementation().simulate("paper_free", t)
-    chk = checks.trajectory_check("paper_free", t, out[:, :9], out[:, 9:], tr, N_DIAG)
+    chk = scenarios_oracle.trajectory_check("paper_free", t, out[:, :9], out[:, 9:], tr, N_DIAG)
     assert chk.status == "pass" and chk.diagnosis == ""
     Q = out[:, :9].copy()
     Q[10, 7] += 0.05  # a single bad pendulum sample: no recognised pattern
-    chk = checks.trajectory_check("paper_free", t, Q, out[:, 9:], tr, N_DIAG)
+    chk = scenarios_oracle.trajectory_check("paper_free", t, Q, out[:, 9:], tr, N_DIAG)
     assert chk.status == "fail" and chk.details["diagnoses"] == []
     assert chk.diagnosis.startswith("no recognised pattern; error structure: states a3")
 
@@ -1083,7 +1087,7 @@ def test_diagnose_trajectory_transforms_control_flow(monkeypatch):
     monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [
         ("r", "R", raises), ("a", "A", _shift_x(0.0)), ("a2", "A", _shift_x(0.0)),
         ("b", "B", _shift_x(0.0)), ("c", "C", _shift_x(0.5))])
-    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0) == \
+    assert scenarios_oracle.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0) == \
         "A (residual 0) | B (residual 0)"
     assert calls == []  # found by a transform: no kinematic signature
 
@@ -1099,7 +1103,7 @@ def test_diagnose_trajectory_transform_bounds(monkeypatch):
                                   (0.5 * lim, 0.05, False)):
         monkeypatch.setattr(diagnose, "trajectory_transforms",
                             lambda s=shift: [("a", "A", _shift_x(s))])
-        got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, err_ref)
+        got = scenarios_oracle.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, err_ref)
         assert got == "A" if named else got.startswith("no recognised pattern"), (shift, err_ref)
 
 
@@ -1125,7 +1129,7 @@ def test_diagnose_trajectory_kinematic_signature_rule(monkeypatch, sig, expected
         return sig
     monkeypatch.setattr(diagnose, "kinematic_signature", fake_sig)
     QD = np.ones((6, 9))
-    got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, QD, tr.q, 1.0)
+    got = scenarios_oracle.diagnose_trajectory("paper_free", tr.t, tr.q, QD, tr.q, 1.0)
     assert got == " | ".join(
         diagnose.KINEMATIC_TEXT[n] + f" (relative no-slip residual {sig[n]:.1e} with it, "
         f"{sig['correct']:.1e} with A(q))" for n in expected) or (
@@ -1138,14 +1142,14 @@ def test_diagnose_trajectory_signature_failure_and_non_finite(monkeypatch):
     monkeypatch.setattr(diagnose, "trajectory_transforms", lambda: [])
     calls = []
     _no_signature(monkeypatch, calls)
-    assert checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
+    assert scenarios_oracle.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
     assert calls == [1]
     Q = tr.q.copy()
     Q[2, 2] = np.nan
-    assert checks.diagnose_trajectory("paper_free", tr.t, Q, None, tr.q, 1.0).startswith("no recognised pattern")
+    assert scenarios_oracle.diagnose_trajectory("paper_free", tr.t, Q, None, tr.q, 1.0).startswith("no recognised pattern")
     assert calls == [1]  # not called with a NaN
     # the paper-literal simulation failing (unknown scenario) is no diagnosis either
-    assert checks.diagnose_trajectory("no_such_scenario", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
+    assert scenarios_oracle.diagnose_trajectory("no_such_scenario", tr.t, tr.q, None, tr.q, 1.0).startswith("no recognised pattern")
 
 
 def test_diagnose_trajectory_simulates_paper_literal_over_the_window_only(monkeypatch):
@@ -1160,7 +1164,7 @@ def test_diagnose_trajectory_simulates_paper_literal_over_the_window_only(monkey
         seen.append((scenario, kwargs))
         return SimpleNamespace(q=tr.q)
     monkeypatch.setattr(L, "simulate", simulate)
-    got = checks.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0)
+    got = scenarios_oracle.diagnose_trajectory("paper_free", tr.t, tr.q, None, tr.q, 1.0)
     assert got == diagnose.TEXT["paper_literal"]
     ((scenario, kwargs),) = seen
     assert scenario == "paper_free" and kwargs["variant"] == "paper_literal"
@@ -1171,18 +1175,18 @@ def test_trajectory_check_passes_rates_to_the_diagnosis(monkeypatch, free_ref):
     tr, _ = free_ref
     t = tr.t[:N_DIAG]
     seen = []
-    monkeypatch.setattr(checks, "diagnose_trajectory",
+    monkeypatch.setattr(scenarios_oracle, "diagnose_trajectory",
                         lambda *a: seen.append(a) or "D")
     Q = tr.q[:N_DIAG + 2] + 1.0
     QD = tr.qd[:N_DIAG + 2]
-    chk = checks.trajectory_check("paper_free", tr.t[:N_DIAG + 2], Q, QD, tr, N_DIAG)
+    chk = scenarios_oracle.trajectory_check("paper_free", tr.t[:N_DIAG + 2], Q, QD, tr, N_DIAG)
     assert chk.diagnosis == "D"
     scen, tt, QQ, QQD, Qref, value, params, tier = seen[0]
     assert scen == "paper_free" and np.array_equal(tt, t) and value == chk.value
     assert np.array_equal(QQ, Q[:N_DIAG]) and np.array_equal(QQD, QD[:N_DIAG])
     assert np.array_equal(Qref, tr.q[:N_DIAG])
     assert params is PAPER and tier is None  # the check's tier (None: the default)
-    checks.trajectory_check("paper_free", tr.t, Q, None, tr, N_DIAG, tier="contact")
+    scenarios_oracle.trajectory_check("paper_free", tr.t, Q, None, tr, N_DIAG, tier="contact")
     assert seen[1][3] is None and seen[1][7] == "contact"
 
 
@@ -1238,7 +1242,7 @@ def test_matrix_hypotheses_values(c):
     expected = _expected_hypothesis_values(c)
     for k, h in enumerate(diagnose.matrix_hypotheses()):
         for kind in KINDS:
-            got = checks._hyp_value(h, kind, np.array(c.q), np.array(c.qd))
+            got = matrices_oracle._hyp_value(h, kind, np.array(c.q), np.array(c.qd))
             if kind not in expected[k]:
                 assert got is None, (h.name, kind)
                 continue
@@ -1381,7 +1385,7 @@ def test_kinematic_signature_finite_differences_with_wrapped_angles():
         diagnose.kinematic_signature(t, floats, None), rel=1e-12)
 
 
-# == files.py: trajectory CSV ===================================================================
+# == scenarios/oracle.py: trajectory CSV ========================================================
 HEADER = "t,phi,theta,psi,x,y,a1,a2,a3,a4"
 UNITS = "# crossval oracle data v1; scenario=paper_free; units: rad, R, s"
 
@@ -1396,7 +1400,7 @@ def _write(tmp_path, lines, name="traj.csv") -> Path:
     return p
 
 
-def _raises(p, fn=files.read_trajectory_csv, *args, exc=DataFileError, **kwargs) -> str:
+def _raises(p, fn=scenarios_oracle.read_trajectory_csv, *args, exc=DataFileError, **kwargs) -> str:
     with pytest.raises(exc) as e:
         fn(p, *args, **kwargs)
     msg = str(e.value)
@@ -1407,27 +1411,27 @@ def _raises(p, fn=files.read_trajectory_csv, *args, exc=DataFileError, **kwargs)
 def test_read_trajectory_csv_minimal(tmp_path):
     p = _write(tmp_path, [UNITS, "", "# another comment", HEADER, _row(0), "", _row(0.01, 0.5),
                           "# a comment between rows", _row(0.02, 0.25)])
-    d = files.read_trajectory_csv(p, "paper_free")
+    d = scenarios_oracle.read_trajectory_csv(p, "paper_free")
     assert d["scenario"] == "paper_free"
     assert d["rows"] == [5, 7, 9] and d["header_row"] == 4
     assert list(d["t"]) == [0.0, 0.01, 0.02]
     assert list(d["columns"]) == HEADER.split(",")
     assert list(d["columns"]["x"]) == [0.0, 0.5, 0.25]
     assert list(d["columns"]["theta"]) == [math.pi / 2] * 3
-    assert files.read_trajectory_csv(p)["scenario"] == "paper_free"
+    assert scenarios_oracle.read_trajectory_csv(p)["scenario"] == "paper_free"
 
 
 def test_read_trajectory_csv_any_column_order_and_extras(tmp_path):
     p = _write(tmp_path, ["# units:rad,R,s", "x, foo ,a4,a3,a2,a1,y,psi,theta,phi,t",
                           "1,2,3,4,5,6,7,8,9,10,0.5", "11,12,13,14,15,16,17,18,19,20,0.75"])
-    d = files.read_trajectory_csv(p, "paper_free")  # no scenario in the file: fine
+    d = scenarios_oracle.read_trajectory_csv(p, "paper_free")  # no scenario in the file: fine
     assert d["scenario"] is None
     assert list(d["t"]) == [0.5, 0.75] and list(d["columns"]["foo"]) == [2.0, 12.0]
     assert list(d["columns"]["x"]) == [1.0, 11.0]
 
 
 def test_read_trajectory_csv_header_only(tmp_path):
-    d = files.read_trajectory_csv(_write(tmp_path, [UNITS, HEADER]))
+    d = scenarios_oracle.read_trajectory_csv(_write(tmp_path, [UNITS, HEADER]))
     assert d["t"].shape == (0,) and d["rows"] == [] and d["header_row"] == 2
     assert d["columns"]["a4"].shape == (0,)
 
@@ -1466,14 +1470,14 @@ def test_read_trajectory_csv_missing_column(tmp_path, col):
 def test_read_trajectory_csv_bad_file(tmp_path, lines, row, col, what):
     p = _write(tmp_path, lines)
     where = f"row {row}" if col == "-" else f"row {row}, column {col}"  # "-": no column
-    assert _raises(p, files.read_trajectory_csv, "paper_free") == f"{p}: {where}: {what}"
+    assert _raises(p, scenarios_oracle.read_trajectory_csv, "paper_free") == f"{p}: {where}: {what}"
 
 
 def test_read_trajectory_csv_scenario_is_checked_only_when_both_are_named(tmp_path):
     p = _write(tmp_path, [UNITS.replace("paper_free", "double_half"), HEADER])
-    assert files.read_trajectory_csv(p)["scenario"] == "double_half"
+    assert scenarios_oracle.read_trajectory_csv(p)["scenario"] == "double_half"
     p = _write(tmp_path, ["# units: rad, R, s", HEADER], name="b.csv")
-    assert files.read_trajectory_csv(p, "paper_free")["scenario"] is None
+    assert scenarios_oracle.read_trajectory_csv(p, "paper_free")["scenario"] is None
 
 
 def test_read_trajectory_csv_unreadable(tmp_path):
@@ -1502,13 +1506,13 @@ def ascii_locale():
 
 def test_data_files_are_read_as_utf8_whatever_the_locale(ascii_locale, tmp_path):
     p = _write(tmp_path, [UNITS + "; Kugel \u00f8 1 R", HEADER + ",\u0394x", _row(0) + ",1.5"])
-    d = files.read_trajectory_csv(p, "paper_free")
+    d = scenarios_oracle.read_trajectory_csv(p, "paper_free")
     assert list(d["columns"]["\u0394x"]) == [1.5] and d["scenario"] == "paper_free"
     doc = _doc(configs=CFG3[:1])
     doc["configurations"][0]["name"] = "Pose \u00fc"
     p = tmp_path / "m.json"
     p.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
-    assert files.read_matrices_json(p)[0]["name"] == "Pose \u00fc"
+    assert matrices_oracle.read_matrices_json(p)[0]["name"] == "Pose \u00fc"
 
 
 # -- check_trajectory_file ---------------------------------------------------------------------
@@ -1601,7 +1605,7 @@ def _first_data_row(p) -> int:
 
 
 def test_trajectory_file_time_grid(no_diagnosis, tmp_path):
-    """The grid rule of files.py: from 0 (to 1e-9 s), increasing, within t_end, <= 0.05 s
+    """The grid rule of trajectory files: from 0 (to 1e-9 s), increasing, within t_end, <= 0.05 s
     apart; times beyond the check horizon are not checked; off-grid times are accepted."""
     rows, n = _export_rows("paper_free")
     ok = rows.copy()
@@ -1677,7 +1681,7 @@ def test_trajectory_file_horizon_follows_quick(tmp_path, monkeypatch):
     assert seen == [False, True] and all(type(q) is bool for q in seen)
 
 
-# == files.py: matrices JSON ====================================================================
+# == matrices/oracle.py: matrices JSON ==========================================================
 def _doc(configs=CFG3, energy=True, constraint=True) -> dict:
     out = []
     for c in configs:
@@ -1706,7 +1710,7 @@ def test_matrices_file_passes_and_names_rows(tmp_path):
     assert [c.name for c in report.checks] == list(KINDS)
     assert all(c.status == "pass" for c in report.checks)
     assert report["gravity"].where.startswith("config '")
-    entries = files.read_matrices_json(p)
+    entries = matrices_oracle.read_matrices_json(p)
     assert [e["name"] for e in entries] == [c.name for c in CFG3]
     assert entries[1]["M"].shape == (9, 9) and entries[1]["energy"].shape == ()
     assert np.array_equal(entries[2]["q"], CFG3[2].q)
@@ -1748,7 +1752,7 @@ def test_matrices_file_optional_fields(no_diagnosis, tmp_path):
         "skip", "'constraint_matrix' not in every configuration")
     doc = _doc()
     del doc["configurations"][0]["energy"]  # optional fields after it are still read
-    assert files.read_matrices_json(_json(tmp_path, doc))[0]["constraint_matrix"].shape == (2, 9)
+    assert matrices_oracle.read_matrices_json(_json(tmp_path, doc))[0]["constraint_matrix"].shape == (2, 9)
     report = files.check_matrices_file(_json(tmp_path, doc))
     assert report["energy"].status == "skip" and report["constraint"].status == "pass"
     doc = _doc()
@@ -1828,7 +1832,7 @@ def test_matrices_file_non_finite_json_tokens(tmp_path, token, index):
     doc = _doc()
     doc["configurations"][0]["gravity"][4] = "@"
     p = _json(tmp_path, json.dumps(doc).replace('"@"', token))
-    assert _raises(p, files.read_matrices_json) == (
+    assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: row 0 (configurations[0]), column gravity: NaN or infinity at index {index}")
 
 
@@ -1836,27 +1840,27 @@ def test_matrices_file_theta_just_off_gimbal_lock_is_read(tmp_path):
     doc = _doc()
     theta = math.asin(1e-6)
     doc["configurations"][0]["q"][1] = theta
-    entries = files.read_matrices_json(_json(tmp_path, doc))
+    entries = matrices_oracle.read_matrices_json(_json(tmp_path, doc))
     assert entries[0]["q"][1] == theta
     if math.sin(theta) == 1e-6:  # exactly the bound: allowed
         doc["configurations"][0]["q"][1] = np.nextafter(theta, 0)
         with pytest.raises(DataFileError, match="gimbal lock"):
-            files.read_matrices_json(_json(tmp_path, doc))
+            matrices_oracle.read_matrices_json(_json(tmp_path, doc))
 
 
 def test_matrices_file_not_an_object_or_not_json(tmp_path):
     p = _json(tmp_path, [1, 2])
-    assert _raises(p, files.read_matrices_json) == (
+    assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: column configurations: expected an object with a non-empty list "
         "'configurations'")
     p = _json(tmp_path, '{"configurations": [\n  {"q": [1, 2,,]}]}')
-    assert _raises(p, files.read_matrices_json) == (
+    assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: row 2, column 15: not valid JSON (Expecting value)")
     p = tmp_path / "bad.json"
     p.write_bytes(b'{"configurations": "\xff"}')
-    assert _raises(p, files.read_matrices_json) == (
+    assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: cannot read the file (not UTF-8 text)")
     p = tmp_path / "missing.json"
-    assert _raises(p, files.read_matrices_json) == (
+    assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: cannot read the file (No such file or directory)")
     assert issubclass(DataFileError, CrossvalError)

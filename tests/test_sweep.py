@@ -24,6 +24,7 @@ from crossval.checks import tolerances
 from crossval.engines import available_engines
 from crossval.engines.base import AdapterBase, Capabilities
 from crossval.errors import ParameterError
+from crossval.families.scenarios import sweep as scenarios
 from crossval.foundations.params import PAPER
 from crossval.studies import sweep
 
@@ -48,16 +49,16 @@ def serial_results():
 
 
 def test_cases_are_seeded_valid_and_picklable():
-    a, b = sweep.make_cases(40, seed=11), sweep.make_cases(40, seed=11)
+    a, b = scenarios.make_cases(40, seed=11), scenarios.make_cases(40, seed=11)
     assert a == b
-    assert sweep.make_cases(40, seed=12) != a
+    assert scenarios.make_cases(40, seed=12) != a
     assert len({c.seed for c in a}) == 40
-    assert sweep.make_case(a[7].seed, index=7) == a[7]  # a case is rebuilt from its own seed
+    assert scenarios.make_case(a[7].seed, index=7) == a[7]  # a case is rebuilt from its own seed
     kinds = set()
     for c in a:
-        assert abs(math.sin(c.q0[1])) >= sweep.MIN_SIN_THETA
-        assert max(abs(t) for t in c.tau) <= sweep.MAX_TORQUE
-        assert math.hypot(c.omega[0], c.omega[1]) * PAPER.R <= sweep.MAX_ROLL_SPEED
+        assert abs(math.sin(c.q0[1])) >= scenarios.MIN_SIN_THETA
+        assert max(abs(t) for t in c.tau) <= scenarios.MAX_TORQUE
+        assert math.hypot(c.omega[0], c.omega[1]) * PAPER.R <= scenarios.MAX_ROLL_SPEED
         p = c.params
         assert p.r_m ** 2 + p.r_p ** 2 <= p.R ** 2 * (1 + 1e-12)
         A = lagrangian.constraint_matrix(np.asarray(c.q0), p)
@@ -120,12 +121,12 @@ def test_planted_bug_is_found_and_shrunk():
                           mutation=mutation, progress=False)
     failing = [r for r in res["rows"] if r["engine"] == "pinocchio" and r["status"] == "fail"]
     assert failing, "the planted bug went unnoticed"
-    case = next(c for c in sweep.make_cases(10, 5, T_END) if c.index == failing[0]["case"])
-    shrunk = sweep.shrink(case, "pinocchio", mutation=mutation)
+    case = next(c for c in scenarios.make_cases(10, 5, T_END) if c.index == failing[0]["case"])
+    shrunk = scenarios.shrink(case, "pinocchio", mutation=mutation)
     assert shrunk["nonzero_after"] < shrunk["nonzero_before"]
     assert shrunk["t_end_after"] < case.t_end
     assert "trajectory_state" in shrunk["failing"]
-    small = sweep.Case(**shrunk["case"])
+    small = scenarios.Case(**shrunk["case"])
     assert not any(small.tau) and small.t_end <= T_END / 4
     # the printed test reproduces the failure while the bug is planted ...
     namespace: dict = {}
@@ -134,35 +135,35 @@ def test_planted_bug_is_found_and_shrunk():
     with pytest.raises(AssertionError):
         test_fn()
     # ... and the same case passes without it
-    row = next(r for r in sweep.run_case(small, ("pinocchio",)) if r["engine"] == "pinocchio")
+    row = next(r for r in scenarios.run_case(small, ("pinocchio",)) if r["engine"] == "pinocchio")
     assert row["status"] == "pass", row
 
 
 def test_failures_and_timeouts_are_recorded_not_raised():
-    case = sweep.make_cases(1, seed=SEED, t_end=T_END)[0]
+    case = scenarios.make_cases(1, seed=SEED, t_end=T_END)[0]
     # 2 ms: the reference alone needs ~10^3 right-hand sides of ~40 us (0.5 s at rtol 1e-12), so
     # the deadline passes before any engine has finished on any machine (at 0.05 s a fast one
     # finished the reference and Pinocchio in time)
-    rows = sweep.run_case(case, ("pinocchio", "mujoco"), timeout=0.002)
+    rows = scenarios.run_case(case, ("pinocchio", "mujoco"), timeout=0.002)
     status = {r["engine"]: r["status"] for r in rows}
     assert status["pinocchio"] == status["mujoco"] == "timeout"
     assert status["lagrangian"] in ("pass", "timeout")  # the reference may finish in time
     timed_out = [r for r in rows if r["status"] == "timeout"]
     assert all(r["seed"] == case.seed and "CaseTimeout" in r["message"] for r in timed_out)
     # the cache was left usable: the same case completes afterwards
-    rows = sweep.run_case(case, ("pinocchio",), timeout=60)
+    rows = scenarios.run_case(case, ("pinocchio",), timeout=60)
     assert [r["status"] for r in rows] == ["pass", "pass"]
     # contact-unsafe: rolling at 2 pi R/s lifts off at t = 0.43 s (paper_free); compared up to
     # the horizon and flagged
-    fast = sweep.Case(seed=0, q0=(0.0, math.pi / 2) + (0.0,) * 7, omega=(0.0, 2 * math.pi, 0.0),
+    fast = scenarios.Case(seed=0, q0=(0.0, math.pi / 2) + (0.0,) * 7, omega=(0.0, 2 * math.pi, 0.0),
                       alpha_d=(0.0,) * 4, tau=(0.0,) * 4, t_end=0.6)
-    rows = {r["engine"]: r for r in sweep.run_case(fast, ("pinocchio", "mujoco"))}
+    rows = {r["engine"]: r for r in scenarios.run_case(fast, ("pinocchio", "mujoco"))}
     assert rows["pinocchio"]["flag"].startswith("lift_off at t = 0.4")
     assert rows["mujoco"]["flag"].startswith("contact_unsafe: N < 0.1 weight")
     assert rows["mujoco"]["horizon"] < 0.43 and rows["mujoco"]["status"] == "pass"
     # a reference that cannot run (start at gimbal lock) is an error row, engines skipped
     bad = dataclasses.replace(case, q0=(0.0, 1e-5) + case.q0[2:])
-    out = sweep.run_case_task(bad, ("pinocchio",))
+    out = scenarios.run_case_task(bad, ("pinocchio",))
     statuses = {r["engine"]: r["status"] for r in out["rows"]}
     assert statuses == {"lagrangian": "error", "pinocchio": "skipped"}
     assert "SingularConfiguration" in out["rows"][0]["message"]
@@ -175,7 +176,7 @@ def test_cli_registers_and_runs_one_case(capsys):
                               "--workers", "3", "--t-end", "0.3", "--scheduler", "serial"])
     assert (args.n, args.seed, args.engines, args.workers, args.t_end, args.scheduler) == (
         5, 7, ["pinocchio"], 3, 0.3, "serial")
-    seed = sweep.case_seeds(1, 7)[0]
+    seed = scenarios.case_seeds(1, 7)[0]
     args = parser.parse_args(["sweep", "--case", str(seed), "--engines", "pinocchio",
                               "--t-end", "0.2"])
     assert args.func(args) == 0
@@ -200,7 +201,7 @@ def test_bad_arguments_raise_parameter_error():
 
 
 def test_bob_mass_mutation_is_planted_in_that_engine_only():
-    case = next(c for c in sweep.make_cases(10, seed=SEED, t_end=T_END)
+    case = next(c for c in scenarios.make_cases(10, seed=SEED, t_end=T_END)
                 if c.kind == "torque" and not c.varied)
     clean = sweep.get_cached_engine("pinocchio", case.params)
     mutated = sweep.get_cached_engine("pinocchio", case.params, "bob_mass:pinocchio")
@@ -208,7 +209,7 @@ def test_bob_mass_mutation_is_planted_in_that_engine_only():
     # another engine is not touched: the same cached adapter as without the mutation
     assert sweep.get_cached_engine("mujoco", case.params, "bob_mass:pinocchio") is \
         sweep.get_cached_engine("mujoco", case.params)
-    rows = {r["engine"]: r for r in sweep.run_case(case, ("pinocchio",),
+    rows = {r["engine"]: r for r in scenarios.run_case(case, ("pinocchio",),
                                                     mutation="bob_mass:pinocchio")}
     assert rows["lagrangian"]["status"] == "pass"
     assert rows["pinocchio"]["status"] == "fail" and "trajectory_state" in rows["pinocchio"]["failing"]
@@ -235,17 +236,17 @@ def test_cached_engines_are_never_changed_by_a_case():
 def test_a_case_does_not_depend_on_the_cases_before_it():
     """The same case gives the same rows on a fresh cache and after damped and varied cases
     (what lets a Dask sweep equal a serial one, whichever worker ran what)."""
-    cases = sweep.make_cases(6, seed=SEED, t_end=0.1)
+    cases = scenarios.make_cases(6, seed=SEED, t_end=0.1)
     assert {c.damped for c in cases[:-1]} == {True, False} and any(c.varied for c in cases)
     last = next(c for c in reversed(cases) if not c.damped and not c.varied)
     engines = ("mujoco", "pybullet")  # engines whose worlds keep state between runs
     assert cases[0].damped and not cases[0].varied  # a damped case first on a fresh cache
     sweep.drop_cached()
-    first = _comparable(sweep.run_case(last, engines))
+    first = _comparable(scenarios.run_case(last, engines))
     sweep.drop_cached()
     for c in cases:
-        sweep.run_case(c, engines)
-    assert _comparable(sweep.run_case(last, engines)) == first
+        scenarios.run_case(c, engines)
+    assert _comparable(scenarios.run_case(last, engines)) == first
 
 
 def _patched_registry(monkeypatch, name: str, target: str) -> None:
@@ -310,14 +311,14 @@ def test_an_engine_that_does_not_load_is_an_error_row_never_a_pass(monkeypatch, 
     res = sweep.run_sweep(2, seed=SEED, t_end=0.2, engines=("pinocchio", name),
                           scheduler="serial", progress=False, out_dir=tmp_path)
     broken = [r for r in res["rows"] if r["engine"] == name]
-    assert sorted(r["seed"] for r in broken) == sorted(sweep.case_seeds(2, SEED))
+    assert sorted(r["seed"] for r in broken) == sorted(scenarios.case_seeds(2, SEED))
     assert all(r["status"] == "error" and "EngineNotAvailable" in r["message"]
                and "cannot load" in r["message"] for r in broken), broken
     assert res["summary"]["counts"][name]["error"] == 2 and not res["summary"]["ok"]
     # ... also when the reference cannot run (then the engines that load are skipped)
-    case = sweep.make_cases(1, seed=SEED, t_end=0.2)[0]
+    case = scenarios.make_cases(1, seed=SEED, t_end=0.2)[0]
     bad = dataclasses.replace(case, q0=(0.0, 1e-5) + case.q0[2:])
-    status = {r["engine"]: r["status"] for r in sweep.run_case(bad, ("pinocchio", name))}
+    status = {r["engine"]: r["status"] for r in scenarios.run_case(bad, ("pinocchio", name))}
     assert status == {"lagrangian": "error", "pinocchio": "skipped", name: "error"}
     # the summary's NaN (an error row's worst ratio) is a string, read back by the report
     loaded = run.load_sweep(tmp_path)
@@ -331,13 +332,13 @@ def test_a_killed_worker_leaves_error_rows_with_the_case_seed():
     pytest.importorskip("dask.distributed")
     import dask
 
-    cases = sweep.make_cases(2, seed=SEED, t_end=0.05)
+    cases = scenarios.make_cases(2, seed=SEED, t_end=0.05)
     doomed = cases[0].seed
 
     def task(case, engines, mutation, timeout):  # a local function: pickled by value
         if case.seed == doomed:
             os._exit(3)  # the worker process dies in the middle of the task
-        return sweep.run_case_task(case, engines, mutation, timeout)
+        return scenarios.run_case_task(case, engines, mutation, timeout)
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # no retries
         outs, info = sweep.run_cases(cases, engines=("pinocchio",), n_workers=2,

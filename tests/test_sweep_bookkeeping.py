@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import collections
 import contextlib
-import functools
 import math
 import random
 import signal
@@ -20,8 +19,10 @@ import pytest
 
 from crossval import lagrangian
 from crossval.engines.pinocchio_ import PinocchioEngine
+from crossval.families.common import rows as sweep_rows
+from crossval.families.scenarios import sweep as scenarios
 from crossval.studies import sweep
-from crossval.studies.sweep import cluster, runner, study
+from crossval.studies.sweep import cluster
 
 pytestmark = pytest.mark.xdist_group("sweep")
 
@@ -74,24 +75,24 @@ def traced_sweep():
 
 # -- case generation ----------------------------------------------------------------------------
 def test_case_seeds_follow_the_documented_seed_sequence():
-    seeds = sweep.case_seeds(30, SEED)
-    assert seeds == sweep.case_seeds(30, SEED)  # deterministic
+    seeds = scenarios.case_seeds(30, SEED)
+    assert seeds == scenarios.case_seeds(30, SEED)  # deterministic
     assert len(set(seeds)) == 30  # one seed per case
-    assert set(seeds).isdisjoint(sweep.case_seeds(30, SEED + 1))
+    assert set(seeds).isdisjoint(scenarios.case_seeds(30, SEED + 1))
     # SeedSequence(seed).spawn(n)[k], as 63 bits: case k does not depend on how many cases follow
     children = np.random.SeedSequence(SEED).spawn(30)
     assert seeds == [int(c.generate_state(1, np.uint64)[0]) >> 1 for c in children]
-    assert sweep.case_seeds(4, SEED) == seeds[:4]
+    assert scenarios.case_seeds(4, SEED) == seeds[:4]
     assert all(0 <= s < 2 ** 63 for s in seeds)
-    cases = sweep.make_cases(30, SEED, T_END)
-    assert cases == sweep.make_cases(30, SEED, T_END)
+    cases = scenarios.make_cases(30, SEED, T_END)
+    assert cases == scenarios.make_cases(30, SEED, T_END)
     assert [c.seed for c in cases] == seeds and [c.index for c in cases] == list(range(30))
     # a case is rebuilt from its seed alone, independent of every draw before it
     random.seed(0)
     np.random.seed(0)
     k = 17
-    assert sweep.make_case(seeds[k], T_END, index=k) == cases[k]
-    assert sweep.make_case(seeds[k], T_END) == sweep.make_case(seeds[k], T_END)
+    assert scenarios.make_case(seeds[k], T_END, index=k) == cases[k]
+    assert scenarios.make_case(seeds[k], T_END) == scenarios.make_case(seeds[k], T_END)
     assert len({c.q0 for c in cases}) == 30
 
 
@@ -105,15 +106,15 @@ def test_the_recorded_seed_is_the_one_the_case_was_drawn_from(traced_sweep):
     assert sorted(by_case) == list(range(N))
     for k, case_rows in by_case.items():
         seeds = {r["seed"] for r in case_rows}
-        assert seeds == {sweep.case_seeds(N, SEED)[k]}, case_rows  # one seed per case, its own
-        redrawn = sweep.make_case(seeds.pop(), T_END, index=k)
+        assert seeds == {scenarios.case_seeds(N, SEED)[k]}, case_rows  # one seed per case, its own
+        redrawn = scenarios.make_case(seeds.pop(), T_END, index=k)
         cols = redrawn.columns()
         for r in case_rows:  # every recorded case column is what the seed draws, exactly
             assert {c: r[c] for c in cols} == cols
     # ... and the state every model started from (in case order) is the one the recorded seed
     # draws, exactly
     recorded = {r["case"]: r["seed"] for r in rows}
-    starts = [sweep.make_case(recorded[k], T_END).initial for k in range(N)]
+    starts = [scenarios.make_case(recorded[k], T_END).initial for k in range(N)]
     for model in MODELS:
         assert len(seen[model]) == N
         for (q0, qd0), (want_q0, want_qd0) in zip(seen[model], starts):
@@ -151,8 +152,8 @@ def assert_counts_match(rows, summary):
 
 def test_rows_are_ranked_worst_first():
     assert sweep.STATUSES == ("error", "timeout", "fail", "pass", "skipped")
-    case = sweep.make_case(1, T_END, index=0)
-    rows = [sweep.rows.make_row(case, f"e{i}", status, worst_ratio=ratio)
+    case = scenarios.make_case(1, T_END, index=0)
+    rows = [sweep_rows.make_row(case, f"e{i}", status, worst_ratio=ratio)
             for i, (status, ratio) in enumerate(
                 [("pass", 0.1), ("skipped", math.nan), ("fail", 3.0), ("pass", 0.9),
                  ("timeout", math.nan), ("error", math.nan), ("fail", 7.0), ("pass", math.nan)])]
@@ -168,8 +169,8 @@ def test_rows_are_ranked_worst_first():
 def test_raising_and_hanging_cases_are_rows_with_their_seed(monkeypatch):
     """In one serial sweep: an engine that raises, a reference stuck in a Python loop (the
     per-case deadline), a task that raises; the remaining case still passes."""
-    cases = sweep.make_cases(4, SEED, T_END)
-    real_ref, real_pin = runner._reference, PinocchioEngine.simulate
+    cases = scenarios.make_cases(4, SEED, T_END)
+    real_ref, real_pin = scenarios._reference, PinocchioEngine.simulate
 
     def reference(case, params):
         if case.index == 1:
@@ -185,9 +186,9 @@ def test_raising_and_hanging_cases_are_rows_with_their_seed(monkeypatch):
     def task(case, engines, mutation, timeout):
         if case.index == 2:
             raise RuntimeError("the task itself broke\nnot this line")
-        return sweep.run_case_task(case, engines, mutation, timeout)
+        return scenarios.run_case_task(case, engines, mutation, timeout)
 
-    monkeypatch.setattr(runner, "_reference", reference)
+    monkeypatch.setattr(scenarios, "_reference", reference)
     monkeypatch.setattr(PinocchioEngine, "simulate", pin)
     with fail_after(60):
         outs, info = sweep.run_cases(cases, engines=ENGINES, scheduler="serial", timeout=1.0,
@@ -234,7 +235,7 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
             raise RuntimeError("the task itself broke\nnot this line")
         if what == "kill":
             os.kill(os.getpid(), signal.SIGKILL)
-        from crossval.studies.sweep import runner as worker_runner
+        from crossval.families.scenarios import sweep as worker_runner
 
         real = worker_runner._reference
 
@@ -251,12 +252,12 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
     # allowed-failures). Two workers for four cases: each case runs alone on its worker, so the
     # death and the restart cost no other case anything.
     monkeypatch.setattr(cluster, "HUNG_GRACE_S", 1.0)
-    monkeypatch.setattr(study, "run_cases", functools.partial(sweep.run_cases, task=task))
+    monkeypatch.setattr(scenarios.PART, "task", lambda: task)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), fail_after(120):
         res = sweep.run_sweep(4, seed=SEED, t_end=T_END, engines=ENGINES, n_workers=2,
                               timeout=2.0, progress=True)
     assert res["execution"]["scheduler"] == "LocalCluster"
-    rows, seeds = res["rows"], sweep.case_seeds(4, SEED)
+    rows, seeds = res["rows"], scenarios.case_seeds(4, SEED)
     by_case = collections.defaultdict(dict)
     for r in rows:
         assert r["seed"] == seeds[r["case"]]
@@ -283,8 +284,8 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
 # --- the row values, by hand (serial, no simulation: rows.fill_row / make_row / error_rows) ----
 def test_fill_row_writes_each_value_bound_and_verdict_exactly():
     from crossval.checks.results import CheckResult
-    from crossval.studies.sweep import rows as R
-    from crossval.studies.sweep.cases import make_case
+    from crossval.families.common import rows as R
+    from crossval.families.scenarios.sweep import make_case
 
     case = make_case(7)
     row = R.make_row(case, "mujoco", "pass")

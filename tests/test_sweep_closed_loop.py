@@ -1,4 +1,4 @@
-"""Closed-loop cases in the sweep (crossval.studies.sweep.closed_loop): the draw is reproducible
+"""Closed-loop cases in the sweep (crossval.families.closed_loop.sweep): the draw is reproducible
 from its seed and stays in its ranges, a short real case gives one row per model and check
 against the table's bounds, planted failures fail, gimbal locks skip, and the CLI's errors."""
 
@@ -14,10 +14,12 @@ from crossval.closedloop import study as cl_study
 from crossval.closedloop.compare import tracking_error
 from crossval.closedloop.scenarios import PULSE
 from crossval.errors import ParameterError
+from crossval.families.closed_loop import sweep as closed_loop
+from crossval.families.common.rows import sort_rows
+from crossval.families.known.sweep import known_seeds
+from crossval.families.scenarios.sweep import case_seeds
 from crossval.foundations.params import PAPER
-from crossval.studies.sweep import case_seeds, closed_loop
-from crossval.studies.sweep.known import known_seeds
-from crossval.studies.sweep.rows import sort_rows
+from crossval.studies.sweep import run_sweep
 from crossval.studies.sweep.summary import format_summary, sweep_summary
 
 CHECKS = ("closed_loop_completed", "closed_loop_tracking", "closed_loop_encoder",
@@ -123,7 +125,7 @@ def test_the_tracking_error_uses_the_scenarios_own_line():
 
 
 def _pinocchio():
-    from crossval.studies.sweep.engines import get_cached_engine
+    from crossval.families.common.sweep_engines import get_cached_engine
 
     return get_cached_engine("pinocchio", PAPER), PAPER
 
@@ -176,4 +178,4 @@ def test_cli_refuses_a_negative_count(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--closed-loop: -1 must be an integer >= 0" in err
     with pytest.raises(ParameterError, match="must be an integer >= 1"):
-        closed_loop.run_closed_loop_sweep(0)
+        run_sweep(counts={"closed_loop": 0})

@@ -1,4 +1,4 @@
-"""Known-answer cases in the sweep (crossval.studies.sweep.known): the set-ups' keyword
+"""Known-answer cases in the sweep (crossval.families.known.sweep): the set-ups' keyword
 parameters keep today's defaults, the draw is reproducible from its seed and stays in its
 ranges, rows carry the table's bounds, planted bugs fail, and ``crossval sweep --known``."""
 
@@ -14,10 +14,11 @@ import pytest
 from crossval import cli, lagrangian
 from crossval.checks.tolerances import tolerance
 from crossval.errors import ParameterError
+from crossval.families.common.sweep_cases import BOB_INERTIA_LEVELS, MASS_LEVELS, ROD_LEVELS
+from crossval.families.known import sweep as known
+from crossval.families.scenarios.sweep import case_seeds
 from crossval.foundations.params import PAPER
 from crossval.known import cases
-from crossval.studies.sweep import case_seeds, known
-from crossval.studies.sweep.cases import BOB_INERTIA_LEVELS, MASS_LEVELS, ROD_LEVELS
 from crossval.studies.sweep.summary import format_summary, sweep_summary
 
 #: A sweep seed whose first three known-answer cases are on the paper robot (no shape search
@@ -161,7 +162,7 @@ def test_a_planted_bug_fails_its_row():
 
 
 def test_a_wrong_formula_value_fails_its_row():
-    from crossval.studies.sweep.engines import get_cached_engine
+    from crossval.families.common.sweep_engines import get_cached_engine
 
     kc = known.KnownCase(seed=6, known="slope", parameters=(("beta", 0.2),))
     res = cases.run_case("slope", get_cached_engine("mujoco", PAPER), PAPER, beta=0.2)
@@ -214,6 +215,6 @@ def test_cli_runs_scenarios_and_known_cases_together(tmp_path, capsys):
 
 
 def sweep_kind(seed: int) -> str:
-    from crossval.studies.sweep import make_cases
+    from crossval.families.scenarios.sweep import make_cases
 
     return make_cases(1, seed, 0.1)[0].kind

@@ -25,6 +25,12 @@ from crossval.checks import pipeline
 from crossval.checks.trajectories import check_reference_energy
 from crossval.engines.pinocchio_ import PinocchioEngine
 from crossval.errors import EngineNotAvailable, ParameterError
+from crossval.families.common import deadline as D
+from crossval.families.common import sweep_cases as C
+from crossval.families.common import sweep_engines as E
+from crossval.families.common import sweep_task
+from crossval.families.common.rows import fill_row, make_row
+from crossval.families.scenarios import sweep as runner
 from crossval.foundations.conventions import (
     euler_rates_to_world_omega_matrix,
     matrix_to_euler_zxz,
@@ -32,11 +38,6 @@ from crossval.foundations.conventions import (
 )
 from crossval.foundations.params import PAPER
 from crossval.studies import sweep
-from crossval.studies.sweep import cases as C
-from crossval.studies.sweep import deadline as D
-from crossval.studies.sweep import engines as E
-from crossval.studies.sweep import runner
-from crossval.studies.sweep.rows import fill_row, make_row
 
 pytestmark = pytest.mark.xdist_group("sweep")
 
@@ -47,8 +48,8 @@ WALL_KEYS = ("wall_s",)
 
 def _plain_case(index: int = 0, *, torque: bool = True):
     """The first case of seed 5's sweep on the paper's robot, undamped (of the kind asked)."""
-    for s in sweep.case_seeds(60, 5):
-        c = sweep.make_case(s, T_END, index=index)
+    for s in runner.case_seeds(60, 5):
+        c = runner.make_case(s, T_END, index=index)
         if not c.varied and not c.damped and (c.kind == "torque") == torque:
             return c
     raise AssertionError("no such case among 60")
@@ -102,13 +103,13 @@ def test_deadline_notice_is_none_serially_and_does_not_import_dask(monkeypatch):
     for name in [m for m in sys.modules if m.split(".")[0] == "distributed"]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setattr(sys, "meta_path", [wire, *sys.meta_path])
-    assert runner._deadline_notice() is None
+    assert sweep_task.deadline_notice() is None
     assert wire.attempts == []
 
 
 def test_deadline_notice_outside_a_worker_is_none():
     pytest.importorskip("distributed")
-    assert runner._deadline_notice() is None  # get_worker() raises outside a task
+    assert sweep_task.deadline_notice() is None  # get_worker() raises outside a task
 
 
 def test_deadline_notice_in_a_worker_logs_the_task_key_and_worker(monkeypatch):
@@ -118,12 +119,12 @@ def test_deadline_notice_in_a_worker_logs_the_task_key_and_worker(monkeypatch):
                                    get_current_task=lambda: "run_case_task-abc",
                                    log_event=lambda topic, msg: logged.append((topic, msg)))
     monkeypatch.setattr(distributed, "get_worker", lambda: worker)
-    notice = runner._deadline_notice()
+    notice = sweep_task.deadline_notice()
     assert logged == []  # nothing is sent until the deadline passes
     notice()
-    assert logged == [(runner.DEADLINE_TOPIC, {"key": "run_case_task-abc",
+    assert logged == [(sweep_task.DEADLINE_TOPIC, {"key": "run_case_task-abc",
                                                "worker": "tcp://127.0.0.1:4242"})]
-    assert runner.DEADLINE_TOPIC == "crossval-sweep-deadline"  # what cluster.py subscribes to
+    assert sweep_task.DEADLINE_TOPIC == "crossval-sweep-deadline"  # what cluster.py subscribes to
 
 
 # -- the deadline -----------------------------------------------------------------------------
@@ -335,7 +336,7 @@ def test_a_failing_reference_skips_every_engine_and_keeps_load_errors(monkeypatc
         _spin(0.01)
         raise ValueError("singular\nmore")
 
-    real_get = runner.get_cached_engine
+    real_get = sweep_task.get_cached_engine
 
     def get(name, params, mutation=None):
         if name == "mujoco":
@@ -343,7 +344,7 @@ def test_a_failing_reference_skips_every_engine_and_keeps_load_errors(monkeypatc
         return real_get(name, params, mutation)
 
     monkeypatch.setattr(runner, "_reference", reference)
-    monkeypatch.setattr(runner, "get_cached_engine", get)
+    monkeypatch.setattr(sweep_task, "get_cached_engine", get)
     t0 = time.perf_counter()
     rows = runner.run_case(CASE, ("pinocchio", "mujoco"))
     elapsed = time.perf_counter() - t0
@@ -358,8 +359,8 @@ def test_a_failing_reference_skips_every_engine_and_keeps_load_errors(monkeypatc
 
 def test_the_mutation_reaches_the_engine_cache(monkeypatch):
     calls = []
-    real_get = runner.get_cached_engine
-    monkeypatch.setattr(runner, "get_cached_engine",
+    real_get = sweep_task.get_cached_engine
+    monkeypatch.setattr(sweep_task, "get_cached_engine",
                         lambda n, p, m=None: calls.append((n, p, m)) or real_get(n, p, m))
     rows = runner.run_case(CASE, ("pinocchio",), mutation="bob_mass:pinocchio")
     assert calls == [("pinocchio", CASE.params, "bob_mass:pinocchio")]
@@ -396,25 +397,25 @@ def test_a_task_that_raises_returns_error_rows_for_every_model(engines):
 
 def test_task_output_and_lost_task_output():
     rows = [make_row(CASE, REF, "pass")]
-    out = runner.task_output(CASE, rows, 1.5, 77)
+    out = sweep_task.task_output(CASE, rows, 1.5, 77)
     assert out == {"case": CASE.index, "seed": CASE.seed, "rows": rows, "case_wall_s": 1.5,
                    "pid": 77}
-    bare = runner.task_output(CASE, rows)
+    bare = sweep_task.task_output(CASE, rows)
     assert math.isnan(bare["case_wall_s"]) and bare["pid"] is None
     for status in ("error", "timeout"):
-        lost = runner.lost_task_output(CASE, ("pinocchio", "mujoco"),
+        lost = sweep_task.lost_task_output(CASE, ("pinocchio", "mujoco"),
                                        RuntimeError("worker died\nlong story"), status)
         assert (lost["case"], lost["seed"], lost["pid"]) == (CASE.index, CASE.seed, None)
         assert [(r["engine"], r["status"], r["message"], r["seed"]) for r in lost["rows"]] == [
             (m, status, "RuntimeError: worker died", CASE.seed) for m in (REF, "pinocchio",
                                                                           "mujoco")]
-    assert runner.lost_task_output(CASE, (), KeyError("k"))["rows"][0]["status"] == "error"
+    assert sweep_task.lost_task_output(CASE, (), KeyError("k"))["rows"][0]["status"] == "error"
 
 
 # -- the cases: re-drawn from the documented order of draws -----------------------------------
-def _draw(seed: int, t_end: float, index: int) -> sweep.Case:
-    """The case of a seed, following the sweep's docstring step by step (independently of
-    cases.py's code): pose, rates, torques, damping, variations, in this order of draws."""
+def _draw(seed: int, t_end: float, index: int) -> runner.Case:
+    """The case of a seed, following the family's docstring step by step (independently
+    of its code): pose, rates, torques, damping, variations, in this order of draws."""
     rng = np.random.default_rng(seed)
     while True:  # uniform rotation: a normalised 4-vector of normals as a w-x-y-z quaternion
         g = rng.normal(size=4)
@@ -437,38 +438,38 @@ def _draw(seed: int, t_end: float, index: int) -> sweep.Case:
         m = float(rng.choice([0.125, 0.25, 0.5]))
         r_p = float([0.5, 0.65, math.sqrt(2 / 3)][rng.integers(3)])
         j = float(rng.choice([PAPER.bob_inertia, 1e-4]))
-    return sweep.Case(seed=seed, q0=(*map(float, eul), *map(float, xy), *map(float, alpha)),
+    return runner.Case(seed=seed, q0=(*map(float, eul), *map(float, xy), *map(float, alpha)),
                       omega=tuple(map(float, omega)), alpha_d=tuple(map(float, alpha_d)),
                       tau=tuple(float(v) + 0.0 for v in tau), t_end=float(t_end), m=m, r_p=r_p,
                       bob_inertia=j, b_motor=float(damp[0]), b_roll=float(damp[1]), index=index)
 
 
 def test_every_case_is_the_documented_draw_of_its_seed():
-    seeds = sweep.case_seeds(300, 11)
-    cases = sweep.make_cases(300, 11, 0.5)
+    seeds = runner.case_seeds(300, 11)
+    cases = runner.make_cases(300, 11, 0.5)
     assert len(cases) == 300
     for k, (s, c) in enumerate(zip(seeds, cases)):
         assert c == _draw(s, 0.5, k), k
         assert all(type(v) is float for v in (*c.q0, *c.omega, *c.alpha_d, *c.tau)), k
-    assert sweep.make_case(seeds[3]) == _draw(seeds[3], 1.0, -1)  # the defaults
-    assert sweep.make_cases(2) == [_draw(s, 1.0, k)
-                                   for k, s in enumerate(sweep.case_seeds(2, 20161))]
-    assert (C.DEFAULT_SEED, C.DEFAULT_T_END, C.SAMPLE_SPACING) == (20161, 1.0, 0.01)
+    assert runner.make_case(seeds[3]) == _draw(seeds[3], 1.0, -1)  # the defaults
+    assert runner.make_cases(2) == [_draw(s, 1.0, k)
+                                   for k, s in enumerate(runner.case_seeds(2, 20161))]
+    assert (C.DEFAULT_SEED, C.DEFAULT_T_END, runner.SAMPLE_SPACING) == (20161, 1.0, 0.01)
 
 
 def test_case_seeds_are_63_bit_children_of_the_seed_sequence():
     for n, seed in ((1, 0), (5, 3), (40, 2 ** 40)):
-        got = sweep.case_seeds(n, seed)
+        got = runner.case_seeds(n, seed)
         want = [int(c.generate_state(1, np.uint64)[0]) // 2
                 for c in np.random.SeedSequence(seed).spawn(n)]
         assert got == want and all(type(s) is int for s in got)
-    assert sweep.case_seeds(0, 1) == [] and sweep.make_cases(0, 1) == []
-    assert max(sweep.case_seeds(2000, 9)) > 2 ** 62  # the 63rd bit is used
+    assert runner.case_seeds(0, 1) == [] and runner.make_cases(0, 1) == []
+    assert max(runner.case_seeds(2000, 9)) > 2 ** 62  # the 63rd bit is used
 
 
 def test_the_case_distributions_over_many_seeds():
     """What the docstring promises, as frequencies and ranges over 4000 cases."""
-    cases = sweep.make_cases(4000, 123, 1.0)
+    cases = runner.make_cases(4000, 123, 1.0)
     q0 = np.array([c.q0 for c in cases])
     om = np.array([c.omega for c in cases])
     tau = np.array([c.tau for c in cases])
@@ -497,28 +498,28 @@ def test_the_case_distributions_over_many_seeds():
 
 
 def test_case_properties():
-    c = sweep.Case(seed=9, q0=(0.3, 1.1, -0.4, 0.5, -0.25, 0.1, 0.2, 0.3, 0.4),
+    c = runner.Case(seed=9, q0=(0.3, 1.1, -0.4, 0.5, -0.25, 0.1, 0.2, 0.3, 0.4),
                    omega=(0.2, -0.6, 0.7), alpha_d=(0.1, -0.2, 0.3, -0.4),
                    tau=(0.0, 0.0, 0.0, 0.0), t_end=0.37, index=4)
     assert c.params is PAPER and not c.varied and not c.damped and c.kind == "free"
     assert c.n_samples == 38  # round(0.37 / 0.01) + 1
-    assert sweep.Case(**{**c.as_dict(), "t_end": 0.001}).n_samples == 3  # at least 3
-    assert sweep.Case(**{**c.as_dict(), "t_end": 1.0}).n_samples == 101
+    assert runner.Case(**{**c.as_dict(), "t_end": 0.001}).n_samples == 3  # at least 3
+    assert runner.Case(**{**c.as_dict(), "t_end": 1.0}).n_samples == 101
     q0, qd0 = c.initial
     np.testing.assert_array_equal(q0, c.q0)
     E_W = euler_rates_to_world_omega_matrix(0.3, 1.1)
     np.testing.assert_allclose(E_W @ qd0[:3], c.omega, rtol=0, atol=1e-14)
     np.testing.assert_allclose(qd0[3:5], [PAPER.R * -0.6, -PAPER.R * 0.2], rtol=0, atol=1e-15)
     np.testing.assert_array_equal(qd0[5:], c.alpha_d)
-    t = sweep.Case(**{**c.as_dict(), "tau": (0.0, 0.1, 0.0, 0.0)})
+    t = runner.Case(**{**c.as_dict(), "tau": (0.0, 0.1, 0.0, 0.0)})
     assert t.kind == "torque"
-    d = sweep.Case(**{**c.as_dict(), "b_roll": 0.01})
+    d = runner.Case(**{**c.as_dict(), "b_roll": 0.01})
     assert d.damped and d.params == PAPER.replace(b_roll=0.01) and not d.varied
-    assert sweep.Case(**{**c.as_dict(), "b_motor": 0.02}).params == PAPER.replace(b_motor=0.02)
-    v = sweep.Case(**{**c.as_dict(), "m": 0.5, "b_motor": 0.02})
+    assert runner.Case(**{**c.as_dict(), "b_motor": 0.02}).params == PAPER.replace(b_motor=0.02)
+    v = runner.Case(**{**c.as_dict(), "m": 0.5, "b_motor": 0.02})
     assert v.params == PAPER.replace(name="sweep", m=0.5, b_motor=0.02) and v.varied
     for field, value in (("r_p", 0.5), ("bob_inertia", 1e-4)):
-        p = sweep.Case(**{**c.as_dict(), field: value}).params
+        p = runner.Case(**{**c.as_dict(), field: value}).params
         assert p.name == "sweep" and getattr(p, field) == value
     cols = c.columns()
     want = {
@@ -535,14 +536,14 @@ def test_case_properties():
 
 def test_zero_torques_are_positive_zeros():
     """A masked torque is 0.0, never -0.0 (which would print as "-0" in the results table)."""
-    zeros = [v for c in sweep.make_cases(400, 3, 0.5) for v in c.tau if v == 0.0]
+    zeros = [v for c in runner.make_cases(400, 3, 0.5) for v in c.tau if v == 0.0]
     assert len(zeros) > 300 and all(math.copysign(1.0, v) == 1.0 for v in zeros)
 
 
 def test_the_deadline_notice_reaches_the_deadline(monkeypatch):
     """run_case hands the Dask notice to its Deadline: when a case hangs, the notice fires."""
     fired = []
-    monkeypatch.setattr(runner, "_deadline_notice", lambda: lambda: fired.append("notice"))
+    monkeypatch.setattr(runner, "deadline_notice", lambda: lambda: fired.append("notice"))
 
     def hang(case, params):
         _spin(60.0)
@@ -553,11 +554,11 @@ def test_the_deadline_notice_reaches_the_deadline(monkeypatch):
 
 
 def test_status_rank_and_one_line():
-    from crossval.studies.sweep import rows as R
+    from crossval.families.common import rows as R
 
     assert [R._status_rank(s) for s in R.STATUSES] == [0, 1, 2, 3, 4]
     assert R._status_rank("from a plugin") == 0  # an unknown status sorts with the errors
-    case = sweep.make_case(1, T_END, index=0)
+    case = runner.make_case(1, T_END, index=0)
     rows = [make_row(case, "a", "pass", worst_ratio=0.5), make_row(case, "b", "odd"),
             make_row(case, "c", "fail", worst_ratio=2.0)]
     assert [r["engine"] for r in R.sort_rows(rows)] == ["b", "c", "a"]

@@ -1,6 +1,6 @@
 """Unit tests of the sweep's summary (crossval/studies/sweep/summary.py) and of ``Case.as_dict``.
 
-Hand-built rows only (:func:`crossval.studies.sweep.rows.make_row`), no simulation and no Dask:
+Hand-built rows only (:func:`crossval.families.common.rows.make_row`), no simulation and no Dask:
 the whole file runs in about a second. The fixture is a sweep of 3 cases x 3 models (the
 Lagrangian reference, pinocchio and drake) with one ``error`` row, one ``timeout``, one
 ``fail``, passes and one flagged ``skipped`` row, values sitting exactly ON their bound (so that
@@ -23,10 +23,11 @@ import math
 import numpy as np
 import pytest
 
+from crossval.families.common.rows import make_row, sort_rows
+from crossval.families.common.sweep_cases import DEFAULT_T_END
+from crossval.families.scenarios.sweep import KINDS, Case, make_case
 from crossval.foundations import jsonio
 from crossval.studies.sweep import summary as sm
-from crossval.studies.sweep.cases import DEFAULT_T_END, Case, make_case
-from crossval.studies.sweep.rows import make_row, sort_rows
 
 NAN, INF = math.nan, math.inf
 
@@ -238,7 +239,7 @@ def test_the_fixture_is_worst_first_as_sort_rows_leaves_it():
         [(r["case"], r["engine"]) for r in rows]
     assert [r["kind"] for r in rows] == ["free", "torque", "torque", "torque", "torque",
                                          "torque", "free", "free", "torque"]
-    assert (sm.CSV_NAME, sm.JSON_NAME, sm.KINDS) == \
+    assert (sm.CSV_NAME, sm.JSON_NAME, KINDS) == \
         ("sweep_results.csv", "sweep_summary.json", ("free", "torque"))
 
 

@@ -2,7 +2,7 @@
 write them: to (-pi, pi], to [0, 2 pi), or carrying whole turns.
 
 crossval's rule (README's error-measure table, crossval.grading.tiers and
-crossval.oracle.closed_loop): orientation is compared through the rotation matrices, pendulum
+crossval.families.closed_loop.oracle): orientation is compared through the rotation matrices, pendulum
 angles and encoders modulo 2 pi, and finite-difference rates unwrap the angles along time. So a
 wrapped file must get exactly the grade of the unwrapped one. The tests take the reference of
 a scenario whose angles pass +-pi (``double_half``: phi to 6.8 rad, psi to -3.4, the four
@@ -26,11 +26,12 @@ import numpy as np
 import pytest
 
 from crossval.closedloop.loop import ClosedLoopRun
+from crossval.families.closed_loop.oracle import COLUMNS as LOG_COLUMNS
+from crossval.families.closed_loop.oracle import read_closed_loop_log, reference_run
+from crossval.families.scenarios import oracle as scenarios_oracle
 from crossval.grading import reference as ref
 from crossval.grading.tiers import check_as_dict
 from crossval.oracle import check_closed_loop_file, files, write_closed_loop_log
-from crossval.oracle.closed_loop import COLUMNS as LOG_COLUMNS
-from crossval.oracle.closed_loop import read_closed_loop_log, reference_run
 
 export_mod = importlib.import_module("crossval.oracle.export")
 
@@ -161,7 +162,7 @@ def test_the_reader_keeps_angles_beyond_pi(tmp_path, submission):
     """Catches a trajectory reader that wraps (or otherwise alters) the angle columns: an
     unwrapped file's values come back exactly as written (phi beyond 2 pi)."""
     t, Q, QD = submission
-    data = files.read_trajectory_csv(write_trajectory(tmp_path / "s.csv", t, Q, QD))
+    data = scenarios_oracle.read_trajectory_csv(write_trajectory(tmp_path / "s.csv", t, Q, QD))
     got = np.column_stack([data["columns"][c] for c in ref.COORDINATES])
     assert np.array_equal(got, Q) and got[:, 0].max() > 2 * math.pi
 

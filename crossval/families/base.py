@@ -19,25 +19,9 @@ module-level function and its arguments are picklable. Built-in families are lis
 :data:`crossval.families.registry.BUILTIN`; an installed package adds one through the
 ``crossval.families`` entry-point group (an object or a function returning one).
 
-Example, a family with one check of a model fact (the total mass, kg) on every model::
-
-    from crossval.checks.results import make_result
-    from crossval.families.base import Collected, Family, Job, Plan, RunPart
-
-    def total_mass(name, params):
-        from crossval.engines import get_engine
-        return get_engine(name, params).total_mass()
-
-    class MassRun(RunPart):
-        def plan(self, ctx):
-            return Plan([Job(("mass", m), total_mass, (m, ctx.params), label=f"mass on {m}")
-                         for m in ctx.engines])
-        def collect(self, ctx, plan, outputs, earlier):
-            checks = [make_result("mass", "mass_error", key[1], "total mass",
-                                  abs(out - ctx.params.total_mass)) for key, out in outputs.items()]
-            return Collected(checks=checks, data={"mass": {k[1]: v for k, v in outputs.items()}})
-
-    FAMILY = Family("mass", "Total mass", run=MassRun())
+A complete family with all four places (run, sweep, oracle, report) and its own tolerance
+row, checking M(q)[3, 3] against the total mass on every model, is the plugin package
+``tests/family_plugin_pkg/crossval_massfact`` of crossval's repository.
 """
 
 from __future__ import annotations

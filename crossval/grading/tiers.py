@@ -221,7 +221,7 @@ def profile(t, errors: dict, *, tier: str | None = None, Q=None, QD=None, Qref=N
 
     Args:
         t: (n,) checked sample times, s.
-        errors: :func:`crossval.oracle.checks.trajectory_errors` of the n samples.
+        errors: :func:`crossval.families.scenarios.oracle.trajectory_errors` of the n samples.
         tier: the chosen tier (None: :data:`DEFAULT_TIER`).
         Q, QD, Qref, QDref: (n, 9) submission and reference q (rad, R) and qd (or None).
     """

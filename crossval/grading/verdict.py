@@ -1,7 +1,6 @@
 """One named check of the oracle (:class:`OracleCheck`) and the one-line text of a failure
-that raised: what the matrix, trajectory, file and known-answer checks all return
-(:mod:`crossval.oracle.checks`, :mod:`crossval.oracle.files`, :mod:`crossval.oracle.known`,
-:mod:`crossval.oracle.closed_loop`).
+that raised: what every check family's oracle part returns (its ``run`` and its file checks;
+:mod:`crossval.families.base`).
 """
 
 from __future__ import annotations

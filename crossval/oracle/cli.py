@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from collections.abc import Mapping
 
 
@@ -77,49 +76,13 @@ def load_implementation(spec: str):
     return obj
 
 
-def _no_space(text: str) -> str:
-    return re.sub(r"\s+", "", text)
-
-
 def file_kind(path) -> str | None:
-    """The kind of a file to check, from its content: ``"matrices"`` (JSON whose top level has
-    ``configurations``), ``"trajectory"`` (a trajectory CSV) or ``"closed-loop"`` (a closed-loop
-    log, :mod:`crossval.oracle.closed_loop`); None when it is none of them.
+    """The kind of a file to check, from its content (:func:`crossval.oracle.files.file_kind`):
+    ``"matrices"``, ``"trajectory"``, ``"closed-loop"`` or another registered family's kind;
+    None when it is none of them."""
+    from crossval.oracle.files import file_kind as kind_of
 
-    A CSV is told by its column header (the first line that is not blank or a comment): the
-    coordinates phi..a4 or their rates make it a trajectory, the sensors (encoder1..4,
-    encoder_rate1..4, gyro_*, accel_*) a closed-loop log; a header with both or neither is told
-    by the ``units:`` comment (``rad, R, s``; ``rad, rad/s, R, s``). DataFileError when the file
-    cannot be read."""
-    from pathlib import Path
-
-    from crossval.oracle import closed_loop
-    from crossval.oracle.files import RATE_COLUMNS, REQUIRED_COLUMNS, UNITS, read_text
-
-    path = Path(path)
-    text = read_text(path)
-    if text.lstrip().startswith("{"):
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError:  # its error is the matrices reader's, row and column
-            return "matrices" if '"configurations"' in text else None
-        return "matrices" if isinstance(doc, dict) and "configurations" in doc else None
-    header, units = set(), None
-    for line in text.splitlines():
-        s = line.strip()
-        if s.startswith("#"):
-            m = re.search(r"units:\s*([^;]*)", s)
-            units = _no_space(m.group(1)) if m and units is None else units
-        elif s:
-            header = {c.strip() for c in s.split(",")}
-            break
-    shared = {"t", "x", "y", "z"}
-    trajectory = bool(header & (set(REQUIRED_COLUMNS + RATE_COLUMNS) - shared - {"x_d", "y_d"}))
-    closed = bool(header & (set(closed_loop.COLUMNS) - shared))
-    if trajectory != closed:
-        return "trajectory" if trajectory else "closed-loop"
-    return {_no_space(UNITS): "trajectory",
-            _no_space(closed_loop.UNITS): "closed-loop"}.get(units)
+    return kind_of(path)
 
 
 #: The flags and the sub-command of ``crossval check`` that name what they check, and with FILE
@@ -153,9 +116,9 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
                                  "[--tier T] [--t-end S] [--json])")
         scenario = args.scenario
         if scenario is None:
-            from crossval.oracle.closed_loop import read_closed_loop_log
+            from crossval.oracle.files import file_scenario
 
-            scenario = read_closed_loop_log(path)["scenario"]
+            scenario = file_scenario(path, kind)
             if scenario is None:
                 raise ParameterError(f"{path}: a closed-loop log with no scenario: give "
                                      "--scenario NAME or a header line '# ... scenario=NAME ...'")
@@ -228,7 +191,7 @@ def _check(args: argparse.Namespace) -> int:
 def _check_closed_loop(args: argparse.Namespace) -> int:
     from crossval.grading.tiers import reports_json
     from crossval.oracle.checks import format_report
-    from crossval.oracle.closed_loop import check_closed_loop_file
+    from crossval.oracle.files import check_closed_loop_file
 
     report = check_closed_loop_file(args.file, args.scenario, tier=args.tier, t_end=args.t_end)
     print(reports_json([report]) if args.json else format_report(report))
@@ -288,7 +251,7 @@ def _add_closed_loop_cli(check_parser) -> None:
              "FILE or --matrices FILE would check it; closed-loop: the sub-command")
     cl = sub.add_parser("closed-loop", help="check a closed-loop log (CSV of the 100-Hz control "
                         "ticks: t,x,y,z,encoder1..4,encoder_rate1..4,gyro_x..z,accel_x..z) "
-                        "against the exact reference (crossval/oracle/closed_loop.py)")
+                        "against the exact reference (crossval/families/closed_loop/oracle.py)")
     cl.add_argument("file", metavar="FILE.csv")
     cl.add_argument("--scenario", required=True, metavar="NAME",
                     help="the closed-loop scenario the log ran (" + ", ".join(SCENARIOS) + ")")

@@ -17,10 +17,11 @@ shows under ``"conformance"``). The page shows:
 * for every failed check, its diagnosis: each named likely cause with its residual, or, when
   nothing is recognised, the structure of the error.
 
-The figures follow :mod:`crossval.report.figures` (its helpers are used, not copied): SI units,
-legends beside the axes, text kept as text, alt text on every ``<svg>``. The contact-path error
-is in shell radii (:func:`crossval.oracle.checks.trajectory_errors`: every tier is
-dimensionless); the path figure's x, y are in metres (the robot's length unit).
+The figures follow the report's (:mod:`crossval.families.common.figures`: its helpers are
+used, not copied): SI units, legends beside the axes, text kept as text, alt text on every
+``<svg>``. The contact-path error is in shell radii
+(:func:`crossval.families.scenarios.oracle.trajectory_errors`: every tier is dimensionless);
+the path figure's x, y are in metres (the robot's length unit).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ import numpy as np
 from markupsafe import Markup
 
 from crossval.errors import ParameterError
+from crossval.families.common import figures as draw
+from crossval.families.common.format import fmt
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.grading import reference as ref
@@ -86,21 +89,13 @@ class RecordingImplementation:
 def samples_from_trajectory_file(path, scenario: str | None = None) -> dict[str, dict]:
     """{"trajectory:<scenario>": {"t", "q"}} from a trajectory CSV (the oracle format; its
     header's scenario when ``scenario`` is None); {} when the file names no scenario."""
-    from crossval.oracle.files import read_trajectory_csv
+    from crossval.oracle.files import file_samples
 
-    data = read_trajectory_csv(path, scenario)
-    name = scenario or data.get("scenario")
-    cols = data["columns"]
-    if not name or not all(c in cols for c in ref.COORDINATES):
-        return {}
-    return {f"trajectory:{name}": {"t": np.asarray(data["t"], dtype=float), "q": np.column_stack(
-        [np.asarray(cols[c], dtype=float) for c in ref.COORDINATES])}}
+    return file_samples(path, "trajectory", scenario=scenario)
 
 
 # -- formatting -----------------------------------------------------------------------------------
 def _fmt(v) -> str:
-    from crossval.report.builder import _fmt as fmt
-
     if isinstance(v, float) and math.isnan(v):
         return "-"
     return fmt(v)
@@ -224,21 +219,19 @@ def error_figure(profile: dict, title: str = "") -> str:
     first divergence at the chosen tier."""
     from matplotlib.lines import Line2D
 
-    from crossval.report import figures
-
-    plt = figures._plt()
-    fig, ax = plt.subplots(figsize=(figures.WIDTH, 2.7))
+    plt = draw.pyplot()
+    fig, ax = plt.subplots(figsize=(draw.WIDTH, 2.7))
     s = profile["series"]
     t = np.asarray(s["t"], dtype=float)
     zeros = False
     finite_max = ZERO_FLOOR
     for k, (group, label, unit) in enumerate(GROUP_STYLE):
-        y = figures._array(s.get(group, [None] * len(t)))
+        y = draw.array(s.get(group, [None] * len(t)))
         zeros = zeros or bool(np.any(y == 0))
         if np.any(np.isfinite(y)):
             finite_max = max(finite_max, float(np.nanmax(y)))
         ax.plot(t, np.where(y > 0, y, np.where(y == 0, ZERO_FLOOR, np.nan)),
-                color=figures.COORD_COLOURS[k], lw=1.3, label=f"{label} ({unit})",
+                color=draw.COORD_COLOURS[k], lw=1.3, label=f"{label} ({unit})",
                 drawstyle="steps-post" if len(t) < 3 else "default")
     handles = ax.get_legend_handles_labels()[0]
     for k, name in enumerate(grading.TIERS):
@@ -270,22 +263,20 @@ def error_figure(profile: dict, title: str = "") -> str:
     ax.set_ylabel("error (R; rad)")
     if title:
         ax.set_title(title)
-    figures._legend(ax, handles)
-    return figures._svg(fig, f"Error against the reference over time{' of ' + title if title else ''}"
-                             ": contact path in shell radii, orientation and pendulum angles in "
-                             "radians, log scale, with the four tier bounds as horizontal lines "
-                             "and the checked horizon as a vertical line.")
+    draw.legend(ax, handles)
+    return draw.to_svg(fig, f"Error against the reference over time{' of ' + title if title else ''}"
+                            ": contact path in shell radii, orientation and pendulum angles in "
+                            "radians, log scale, with the four tier bounds as horizontal lines "
+                            "and the checked horizon as a vertical line.")
 
 
 def path_figure(sample: dict, reference_t, reference_q, impl_name: str = "submission") -> str:
     """The submission's contact path against the reference's (the main report's figure)."""
-    from crossval.report import figures
-
     series = {"reference": {"t": list(map(float, reference_t)), "q": np.asarray(reference_q)},
               impl_name: {"t": list(map(float, sample["t"])), "q": np.asarray(sample["q"])}}
     engines = {"reference": {"color": "#000000", "linestyle": "-"},
                impl_name: {"color": "#d55e00", "linestyle": "--"}}
-    return figures.path_figure(series, engines)
+    return draw.path_figure(series, engines)
 
 
 def _trajectory_section(c, report, params, samples, prefix: str = "") -> dict:
@@ -446,7 +437,7 @@ def write_conformance(reports, directory, *, params: RobotParams = PAPER,
             contact-path figures, or {implementation: {...}} per report when several reports
             have the same check; without them the page says it has none.
     """
-    from crossval.report.builder import write_atomically
+    from crossval.report.files import write_atomically
 
     tier = grading.tier_name(tier)
     reports = list(reports)

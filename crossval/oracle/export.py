@@ -8,7 +8,7 @@ Writes into ``directory``:
   rows (the CSV columns), and, with ``table1=True`` (``--table1``), Table 1
   (``crossval.studies.table1.compute_table`` cells and numbers; ~50 s, and no oracle check
   uses it: ``crossval table --json`` gives the same numbers);
-* ``trajectories/<scenario>.csv``: one per scenario, format in :mod:`crossval.oracle.files`.
+* ``trajectories/<scenario>.csv``: one per scenario, format in :mod:`crossval.families.scenarios.oracle`.
 
 Everything comes from :mod:`crossval.lagrangian` (DOP853 at its default rtol) for the robot
 ``params`` (any robot: a preset or a parameter file), and is checked before anything is
@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import math
 import os
 from pathlib import Path
 
@@ -48,14 +49,15 @@ from crossval.checks.tolerances import bound as table_bound
 from crossval.checks.tolerances import tolerance as table_tolerance
 from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.errors import CrossvalError, ParameterError
+from crossval.families.common.measures import rowspace_distance
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, scaled_state
 from crossval.foundations.workers import terminate, worker_initializer
 from crossval.grading import reference as ref
 from crossval.grading.bounds import ORACLE_TOLERANCES, tolerance
+from crossval.grading.reference import DATA_VERSION
 from crossval.grading.schema import SCHEMA
-from crossval.oracle.checks import DATA_VERSION, compare_values
 
 COLUMNS = (["t"] + list(ref.COORDINATES) + [f"{c}_d" for c in ref.COORDINATES]
            + ["energy", "work", "normal_force"])
@@ -121,7 +123,10 @@ def _verify_matrices(pin, configs, params: RobotParams = PAPER) -> None:
     if hasattr(pin, "constraint_matrix"):
         As = [pin.constraint_matrix(c.q) for c in configs]
         refs = [lagrangian.constraint_matrix(c.q, params) for c in configs]
-        e, k, _ = compare_values("constraint", configs, As, refs, params)
+        errs = [rowspace_distance(np.asarray(a, dtype=float), r) for a, r in zip(As, refs)]
+        errs = [math.inf if math.isnan(x) else x for x in errs]  # a NaN error never passes
+        k = int(np.argmax(errs))
+        e = float(errs[k])
         if not e <= tolerance("oracle_constraint").bound:
             raise CrossvalError(f"oracle export: {pin.name}'s contact Jacobian and the Lagrangian's "
                                 f"A disagree at configuration {configs[k].name!r}: {e:.3e} > "

@@ -32,7 +32,6 @@ from crossval.engines import (
     available_engines,
     engine_class,
     engine_names,
-    get_engine,
     reference_engine,
 )
 from crossval.errors import DataFileError, ParameterError
@@ -171,10 +170,6 @@ def model_hashes(params: RobotParams) -> dict[str, str]:
             out[name] = hashlib.sha256(path.read_bytes()).hexdigest()
     return out
 
-
-def reference_settings(params: RobotParams | None = None) -> dict:
-    """The reference's integrator settings, as its adapter states them."""
-    return get_engine(reference_engine(), params or resolve_params("paper")).settings()
 
 
 # -- the jobs --------------------------------------------------------------------------------------

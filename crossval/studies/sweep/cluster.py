@@ -1,21 +1,20 @@
 """Running cases as tasks: serially in this process, on a Dask LocalCluster, or on an existing
 Dask scheduler (used unchanged).
 
-Each case is one task (:func:`~crossval.studies.sweep.runner.run_case_task` by default). A task
+Each case is one task, its family's (:meth:`crossval.families.base.SweepPart.task`). A task
 never raises; a task whose worker dies (``KilledWorker``, after Dask's own retries) is recorded
 as error rows carrying that case's seed, so nothing is lost from the results table.
 
-A stuck task. The per-case Deadline (:mod:`.deadline`) raises CaseTimeout in the task's thread,
-which Python delivers only when that thread runs bytecode again: a task stuck inside one call
-into C (a solver step that never returns, a sleep) outlives it, and its future would never
-finish. So the Deadline's watchdog thread sends a notice (a Dask event, DEADLINE_TOPIC) when
-the limit passes, and the client, which also watches what the workers execute (their
-heartbeats, every ~0.5 s), takes a task still executing ``HUNG_GRACE_S`` after its notice as
-stuck: ``timeout`` rows with its case's seed; the task is cancelled and its worker process
-killed by its nanny, which starts a fresh one (a thread cannot be stopped; a worker without a
-nanny is closed). A task
-executing ``timeout + LOAD_ALLOWANCE_S`` without a notice (stuck before its clock started) is
-treated the same. The serial scheduler has no such backstop: there, a case stuck in C code
+A stuck task. The per-case Deadline (:mod:`crossval.families.common.deadline`) raises
+CaseTimeout in the task's thread, which Python delivers only when that thread runs bytecode
+again: a task stuck inside one call into C (a solver step that never returns, a sleep) outlives
+it, and its future would never finish. So the Deadline's watchdog thread sends a notice (a Dask
+event, DEADLINE_TOPIC) when the limit passes, and the client, which also watches what the
+workers execute (their heartbeats, every ~0.5 s), takes a task still executing ``HUNG_GRACE_S``
+after its notice as stuck: ``timeout`` rows with its case's seed; the task is cancelled and its
+worker process killed by its nanny, which starts a fresh one (a thread cannot be stopped; a
+worker without a nanny is closed). A task executing ``timeout + LOAD_ALLOWANCE_S`` without a
+notice (stuck before its clock started) is treated the same. The serial scheduler has no such backstop: there, a case stuck in C code
 stops the sweep.
 
 At most one task per worker thread is in flight, so no case waits queued on a worker that
@@ -32,10 +31,9 @@ import sys
 import time
 
 from crossval.checks.trajectories import REFERENCE
-from crossval.studies.sweep.cases import Case
-from crossval.studies.sweep.deadline import DEFAULT_TIMEOUT, CaseTimeout
-from crossval.studies.sweep.engines import resolve_engines
-from crossval.studies.sweep.runner import DEADLINE_TOPIC, lost_task_output, run_case_task
+from crossval.families.common.deadline import DEFAULT_TIMEOUT, CaseTimeout
+from crossval.families.common.sweep_engines import resolve_engines
+from crossval.families.common.sweep_task import DEADLINE_TOPIC, lost_task_output
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: A task still executing this long after its deadline passed (it sends a notice then) is stuck
@@ -187,12 +185,12 @@ def _wait_until_forgotten(client, key, seconds: float = 10.0) -> None:
     """Wait (up to ``seconds``) until the scheduler has dropped a cancelled key: the cancel goes
     on the client's batched stream, which a restart request (an RPC of its own) can overtake, and
     a restart before it would send the stuck task to another worker."""
-    def known(key, dask_scheduler=None):  # nested: pickled by value for a remote scheduler
+    def held(key, dask_scheduler=None):  # nested: pickled by value for a remote scheduler
         return key in dask_scheduler.tasks
 
     t_end = time.monotonic() + seconds
     with contextlib.suppress(Exception):
-        while client.run_on_scheduler(known, key) and time.monotonic() < t_end:
+        while client.run_on_scheduler(held, key) and time.monotonic() < t_end:
             time.sleep(0.05)
 
 
@@ -271,16 +269,17 @@ def _collect(client, cases, args: tuple, task, report, watch) -> dict[int, dict]
     return outs
 
 
-def run_cases(cases: list[Case], *, engines=None, scheduler: str | None = None,
+def run_cases(cases: list, *, engines=None, scheduler: str | None = None,
               n_workers: int = 2, mutation: str | None = None,
               timeout: float | None = DEFAULT_TIMEOUT, progress: bool = True,
-              task=run_case_task) -> tuple[list[dict], dict]:
+              task) -> tuple[list[dict], dict]:
     """Run cases as tasks: (outputs in case order, execution info).
 
     ``scheduler``: None for a LocalCluster of ``n_workers`` processes, an address for an
     existing scheduler, "serial" for this process. ``task(case, engines, mutation, timeout)``
-    returns a task output (:func:`~crossval.studies.sweep.runner.run_case_task`; tests pass
-    one that kills its worker).
+    returns a task output (a family's :meth:`~crossval.families.base.SweepPart.task`, a
+    module-level function; tests pass one that kills its worker); each case has ``index`` and
+    ``seed``.
     """
     engines = resolve_engines(engines)
     report = Progress(len(cases)) if progress else (lambda out: None)

@@ -1,5 +1,9 @@
 """What a sweep's rows add up to: counts, distributions against the bounds, the worst cases with
-the command that reproduces each, and the two output files (CSV rows, JSON summary)."""
+the command that reproduces each, and the two output files (CSV rows, JSON summary).
+
+Which family a row, a worst-case entry or a case belongs to is :func:`part_of`'s answer (the
+sweep parts' :meth:`~crossval.families.base.SweepPart.owns`); the distributions come per row
+kind, in the order of the families' ``kinds``."""
 
 from __future__ import annotations
 
@@ -10,20 +14,34 @@ from pathlib import Path
 import numpy as np
 
 from crossval.checks.trajectories import REFERENCE
-from crossval.closedloop.scenarios import SCENARIOS as CLOSED_LOOP_SCENARIOS
+from crossval.families.base import SweepPart
+from crossval.families.common.rows import QUANTITIES, STATUSES, ratio
+from crossval.families.registry import with_part
 from crossval.foundations import jsonio
-from crossval.known.cases import CASES as KNOWN_CASES
-from crossval.studies.sweep.cases import DEFAULT_T_END
-from crossval.studies.sweep.rows import QUANTITIES, STATUSES, ratio
 
 CSV_NAME = "sweep_results.csv"
 JSON_NAME = "sweep_summary.json"
-KINDS = ("free", "torque")
-#: The known-answer rows' kinds (:mod:`.known`): the case names, each the tolerance table's
-#: case key; the distributions come per kind of KINDS, then of these.
-KNOWN_KINDS = tuple(KNOWN_CASES)
-#: The closed-loop rows' kinds (:mod:`.closed_loop`): ``closed_loop:<scenario kind>``.
-CLOSED_LOOP_KINDS = tuple(f"closed_loop:{k}" for k in CLOSED_LOOP_SCENARIOS)
+
+
+def sweep_parts() -> tuple[SweepPart, ...]:
+    """The registered families' sweep parts, in registry order."""
+    return tuple(f.sweep for f in with_part("sweep"))
+
+
+def part_of(item) -> SweepPart:
+    """The sweep part a row, a worst-case entry (dicts) or a case belongs to: the first that
+    :meth:`~crossval.families.base.SweepPart.owns` it, else the default family's (the one
+    without an option)."""
+    parts = sweep_parts()
+    for part in parts:
+        if part.option is not None and part.owns(item):
+            return part
+    return next((p for p in parts if p.option is None), SweepPart())
+
+
+def kinds() -> tuple[str, ...]:
+    """Every row kind of the families' sweeps: the distributions' order."""
+    return tuple(k for part in sweep_parts() for k in part.kinds)
 
 
 def _finite(x) -> bool:
@@ -49,21 +67,11 @@ def _stats(values: list[float]) -> dict:
 
 
 def reproduce_command(row_or_case, settings: dict, engine: str | None = None) -> str:
-    """``crossval sweep --case SEED ...`` (``--known-case SEED`` for a known-answer case,
-    ``--closed-loop-case SEED`` for a closed-loop one): the command that reruns one case."""
-    if isinstance(row_or_case, dict):
-        seed, known = row_or_case["seed"], row_or_case.get("known")
-        closed = row_or_case.get("closed_loop")
-    else:
-        seed, known = row_or_case.seed, getattr(row_or_case, "known", None)
-        closed = getattr(row_or_case, "closed_loop", None)
-    if closed:
-        cmd = f"crossval sweep --closed-loop-case {seed}"
-    elif known:
-        cmd = f"crossval sweep --known-case {seed}"
-    else:
-        t_end = settings.get("t_end") or DEFAULT_T_END
-        cmd = f"crossval sweep --case {seed} --t-end {t_end:g}"
+    """The command that reruns one case (a row or a case) of a sweep of ``settings``: its
+    family's (``crossval sweep --case SEED --t-end T``, ``--known-case SEED``, ...), with the
+    engine and the mutation."""
+    seed = row_or_case["seed"] if isinstance(row_or_case, dict) else row_or_case.seed
+    cmd = part_of(row_or_case).command(seed, settings)
     if engine:
         cmd += f" --engines {engine}"
     if settings.get("mutation"):
@@ -101,8 +109,9 @@ def _distributions(rows: list[dict]) -> dict:
     extra = [k[len("bound_"):] for r in rows for k in r
              if k.startswith("bound_") and k[len("bound_"):] not in QUANTITIES]
     out: dict = {}
+    every_kind = kinds()
     for q in list(QUANTITIES) + list(dict.fromkeys(extra)):
-        for kind in KINDS + KNOWN_KINDS + CLOSED_LOOP_KINDS:
+        for kind in every_kind:
             st = _distribution(rows, q, kind)
             if st is not None:
                 out.setdefault(q, {})[kind] = st
@@ -127,9 +136,7 @@ def _worst(rows: list[dict], settings: dict, n_worst: int) -> list[dict]:
     with the quantity of its worst ratio (``worst_quantity``)."""
     keep = ("case", "seed", "engine", "status", "failing", "flag", "worst_ratio")
     return [{**{k: r[k] for k in keep}, "worst_quantity": worst_quantity(r),
-             "message": r["message"], **({"known": r["known"]} if r.get("known") else {}),
-             **({"closed_loop": r["kind"], "closed_loop_check": r["closed_loop_check"]}
-                if r.get("closed_loop") else {}),
+             "message": r["message"], **part_of(r).worst_fields(r),
              "command": reproduce_command(r, settings,
                                           None if r["engine"] == REFERENCE else r["engine"])}
             for r in rows[:n_worst]]
@@ -158,12 +165,11 @@ def sweep_summary(results: dict, n_worst: int = 10) -> dict:
 
 def _header_lines(summary: dict) -> list[str]:
     s, ex = summary["settings"], summary.get("execution", {})
-    known = ", ".join(([f"{s['known']} known-answer"] if s.get("known") else [])
-                      + ([f"{s['closed_loop']} closed-loop"] if s.get("closed_loop") else []))
-    known = f" ({known})" if known else ""
-    per_case = s.get("known") or s.get("closed_loop")
-    t_end = "per case" if per_case and s.get("t_end") is None else f"{s.get('t_end')} s"
-    lines = [f"sweep: {s.get('n')} cases{known}, seed {s.get('seed')}, t_end {t_end}, "
+    counted = [p for p in sweep_parts() if p.key and s.get(p.key)]
+    of = ", ".join(f"{s[p.key]} {p.noun}" for p in counted)
+    of = f" ({of})" if of else ""
+    t_end = "per case" if counted and s.get("t_end") is None else f"{s.get('t_end')} s"
+    lines = [f"sweep: {s.get('n')} cases{of}, seed {s.get('seed')}, t_end {t_end}, "
              f"engines {' '.join(s.get('engines', []))}"
              + (f", mutation {s['mutation']}" if s.get("mutation") else "")]
     if ex:
@@ -203,14 +209,10 @@ def _distribution_lines(summary: dict) -> list[str]:
 def _worst_lines(summary: dict) -> list[str]:
     lines = ["worst cases:"]
     for w in summary["worst"]:
-        what = w["failing"] or w["message"] or "pass"
         worst, quantity = w["worst_ratio"], w.get("worst_quantity")  # absent: the ratio alone
         rstr = (f"{worst:.3g}x the {quantity} bound" if quantity else f"{worst:.3g}x bound") \
             if _finite(worst) else ""
-        case = f"{w['case']} ({w['known']})" if w.get("known") else w["case"]
-        if w.get("closed_loop"):
-            case = f"{w['case']} ({w['closed_loop']})"
-            what = w["failing"] or f"{w['closed_loop_check']}: {w['message'] or 'pass'}"
+        case, what = part_of(w).worst_text(w)
         lines.append(f"  case {case} {w['engine']} {w['status']} {rstr} {what}"
                      + (f" [{w['flag']}]" if w["flag"] else "") + f"\n    {w['command']}")
     return lines

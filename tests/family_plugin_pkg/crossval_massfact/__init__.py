@@ -14,7 +14,6 @@ It shows what a family provides (crossval's README, "Add a check family").
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -70,12 +69,63 @@ class MassRun(RunPart):
             "errors": {key[1]: value for key, value in outputs.items()}}})
 
 
-class MassSweepCase:
+class MassCase:
+    """One sweep case: CONFIGS configurations drawn from ``seed`` on the paper robot."""
+
     def __init__(self, index: int, seed: int):
-        self.index, self.seed = index, seed
+        from crossval.foundations.params import PAPER
+
+        self.index, self.seed, self.params = index, seed, PAPER
 
     def as_dict(self) -> dict:
         return {"index": self.index, "seed": self.seed}
+
+    def columns(self) -> dict:
+        return {"case": self.index, "seed": self.seed, "kind": "mass_fact",
+                "mass_fact": f"seed {self.seed}"}
+
+
+def run_mass_case(case: MassCase, engines=None, *, mutation=None, timeout=None) -> list[dict]:
+    """One row per model: its relative error and bound (``mass_fact_error``)."""
+    from crossval.engines import get_engine, reference_engine
+    from crossval.families.common.rows import fill_row, make_row
+    from crossval.families.common.sweep_engines import resolve_engines
+
+    configs = random_configurations(CONFIGS, case.seed)
+    rows = []
+    for name in (reference_engine(), *resolve_engines(engines)):
+        value = mass_error(get_engine(name, case.params), case.params, configs)
+        check = make_result("mass_fact", QUANTITY, name, f"seed {case.seed}", value)
+        rows.append(fill_row(make_row(case, name, "pass"), [check]))
+    return rows
+
+
+def mass_task(case, engines=None, mutation=None, timeout=None) -> dict:
+    """The sweep task of one case (picklable; never raises)."""
+    from crossval.families.common.sweep_task import guarded_task
+
+    return guarded_task(run_mass_case, case, engines, mutation, timeout)
+
+
+class MassSweep(SweepPart):
+    option = "mass-fact"
+    kinds = ("mass_fact",)
+    help = "K random configuration sets on which M[3, 3] must equal the total mass"
+    case_help = "run only the mass-fact case of this seed (repeatable), serially"
+    noun = "mass-fact"
+
+    def cases(self, n, seed, first_index=0, t_end=None):
+        seeds = np.random.SeedSequence([seed, 31]).generate_state(n)
+        return [MassCase(first_index + k, int(s)) for k, s in enumerate(seeds)]
+
+    def case(self, case_seed, t_end=None):
+        return MassCase(-1, case_seed)
+
+    def task(self):
+        return mass_task
+
+    def run_case(self, case, engines=None, *, mutation=None, timeout=None):
+        return run_mass_case(case, engines, mutation=mutation, timeout=timeout)
 
 
 class MassOracle(OraclePart):
@@ -115,5 +165,6 @@ class MassReport(ReportPart):
                 "rows": [{"model": m, "error": f"{e:.2g}"} for m, e in got["errors"].items()]}
 
 
-FAMILY = Family("mass_fact", "Total mass from M(q)", run=MassRun(), oracle=MassOracle(),
+FAMILY = Family("mass_fact", "Total mass from M(q)", run=MassRun(), sweep=MassSweep(),
+                oracle=MassOracle(),
                 report=MassReport(), tolerances=TOLERANCES)

@@ -21,8 +21,12 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 from crossval.errors import ParameterError
+from crossval.families.common.sweep_planted_failures import (
+    file_params,
+    is_adapter_mutant,
+    mutated_engine,
+)
 from crossval.foundations.params import RobotParams
-from crossval.studies.sweep.planted_failures import file_params, is_adapter_mutant, mutated_engine
 
 _ENGINE_CACHE: OrderedDict[tuple, object] = OrderedDict()
 _ENGINE_CACHE_SIZE = 24

@@ -28,7 +28,7 @@ class Deadline:
     same lock, so nothing fires after the block.
 
     ``on_fire``: called once (from the watchdog thread) when the limit passes, so that someone
-    else can tell a task that never returns from C code (:mod:`.cluster`); its errors are ignored.
+    else can tell a task that never returns from C code (``crossval.studies.sweep.cluster``); its errors are ignored.
     """
 
     REARM_S = 0.05

@@ -1,10 +1,14 @@
-"""The results table: one row per case x model, built from check results, worst first."""
+"""The sweep's results table: one row per case x model (a closed-loop case: per model and check),
+built from check results, worst first.
+
+A case is anything with ``columns()`` (its flat columns: ``case``, ``seed``, ``t_end``, ``kind``
+and its own); every row has those, then the model, status and the check quantities of
+:data:`QUANTITIES` (NaN until a check fills one) and the distances of :data:`DISTANCES`.
+"""
 
 from __future__ import annotations
 
 import math
-
-from crossval.studies.sweep.cases import Case
 
 #: Quantities every row carries a column for, in column order (a check added to the pipeline
 #: adds its own columns after these).
@@ -20,7 +24,7 @@ def one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}"[:300]
 
 
-def make_row(case: Case, engine: str, status: str, **extra) -> dict:
+def make_row(case, engine: str, status: str, **extra) -> dict:
     """A row of the case's columns with every quantity NaN, then ``extra``."""
     row = {**case.columns(), "engine": engine, "status": status, "flag": "", "horizon": math.nan,
            "failing": "", "message": "", "worst_ratio": math.nan, "wall_s": math.nan}
@@ -33,7 +37,7 @@ def make_row(case: Case, engine: str, status: str, **extra) -> dict:
     return row
 
 
-def error_rows(case: Case, engines, message: str, status: str = "error", **extra) -> list[dict]:
+def error_rows(case, engines, message: str, status: str = "error", **extra) -> list[dict]:
     """The same status and message for every model of a case."""
     return [make_row(case, name, status, message=message, **extra) for name in engines]
 
