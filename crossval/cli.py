@@ -284,11 +284,23 @@ def _interrupted() -> int:
     return 130
 
 
+#: The status after the reader of crossval's output went away (``crossval compare A B | head``):
+#: 128 + SIGPIPE, as a shell reports a command that a closed pipe stopped.
+CLOSED_PIPE = 141
+
+
 def entry() -> None:
     """The ``crossval`` command: :func:`main`'s status as the process's. After a Ctrl-C the
     process exits at once (``os._exit``, output flushed): the worker pool it stopped can leave
-    concurrent.futures' exit handler waiting on a queue a killed worker held."""
-    status = main()
+    concurrent.futures' exit handler waiting on a queue a killed worker held. When the reader
+    of its output closes the pipe it stops quietly with :data:`CLOSED_PIPE` (no traceback; the
+    rest of its output has nowhere to go)."""
+    try:
+        status = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        os._exit(CLOSED_PIPE)
     if status == 130:
         sys.stdout.flush()
         sys.stderr.flush()

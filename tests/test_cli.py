@@ -358,3 +358,19 @@ def test_export_reports_progress_for_every_step(tmp_path):
         assert (tmp_path / "oracle" / name).read_bytes() == (tmp_path / "oracle2" / name).read_bytes()
     assert {p.name for p in files} == {"oracle.json", "oracle.schema.json", "free_slow.csv",
                                        "paper_free.csv"}
+
+
+def test_a_closed_output_pipe_stops_quietly(tmp_path):
+    """``crossval ... | head``: the reader goes away before crossval writes; crossval stops with
+    no traceback: a comparison with 128 + SIGPIPE, the help (argparse's own exit) with 0 or
+    that."""
+    results = tmp_path / "results.json"
+    results.write_text('{"checks": [], "schema_version": "1.1"}')
+    for args in (["--help"], ["compare", str(results), str(results)]):
+        proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *args], cwd=ROOT,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        proc.stdout.close()  # the reader is gone before anything is written
+        err = proc.stderr.read().decode()
+        expected = (0, cli.CLOSED_PIPE) if args == ["--help"] else (cli.CLOSED_PIPE,)
+        assert proc.wait(timeout=120) in expected, (args, err)
+        assert "Traceback" not in err and "BrokenPipe" not in err, err

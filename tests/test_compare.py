@@ -258,3 +258,26 @@ def test_help_lists_what_is_not_compared(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "Not compared: timings, dates, versions and provenance" in text
     assert "created, date, execution, machine, timings_s, versions, wall_s, wall_time_s" in text
+
+
+def test_findings_are_named_by_id_whatever_their_order(tmp_path, capsys):
+    """The findings' order is the report's layout: the same findings in another order are
+    identical; a changed verdict is named by the finding's id."""
+    findings = [{"id": "eq22_24", "verdict": "confirmed", "evidence": "2.0"},
+                {"id": "table1", "verdict": "4 of 15 cells", "evidence": "x"}]
+
+    def reordered(d):
+        d["findings"] = findings[::-1]
+
+    doc = _results()
+    doc["findings"] = findings
+    old = _write(tmp_path / "old" / "results.json", doc)
+    new_doc = copy.deepcopy(doc)
+    reordered(new_doc)
+    new = _write(tmp_path / "new" / "results.json", new_doc)
+    code, out, _ = _compare(capsys, old, new)
+    assert code == 0 and "identical" in out
+    new_doc["findings"][0]["verdict"] = "5 of 15 cells"
+    _write(tmp_path / "new" / "results.json", new_doc)
+    code, out, _ = _compare(capsys, old, new)
+    assert code == 1 and "findings.table1.verdict" in out and "'4 of 15 cells' -> '5 of 15 cells'" in out

@@ -8,7 +8,8 @@ OLD and NEW are each a ``results.json`` (``crossval run``), a sweep's rows file
   every check present in one file only;
 * every other place of a results.json or sweep summary whose numbers, texts or flags differ (a
   check's details, the trajectories, Table 1, ...), list positions folded into ``[]``: how many
-  of its entries differ, the first one and the largest difference;
+  of its entries differ, the first one and the largest difference (the findings are named by
+  their id, whatever their order);
 * every row value of a sweep that differs (a row named by its case, seed, model and closed-loop
   check), every row and every column present in one file only.
 
@@ -292,8 +293,16 @@ def compare_results(old: dict, new: dict, paths: tuple[Path, Path], result: Comp
         rest_a[name] = {k: v for k, v in a[name].items() if k not in drop}
         rest_b[name] = {k: v for k, v in b[name].items() if k not in drop}
     compare_trees(rest_a, rest_b, result, root=("checks",))
-    compare_trees({k: v for k, v in old.items() if k != "checks"},
-                  {k: v for k, v in new.items() if k != "checks"}, result)
+    compare_trees(_by_id(old), _by_id(new), result)
+
+
+def _by_id(doc: dict) -> dict:
+    """The results but their checks, with the findings keyed by id (their order is the report's
+    layout: the families' order)."""
+    out = {k: v for k, v in doc.items() if k != "checks"}
+    if isinstance(out.get("findings"), list):
+        out["findings"] = _keyed(out["findings"], lambda f: str(f.get("id", "?")))
+    return out
 
 
 # -- sweep rows ------------------------------------------------------------------------------
