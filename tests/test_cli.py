@@ -371,6 +371,7 @@ def test_a_closed_output_pipe_stops_quietly(tmp_path):
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         proc.stdout.close()  # the reader is gone before anything is written
         err = proc.stderr.read().decode()
+        proc.stderr.close()
         expected = (0, cli.CLOSED_PIPE) if args == ["--help"] else (cli.CLOSED_PIPE,)
         assert proc.wait(timeout=120) in expected, (args, err)
         assert "Traceback" not in err and "BrokenPipe" not in err, err
