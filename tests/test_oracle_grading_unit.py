@@ -284,18 +284,29 @@ def test_lift_off_from_the_reference_only():
 def test_lift_off_from_the_normal_force_column():
     cols = {"t": [0.0, 0.01, 0.02, 0.03, 0.04], "normal_force": [1.0, 0.5, 0.0, -1e-9, -1.0]}
     lo = grading.lift_off_profile(0.05, 0.04, cols)
-    assert set(lo) == {"reference_s", "source", "submission_s", "difference_s"}
+    assert set(lo) == {"reference_s", "source", "submission_s", "difference_s", "rule"}
     assert (lo["reference_s"], lo["source"], lo["submission_s"]) == (0.05, "normal_force column",
-                                                                     0.03)
-    assert lo["difference_s"] == 0.03 - 0.05
-    # the normal force column wins over a height column; never negative: no lift-off
-    both = {"t": cols["t"], "normal_force": [1.0, 0.5, 0.0, 0.0, 2.0], "height": [2.0] * 5}
-    assert grading.lift_off_profile(0.05, 0.04, both) == {
-        "reference_s": 0.05, "source": "normal_force column", "submission_s": None,
-        "difference_s": None}
+                                                                     0.02)
+    assert lo["difference_s"] == 0.02 - 0.05 and lo["rule"] == "first N <= 0 after contact"
+    # a one-sided contact's force clamped at 0 (a library's LCP contact): its first zero
+    clamped = {"t": cols["t"], "normal_force": [1.0, 0.5, 0.0, 0.0, 0.0], "height": [2.0] * 5}
+    assert grading.lift_off_profile(0.05, 0.04, clamped) == {
+        "reference_s": 0.05, "source": "normal_force column", "submission_s": 0.02,
+        "difference_s": 0.02 - 0.05, "rule": "first N <= 0 after contact"}
+    # the normal force column wins over a height column; always positive: no lift-off
+    both = {"t": cols["t"], "normal_force": [1.0, 0.5, 0.1, 0.1, 2.0], "height": [2.0] * 5}
+    assert grading.lift_off_profile(0.05, 0.04, both)["submission_s"] is None
+    # a column without contact in it (written as 0) says nothing: the height is read instead
+    zero = {"t": cols["t"], "normal_force": [0.0] * 5, "height": [1.0, 1.0, 1.0, 1.1, 1.2]}
+    lo = grading.lift_off_profile(0.05, 0.04, zero)
+    assert (lo["source"], lo["submission_s"]) == ("height column", 0.03)
+    assert lo["ignored"] == "normal_force column: no sample with N > 0 (no contact in it)"
+    lo = grading.lift_off_profile(0.05, 0.04, {"t": cols["t"], "normal_force": [0.0] * 5})
+    assert lo["source"] == "reference" and lo["note"].startswith(
+        "no normal_force column with contact in it (no N > 0) and no height column: ")
     # a submission lift-off but none in the reference: no difference
     lo = grading.lift_off_profile(None, 0.04, cols)
-    assert (lo["submission_s"], lo["difference_s"]) == (0.03, None)
+    assert (lo["submission_s"], lo["difference_s"]) == (0.02, None)
 
 
 def test_lift_off_from_the_height_column():
@@ -303,7 +314,7 @@ def test_lift_off_from_the_height_column():
     cols = {"t": [0.0, 0.1, 0.2, 0.3], "height": [1.0, at, 1.00002, 1.0]}
     lo = grading.lift_off_profile(0.25, 0.3, cols)
     assert lo == {"reference_s": 0.25, "source": "height column", "submission_s": 0.2,
-                  "difference_s": 0.2 - 0.25}
+                  "difference_s": 0.2 - 0.25, "rule": "first height > R (1 + 1e-05)"}
     # float32 heights compared in double: float32(1.00001) = 1.0000100135803223 > 1.00001
     h32 = np.float32([1.0, 1.00001])
     assert float(h32[1]) > at
@@ -406,7 +417,7 @@ def test_profile_slip_and_lift_off_of_the_robot():
     assert s["rolling_speed"] == pytest.approx(rolling, rel=1e-13)
     assert s["max_speed"] == pytest.approx(slip1, rel=1e-12)
     assert p["lift_off"] == {"reference_s": 0.43, "source": "height column", "submission_s": 0.2,
-                             "difference_s": 0.2 - 0.43}
+                             "difference_s": 0.2 - 0.43, "rule": "first height > R (1 + 1e-05)"}
     assert "rates" not in p["groups"]  # QD given, QDref not: no rates
     # Q without a reference q: no slip; a reference q without Q: no slip either
     assert "slip" not in grading.profile(T4, ERRORS, Q=Q, QD=QD)

@@ -1864,3 +1864,26 @@ def test_matrices_file_not_an_object_or_not_json(tmp_path):
     assert _raises(p, matrices_oracle.read_matrices_json) == (
         f"{p}: cannot read the file (No such file or directory)")
     assert issubclass(DataFileError, CrossvalError)
+
+
+def test_trajectory_file_with_a_normal_force_clamped_at_zero_gets_its_lift_off(tmp_path):
+    """A one-sided contact's normal force falls to 0 at lift-off and stays there (an LCP
+    library's): the file's lift-off is that first zero after contact, the reference's own time
+    here, and the one-line message states it."""
+    rows, _ = _export_rows("paper_free")
+    rows = np.array(rows, dtype=float)
+    k = export_mod.COLUMNS.index("normal_force")
+    first_negative = float(rows[np.flatnonzero(rows[:, k] < 0)[0], 0])  # the bilateral reference's
+    rows[:, k] = np.maximum(rows[:, k], 0.0)
+    chk = files.check_trajectory_file(_csv_file(tmp_path, rows=rows), "paper_free",
+                                      quick=True).checks[0]
+    lift = chk.details["profile"]["lift_off"]
+    assert (lift["source"], lift["rule"]) == ("normal_force column", "first N <= 0 after contact")
+    assert lift["submission_s"] == first_negative == pytest.approx(0.432, abs=0.02)
+    assert f"lift-off {first_negative:.4g} s by its normal_force column" in chk.message
+    # a column written as 0 (no contact in it) is not read as a lift-off at t = 0
+    rows[:, k] = 0.0
+    chk = files.check_trajectory_file(_csv_file(tmp_path, rows=rows, name="zero.csv"),
+                                      "paper_free", quick=True).checks[0]
+    assert chk.details["profile"]["lift_off"]["source"] == "reference"
+    assert "lift-off" not in chk.message

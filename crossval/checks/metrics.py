@@ -10,7 +10,11 @@ import numpy as np
 
 from crossval.foundations.conventions import euler_zxz_to_matrix, geodesic_angle, wrap_angle
 from crossval.foundations.params import RobotParams
-from crossval.foundations.trajectory import LIFT_OFF_HEIGHT, Trajectory
+from crossval.foundations.trajectory import (  # noqa: F401 (LIFT_OFF_HEIGHT: the rule's constant)
+    LIFT_OFF_HEIGHT,
+    Trajectory,
+    lift_off_by_height,
+)
 
 
 def matrix_distance(A: np.ndarray, B: np.ndarray) -> dict[str, float]:
@@ -118,14 +122,14 @@ def penetration(traj: Trajectory, params: RobotParams, until: int | None = None)
 
 def lift_off_time(traj: Trajectory, params: RobotParams, by: str = "normal_force") -> float | None:
     """First time the robot leaves the ground, None if it never does. ``by`` (an engine's
-    ``capabilities.lift_off_by``): "normal_force", the first sample with N < 0 (exact, bilateral
-    models); "height", the centre rising above R (1 + LIFT_OFF_HEIGHT) (contact engines)."""
+    ``capabilities.lift_off_by``): "normal_force", the first sample with N <= 0 after contact
+    (exact, bilateral models go negative; a one-sided contact clamps at 0); "height", the centre rising above R (1 + LIFT_OFF_HEIGHT) (contact engines)
+    (:func:`crossval.foundations.trajectory.lift_off_by_force`, ``lift_off_by_height``)."""
     if by == "normal_force":
         return traj.lift_off_time
     if by != "height":
         raise ValueError(f"lift_off_time: by must be 'normal_force' or 'height', not {by!r}")
-    idx = np.flatnonzero(traj.height > params.R * (1.0 + LIFT_OFF_HEIGHT))
-    return float(traj.t[idx[0]]) if idx.size else None
+    return lift_off_by_height(traj.t, traj.height, params.R)
 
 
 def samples_before(traj: Trajectory, t: float | None) -> int | None:

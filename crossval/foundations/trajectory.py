@@ -7,8 +7,30 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: Relative height above R at which a contact engine's shell counts as off the ground (the
-#: ``height`` rule of :func:`crossval.checks.metrics.lift_off_time`).
+#: ``height`` rule of :func:`lift_off_by_height`).
 LIFT_OFF_HEIGHT = 1e-5
+
+
+def lift_off_by_force(t, normal_force) -> float | None:
+    """The lift-off time a normal force N (N, per sample) gives: the first sample, after one in
+    contact (N > 0), at which N <= 0 (negative for a bilateral model such as the exact
+    references, which would pull the shell down; 0 for a one-sided contact, which clamps it).
+    None if it never leaves, or if N is never positive (a column with no contact in it, e.g.
+    written as 0 or NaN by a model that does not report it: it says nothing about lift-off)."""
+    n = np.asarray(normal_force, dtype=float)
+    contact = np.flatnonzero(n > 0.0)
+    if not contact.size:
+        return None
+    off = contact[0] + np.flatnonzero(n[contact[0]:] <= 0.0)
+    return float(np.asarray(t, dtype=float)[off[0]]) if off.size else None
+
+
+def lift_off_by_height(t, height, R: float) -> float | None:
+    """The lift-off time the shell centre's height (length) gives: the first sample above
+    R (1 + LIFT_OFF_HEIGHT) (the contact engines' rule: their contact is one-sided and soft, the
+    height is what they report exactly); None if it never rises that far."""
+    idx = np.flatnonzero(np.asarray(height, dtype=float) > R * (1.0 + LIFT_OFF_HEIGHT))
+    return float(np.asarray(t, dtype=float)[idx[0]]) if idx.size else None
 
 
 @dataclass
@@ -69,9 +91,8 @@ class Trajectory:
 
     @property
     def lift_off_time(self) -> float | None:
-        """First sample time with a negative normal force (the robot would hop), or None."""
-        idx = np.flatnonzero(self.normal_force < 0.0)
-        return float(self.t[idx[0]]) if idx.size else None
+        """The lift-off time of the normal force (:func:`lift_off_by_force`), or None."""
+        return lift_off_by_force(self.t, self.normal_force)
 
     @property
     def friction_ratio(self) -> np.ndarray:

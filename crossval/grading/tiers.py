@@ -27,10 +27,11 @@ trajectory check therefore carries a *profile* (``OracleCheck.details["profile"]
   none) against the reference's zero slip, relative to the largest rolling speed |(xd, yd)|;
   with finite differences the same differences of the reference's q give the floor that
   differencing alone produces (``reference_fd_speed``);
-* ``lift_off``: the submission's lift-off time from its ``normal_force`` (first N < 0) or
-  ``height`` (centre above R (1 + 1e-5)) column when the file has one, against the reference's
-  (first N < 0); otherwise the reference's lift-off time only (``source: "reference"``): the
-  check horizon ends before it (normal force rule, :mod:`crossval.grading.reference`);
+* ``lift_off``: the submission's lift-off time from its ``normal_force`` (first N <= 0 after
+  contact) or ``height`` (centre above R (1 + 1e-5)) column when the file has one
+  (:func:`lift_off_profile`), against the reference's (first N <= 0 after contact); otherwise
+  the reference's lift-off time only (``source: "reference"``): the check horizon ends before
+  it (normal force rule, :mod:`crossval.grading.reference`);
 * ``series``: a compact time series for figures (at most :data:`SERIES_POINTS` points: the
   maximum of each group over consecutive bins of samples, at the bin's last time).
 
@@ -58,6 +59,7 @@ from crossval import lagrangian
 from crossval.errors import ParameterError
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER
+from crossval.foundations.trajectory import LIFT_OFF_HEIGHT, lift_off_by_force, lift_off_by_height
 from crossval.grading import reference as ref
 from crossval.grading.bounds import tolerance
 
@@ -118,7 +120,9 @@ def grade_of(tiers: dict) -> str:
 
 def summary(profile: dict) -> str:
     """One line: "grade contact (exact until 0.12 s, tight_contact until 1.5 s, contact whole
-    5 s)"; tiers looser than the grade are implied and not listed."""
+    5 s); checked 0-5 s", then, when the submission's columns give its lift-off, "; lift-off
+    0.45 s by its height column (first height > R (1 + 1e-05)), reference 0.44 s"; tiers looser
+    than the grade are implied and not listed."""
     parts = []
     for name in TIERS:
         h = profile["tiers"][name]
@@ -129,7 +133,14 @@ def summary(profile: dict) -> str:
             parts.append(f"{name} never")
         else:
             parts.append(f"{name} until {h['held_until_s']:.4g} s")
-    return f"grade {profile['grade']} ({', '.join(parts)}); checked 0-{profile['horizon_s']:.4g} s"
+    text = f"grade {profile['grade']} ({', '.join(parts)}); checked 0-{profile['horizon_s']:.4g} s"
+    lift = profile.get("lift_off") or {}
+    if lift.get("source", "reference") != "reference":
+        sub, ref = lift["submission_s"], lift["reference_s"]
+        text += ("; lift-off " + ("none" if sub is None else f"{sub:.4g} s") + " by its "
+                 + lift["source"] + " (" + lift["rule"] + "), reference "
+                 + ("none" if ref is None else f"{ref:.4g} s"))
+    return text
 
 
 # -- slip and lift-off -------------------------------------------------------------------------
@@ -175,9 +186,15 @@ def slip_profile(t, Q, QD, Qref, params=PAPER) -> dict:
 def lift_off_profile(reference_s, horizon_s: float, columns: dict | None = None,
                      params=PAPER) -> dict:
     """Lift-off agreement. ``columns``: the submission's {"t", "normal_force" | "height"}
-    (all its rows, not only the checked ones); without them the reference's time only."""
-    from crossval.checks.metrics import LIFT_OFF_HEIGHT
+    (all its rows, not only the checked ones); without them the reference's time only.
 
+    The submission's lift-off is read from its normal force when that column has contact in it
+    (some N > 0): the first N <= 0 after contact (a bilateral model's N goes negative, a
+    one-sided contact clamps it at 0; :func:`crossval.foundations.trajectory.
+    lift_off_by_force`); else from its height, the first centre height above R (1 + 1e-5)
+    (:func:`~crossval.foundations.trajectory.lift_off_by_height`): the rules of the built-in
+    models' ``capabilities.lift_off_by``. ``rule`` says which was used; a normal-force column
+    with no N > 0 is named in ``ignored``."""
     out = {"reference_s": None if reference_s is None else float(reference_s),
            "source": "reference", "submission_s": None, "difference_s": None}
     columns = columns or {}
@@ -186,15 +203,23 @@ def lift_off_profile(reference_s, horizon_s: float, columns: dict | None = None,
         if t is None or col not in columns:
             continue
         v = np.asarray(columns[col], dtype=float)
-        hit = np.flatnonzero(v < 0.0) if col == "normal_force" else np.flatnonzero(
-            v > params.R * (1.0 + LIFT_OFF_HEIGHT))
+        if col == "normal_force" and not np.any(v > 0.0):
+            out["ignored"] = "normal_force column: no sample with N > 0 (no contact in it)"
+            continue
         out["source"] = f"{col} column"
-        out["submission_s"] = float(t[hit[0]]) if hit.size else None
+        if col == "normal_force":
+            out["rule"] = "first N <= 0 after contact"
+            out["submission_s"] = lift_off_by_force(t, v)
+        else:
+            out["rule"] = f"first height > R (1 + {LIFT_OFF_HEIGHT:g})"
+            out["submission_s"] = lift_off_by_height(t, v, params.R)
         if out["submission_s"] is not None and reference_s is not None:
             out["difference_s"] = out["submission_s"] - float(reference_s)
         break
     if out["source"] == "reference":
-        out["note"] = "no normal_force or height column: the reference's lift-off time only; " + (
+        missing = ("no normal_force column with contact in it (no N > 0) and no height column"
+                   if "ignored" in out else "no normal_force or height column")
+        out["note"] = f"{missing}: the reference's lift-off time only; " + (
             "the reference stays on the ground over its horizon" if reference_s is None else
             f"the check horizon (0-{horizon_s:.4g} s) ends before it, where the reference's "
             "normal force falls below 0.1 weight")
