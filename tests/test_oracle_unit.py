@@ -1887,3 +1887,61 @@ def test_trajectory_file_with_a_normal_force_clamped_at_zero_gets_its_lift_off(t
                                       "paper_free", quick=True).checks[0]
     assert chk.details["profile"]["lift_off"]["source"] == "reference"
     assert "lift-off" not in chk.message
+
+
+class _FirstOrder:
+    """A fixed-step model whose only error is first order in its time step: the exact
+    reference with the contact point displaced by C dt t along x (C in R per s per s)."""
+
+    C = 2.0
+
+    def simulate(self, scenario, t, dt=1e-3):
+        from crossval.grading.tiers import reference_at
+
+        q = reference_at(scenario, t).q.copy()
+        q[:, 3] += self.C * dt * np.asarray(t)
+        return q
+
+
+def test_a_first_order_time_step_error_gets_its_order_and_the_dt_of_each_tier():
+    """The failing check is run again at dt/2 and dt/4: the fitted order is 1, each dt's grade
+    is the one its error C dt t_end gives against the tier bounds, and the dt named for the
+    next tier does reach it (run at that dt, just below and just above)."""
+    from crossval.families.scenarios import oracle as scen
+    from crossval.grading import tiers as grading
+
+    impl = _FirstOrder()
+    chk = scen.run_trajectory_check(impl, "paper_free", quick=True)
+    s = chk.details["time_step"]
+    t_end = chk.details["horizon_s"]
+    assert s["dt_s"] == [1e-3, 5e-4, 2.5e-4]
+    # path error C dt t (R = 1): its largest value, at t_end
+    assert s["error"] == pytest.approx([impl.C * dt * t_end for dt in s["dt_s"]], rel=1e-9)
+    assert s["order"] == pytest.approx(1.0, abs=1e-6)
+    tier_bound = grading.tier_bounds()
+    expected = [next(n for n in grading.TIERS if impl.C * dt * t_end <= tier_bound[n])
+                for dt in s["dt_s"]]
+    assert s["grade"] == expected == ["contact"] * 3
+    assert s["next_tier"] == "tight_contact"
+    dt_next = tier_bound["tight_contact"] / (impl.C * t_end)  # where C dt t_end meets the bound
+    assert s["dt_for_next_tier_s"] == pytest.approx(dt_next, rel=1e-6)
+    for factor, grade in ((0.99, "tight_contact"), (1.01, "contact")):
+        impl_dt = _FirstOrder()
+        impl_dt.simulate = lambda sc, t, dt=dt_next * factor, f=impl.simulate: f(sc, t, dt)
+        got = scen.run_trajectory_check(impl_dt, "paper_free", quick=True, tier="contact")
+        assert got.details["profile"]["grade"] == grade
+    assert chk.diagnosis.startswith("time step: order 1 in dt (fitted 1.00); dt 0.001 s: contact")
+    assert f"dt <= {dt_next:.2g} s reaches tight_contact" in chk.diagnosis
+
+
+def test_no_time_step_study_without_a_default_dt():
+    """simulate without a dt keyword (or a dt without a usable default) is not re-run."""
+    from crossval.families.scenarios import oracle as scen
+
+    class NoDefault(_FirstOrder):
+        def simulate(self, scenario, t, dt=None):
+            return _FirstOrder.simulate(self, scenario, t, 1e-3)
+
+    assert scen.default_dt(NoDefault()) is None and scen.default_dt(_FirstOrder()) == 1e-3
+    chk = scen.run_trajectory_check(NoDefault(), "paper_free", quick=True)
+    assert not chk.passed and "time_step" not in chk.details

@@ -45,6 +45,7 @@ the file, row and column (:mod:`crossval.families.common.submissions`).
 
 from __future__ import annotations
 
+import inspect
 import math
 import re
 import time
@@ -208,8 +209,87 @@ def run_trajectory_check(impl, scenario: str, quick: bool = False, *,
                            seconds=time.perf_counter() - t0)
     chk = trajectory_check(scenario, t, out[:, :9], out[:, 9:] if out.shape[1] == 18 else None,
                            traj, n, tier=tier, params=params)
+    if not chk.passed:
+        study = time_step_study(impl, scenario, t, traj, n, chk, tier=tier, params=params)
+        if study is not None:
+            chk.details["time_step"] = study
+            chk.diagnosis = study["text"] + ("; " + chk.diagnosis if chk.diagnosis else "")
     chk.seconds = time.perf_counter() - t0
     return chk
+
+
+#: The time steps of the time-step study, as fractions of the submission's own default dt.
+DT_FRACTIONS = (1.0, 0.5, 0.25)
+#: The fitted order is named when it is within this of an integer (else given as fitted).
+ORDER_TOLERANCE = 0.15
+
+
+def default_dt(impl) -> float | None:
+    """The default (s) of ``impl.simulate``'s ``dt`` keyword when it has a positive, finite one
+    (a fixed-step integrator's), else None."""
+    try:
+        p = inspect.signature(impl.simulate).parameters.get("dt")
+    except (TypeError, ValueError):
+        return None
+    d = None if p is None else p.default
+    if isinstance(d, bool) or not isinstance(d, (int, float)) or not (math.isfinite(d) and d > 0):
+        return None
+    return float(d)
+
+
+def time_step_study(impl, scenario: str, t, traj, n: int, first: OracleCheck, *,
+                    tier: str | None = None, params: RobotParams = PAPER) -> dict | None:
+    """When a trajectory check fails and ``simulate`` takes ``dt``: the same check at the
+    default dt, dt/2 and dt/4 (:data:`DT_FRACTIONS`); the order p of the error in dt (the slope
+    of log error against log dt, least squares), the grade each dt reaches, and the dt that
+    would reach the next tighter tier, dt_k (bound / e_k)^(1/p) from the smallest dt tried
+    (the error: the check's value, the largest state error over the horizon). None when
+    ``simulate`` has no default dt; {"text": why} when a smaller dt cannot be run."""
+    dt0 = default_dt(impl)
+    if dt0 is None:
+        return None
+    dts, checks = [dt0], [first]
+    for f in DT_FRACTIONS[1:]:
+        try:
+            out = np.asarray(impl.simulate(scenario, t, dt=dt0 * f), dtype=float)
+            checks.append(trajectory_check(scenario, t, out[:, :9], out[:, 9:] if out.shape[1] == 18
+                                           else None, traj, n, tier=tier, params=params))
+        except Exception as exc:
+            return {"dt_s": dts, "text": f"time step: simulate(dt={dt0 * f:.3g}) raised "
+                                          f"{_failure_text(exc)}"}
+        dts.append(dt0 * f)
+    errors = [c.value for c in checks]
+    grades = [c.details["profile"]["grade"] for c in checks]
+    out = {"dt_s": dts, "error": errors, "grade": grades, "order": None, "next_tier": None,
+           "dt_for_next_tier_s": None}
+    if all(math.isfinite(e) and e > 0 for e in errors):
+        out["order"] = float(np.polyfit(np.log(dts), np.log(errors), 1)[0])
+    reached = grades[-1]
+    tighter = list(grading.TIERS[:grading.TIERS.index(reached)] if reached in grading.TIERS
+                   else grading.TIERS)
+    if tighter and out["order"] is not None and out["order"] > ORDER_TOLERANCE:
+        out["next_tier"] = tighter[-1]
+        bound_next = grading.tier_tolerance(tighter[-1]).bound
+        out["dt_for_next_tier_s"] = dts[-1] * (bound_next / errors[-1]) ** (1.0 / out["order"])
+    out["text"] = _time_step_text(out)
+    return out
+
+
+def _time_step_text(s: dict) -> str:
+    """One clause: the order, the grade at each dt, the dt of the next tier."""
+    p = s["order"]
+    if p is None:
+        order = "the error does not shrink with dt"
+    else:
+        k = round(p)
+        order = (f"order {k} in dt (fitted {p:.2f})" if k >= 1 and abs(p - k) <= ORDER_TOLERANCE
+                 else f"error ~ dt^{p:.2f}" if p > ORDER_TOLERANCE
+                 else f"the error does not shrink with dt (fitted order {p:.2f})")
+    reached = ", ".join(f"dt {dt:.3g} s: {g}" for dt, g in zip(s["dt_s"], s["grade"]))
+    text = f"time step: {order}; {reached}"
+    if s["dt_for_next_tier_s"] is not None:
+        text += f"; dt <= {s['dt_for_next_tier_s']:.2g} s reaches {s['next_tier']}"
+    return text
 
 
 # -- trajectory CSV files -----------------------------------------------------------------------
