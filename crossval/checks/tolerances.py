@@ -724,39 +724,36 @@ def register(rows, engine: str) -> None:
     Each row must name that engine, carry a reason and follow the table's rule (a measured
     value, where, and the headroom it allows: :func:`problems`); a row may not replace an
     existing one (so a plugin cannot loosen a built-in bound)."""
-    from crossval.errors import ParameterError
-
-    for row in rows:
-        if not isinstance(row, Tolerance) or row.engine != engine or not row.reason.strip():
-            raise ParameterError(f"engine {engine!r}: tolerance row {row!r} must be a Tolerance "
-                                 f"for engine {engine!r} with a reason")
-        key = (row.quantity, row.engine, row.case)
-        found = problems(row)
-        if found:
-            raise ParameterError(f"engine {engine!r}: tolerance row {key} must record measured, "
-                                 f"measured_at and headroom: {'; '.join(found)}")
-        if key in TOLERANCES and TOLERANCES[key] != row:
-            raise ParameterError(f"engine {engine!r}: tolerance row {key} already exists")
-        TOLERANCES[key] = row
+    _add_rows(rows, f"engine {engine!r}", engine)
 
 
 def register_family_rows(rows, family: str) -> None:
     """Add the rows a check family declares (a plugin family's ``tolerances``, for its own
     quantities) to the one table: each follows the table's rule (:func:`problems`), carries a
     reason, and adds a key the table does not have (a family cannot loosen an existing bound)."""
+    _add_rows(rows, f"check family {family!r}", None)
+
+
+def _add_rows(rows, owner: str, engine: str | None) -> None:
+    """Add ``rows`` to the one table for ``owner`` (the words that open each error message):
+    every row a :class:`Tolerance` with a reason (naming ``engine`` unless that is None) that
+    follows :func:`problems` and adds a key the table does not have (an equal row is no change);
+    ParameterError otherwise."""
     from crossval.errors import ParameterError
 
     for row in rows:
-        if not isinstance(row, Tolerance) or not row.reason.strip():
-            raise ParameterError(f"check family {family!r}: tolerance row {row!r} must be a "
-                                 "Tolerance with a reason")
+        if (not isinstance(row, Tolerance) or (engine is not None and row.engine != engine)
+                or not row.reason.strip()):
+            named = "" if engine is None else f" for engine {engine!r}"
+            raise ParameterError(f"{owner}: tolerance row {row!r} must be a Tolerance{named} "
+                                 "with a reason")
         key = (row.quantity, row.engine, row.case)
         found = problems(row)
         if found:
-            raise ParameterError(f"check family {family!r}: tolerance row {key} must record "
-                                 f"measured, measured_at and headroom: {'; '.join(found)}")
+            raise ParameterError(f"{owner}: tolerance row {key} must record measured, "
+                                 f"measured_at and headroom: {'; '.join(found)}")
         if key in TOLERANCES and TOLERANCES[key] != row:
-            raise ParameterError(f"check family {family!r}: tolerance row {key} already exists")
+            raise ParameterError(f"{owner}: tolerance row {key} already exists")
         TOLERANCES[key] = row
 
 

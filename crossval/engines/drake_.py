@@ -86,25 +86,11 @@ import warnings
 import numpy as np
 
 from crossval import models
-from crossval.engines.base import (
-    AdapterBase,
-    Capabilities,
-    ModelFacts,
-    ModelFiles,
-    PlantBase,
-    as_vector,
-    engine_load_error,
-    sample_grid,
-    tau_function,
-    validated_model_file,
-)
+from crossval.engines import base
+from crossval.engines.base import AdapterBase, Capabilities, ModelFacts, ModelFiles, PlantBase
 from crossval.errors import CrossvalError, EngineNotAvailable, ModelError, ParameterError
-from crossval.foundations.conventions import (
-    FloatingState,
-    floating_to_paper,
-    paper_to_floating,
-    unwrap_to,
-)
+from crossval.foundations import conventions
+from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import resolve as resolve_run
 from crossval.foundations.trajectory import Trajectory
@@ -229,12 +215,12 @@ def quiet_drake(sink: list[str]):
 
 def parse_model(plant: MultibodyPlant, path, sink: list[str]) -> None:
     """Add a checked URDF to a plant; ModelError naming the file on any problem."""
-    path = validated_model_file(path)
+    path = base.validated_model_file(path)
     try:
         with quiet_drake(sink):
             Parser(plant).AddModels(str(path))
     except RuntimeError as exc:  # Drake reports parse errors as RuntimeError
-        raise engine_load_error(path, NAME, exc) from None
+        raise base.engine_load_error(path, NAME, exc) from None
 
 
 def _named(plant, path, kind: str, name: str):
@@ -386,11 +372,11 @@ class DrakeEngine(AdapterBase):
     # -- Engine protocol ----------------------------------------------------------------------
     def _set(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         x = np.zeros(9)
-        x[self._idx] = as_vector(q, 9, "q")
+        x[self._idx] = base.as_vector(q, 9, "q")
         self.plant.SetPositions(self.context, x)
         x[:] = 0.0
         if qd is not None:
-            x[self._idx] = as_vector(qd, 9, "qd")
+            x[self._idx] = base.as_vector(qd, 9, "qd")
         self.plant.SetVelocities(self.context, x)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -423,7 +409,7 @@ class DrakeEngine(AdapterBase):
 
     def facts(self, alpha: np.ndarray) -> ModelFacts:
         """Model facts with the free shell at the origin (identity orientation) and angles alpha."""
-        alpha = as_vector(alpha, 4, "alpha")
+        alpha = base.as_vector(alpha, 4, "alpha")
         p, c = self.fplant, self.fcontext
         p.SetFreeBodyPose(c, self._fshell, RigidTransform())
         p.SetFreeBodySpatialVelocity(c, self._fshell, SpatialVelocity(np.zeros(3), np.zeros(3)))
@@ -488,7 +474,7 @@ class DrakeEngine(AdapterBase):
         "static": z0 = R - M_tot g_n / k with g_n = -g_W[2] of the plant's current gravity field
         (params.g by default; g cos(alpha) on a slope of angle alpha), the depth at which the
         contact spring carries the weight's component along the ground normal."""
-        f = paper_to_floating(q, qd, self.params.R)
+        f = conventions.paper_to_floating(q, qd, self.params.R)
         p, c = rig.plant, rig.plant_context
         W_p = f["W_p"].copy()
         if rig.settings.start == "static":
@@ -528,7 +514,7 @@ class DrakeEngine(AdapterBase):
         g_W = gravity_vector(gravity, self.params.g)
         locked = lock_requested(locked, qd0, tau)
         s = self._settings_for(dt, overrides)
-        ts, steps, h = sample_grid(t_end, n_samples, s.dt)
+        ts, steps, h = base.sample_grid(t_end, n_samples, s.dt)
         rig = self.contact_rig(dataclasses.replace(s, dt=h))
         log: list[str] = []
         try:
@@ -561,7 +547,7 @@ class DrakeEngine(AdapterBase):
     def _run(self, rig: ContactRig, name, q0, qd0, tau, ts, steps, locked=False, g_W=None):
         sim, actuation = self._reset(rig, q0, qd0, locked, g_W)
         g_used = np.array(rig.plant.gravity_field().gravity_vector(), dtype=float)
-        tau_fn, tau_const = tau_function(tau)
+        tau_fn, tau_const = base.tau_function(tau)
         if tau_fn is None:
             actuation.FixValue(rig.plant_context, tau_const)
         h = rig.settings.dt
@@ -611,19 +597,19 @@ class DrakeEngine(AdapterBase):
         V = p.EvalBodySpatialVelocityInWorld(c, rig.shell)
         W_R_B = X.rotation().matrix()
         W_w = np.array(V.rotational())
-        q, qd = floating_to_paper(X.translation(), W_R_B, V.translational(), W_R_B.T @ W_w,
-                                  [j.get_angle(c) for j in rig.joints],
-                                  [j.get_angular_rate(c) for j in rig.joints],
-                                  where=f"drake t = {t:.6g} s")
+        q, qd = conventions.floating_to_paper(X.translation(), W_R_B, V.translational(), W_R_B.T @ W_w,
+                                              [j.get_angle(c) for j in rig.joints],
+                                              [j.get_angular_rate(c) for j in rig.joints],
+                                              where=f"drake t = {t:.6g} s")
         if prev is not None:
-            q[:3] = unwrap_to(q[:3], prev[:3])
+            q[:3] = conventions.unwrap_to(q[:3], prev[:3])
         return q, qd, W_w, float(X.translation()[2])
 
     def _callable_step(self, rig: ContactRig, tau_fn, actuation, n: int, h: float) -> float:
         """One step with tau_fn evaluated at the step's start; returns tau_n . (a_n+1 - a_n)."""
         c = rig.plant_context
         q, qd, _, _ = self._sample(rig, n * h, None)
-        tq = as_vector(tau_fn(n * h, q, qd), 4, "tau(t, q, qd)")
+        tq = base.as_vector(tau_fn(n * h, q, qd), 4, "tau(t, q, qd)")
         actuation.FixValue(c, tq)
         rig.simulator.AdvanceTo((n + 0.5) * h)
         a1 = np.array([j.get_angle(c) for j in rig.joints])
@@ -656,13 +642,13 @@ class DrakePlant(PlantBase):
         self.dt = float(self.rig.settings.dt)
         self._log: list[str] = []
         with quiet_drake(self._log):
-            _, self._actuation = eng._reset(self.rig, as_vector(q0, 9, "q0"),
-                                            as_vector(qd0, 9, "qd0"))
+            _, self._actuation = eng._reset(self.rig, base.as_vector(q0, 9, "q0"),
+                                            base.as_vector(qd0, 9, "qd0"))
         self._n = 0
 
     def advance(self, tau, duration: float) -> None:
         rig = self.rig
-        self._actuation.FixValue(rig.plant_context, as_vector(tau, 4, "tau"))
+        self._actuation.FixValue(rig.plant_context, base.as_vector(tau, 4, "tau"))
         self._n += self.steps_of(duration)
         try:
             with quiet_drake(self._log):  # to just after step n's update (no event rounding)

@@ -32,26 +32,11 @@ from __future__ import annotations
 import numpy as np
 
 from crossval import models
-from crossval.engines.base import (
-    AdapterBase,
-    Capabilities,
-    ModelFacts,
-    ModelFiles,
-    PlantBase,
-    as_vector,
-    engine_load_error,
-    validated_model_file,
-)
+from crossval.engines import base
+from crossval.engines.base import AdapterBase, Capabilities, ModelFacts, ModelFiles, PlantBase
 from crossval.errors import EngineNotAvailable
-from crossval.foundations.conventions import (
-    FloatingState,
-    floating_to_paper,
-    paper_to_floating,
-    paper_velocity_jacobian,
-    paper_velocity_jacobian_dot,
-    quat_wxyz_to_matrix,
-    unwrap_to,
-)
+from crossval.foundations import conventions
+from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.validation import gravity_vector, lock_requested
 
@@ -72,11 +57,22 @@ LOCK_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 
 def load_model(path) -> mujoco.MjModel:
     """Compile an MJCF file; ModelError naming the file on any problem."""
-    path = validated_model_file(path)
+    path = base.validated_model_file(path)
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:
-        raise engine_load_error(path, NAME, exc) from None
+        raise base.engine_load_error(path, NAME, exc) from None
+
+
+def integrator_named(integrator: str) -> mujoco.mjtIntegrator:
+    """MuJoCo's integrator ``mjINT_<INTEGRATOR>`` (any case: "rk4", "implicitfast", ...);
+    ParameterError naming it if MuJoCo has none."""
+    from crossval.errors import ParameterError
+
+    try:
+        return getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    except AttributeError:
+        raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
 
 
 def warning_counts(data: mujoco.MjData) -> dict[str, int]:
@@ -150,7 +146,7 @@ class MujocoEngine(AdapterBase):
     # -- coordinates --------------------------------------------------------------------------
     def set_state(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Write paper (q, qd) into data.qpos / data.qvel (shell centre at height R)."""
-        f = paper_to_floating(q, qd, self.params.R)
+        f = conventions.paper_to_floating(q, qd, self.params.R)
         d = self.data
         d.qpos[self._free_q:self._free_q + 3] = f["W_p"]
         d.qpos[self._free_q + 3:self._free_q + 7] = f["quat_wxyz"]
@@ -161,7 +157,7 @@ class MujocoEngine(AdapterBase):
 
     def shell_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(W_p, W_R_B) of the shell after writing paper q through the free joint."""
-        self.set_state(as_vector(q, 9, "q"), np.zeros(9))
+        self.set_state(base.as_vector(q, 9, "q"), np.zeros(9))
         mujoco.mj_kinematics(self.model, self.data)
         return self.data.xpos[self._shell].copy(), self.data.xmat[self._shell].reshape(3, 3).copy()
 
@@ -170,38 +166,38 @@ class MujocoEngine(AdapterBase):
 
     def floating_mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Free-joint M (10, 10), velocity order [W_v, B_omega, a_d], at paper configuration q."""
-        self.set_state(as_vector(q, 9, "q"), np.zeros(9))
+        self.set_state(base.as_vector(q, 9, "q"), np.zeros(9))
         mujoco.mj_forward(self.model, self.data)
         return self._full_m()
 
     # -- Engine protocol ----------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9) in paper coordinates: T^T M_mj T."""
-        q = as_vector(q, 9, "q")
-        T = paper_velocity_jacobian(q)
+        q = base.as_vector(q, 9, "q")
+        T = conventions.paper_velocity_jacobian(q)
         return T.T @ self.floating_mass_matrix(q) @ T
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """V + G (9,): T^T (M_mj Tdot qd + qfrc_bias)."""
-        q = as_vector(q, 9, "q")
-        qd = as_vector(qd, 9, "qd")
+        q = base.as_vector(q, 9, "q")
+        qd = base.as_vector(qd, 9, "qd")
         self.set_state(q, qd)
         mujoco.mj_forward(self.model, self.data)
-        T = paper_velocity_jacobian(q)
-        Td = paper_velocity_jacobian_dot(q, qd)
+        T = conventions.paper_velocity_jacobian(q)
+        Td = conventions.paper_velocity_jacobian_dot(q, qd)
         b = self.data.qfrc_bias[self._nu_idx]
         return T.T @ (self._full_m() @ (Td @ qd) + b)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G (9,): T^T qfrc_bias at zero velocity."""
-        q = as_vector(q, 9, "q")
+        q = base.as_vector(q, 9, "q")
         self.set_state(q, np.zeros(9))
         mujoco.mj_forward(self.model, self.data)
-        return paper_velocity_jacobian(q).T @ self.data.qfrc_bias[self._nu_idx]
+        return conventions.paper_velocity_jacobian(q).T @ self.data.qfrc_bias[self._nu_idx]
 
     def facts(self, alpha: np.ndarray) -> ModelFacts:
         """Model facts with the shell at the origin (identity orientation) and angles alpha."""
-        alpha = as_vector(alpha, 4, "alpha")
+        alpha = base.as_vector(alpha, 4, "alpha")
         m, d = self.model, self.data
         d.qpos[:] = 0.0
         d.qvel[:] = 0.0
@@ -239,7 +235,7 @@ class MujocoEngine(AdapterBase):
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U from MuJoCo's own energy terms (mj_energyPos, mj_energyVel)."""
-        self.set_state(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+        self.set_state(base.as_vector(q, 9, "q"), base.as_vector(qd, 9, "qd"))
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_energyPos(self.model, self.data)
         mujoco.mj_energyVel(self.model, self.data)
@@ -264,10 +260,10 @@ class MujocoEngine(AdapterBase):
         """Paper (q, qd) of the current data (the centre's height and vertical speed dropped)."""
         d = self.data
         W_p = d.qpos[self._free_q:self._free_q + 3]
-        W_R_B = quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7])
-        return floating_to_paper(W_p, W_R_B, d.qvel[self._free_v:self._free_v + 3],
-                                 d.qvel[self._free_v + 3:self._free_v + 6], d.qpos[self._pend_qadr],
-                                 d.qvel[self._pend_vadr], where=where)
+        W_R_B = conventions.quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7])
+        return conventions.floating_to_paper(W_p, W_R_B, d.qvel[self._free_v:self._free_v + 3],
+                                             d.qvel[self._free_v + 3:self._free_v + 6], d.qpos[self._pend_qadr],
+                                             d.qvel[self._pend_vadr], where=where)
 
     def normal_force(self) -> float:
         """Sum of the normal forces of the shell-floor contacts (force units)."""
@@ -304,7 +300,6 @@ class MujocoEngine(AdapterBase):
         import time as _time
 
         from crossval.engines.base import sample_grid, tau_function
-        from crossval.errors import ParameterError
         from crossval.foundations.scenarios import resolve as resolve_run
         from crossval.foundations.trajectory import Trajectory
 
@@ -322,17 +317,11 @@ class MujocoEngine(AdapterBase):
         try:
             if W_g is not None:
                 m.opt.gravity[:] = W_g
-            # damping (paper Eq. 30) as MuJoCo's own dof damping, evaluated at every RK4 stage:
-            # -b_motor a_dot on the pendulums, -b_roll (xd, yd) on the free joint's world x, y
-            m.dof_damping[self._pend_vadr] = self.params.b_motor
-            m.dof_damping[[self._free_v, self._free_v + 1]] = self.params.b_roll
+            self._set_damping(m)
             if dt is not None:
                 m.opt.timestep = dt
             if integrator is not None:
-                try:
-                    m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-                except AttributeError:
-                    raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
+                m.opt.integrator = integrator_named(integrator)
             if impratio is not None:
                 m.opt.impratio = impratio
             if solref is not None:
@@ -353,6 +342,12 @@ class MujocoEngine(AdapterBase):
             m.opt.gravity[:] = saved[5]
             self.model, self.data = unlocked
 
+    def _set_damping(self, m: mujoco.MjModel) -> None:
+        """Damping (paper Eq. 30) as MuJoCo's own dof damping of ``m``, evaluated at every RK4
+        stage: -b_motor a_dot on the pendulums, -b_roll (xd, yd) on the free joint's world x, y."""
+        m.dof_damping[self._pend_vadr] = self.params.b_motor
+        m.dof_damping[[self._free_v, self._free_v + 1]] = self.params.b_roll
+
     def _run(self, name, q0, qd0, tau, ts, steps, _time, Trajectory, tau_function, lock):
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -372,11 +367,11 @@ class MujocoEngine(AdapterBase):
             mujoco.mj_forward(m, d)
             q, qd = self.paper_state(where=where)
             if k:
-                q[:3] = unwrap_to(q[:3], Q[k - 1, :3])
+                q[:3] = conventions.unwrap_to(q[:3], Q[k - 1, :3])
             Q[k], QD[k] = q, qd
             energy[k] = d.energy[0] + d.energy[1]
             work[k] = float(tau_const @ (q[5:] - a0)) if tau_fn is None else W
-            W_w = quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7]) @ d.qvel[self._free_v + 3:self._free_v + 6]
+            W_w = conventions.quat_wxyz_to_matrix(d.qpos[self._free_q + 3:self._free_q + 7]) @ d.qvel[self._free_v + 3:self._free_v + 6]
             resid[k] = float(np.hypot(qd[3] - R * W_w[1], qd[4] + R * W_w[0]))
             normal[k] = self.normal_force()
             height[k] = d.qpos[self._free_q + 2]
@@ -422,26 +417,22 @@ class MujocoPlant(PlantBase):
         self.eng = eng
         m, d = eng.model, eng.data
         self._saved = (m.dof_damping.copy(), m.opt.timestep, m.opt.integrator)
-        m.dof_damping[eng._pend_vadr] = eng.params.b_motor
-        m.dof_damping[[eng._free_v, eng._free_v + 1]] = eng.params.b_roll
+        eng._set_damping(m)
         if dt is not None:
             if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
                 raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
             m.opt.timestep = dt
         if integrator is not None:
-            try:
-                m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-            except AttributeError:
-                raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
+            m.opt.integrator = integrator_named(integrator)
         self.dt = float(m.opt.timestep)
         mujoco.mj_resetData(m, d)
-        eng.set_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        eng.set_state(base.as_vector(q0, 9, "q0"), base.as_vector(qd0, 9, "qd0"))
         mujoco.mj_forward(m, d)
         self._n = 0
 
     def advance(self, tau, duration: float) -> None:
         m, d = self.eng.model, self.eng.data
-        d.ctrl[:] = as_vector(tau, 4, "tau")
+        d.ctrl[:] = base.as_vector(tau, 4, "tau")
         n = self.steps_of(duration)
         if n:
             mujoco.mj_step(m, d, n)  # n steps in C (the same steps as n calls)
@@ -455,7 +446,7 @@ class MujocoPlant(PlantBase):
         e, d = self.eng, self.eng.data
         fq, fv = e._free_q, e._free_v
         return FloatingState(self._n * self.dt, d.qpos[fq:fq + 3],
-                             quat_wxyz_to_matrix(d.qpos[fq + 3:fq + 7]), d.qvel[fv:fv + 3],
+                             conventions.quat_wxyz_to_matrix(d.qpos[fq + 3:fq + 7]), d.qvel[fv:fv + 3],
                              d.qvel[fv + 3:fv + 6], d.qpos[e._pend_qadr], d.qvel[e._pend_vadr])
 
     def settings(self) -> dict:

@@ -30,29 +30,12 @@ import time
 import numpy as np
 
 from crossval import models
-from crossval.engines.base import (
-    AdapterBase,
-    Capabilities,
-    ModelFacts,
-    ModelFiles,
-    PlantBase,
-    as_vector,
-    engine_load_error,
-    sample_grid,
-    tau_function,
-    validated_model_file,
-)
+from crossval.engines import base
+from crossval.engines.base import AdapterBase, Capabilities, ModelFacts, ModelFiles, PlantBase
 from crossval.engines.charts import CHART_MAX_ANGLE, CHART_MAX_SPAN  # one chart rule for both
 from crossval.errors import CrossvalError, EngineNotAvailable, ParameterError
-from crossval.foundations.conventions import (
-    FloatingState,
-    floating_to_paper,
-    paper_to_floating,
-    quat_wxyz_to_matrix,
-    unwrap_to,
-    wxyz_to_xyzw,
-    xyzw_to_wxyz,
-)
+from crossval.foundations import conventions
+from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import resolve as resolve_run
 from crossval.foundations.trajectory import Trajectory
@@ -141,13 +124,13 @@ def _probe_crba(model, data) -> None:
 
 
 def _load(path, root=None):
-    path = validated_model_file(path)
+    path = base.validated_model_file(path)
     try:
         if root is None:
             return pin.buildModelFromUrdf(str(path))
         return pin.buildModelFromUrdf(str(path), root)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ messages
-        raise engine_load_error(path, NAME, exc) from None
+        raise base.engine_load_error(path, NAME, exc) from None
 
 
 class PinocchioEngine(AdapterBase):
@@ -215,10 +198,10 @@ class PinocchioEngine(AdapterBase):
 
     def floating_state(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Paper (q, qd) -> free-flyer (q_pin (11,), v_pin (10,))."""
-        f = paper_to_floating(q, qd, self.params.R)
+        f = conventions.paper_to_floating(q, qd, self.params.R)
         q_pin = np.zeros(self.fmodel.nq)
         q_pin[:3] = f["W_p"]
-        q_pin[3:7] = wxyz_to_xyzw(f["quat_wxyz"])
+        q_pin[3:7] = conventions.wxyz_to_xyzw(f["quat_wxyz"])
         v_pin = np.zeros(self.fmodel.nv)
         v_pin[:3] = f["B_v"]
         v_pin[3:6] = f["B_omega"]
@@ -229,26 +212,26 @@ class PinocchioEngine(AdapterBase):
     # -- Engine protocol ----------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9) in paper coordinates, by CRBA on the paper-coordinate model."""
-        qp = self._paper_q(as_vector(q, 9, "q"))
+        qp = self._paper_q(base.as_vector(q, 9, "q"))
         M = _symmetric(pin.crba(self.model, self.data, qp).copy())
         idx = self._paper_idx_v
         return M[np.ix_(idx, idx)]
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """V(q, qd) + G(q) (9,) by RNEA with zero acceleration."""
-        qp = self._paper_q(as_vector(q, 9, "q"))
-        vp = self._paper_q(as_vector(qd, 9, "qd"))
+        qp = self._paper_q(base.as_vector(q, 9, "q"))
+        vp = self._paper_q(base.as_vector(qd, 9, "qd"))
         b = pin.rnea(self.model, self.data, qp, vp, np.zeros(9))
         return self._from_paper_v(b)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) (9,)."""
-        qp = self._paper_q(as_vector(q, 9, "q"))
+        qp = self._paper_q(base.as_vector(q, 9, "q"))
         return self._from_paper_v(pin.computeGeneralizedGravity(self.model, self.data, qp))
 
     def shell_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(W_p, W_R_B) of the shell on the paper-coordinate model at paper q."""
-        qp = self._paper_q(as_vector(q, 9, "q"))
+        qp = self._paper_q(base.as_vector(q, 9, "q"))
         pin.forwardKinematics(self.model, self.data, qp)
         M = self.data.oMi[self.model.getJointId("root_psi")]
         return M.translation.copy(), M.rotation.copy()
@@ -260,7 +243,7 @@ class PinocchioEngine(AdapterBase):
 
     def facts(self, alpha: np.ndarray) -> ModelFacts:
         """Model facts with the free-flyer at the origin (W = B) and pendulum angles alpha."""
-        alpha = as_vector(alpha, 4, "alpha")
+        alpha = base.as_vector(alpha, 4, "alpha")
         q = np.zeros(self.fmodel.nq)
         q[6] = 1.0  # identity quaternion, xyzw
         q[self._pend_idx_q] = alpha
@@ -305,14 +288,14 @@ class PinocchioEngine(AdapterBase):
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U: 1/2 qd^T M qd + Pinocchio's potential energy (U = sum m g z, world)."""
-        q, qd = as_vector(q, 9, "q"), as_vector(qd, 9, "qd")
+        q, qd = base.as_vector(q, 9, "q"), base.as_vector(qd, 9, "qd")
         U = pin.computePotentialEnergy(self.model, self.data, self._paper_q(q))
         return float(0.5 * qd @ self.mass_matrix(q) @ qd + U)
 
     def constraint_matrix(self, q: np.ndarray) -> np.ndarray:
         """A(q) (2, 9): the two no-slip rows of the contact Jacobian in paper rates,
         J_xy V with V (10, 9) the free-flyer velocity of each unit paper rate."""
-        q = as_vector(q, 9, "q")
+        q = base.as_vector(q, 9, "q")
         qf, _ = self.floating_state(q, np.zeros(9))
         V = np.array([self.floating_state(q, e)[1] for e in np.eye(9)]).T
         J, _ = self._contact_jacobian(qf)
@@ -428,7 +411,7 @@ class PinocchioEngine(AdapterBase):
         g_vec = gravity_vector(gravity, self.params.g)
         name, q0p, qd0p, tau, t_end = resolve_run(initial, t_end, tau, self.params)
         locked = lock_requested(locked, qd0p, tau)
-        ts, steps, h = sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
+        ts, steps, h = base.sample_grid(t_end, n_samples, DEFAULT_DT if dt is None else dt)
         run = (name, q0p, qd0p, tau, ts, project, locked, g_vec)
         if integrator == "rkmk4":
             def go():
@@ -459,7 +442,7 @@ class PinocchioEngine(AdapterBase):
 
     def _rates(self, tau, locked):
         """f(t, q, v) -> (a, power, lambda, M, J) for recording a sample."""
-        tau_fn, tau_const = tau_function(tau)
+        tau_fn, tau_const = base.tau_function(tau)
 
         def f(t, qq, vv):
             tg, tq = self._generalized_torque(t, qq, vv, tau_fn, tau_const)
@@ -566,12 +549,12 @@ class PinocchioEngine(AdapterBase):
 
     def _paper_of(self, qq, vv, t, prev=None):
         """Paper (q, qd) of a free-flyer state (Euler angles unwrapped to follow ``prev``)."""
-        W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+        W_R_B = conventions.quat_wxyz_to_matrix(conventions.xyzw_to_wxyz(qq[3:7]))
         pv = self._pend_idx_v
-        qp, qdp = floating_to_paper(qq[:3], W_R_B, W_R_B @ vv[:3], vv[3:6], qq[self._pend_idx_q],
-                                    vv[pv], where=f"pinocchio t = {t:.6g} s")
+        qp, qdp = conventions.floating_to_paper(qq[:3], W_R_B, W_R_B @ vv[:3], vv[3:6], qq[self._pend_idx_q],
+                                                vv[pv], where=f"pinocchio t = {t:.6g} s")
         if prev is not None:
-            qp[:3] = unwrap_to(qp[:3], prev[:3])
+            qp[:3] = conventions.unwrap_to(qp[:3], prev[:3])
         return qp, qdp
 
     def _generalized_torque(self, t, qq, vv, tau_fn, tau_const):
@@ -586,7 +569,7 @@ class PinocchioEngine(AdapterBase):
             tq = tau_const
         tg[pv] = tq - params.b_motor * vv[pv]
         if params.b_roll:
-            W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(qq[3:7]))
+            W_R_B = conventions.quat_wxyz_to_matrix(conventions.xyzw_to_wxyz(qq[3:7]))
             F = -params.b_roll * (W_R_B @ vv[:3])
             F[2] = 0.0
             tg[:3] += W_R_B.T @ F
@@ -740,7 +723,7 @@ class PinocchioPlant(PlantBase):
 
     def __init__(self, eng: PinocchioEngine, q0: np.ndarray, qd0: np.ndarray):
         self.eng = eng
-        self._q, v = eng.floating_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        self._q, v = eng.floating_state(base.as_vector(q0, 9, "q0"), base.as_vector(qd0, 9, "qd0"))
         self._v = eng._project(self._q, v)
         self._seg, self._backend = eng._segments(None, np.zeros(4), False, DEFAULT_RTOL,
                                                  DEFAULT_ATOL, True, eng._project)
@@ -748,14 +731,14 @@ class PinocchioPlant(PlantBase):
 
     def advance(self, tau, duration: float) -> None:
         self.steps_of(duration)
-        self._seg.tau_const = as_vector(tau, 4, "tau")
+        self._seg.tau_const = base.as_vector(tau, 4, "tau")
         t1 = self._t + duration
         self._q, self._v, _ = self._seg.advance(self._q, self._v, 0.0, self._t, t1)
         self._t = t1
 
     def state(self) -> FloatingState:
         q, v = self._q, self._v
-        W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(q[3:7]))
+        W_R_B = conventions.quat_wxyz_to_matrix(conventions.xyzw_to_wxyz(q[3:7]))
         e = self.eng
         return FloatingState(self._t, q[:3], W_R_B, W_R_B @ v[:3], v[3:6], q[e._pend_idx_q],
                              v[e._pend_idx_v])

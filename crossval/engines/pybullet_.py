@@ -46,26 +46,11 @@ import sys
 import numpy as np
 
 from crossval import models
-from crossval.engines.base import (
-    AdapterBase,
-    Capabilities,
-    ModelFacts,
-    ModelFiles,
-    PlantBase,
-    as_vector,
-    engine_load_error,
-    validated_model_file,
-)
+from crossval.engines import base
+from crossval.engines.base import AdapterBase, Capabilities, ModelFacts, ModelFiles, PlantBase
 from crossval.errors import EngineNotAvailable
-from crossval.foundations.conventions import (
-    FloatingState,
-    floating_to_paper,
-    paper_to_floating,
-    quat_wxyz_to_matrix,
-    unwrap_to,
-    wxyz_to_xyzw,
-    xyzw_to_wxyz,
-)
+from crossval.foundations import conventions
+from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.trajectory import LIFT_OFF_HEIGHT
 from crossval.foundations.validation import gravity_vector, lock_requested
@@ -163,12 +148,12 @@ def connect() -> int:
 
 def load_urdf(cid: int, path, *, fixed_base: bool, base_position=(0.0, 0.0, 0.0)) -> int:
     """Load a linted URDF with our flags; switch off motors and default damping."""
-    path = validated_model_file(path)
+    path = base.validated_model_file(path)
     try:
         body = pybullet.loadURDF(str(path), list(base_position), useFixedBase=fixed_base,
                                  flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
     except pybullet.error as exc:
-        raise engine_load_error(path, NAME, exc) from None
+        raise base.engine_load_error(path, NAME, exc) from None
     n = pybullet.getNumJoints(body, physicsClientId=cid)
     pybullet.setJointMotorControlArray(body, list(range(n)), pybullet.VELOCITY_CONTROL,
                                        forces=[0.0] * n, physicsClientId=cid)
@@ -190,7 +175,7 @@ def joint_index(cid: int, body: int) -> dict[str, int]:
 def quat_xyzw_to_matrix(quat) -> np.ndarray:
     """Rotation matrix of a PyBullet (x, y, z, w) quaternion, in double precision
     (pybullet.getMatrixFromQuaternion rounds to single precision, ~1e-7)."""
-    return quat_wxyz_to_matrix(xyzw_to_wxyz(quat))
+    return conventions.quat_wxyz_to_matrix(conventions.xyzw_to_wxyz(quat))
 
 
 class PybulletEngine(AdapterBase):
@@ -257,7 +242,7 @@ class PybulletEngine(AdapterBase):
     # -- Engine protocol ----------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9) in paper coordinates (fixed-base paper-coordinate URDF)."""
-        qj = self._to_joint_order(as_vector(q, 9, "q"))
+        qj = self._to_joint_order(base.as_vector(q, 9, "q"))
         M = np.array(pybullet.calculateMassMatrix(self.paper_body, qj, physicsClientId=self.cid))
         return M[np.ix_(self._order, self._order)]
 
@@ -269,15 +254,15 @@ class PybulletEngine(AdapterBase):
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """V + G (9,): inverse dynamics at zero acceleration."""
-        return self._inverse_dynamics(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+        return self._inverse_dynamics(base.as_vector(q, 9, "q"), base.as_vector(qd, 9, "qd"))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G (9,): inverse dynamics at zero velocity and acceleration."""
-        return self._inverse_dynamics(as_vector(q, 9, "q"), np.zeros(9))
+        return self._inverse_dynamics(base.as_vector(q, 9, "q"), np.zeros(9))
 
     def shell_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(W_p, W_R_B) of the shell link on the paper-coordinate model at paper q."""
-        q = as_vector(q, 9, "q")
+        q = base.as_vector(q, 9, "q")
         for k, j in enumerate(self._order):
             pybullet.resetJointState(self.paper_body, j, float(q[k]), 0.0, physicsClientId=self.cid)
         shell = self._order[2]  # the root_psi joint's child link is the shell
@@ -288,14 +273,14 @@ class PybulletEngine(AdapterBase):
     def floating_mass_matrix_raw(self, alpha: np.ndarray) -> np.ndarray:
         """PyBullet's own floating-base M (10, 10), [base ang, base lin (base frame), joints],
         at the floating body's current base pose."""
-        alpha = as_vector(alpha, 4, "alpha")
+        alpha = base.as_vector(alpha, 4, "alpha")
         M = np.array(pybullet.calculateMassMatrix(self.floating_body, alpha.tolist(),
                                                   physicsClientId=self.cid))
         return M
 
     def facts(self, alpha: np.ndarray) -> ModelFacts:
         """Model facts with the base at the origin (identity orientation) and angles alpha."""
-        alpha = as_vector(alpha, 4, "alpha")
+        alpha = base.as_vector(alpha, 4, "alpha")
         cid, body = self.cid, self.floating_body
         pybullet.resetBasePositionAndOrientation(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
                                                  physicsClientId=cid)
@@ -335,10 +320,10 @@ class PybulletEngine(AdapterBase):
 
     def set_state(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Write paper (q, qd) into the floating body (centre at height R)."""
-        f = paper_to_floating(q, qd, self.params.R)
+        f = conventions.paper_to_floating(q, qd, self.params.R)
         cid, body = self.cid, self.floating_body
         pybullet.resetBasePositionAndOrientation(body, f["W_p"].tolist(),
-                                                 wxyz_to_xyzw(f["quat_wxyz"]).tolist(),
+                                                 conventions.wxyz_to_xyzw(f["quat_wxyz"]).tolist(),
                                                  physicsClientId=cid)
         pybullet.resetBaseVelocity(body, f["W_v"].tolist(), f["W_omega"].tolist(),
                                    physicsClientId=cid)
@@ -356,7 +341,7 @@ class PybulletEngine(AdapterBase):
 
     def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """K + U of the floating body at paper (q, qd) (see :meth:`current_energy`)."""
-        self.set_state(as_vector(q, 9, "q"), as_vector(qd, 9, "qd"))
+        self.set_state(base.as_vector(q, 9, "q"), base.as_vector(qd, 9, "qd"))
         return self.current_energy()
 
     def current_energy(self) -> float:
@@ -458,9 +443,9 @@ class PybulletEngine(AdapterBase):
         for k in range(N):
             where = f"pybullet t = {ts[k]:.6g} s"
             W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
-            q, qd = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d, where=where)
+            q, qd = conventions.floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d, where=where)
             if k:
-                q[:3] = unwrap_to(q[:3], Q[k - 1, :3])
+                q[:3] = conventions.unwrap_to(q[:3], Q[k - 1, :3])
             Q[k], QD[k] = q, qd
             energy[k] = self.current_energy()
             work[k] = float(tau_const @ (q[5:] - a0)) if tau_fn is None else W
@@ -477,8 +462,8 @@ class PybulletEngine(AdapterBase):
                 for _ in range(steps):
                     W_p, W_R_B, W_v, W_w, alpha, alpha_d = self.floating_state()
                     if tau_fn is not None:
-                        qn, qdn = floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
-                                                    where=where)
+                        qn, qdn = conventions.floating_to_paper(W_p, W_R_B, W_v, W_R_B.T @ W_w, alpha, alpha_d,
+                                                                where=where)
                         tq = np.asarray(tau_fn(t, qn, qdn), dtype=float)
                         p0 = float(tq @ alpha_d)
                     else:
@@ -547,13 +532,13 @@ class PybulletPlant(PlantBase):
         pybullet.setTimeStep(self.dt, physicsClientId=eng.cid)
         pybullet.setPhysicsEngineParameter(numSolverIterations=DEFAULT_SOLVER_ITERATIONS,
                                            physicsClientId=eng.cid)
-        eng.set_state(as_vector(q0, 9, "q0"), as_vector(qd0, 9, "qd0"))
+        eng.set_state(base.as_vector(q0, 9, "q0"), base.as_vector(qd0, 9, "qd0"))
         self._n = 0
 
     def advance(self, tau, duration: float) -> None:
         e = self.eng
         cid, body = e.cid, e.floating_body
-        tq = as_vector(tau, 4, "tau")
+        tq = base.as_vector(tau, 4, "tau")
         b_motor, b_roll = e.params.b_motor, e.params.b_roll
         n = self.steps_of(duration)
         if not (b_motor or b_roll):  # held torques: Bullet's own sub-steps

@@ -305,6 +305,8 @@ class _Problem:
     method: str
     tau_const: np.ndarray | None
     tau_fn: Callable | None
+    #: the pendulums held (a field of :class:`_ExtendedProblem`); never here
+    locked = False
 
     def __post_init__(self) -> None:
         from crossval.lagrangian.compiled import compiled_kkt
@@ -318,38 +320,43 @@ class _Problem:
         return np.asarray(self.tau_fn(t, q, qd), dtype=float).reshape(4)
 
     def qdd(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
-        """(qdd (9,), lambda (2,)) at one state (the ODE hot path)."""
-        if self.method == "kkt":
-            if self._kkt is not None:
-                K, b = self._kkt(q, qd, self.P)  # fresh arrays
+        """(qdd (9,), lambda (2,)) at one state (the ODE hot path); SingularConfiguration where
+        the system is singular or the acceleration is not finite."""
+        try:
+            if self.method == "kkt":
+                qdd, lam = self._solve_kkt(q, qd, tau)
             else:
-                K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
-                K, b = np.array(K).reshape(11, 11), np.array(b0)
-            b[5:9] += tau
-            p = self.params
-            if p.b_roll or p.b_motor:
-                b[3:5] -= p.b_roll * qd[3:5]
-                b[5:9] -= p.b_motor * qd[5:]
-            _, _, sol, info = _dgesv(K, b, overwrite_a=1, overwrite_b=1)
-            if info != 0:
-                raise SingularConfiguration(
-                    f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
-                )
-            qdd, lam = sol[:9], sol[9:]
-        else:
-            M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
-            F = generalized_forces(qd, tau, self.params)
-            try:
-                qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F, self.method)
-            except np.linalg.LinAlgError:
-                raise SingularConfiguration(
-                    f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
-                ) from None
+                M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
+                qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq),
+                                  self._generalized_force(q, qd, tau), self.method, self.locked)
+        except np.linalg.LinAlgError:
+            raise SingularConfiguration(
+                f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
+            ) from None
         if not np.all(np.isfinite(qdd)):
             raise SingularConfiguration(
                 f"simulate: non-finite acceleration at t = {t:.6g}, theta = {q[1]:.6g} rad"
             )
         return qdd, lam
+
+    def _generalized_force(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """F (9,): the motor torques and the damping."""
+        return generalized_forces(qd, tau, self.params)
+
+    def _solve_kkt(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
+        """(qdd (9,), lambda (2,)) from the generated KKT system (compiled where it builds);
+        LinAlgError where it is singular."""
+        if self._kkt is not None:
+            K, b = self._kkt(q, qd, self.P)  # fresh arrays
+        else:
+            K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
+            K, b = np.array(K).reshape(11, 11), np.array(b0)
+        b[5:9] += tau
+        p = self.params
+        if p.b_roll or p.b_motor:
+            b[3:5] -= p.b_roll * qd[3:5]
+            b[5:9] -= p.b_motor * qd[5:]
+        return _kkt_solution(K, b)
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         q, qd = y[:9], y[9:18]
@@ -386,45 +393,39 @@ class _ExtendedProblem(_Problem):
         U_h = -(p.total_mass * (h[0] * q[3] + h[1] * q[4]) + float(h @ Wc))
         return Q, U_h
 
-    def qdd(self, t: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
-        """(qdd (9,), lambda (2,)) with the lock rows and the force Q of h."""
+    def _generalized_force(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """F (9,): the motor torques, the damping and the force Q of h."""
+        F = generalized_forces(qd, tau, self.params)
+        return F if self.h is None else F + self.horizontal_gravity(q)[0]
+
+    def _solve_kkt(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray):
+        """(qdd (9,), lambda (2,)) from the KKT system with the lock rows and the force Q of h;
+        LinAlgError where it is singular."""
         Q = None if self.h is None else self.horizontal_gravity(q)[0]
         p = self.params
-        try:
-            if self.method == "kkt":
-                K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
-                if self.locked:
-                    Kx = _K_LOCK.copy()
-                    Kx[:11, :11] = np.array(K).reshape(11, 11)
-                    b = np.zeros(15)
-                    b[:11] = b0
-                else:
-                    Kx, b = np.array(K).reshape(11, 11), np.array(b0)
-                b[5:9] += tau
-                b[3:5] -= p.b_roll * qd[3:5]
-                b[5:9] -= p.b_motor * qd[5:]
-                if Q is not None:
-                    b[:9] += Q
-                _, _, sol, info = _dgesv(Kx, b, overwrite_a=1, overwrite_b=1)
-                if info != 0:
-                    raise np.linalg.LinAlgError
-                qdd, lam = sol[:9], sol[9:11]
-            else:
-                M, V, G, A, Adq = self.gen.dynamics(q.tolist(), qd.tolist(), self.P)
-                F = generalized_forces(qd, tau, p)
-                if Q is not None:
-                    F = F + Q
-                qdd, lam = _solve(M, np.array(V), np.array(G), A, np.array(Adq), F,
-                                  self.method, self.locked)
-        except np.linalg.LinAlgError:
-            raise SingularConfiguration(
-                f"simulate: singular mass matrix at t = {t:.6g}, theta = {q[1]:.6g} rad"
-            ) from None
-        if not np.all(np.isfinite(qdd)):
-            raise SingularConfiguration(
-                f"simulate: non-finite acceleration at t = {t:.6g}, theta = {q[1]:.6g} rad"
-            )
-        return qdd, lam
+        K, b0 = self.gen.kkt(q.tolist(), qd.tolist(), self.P)
+        if self.locked:
+            Kx = _K_LOCK.copy()
+            Kx[:11, :11] = np.array(K).reshape(11, 11)
+            b = np.zeros(15)
+            b[:11] = b0
+        else:
+            Kx, b = np.array(K).reshape(11, 11), np.array(b0)
+        b[5:9] += tau
+        b[3:5] -= p.b_roll * qd[3:5]
+        b[5:9] -= p.b_motor * qd[5:]
+        if Q is not None:
+            b[:9] += Q
+        return _kkt_solution(Kx, b)
+
+
+def _kkt_solution(K: np.ndarray, b: np.ndarray):
+    """(qdd (9,), lambda (2,)): the first 11 entries of the solution of K x = b (K and b
+    overwritten; any rows past 11 are the lock rows); LinAlgError where K is singular."""
+    _, _, sol, info = _dgesv(K, b, overwrite_a=1, overwrite_b=1)
+    if info != 0:
+        raise np.linalg.LinAlgError
+    return sol[:9], sol[9:11]
 
 
 def _project_velocity(gen, q, qd, P, locked: bool = False):

@@ -350,40 +350,44 @@ def lint(path: Path) -> list[str]:
             problems.append(f"{path}: <{el.tag}> attribute {attr}={raw!r} is not a number")
             return float("nan")
 
-    if root.tag == "robot":
-        for link in root.iter("link"):
-            name = link.get("name", "?")
-            inertial = link.find("inertial")
-            if inertial is None:
-                problems.append(f"{path}: link {name!r} has no <inertial>")
-                continue
-            m_el, i_el = inertial.find("mass"), inertial.find("inertia")
-            if m_el is None or i_el is None:
-                problems.append(f"{path}: link {name!r}: <inertial> lacks <mass> or <inertia>")
-                continue
-            mass = num(m_el, "value")
-            I = _inertia_matrix(*(num(i_el, a, "0") for a in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")))
-            check_inertia(f"link {name!r}", mass, I)
-    elif root.tag == MJCF_ROOT_TAG:
-        for body in root.iter("body"):
-            name = body.get("name", "?")
-            inertial = body.find("inertial")
-            if inertial is None:
-                problems.append(f"{path}: body {name!r} has no <inertial>")
-                continue
-            mass = num(inertial, "mass")
-            if inertial.get("diaginertia") is None:
-                problems.append(f"{path}: body {name!r}: <inertial> lacks diaginertia")
-                continue
-            try:
-                d = [float(v) for v in inertial.get("diaginertia").split()]
-            except ValueError:
-                problems.append(f"{path}: body {name!r}: diaginertia is not numeric")
-                continue
-            if len(d) != 3:
-                problems.append(f"{path}: body {name!r}: diaginertia needs 3 numbers")
-                continue
-            check_inertia(f"body {name!r}", mass, np.diag(d), moving_mjcf=True)
-    else:
+    def urdf_inertial(name: str, inertial: ET.Element):
+        """(mass, I (3, 3)) of a URDF link's <inertial>, or None (a problem recorded)."""
+        m_el, i_el = inertial.find("mass"), inertial.find("inertia")
+        if m_el is None or i_el is None:
+            problems.append(f"{path}: link {name!r}: <inertial> lacks <mass> or <inertia>")
+            return None
+        mass = num(m_el, "value")
+        return mass, _inertia_matrix(*(num(i_el, a, "0") for a in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")))
+
+    def mjcf_inertial(name: str, inertial: ET.Element):
+        """(mass, diag(diaginertia)) of an MJCF body's <inertial>, or None (a problem recorded)."""
+        mass = num(inertial, "mass")
+        if inertial.get("diaginertia") is None:
+            problems.append(f"{path}: body {name!r}: <inertial> lacks diaginertia")
+            return None
+        try:
+            d = [float(v) for v in inertial.get("diaginertia").split()]
+        except ValueError:
+            problems.append(f"{path}: body {name!r}: diaginertia is not numeric")
+            return None
+        if len(d) != 3:
+            problems.append(f"{path}: body {name!r}: diaginertia needs 3 numbers")
+            return None
+        return mass, np.diag(d)
+
+    # root tag -> (the element that carries an <inertial>, its reader, MuJoCo's minimum applies)
+    formats = {"robot": ("link", urdf_inertial, False), MJCF_ROOT_TAG: ("body", mjcf_inertial, True)}
+    if root.tag not in formats:
         problems.append(f"{path}: root element <{root.tag}> is neither <robot> (URDF) nor <mujoco> (MJCF)")
+        return problems
+    kind, read, moving_mjcf = formats[root.tag]
+    for el in root.iter(kind):
+        name = el.get("name", "?")
+        inertial = el.find("inertial")
+        if inertial is None:
+            problems.append(f"{path}: {kind} {name!r} has no <inertial>")
+            continue
+        found = read(name, inertial)
+        if found is not None:
+            check_inertia(f"{kind} {name!r}", *found, moving_mjcf=moving_mjcf)
     return problems

@@ -8,48 +8,54 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossval import lagrangian as _lag
-from crossval.engines import reference_engine
+from crossval.engines import get_engine, reference_engine
 from crossval.foundations.params import PAPER
 
 
-class LagrangianImplementation:
-    """crossval.lagrangian behind the oracle protocol (every optional method)."""
+class _AdapterMatrices:
+    """M, bias and gravity of the engine adapter ``self.engine`` (oracle protocol methods)."""
+
+    def mass_matrix(self, q):
+        return self.engine.mass_matrix(q)
+
+    def bias(self, q, qd):
+        return self.engine.bias(q, qd)
+
+    def gravity(self, q):
+        return self.engine.gravity(q)
+
+
+class LagrangianImplementation(_AdapterMatrices):
+    """The registered reference adapter (the hand-derived Lagrangian, crossval.lagrangian)
+    behind the oracle protocol: every optional method; ``simulate`` and ``simulate_locked``
+    sample at the given times (any grid)."""
 
     name = reference_engine()  #: the registered reference's name (its capabilities say so)
 
     def __init__(self, params=PAPER):
         self.params = params
-
-    def mass_matrix(self, q):
-        return _lag.mass_matrix(q, self.params)
-
-    def bias(self, q, qd):
-        return _lag.coriolis(q, qd, self.params) + _lag.gravity(q, self.params)
-
-    def gravity(self, q):
-        return _lag.gravity(q, self.params)
+        self.engine = get_engine(reference_engine(), params)
 
     def energy(self, q, qd):
-        return _lag.energy(q, qd, self.params)
+        return self.engine.energy(q, qd)
 
     def constraint_matrix(self, q):
-        return _lag.constraint_matrix(q, self.params)
+        return self.engine.constraint_matrix(q)
 
     def simulate(self, scenario, t):
         t = np.asarray(t, dtype=float)
-        tr = _lag.simulate(scenario, t_end=float(t[-1]), t_eval=t, params=self.params)
+        tr = self.engine.simulate(scenario, t_end=float(t[-1]), t_eval=t)
         return np.hstack([tr.q, tr.qd])
 
     def simulate_locked(self, q0, qd0, t, gravity=None):
         """The locked robot (known-answer checks): pendulums held by an exact constraint."""
         t = np.asarray(t, dtype=float)
-        tr = _lag.simulate((q0, qd0), float(t[-1]), t_eval=t, params=self.params, locked=True,
-                           gravity=gravity)
+        tr = self.engine.simulate((q0, qd0), float(t[-1]), t_eval=t, locked=True,
+                                  gravity=gravity)
         return np.hstack([tr.q, tr.qd])
 
 
-class EngineImplementation:
+class EngineImplementation(_AdapterMatrices):
     """An engine adapter (crossval.engines) behind the oracle protocol.
 
     M, bias and gravity come from the adapter; ``simulate`` runs the adapter's own simulator
@@ -58,8 +64,6 @@ class EngineImplementation:
     """
 
     def __init__(self, engine_name: str, params=PAPER):
-        from crossval.engines import get_engine
-
         self.engine = get_engine(engine_name, params)
         self.name = engine_name
         self.params = params
@@ -70,15 +74,6 @@ class EngineImplementation:
             self.constraint_matrix = self.engine.constraint_matrix
         self.kind = caps.kind
         self.friction = caps.friction
-
-    def mass_matrix(self, q):
-        return self.engine.mass_matrix(q)
-
-    def bias(self, q, qd):
-        return self.engine.bias(q, qd)
-
-    def gravity(self, q):
-        return self.engine.gravity(q)
 
     def simulate(self, scenario, t):
         t = np.asarray(t, dtype=float)

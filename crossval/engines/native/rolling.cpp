@@ -113,18 +113,28 @@ const VectorXd& accelerations(Segments& S, const VectorXd& q, const VectorXd& v,
   return pin::forwardDynamics(model, data, tau, Jc, S.gamma, 0.0);
 }
 
+void base_rotation(const VectorXd& q, double R[3][3]) {
+  // W_R_B = quat_wxyz_to_matrix(xyzw_to_wxyz(q[3:7])), the quaternion normalized first
+  const double nrm = std::sqrt(q[6] * q[6] + q[3] * q[3] + q[4] * q[4] + q[5] * q[5]);
+  const double w = q[6] / nrm, x = q[3] / nrm, y = q[4] / nrm, z = q[5] / nrm;
+  R[0][0] = 1 - 2 * (y * y + z * z);
+  R[0][1] = 2 * (x * y - w * z);
+  R[0][2] = 2 * (x * z + w * y);
+  R[1][0] = 2 * (x * y + w * z);
+  R[1][1] = 1 - 2 * (x * x + z * z);
+  R[1][2] = 2 * (y * z - w * x);
+  R[2][0] = 2 * (x * z - w * y);
+  R[2][1] = 2 * (y * z + w * x);
+  R[2][2] = 1 - 2 * (x * x + y * y);
+}
+
 void generalized_torque(Segments& S, const VectorXd& q, const double* vv) {
   // PinocchioEngine._generalized_torque with a constant torque tq.
   S.tg.setZero();
   for (int i = 0; i < 4; ++i) S.tg[S.pv[i]] = S.tq[i] - S.b_motor * vv[S.pv[i]];
   if (S.b_roll != 0.0) {
-    // quat_wxyz_to_matrix(xyzw_to_wxyz(q[3:7])), normalized first
-    const double nrm = std::sqrt(q[6] * q[6] + q[3] * q[3] + q[4] * q[4] + q[5] * q[5]);
-    const double w = q[6] / nrm, x = q[3] / nrm, y = q[4] / nrm, z = q[5] / nrm;
-    const double Rm[3][3] = {
-        {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
-        {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
-        {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
+    double Rm[3][3];
+    base_rotation(q, Rm);
     double F[3];
     for (int i = 0; i < 3; ++i)
       F[i] = -S.b_roll * (Rm[i][0] * vv[0] + Rm[i][1] * vv[1] + Rm[i][2] * vv[2]);
@@ -315,6 +325,23 @@ struct Dop853 {
 };
 
 // ---- projection after each chart -----------------------------------------------------------
+// out = v - M^-1 J^T (J M^-1 J^T)^-1 J v (the M-orthogonal projection onto J v = 0); false where
+// the LU of M or of J M^-1 J^T has a zero pivot.
+bool project_on(const MatrixXd& M, const MatrixXd& J, const VectorXd& v, VectorXd& out) {
+  auto singular = [](const MatrixXd& lu) {
+    for (Eigen::Index i = 0; i < lu.rows(); ++i)
+      if (lu(i, i) == 0.0) return true;
+    return false;
+  };
+  Eigen::PartialPivLU<MatrixXd> luM(M);
+  if (singular(luM.matrixLU())) return false;
+  MatrixXd MiJT = luM.solve(J.transpose());
+  Eigen::PartialPivLU<MatrixXd> luS(J * MiJT);
+  if (singular(luS.matrixLU())) return false;
+  out = v - MiJT * luS.solve(J * v);
+  return true;
+}
+
 bool project(Segments& S, const VectorXd& q, VectorXd& v) {
   pin::Model& model = S.robot->model;
   pin::Data& data = *S.robot->data;
@@ -326,18 +353,9 @@ bool project(Segments& S, const VectorXd& q, VectorXd& v) {
   J.block<3, 3>(0, 0) = Rw;
   J.block<1, 3>(0, 3) = -S.k * Rw.row(1);
   J.block<1, 3>(1, 3) = S.k * Rw.row(0);
-  auto singular = [](const MatrixXd& lu) {
-    for (Eigen::Index i = 0; i < lu.rows(); ++i)
-      if (lu(i, i) == 0.0) return true;
-    return false;
-  };
   if (!S.locked) {
-    Eigen::PartialPivLU<MatrixXd> luM(M);
-    if (singular(luM.matrixLU())) return false;
-    MatrixXd MiJT = luM.solve(J.transpose());
-    Eigen::PartialPivLU<MatrixXd> luS(J * MiJT);
-    if (singular(luS.matrixLU())) return false;
-    VectorXd out = v - MiJT * luS.solve(J * v);
+    VectorXd out;
+    if (!project_on(M, J, v, out)) return false;
     v = out;
     return true;
   }
@@ -349,12 +367,8 @@ bool project(Segments& S, const VectorXd& q, VectorXd& v) {
     for (int j = 0; j < m; ++j) Mr(i, j) = M(S.keep[i], S.keep[j]);
     for (int r = 0; r < 3; ++r) Jr(r, i) = J(r, S.keep[i]);
   }
-  Eigen::PartialPivLU<MatrixXd> luM(Mr);
-  if (singular(luM.matrixLU())) return false;
-  MatrixXd MiJT = luM.solve(Jr.transpose());
-  Eigen::PartialPivLU<MatrixXd> luS(Jr * MiJT);
-  if (singular(luS.matrixLU())) return false;
-  VectorXd outr = vr - MiJT * luS.solve(Jr * vr);
+  VectorXd outr;
+  if (!project_on(Mr, Jr, vr, outr)) return false;
   v.setZero();
   for (int i = 0; i < m; ++i) v[S.keep[i]] = outr[i];
   return true;
@@ -429,12 +443,8 @@ bool record(Segments& S, double t, const VectorXd& q, const VectorXd& v, double 
   const Eigen::Matrix3d Rq = Eigen::Quaterniond(q[6], q[3], q[4], q[5]).toRotationMatrix();
   const Eigen::Vector3d lam = Rq * data.lambda_c.head<3>();
   // _paper_of: W_R_B of the normalized quaternion, z-x-z Euler angles and rates
-  const double nrm = std::sqrt(q[6] * q[6] + q[3] * q[3] + q[4] * q[4] + q[5] * q[5]);
-  const double w = q[6] / nrm, x = q[3] / nrm, y = q[4] / nrm, z = q[5] / nrm;
-  const double R[3][3] = {
-      {1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
-      {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
-      {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
+  double R[3][3];
+  base_rotation(q, R);
   const double c_th = std::min(std::max(R[2][2], -1.0), 1.0);
   const double s_th = std::hypot(R[0][2], R[1][2]);
   if (s_th < S.gimbal_lock_sin) {
