@@ -176,14 +176,29 @@ INTERRUPTED_RUN = ("run", "--jobs", "2", "--engines", "pinocchio", "mujoco",
                    "--scenarios", "paper_free", "double_half", "free_slow")
 
 
-def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
-    """Start ``crossval run`` (:data:`INTERRUPTED_RUN`) into ``out``, wait until its progress
-    says the matrices are checked (the scenarios run in the pool meanwhile) and ``settle_s``
-    more, then send SIGINT to its whole process group, as a terminal's Ctrl-C does.
+#: The sweep interrupted by the test and the benchmark: a LocalCluster of two worker processes.
+INTERRUPTED_SWEEP = ("sweep", "-n", "30", "--workers", "2")
+
+
+def _matrices_checked(line: str) -> bool:
+    return "M, V, G against the reference" in line and line.startswith("[") and "2/" in line
+
+
+def _first_case_done(line: str) -> bool:
+    return line.startswith("[1/")
+
+
+def interrupt_run(out: Path, settle_s: float = 1.0, command=INTERRUPTED_RUN,
+                  ready=_matrices_checked) -> dict:
+    """Start ``crossval COMMAND --out OUT`` (:data:`INTERRUPTED_RUN`: wait until its progress
+    says the matrices are checked, the scenarios running in the pool meanwhile;
+    :data:`INTERRUPTED_SWEEP` with ``ready=_first_case_done``), ``settle_s`` more, then send
+    SIGINT to its whole process group, as a terminal's Ctrl-C does.
 
     Returns {"returncode", "progress" (stderr lines before the signal), "rest" (stderr after
-    it), "stdout", "stopped_s" (seconds from the signal to the process's exit)}."""
-    proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *INTERRUPTED_RUN,
+    it), "stdout", "stopped_s" (seconds from the signal to the process's exit), "left" (the
+    processes of its group still there after it exited)}."""
+    proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *command,
                              "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -191,8 +206,7 @@ def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
     try:
         for line in proc.stderr:  # progress, one plain line per step (not a terminal)
             lines.append(line)
-            if "M, V, G against the reference" in line and line.startswith("[") and \
-                    "2/" in line:
+            if ready(line):
                 break
         else:
             raise AssertionError(f"no progress seen: {lines}")
@@ -209,6 +223,7 @@ def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
         finally:
             watchdog.cancel()
         stopped = time.perf_counter() - t0
+        left = _group_members(proc.pid)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -216,7 +231,21 @@ def interrupt_run(out: Path, settle_s: float = 1.0) -> dict:
         proc.stdout.close()
         proc.stderr.close()
     return {"returncode": proc.returncode, "progress": lines, "rest": rest, "stdout": stdout,
-            "stopped_s": stopped}
+            "stopped_s": stopped, "left": left}
+
+
+def _group_members(pgid: int) -> list[str]:
+    """The command lines of the processes still running in process group ``pgid`` (a zombie, a
+    process that has exited and waits to be reaped by init, is not running)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and os.getpgid(int(d.name)) == pgid and \
+                    (d / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                out.append((d / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:80])
+        except (ProcessLookupError, FileNotFoundError, PermissionError):
+            continue
+    return out
 
 
 def test_ctrl_c_stops_with_one_line_and_the_previous_report_intact(tmp_path):
@@ -236,6 +265,26 @@ def test_ctrl_c_stops_with_one_line_and_the_previous_report_intact(tmp_path):
     assert last == INTERRUPTED and all(ln.startswith("[") for ln in before_line), rest
     assert "Traceback" not in "".join(got["progress"]) + rest + got["stdout"]
     assert got["stopped_s"] < STOP_BOUND_S, got["stopped_s"]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+@pytest.mark.dask_cluster
+def test_ctrl_c_stops_a_sweep_on_a_local_cluster_with_one_line(tmp_path):
+    """The same for ``crossval sweep`` on a LocalCluster: the workers get the SIGINT too (one
+    process group) and ignore it, the sweep's own process stops them: status 130, one line, no
+    Dask traceback, no worker left, the previous files intact."""
+    out = tmp_path / "sweep"
+    out.mkdir()
+    before = {"sweep_results.csv": b"case\n", "sweep_summary.json": b"{}\n"}
+    for name, data in before.items():
+        (out / name).write_bytes(data)
+    got = interrupt_run(out, command=INTERRUPTED_SWEEP, ready=_first_case_done)
+    rest = got["rest"]
+    assert got["returncode"] == 130, (rest, got["stdout"])
+    *before_line, last = rest.splitlines()
+    assert last == INTERRUPTED and all(ln.startswith("[") for ln in before_line), rest
+    assert "Traceback" not in "".join(got["progress"]) + rest + got["stdout"], rest
+    assert got["stopped_s"] < STOP_BOUND_S and got["left"] == [], got
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 

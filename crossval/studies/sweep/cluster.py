@@ -66,6 +66,10 @@ class Progress:
         self.stream.flush()
 
 
+#: The module each worker process of a LocalCluster runs as it starts (SIGINT ignored there).
+WORKER_SETUP = "crossval.studies.sweep.worker_setup"
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, n_workers: int):
     """A Dask client: of a new LocalCluster (``scheduler`` None; ``n_workers`` processes, one
@@ -80,7 +84,8 @@ def dask_client(scheduler: str | None, n_workers: int):
 
         # no statistical profiler in the workers (it samples each task's stack every 10 ms, a
         # cost per task the sweep has no use for; the workers inherit this config)
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        with dask.config.set({"distributed.worker.profile.enabled": False,
+                              "distributed.worker.preload": [WORKER_SETUP]}):
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
                                    # no dashboard; its HTTP server on a free port, not 8787
@@ -90,10 +95,28 @@ def dask_client(scheduler: str | None, n_workers: int):
         client = Client(scheduler)
     try:
         yield client
+    except KeyboardInterrupt:
+        if cluster is not None:  # Ctrl-C: the workers stopped now, not after their tasks
+            kill_workers(cluster)
+        raise
     finally:
-        client.close()
+        client.close(timeout=CLOSE_TIMEOUT_S)
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=CLOSE_TIMEOUT_S)
+
+
+#: Seconds the client and the cluster are given to close.
+CLOSE_TIMEOUT_S = 10.0
+
+
+def kill_workers(cluster) -> None:
+    """SIGKILL every worker process of a LocalCluster (its nannies' processes)."""
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        proc = getattr(getattr(nanny, "process", None), "process", None)
+        pid = getattr(proc, "pid", None)
+        if pid:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, 9)
 
 
 def _executing(client) -> dict | None:
