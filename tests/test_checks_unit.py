@@ -388,9 +388,11 @@ def test_lift_off_time_by_normal_force():
     assert metrics.lift_off_time(tr, PAPER) == 0.25
     assert metrics.lift_off_time(tr, PAPER, "normal_force") == 0.25
     assert metrics.lift_off_time(traj(normal=np.array([1.0, 0.5, -0.5, 2.0, -1.0])), PAPER) == 0.5
-    # zeros before the first contact are not lift-offs; a force never positive gives none
+    # zeros before the first contact are not lift-offs; only zeros give none; a force negative
+    # from the start (a bilateral model that leaves at once) lifts off at the first sample
     assert metrics.lift_off_time(traj(normal=np.array([0.0, 0.0, 1.0, 0.0, 0.0])), PAPER) == 0.75
     assert metrics.lift_off_time(traj(normal=np.zeros(5)), PAPER) is None
+    assert metrics.lift_off_time(traj(normal=np.array([0.0, -1.0, -1.0, 1.0, 1.0])), PAPER) == 0.25
     assert metrics.lift_off_time(traj(), PAPER, "normal_force") is None
     # the height plays no part
     assert metrics.lift_off_time(traj(height=series(2.0)), PAPER, "normal_force") is None

@@ -287,12 +287,12 @@ def test_lift_off_from_the_normal_force_column():
     assert set(lo) == {"reference_s", "source", "submission_s", "difference_s", "rule"}
     assert (lo["reference_s"], lo["source"], lo["submission_s"]) == (0.05, "normal_force column",
                                                                      0.02)
-    assert lo["difference_s"] == 0.02 - 0.05 and lo["rule"] == "first N <= 0 after contact"
+    assert lo["difference_s"] == 0.02 - 0.05 and lo["rule"] == "first N < 0, or N = 0 after contact"
     # a one-sided contact's force clamped at 0 (a library's LCP contact): its first zero
     clamped = {"t": cols["t"], "normal_force": [1.0, 0.5, 0.0, 0.0, 0.0], "height": [2.0] * 5}
     assert grading.lift_off_profile(0.05, 0.04, clamped) == {
         "reference_s": 0.05, "source": "normal_force column", "submission_s": 0.02,
-        "difference_s": 0.02 - 0.05, "rule": "first N <= 0 after contact"}
+        "difference_s": 0.02 - 0.05, "rule": "first N < 0, or N = 0 after contact"}
     # the normal force column wins over a height column; always positive: no lift-off
     both = {"t": cols["t"], "normal_force": [1.0, 0.5, 0.1, 0.1, 2.0], "height": [2.0] * 5}
     assert grading.lift_off_profile(0.05, 0.04, both)["submission_s"] is None
@@ -300,10 +300,10 @@ def test_lift_off_from_the_normal_force_column():
     zero = {"t": cols["t"], "normal_force": [0.0] * 5, "height": [1.0, 1.0, 1.0, 1.1, 1.2]}
     lo = grading.lift_off_profile(0.05, 0.04, zero)
     assert (lo["source"], lo["submission_s"]) == ("height column", 0.03)
-    assert lo["ignored"] == "normal_force column: no sample with N > 0 (no contact in it)"
+    assert lo["ignored"] == "normal_force column: nothing but zeros (no contact in it)"
     lo = grading.lift_off_profile(0.05, 0.04, {"t": cols["t"], "normal_force": [0.0] * 5})
     assert lo["source"] == "reference" and lo["note"].startswith(
-        "no normal_force column with contact in it (no N > 0) and no height column: ")
+        "no normal_force column with contact in it (only zeros) and no height column: ")
     # a submission lift-off but none in the reference: no difference
     lo = grading.lift_off_profile(None, 0.04, cols)
     assert (lo["submission_s"], lo["difference_s"]) == (0.02, None)

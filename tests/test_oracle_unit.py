@@ -1878,7 +1878,7 @@ def test_trajectory_file_with_a_normal_force_clamped_at_zero_gets_its_lift_off(t
     chk = files.check_trajectory_file(_csv_file(tmp_path, rows=rows), "paper_free",
                                       quick=True).checks[0]
     lift = chk.details["profile"]["lift_off"]
-    assert (lift["source"], lift["rule"]) == ("normal_force column", "first N <= 0 after contact")
+    assert (lift["source"], lift["rule"]) == ("normal_force column", "first N < 0, or N = 0 after contact")
     assert lift["submission_s"] == first_negative == pytest.approx(0.432, abs=0.02)
     assert f"lift-off {first_negative:.4g} s by its normal_force column" in chk.message
     # a column written as 0 (no contact in it) is not read as a lift-off at t = 0

@@ -122,8 +122,8 @@ def penetration(traj: Trajectory, params: RobotParams, until: int | None = None)
 
 def lift_off_time(traj: Trajectory, params: RobotParams, by: str = "normal_force") -> float | None:
     """First time the robot leaves the ground, None if it never does. ``by`` (an engine's
-    ``capabilities.lift_off_by``): "normal_force", the first sample with N <= 0 after contact
-    (exact, bilateral models go negative; a one-sided contact clamps at 0); "height", the centre rising above R (1 + LIFT_OFF_HEIGHT) (contact engines)
+    ``capabilities.lift_off_by``): "normal_force", the first sample with N < 0, or N = 0 after
+    contact (exact, bilateral models go negative; a one-sided contact clamps at 0); "height", the centre rising above R (1 + LIFT_OFF_HEIGHT) (contact engines)
     (:func:`crossval.foundations.trajectory.lift_off_by_force`, ``lift_off_by_height``)."""
     if by == "normal_force":
         return traj.lift_off_time

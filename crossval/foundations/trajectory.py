@@ -12,17 +12,17 @@ LIFT_OFF_HEIGHT = 1e-5
 
 
 def lift_off_by_force(t, normal_force) -> float | None:
-    """The lift-off time a normal force N (N, per sample) gives: the first sample, after one in
-    contact (N > 0), at which N <= 0 (negative for a bilateral model such as the exact
-    references, which would pull the shell down; 0 for a one-sided contact, which clamps it).
-    None if it never leaves, or if N is never positive (a column with no contact in it, e.g.
-    written as 0 or NaN by a model that does not report it: it says nothing about lift-off)."""
+    """The lift-off time a normal force N (N, per sample) gives: the first sample with N < 0 (a
+    bilateral model such as the exact references would pull the shell down there), or with
+    N = 0 after one in contact (N > 0; a one-sided contact clamps the force at 0 when the shell
+    leaves), whichever comes first. None if neither happens: a force that stays positive, or
+    one with nothing but zeros and NaN (a model that does not report it)."""
     n = np.asarray(normal_force, dtype=float)
+    off = list(np.flatnonzero(n < 0.0)[:1])
     contact = np.flatnonzero(n > 0.0)
-    if not contact.size:
-        return None
-    off = contact[0] + np.flatnonzero(n[contact[0]:] <= 0.0)
-    return float(np.asarray(t, dtype=float)[off[0]]) if off.size else None
+    if contact.size:
+        off += list(contact[0] + np.flatnonzero(n[contact[0]:] <= 0.0)[:1])
+    return float(np.asarray(t, dtype=float)[min(off)]) if off else None
 
 
 def lift_off_by_height(t, height, R: float) -> float | None:

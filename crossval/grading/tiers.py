@@ -27,9 +27,9 @@ trajectory check therefore carries a *profile* (``OracleCheck.details["profile"]
   none) against the reference's zero slip, relative to the largest rolling speed |(xd, yd)|;
   with finite differences the same differences of the reference's q give the floor that
   differencing alone produces (``reference_fd_speed``);
-* ``lift_off``: the submission's lift-off time from its ``normal_force`` (first N <= 0 after
-  contact) or ``height`` (centre above R (1 + 1e-5)) column when the file has one
-  (:func:`lift_off_profile`), against the reference's (first N <= 0 after contact); otherwise
+* ``lift_off``: the submission's lift-off time from its ``normal_force`` (first N < 0, or
+  N = 0 after contact) or ``height`` (centre above R (1 + 1e-5)) column when the file has one
+  (:func:`lift_off_profile`), against the reference's (the same rule); otherwise
   the reference's lift-off time only (``source: "reference"``): the check horizon ends before
   it (normal force rule, :mod:`crossval.grading.reference`);
 * ``series``: a compact time series for figures (at most :data:`SERIES_POINTS` points: the
@@ -189,8 +189,8 @@ def lift_off_profile(reference_s, horizon_s: float, columns: dict | None = None,
     (all its rows, not only the checked ones); without them the reference's time only.
 
     The submission's lift-off is read from its normal force when that column has contact in it
-    (some N > 0): the first N <= 0 after contact (a bilateral model's N goes negative, a
-    one-sided contact clamps it at 0; :func:`crossval.foundations.trajectory.
+    (some N != 0): the first N < 0, or N = 0 after contact (a bilateral model's N goes negative,
+    a one-sided contact clamps it at 0; :func:`crossval.foundations.trajectory.
     lift_off_by_force`); else from its height, the first centre height above R (1 + 1e-5)
     (:func:`~crossval.foundations.trajectory.lift_off_by_height`): the rules of the built-in
     models' ``capabilities.lift_off_by``. ``rule`` says which was used; a normal-force column
@@ -203,12 +203,12 @@ def lift_off_profile(reference_s, horizon_s: float, columns: dict | None = None,
         if t is None or col not in columns:
             continue
         v = np.asarray(columns[col], dtype=float)
-        if col == "normal_force" and not np.any(v > 0.0):
-            out["ignored"] = "normal_force column: no sample with N > 0 (no contact in it)"
+        if col == "normal_force" and not np.any((v > 0.0) | (v < 0.0)):
+            out["ignored"] = "normal_force column: nothing but zeros (no contact in it)"
             continue
         out["source"] = f"{col} column"
         if col == "normal_force":
-            out["rule"] = "first N <= 0 after contact"
+            out["rule"] = "first N < 0, or N = 0 after contact"
             out["submission_s"] = lift_off_by_force(t, v)
         else:
             out["rule"] = f"first height > R (1 + {LIFT_OFF_HEIGHT:g})"
@@ -217,7 +217,7 @@ def lift_off_profile(reference_s, horizon_s: float, columns: dict | None = None,
             out["difference_s"] = out["submission_s"] - float(reference_s)
         break
     if out["source"] == "reference":
-        missing = ("no normal_force column with contact in it (no N > 0) and no height column"
+        missing = ("no normal_force column with contact in it (only zeros) and no height column"
                    if "ignored" in out else "no normal_force or height column")
         out["note"] = f"{missing}: the reference's lift-off time only; " + (
             "the reference stays on the ground over its horizon" if reference_s is None else
