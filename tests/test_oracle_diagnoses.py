@@ -189,3 +189,94 @@ def test_a_failing_matrix_diagnosis_is_fast_on_all_configurations():
         chk = matrices_oracle.matrix_check(kind, values, cfg)
         assert chk.details["diagnoses"][0]["name"] == "permuted_coordinates"
         assert time.perf_counter() - t0 < 4.0, kind  # ~0.2-0.5 s measured; 2 cores busy
+
+
+# -- floating-base conversions of real engines' own matrices -------------------------------------
+class _EngineMatrices:
+    """An engine's paper-coordinate matrices (a submission wrapping a library)."""
+
+    def __init__(self, eng):
+        self.eng = eng
+
+    def mass_matrix(self, q):
+        return self.eng.mass_matrix(q)
+
+    def bias(self, q, qd):
+        return self.eng.bias(q, qd)
+
+    def gravity(self, q):
+        return self.eng.gravity(q)
+
+
+def _names(chk) -> list[tuple]:
+    return [(d["name"], {k: d[k] for k in ("representation", "library", "mapped_as") if k in d})
+            for d in chk.details.get("diagnoses", [])]
+
+
+def test_the_bias_without_the_velocity_maps_derivative_is_named():
+    """MuJoCo's bias mapped to paper coordinates without T^T M Tdot qd (the planted adapter
+    of the mutation score, crossval.engines.adapter_mutants): "velocity_map_derivative" for
+    MuJoCo's representation, and the mass matrix is right."""
+    from crossval.engines.adapter_mutants import mutant
+    from crossval.foundations.params import PAPER
+
+    impl = _EngineMatrices(mutant("missing_coriolis", PAPER))
+    assert matrices_oracle.run_matrix_check(impl, "mass_matrix", quick=True).passed
+    chk = matrices_oracle.run_matrix_check(impl, "bias", quick=True)
+    assert not chk.passed
+    assert ("velocity_map_derivative", {"representation": "mujoco"}) in _names(chk)
+    assert "the velocity map's time derivative is missing from the bias" in chk.diagnosis
+
+
+def _mapped(M_lib, q, angular: str, linear_in_body: bool):
+    """T^T M_lib T with T: qd -> [v, omega, a_d], omega by E_W ("world") or E_B ("body"), v the
+    centre's velocity (xd, yd, 0), in the world frame or (linear_in_body) the body frame."""
+    from crossval.foundations import conventions as cv
+
+    T = np.zeros((10, 9))
+    T[0, 3] = T[1, 4] = 1.0
+    if linear_in_body:
+        T[0:3] = cv.euler_zxz_to_matrix(*q[:3]).T @ T[0:3]
+    T[3:6, 0:3] = (cv.euler_rates_to_world_omega_matrix(q[0], q[1]) if angular == "world"
+                   else cv.euler_rates_to_body_omega_matrix(q[1], q[2]))
+    T[6:, 5:] = np.eye(4)
+    return T.T @ M_lib @ T
+
+
+def test_a_body_fixed_base_mapped_as_mixed_is_named():
+    """Pinocchio's free-flyer M ([B_v, B_omega], body-fixed) mapped with the mixed map
+    ([W_v, W_omega]): "velocity_representation", library body, mapped as mixed."""
+    from crossval.engines import get_engine
+
+    pin = get_engine("pinocchio")
+
+    class Mixed:
+        def mass_matrix(self, q):
+            q = np.asarray(q, float)
+            return _mapped(pin.floating_mass_matrix(q), q, "world", linear_in_body=False)
+
+    # the body-fixed map itself gives the paper M (the fake's conversion is right otherwise)
+    q = np.array(QUICK[0].q)
+    assert np.max(np.abs(_mapped(pin.floating_mass_matrix(q), q, "body", True)
+                         - L.mass_matrix(q))) < 1e-12
+    chk = matrices_oracle.run_matrix_check(Mixed(), "mass_matrix", quick=True)
+    assert ("velocity_representation", {"library": "body", "mapped_as": "mixed"}) in _names(chk)
+
+
+def test_a_world_angular_velocity_mapped_with_the_body_euler_map_is_named():
+    """The opposite of omega_frame: a base whose angular velocity is the world one (MuJoCo's M
+    rotated to [W_v, W_omega]) mapped with E_B: library mixed, mapped as MuJoCo's."""
+    from crossval.engines import get_engine
+    from crossval.foundations import conventions as cv
+
+    mj = get_engine("mujoco")
+
+    class BodyMap:
+        def mass_matrix(self, q):
+            q = np.asarray(q, float)
+            D = np.eye(10)
+            D[3:6, 3:6] = cv.euler_zxz_to_matrix(*q[:3]).T  # B_omega = W_R_B^T W_omega
+            return _mapped(D.T @ mj.floating_mass_matrix(q) @ D, q, "body", False)
+
+    chk = matrices_oracle.run_matrix_check(BodyMap(), "mass_matrix", quick=True)
+    assert ("velocity_representation", {"library": "mixed", "mapped_as": "mujoco"}) in _names(chk)

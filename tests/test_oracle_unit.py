@@ -1945,3 +1945,20 @@ def test_no_time_step_study_without_a_default_dt():
     assert scen.default_dt(NoDefault()) is None and scen.default_dt(_FirstOrder()) == 1e-3
     chk = scen.run_trajectory_check(NoDefault(), "paper_free", quick=True)
     assert not chk.passed and "time_step" not in chk.details
+
+
+@pytest.mark.parametrize("scenario", ["paper_single", "paper_double"])
+def test_a_trajectory_file_with_two_pendulum_columns_swapped_is_named(tmp_path, scenario):
+    """The file's columns a3 and a4 (and their rates) exchanged: "pendulums_permuted", with the
+    order the file holds them in."""
+    rows, _ = _export_rows(scenario)
+    rows = np.array(rows, dtype=float)
+    cols = [export_mod.COLUMNS.index(c) for c in ("a3", "a4", "a3_d", "a4_d")]
+    assert np.max(np.abs(rows[:, cols[0]] - rows[:, cols[1]])) > 1e-3  # the swap shows
+    rows[:, cols] = rows[:, [cols[1], cols[0], cols[3], cols[2]]]
+    chk = files.check_trajectory_file(_csv_file(tmp_path, scenario, rows=rows), scenario,
+                                      quick=True).checks[0]
+    assert not chk.passed
+    (d,) = chk.details["diagnoses"]
+    assert (d["name"], d["pendulum_order"]) == ("pendulums_permuted", [1, 2, 4, 3])
+    assert "the file's a1, a2, a3, a4 are the reference's a1, a2, a4, a3" in chk.diagnosis

@@ -34,7 +34,7 @@ CATALOGUE: tuple[Mistake, ...] = (
             planted="model_files"),
     Mistake("missing_coriolis",
             "MuJoCo bias in paper coordinates without the T^T M Tdot qd Coriolis term",
-            planted="adapter"),
+            planted="adapter", diagnosis="velocity_map_derivative"),
     Mistake("quaternion_x_first",
             "MuJoCo free-joint quaternion stored (x, y, z, w) where (w, x, y, z) is expected",
             planted="adapter", diagnosis="quaternion_order"),

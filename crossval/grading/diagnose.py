@@ -30,8 +30,12 @@ tests/oracle_fakes.py ``DIAGNOSES``, tests in tests/test_oracle_diagnoses.py):
 named orders listed for every kind), ``block_layout`` for any output order (M, G, bias),
 ``pendulums_permuted``, ``axis_sign`` (any one of the nine), ``gravity_sign``,
 ``gravity_missing_from_bias``, ``gravity_counted_twice``, ``euler_convention`` (z-y-x, z-y-z,
-x-y-z), ``wrong_parameter`` (R, M, m, r_p, r_m, g, bob_inertia fitted one at a time, matrices
-only) and, for trajectories, ``time_shift``. Every failing check gets
+x-y-z), ``velocity_representation`` (a floating base's M in one velocity representation mapped
+as another: MuJoCo's [W_v, B_omega], mixed [W_v, W_omega], body-fixed [B_v, B_omega]),
+``velocity_map_derivative`` (the bias mapped without T^T M Tdot qd, each representation),
+``wrong_parameter`` (R, M, m, r_p, r_m, g, bob_inertia fitted one at a time, matrices
+only) and, for trajectories, ``time_shift`` and ``pendulums_permuted`` (a file's pendulum
+columns in another order). Every failing check gets
 ``details["diagnoses"]`` (name, text, residual, extras) and, when nothing matches,
 ``details["error_structure"]`` (:func:`diagnose_matrices`, :func:`diagnose_trajectory`).
 """
@@ -47,9 +51,11 @@ import numpy as np
 
 from crossval import lagrangian
 from crossval.foundations.conventions import (
+    euler_rates_to_world_omega_matrix,
     euler_zxz_to_matrix,
     matrix_to_euler_zxz,
     matrix_to_quat_wxyz,
+    paper_velocity_jacobian,
     quat_wxyz_to_matrix,
 )
 from crossval.foundations.params import PAPER, RobotParams
@@ -92,6 +98,9 @@ TEXT = {
                                  "V + G belongs",
     "gravity_counted_twice": "gravity counted twice in the bias: bias = V + 2 G where V + G "
                              "belongs",
+    "pendulum_columns": "pendulum columns in another order: the file's a1, a2, a3, a4 are the "
+                        "reference's {order}; write a_i for the pendulum on motor axis u_i "
+                        "(crossval.foundations.params.motor_axes), in that order",
     "time_shift": "time shift: the samples match the reference at t + {shift:.6g} s "
                   "(off by a constant {shift:.6g} s; {samples:.3g} samples)",
     "paper_literal": "Eq. 22-24 double counting: matches crossval.lagrangian with "
@@ -339,6 +348,83 @@ def _linear(T, params):
     return lambda kind: ds.linear_map_values(kind, T, params)
 
 
+#: A floating base's velocity representations: (name, what its 6 base velocities are).
+REPRESENTATIONS = {"mujoco": "[W_v, B_omega] (MuJoCo's free joint)",
+                   "mixed": "[W_v, W_omega] (mixed: the base's linear and angular velocity "
+                            "in the world frame)",
+                   "body": "[B_v, B_omega] (body-fixed, Pinocchio's free-flyer)"}
+
+
+def free_mass_matrix_in(rep: str, q, params: RobotParams = PAPER) -> np.ndarray:
+    """The free body's M (10, 10) in representation ``rep`` (:data:`REPRESENTATIONS`): D^T M D
+    with nu_mujoco = D nu_rep (B_omega = W_R_B^T W_omega for "mixed", W_v = W_R_B B_v for
+    "body")."""
+    D = np.eye(10)
+    R = euler_zxz_to_matrix(*np.asarray(q, dtype=float)[:3])
+    if rep == "mixed":
+        D[3:6, 3:6] = R.T
+    elif rep == "body":
+        D[0:3, 0:3] = R
+    return D.T @ ref.free_mass_matrix(q, params) @ D
+
+
+def velocity_map_in(rep: str, q) -> np.ndarray:
+    """T_rep (10, 9): nu_rep = T_rep qd in representation ``rep`` (E_W, paper Eq. 11, in the
+    angular block for "mixed"; W_R_B^T on the linear block for "body")."""
+    q = np.asarray(q, dtype=float)
+    T = paper_velocity_jacobian(q)
+    if rep == "mixed":
+        T[3:6, 0:3] = euler_rates_to_world_omega_matrix(q[0], q[1])
+    elif rep == "body":
+        T[0:3] = euler_zxz_to_matrix(*q[:3]).T @ T[0:3]
+    return T
+
+
+def _velocity_map_dot_qd(rep: str, q, qd, h: float = 1e-6) -> np.ndarray:
+    """Tdot_rep qd (10,) by a central difference of T_rep along qd."""
+    q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    return (velocity_map_in(rep, q + h * qd) - velocity_map_in(rep, q - h * qd)) @ qd / (2 * h)
+
+
+def representation_hypotheses(params: RobotParams = PAPER) -> list[Hypothesis]:
+    """A library's floating-base matrices mapped to paper coordinates with the wrong map: M in
+    representation X mapped with T_Y (Y != X) as if it were Y, T_Y^T M_X T_Y (the bias of that
+    mass matrix, gravity right); and the bias mapped without the map's time-derivative term,
+    b = T_X^T (M_X Tdot_X qd + h_X) with the first term dropped: V + G - T_X^T M_X Tdot_X qd.
+    The MuJoCo-as-mixed pair is ``omega_frame`` (:func:`matrix_hypotheses`)."""
+    L = _BoundLagrangian(params)
+    out = []
+    for lib, mapped in itertools.permutations(REPRESENTATIONS, 2):
+        if (lib, mapped) == ("mujoco", "mixed"):
+            continue
+
+        def mass(q, lib=lib, mapped=mapped):
+            T = velocity_map_in(mapped, q)
+            return T.T @ free_mass_matrix_in(lib, q, params) @ T
+        out.append(Hypothesis(
+            "velocity_representation",
+            f"velocity representation: the matrices match a floating base in "
+            f"{REPRESENTATIONS[lib]} mapped to paper coordinates as if it were "
+            f"{REPRESENTATIONS[mapped]}; map with the library's own representation (README, "
+            f"floating-base table)",
+            mass_matrix=mass, bias=(lambda m: lambda q, qd: ref.numeric_coriolis(m, q, qd)
+                                    + L.gravity(q))(mass),
+            energy=_energy_of_mass(mass, params), extras={"library": lib, "mapped_as": mapped}))
+    for rep in REPRESENTATIONS:
+        def bias(q, qd, rep=rep):
+            T = velocity_map_in(rep, q)
+            return ref.bias(q, qd, params) - T.T @ free_mass_matrix_in(rep, q, params) @ \
+                _velocity_map_dot_qd(rep, q, qd)
+        out.append(Hypothesis(
+            "velocity_map_derivative",
+            f"the velocity map's time derivative is missing from the bias: it matches "
+            f"T^T h (the library's bias mapped alone) where T^T (M Tdot qd + h) belongs, for "
+            f"a floating base in {REPRESENTATIONS[rep]} (T: qd -> its velocity; "
+            f"crossval.foundations.conventions.paper_velocity_jacobian_dot for MuJoCo's)",
+            bias=bias, extras={"representation": rep}))
+    return out
+
+
 def extra_hypotheses(params: RobotParams = PAPER) -> list[Hypothesis]:
     """Listed hypotheses beyond :func:`matrix_hypotheses`: gravity sign / missing / twice, one
     axis with its sign flipped, the pendulums in another order, named coordinate orders (in
@@ -498,7 +584,7 @@ def diagnose_matrices(kind, values, configs, err_ref, *, compare, bound: float,
     for h in listed:
         test(h, collapse=False)
     if hypotheses is None:
-        for h in extra_hypotheses(params):
+        for h in extra_hypotheses(params) + representation_hypotheses(params):
             test(h)
     if kind in ("mass_matrix", "gravity", "bias") and np.all(
             [np.all(np.isfinite(v)) for v in values]):
@@ -541,6 +627,13 @@ def diagnose_trajectory(scenario, t, Q, QD, Qref, err_ref, *, errors, lim: float
             add(name, text, err(Q, fn(Qref)))
         except Exception:
             continue
+    for order in itertools.permutations(range(4)):  # a file's pendulum columns in another order
+        Qp = np.array(Qref, dtype=float)
+        Qp[:, 5:9] = Qp[:, [5 + i for i in order]]
+        if order != (0, 1, 2, 3) and err(Qref, Qp) > lim:  # a swap that shows in the reference
+            add("pendulums_permuted", TEXT["pendulum_columns"].format(
+                order=", ".join(f"a{i + 1}" for i in order)), err(Q, Qp),
+                pendulum_order=[i + 1 for i in order])
     finite = bool(np.all(np.isfinite(Q)))
     if not found and finite:
         try:
