@@ -179,6 +179,12 @@ def test_an_unrecognised_trajectory_names_the_states():
     assert chk.status == "fail" and chk.details["diagnoses"] == []
     assert chk.details["error_structure"]["states_off"] == ["a2"]
     assert chk.diagnosis.startswith("no recognised pattern; error structure: states a2 (max")
+    # "from t =": the first sample above the tolerance named with it (the larger of the tier's
+    # bound and a thousandth of the worst error: the drift 0.02 k / n first exceeds it at k = 1)
+    st = chk.details["error_structure"]["states"]["a2"]
+    tol = max(1e-7, 1e-3 * chk.value)
+    assert st["first_above_s"] == tr.t[1] and st["max_error"] == pytest.approx(0.02 * (n - 1) / n)
+    assert f"(max {st['max_error']:.2g}; above {tol:.2g} from t = {tr.t[1]:.3g} s" in chk.diagnosis
 
 
 def test_a_failing_matrix_diagnosis_is_fast_on_all_configurations():

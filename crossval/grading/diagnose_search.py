@@ -456,7 +456,10 @@ def error_structure(kind: str, values, refs, tol: float) -> tuple[dict, str]:
 
 def trajectory_structure(t, Q, Qref, tol: float) -> tuple[dict, str]:
     """Which states are off (max error and first time above tol), and whether a column's error
-    is a constant offset or factor in time."""
+    is a constant offset or factor in time. The summary says "a2 (max 0.013; above 1e-07 from
+    t = 0.42 s)": the state's largest error, and the first sample at which it exceeded ``tol``
+    (the check's tier bound, or a thousandth of its worst error if larger), whatever it does
+    after."""
     d = np.asarray(Q, dtype=float) - Qref
     ai = list(ref.ANGLE_INDEX)
     d[:, ai] = wrap_angle(d[:, ai])
@@ -473,7 +476,7 @@ def trajectory_structure(t, Q, Qref, tol: float) -> tuple[dict, str]:
     if not cols:
         return det, "no single state off by more than the tolerance (combined path/orientation)"
     s = "states " + ", ".join(
-        f"{n} (max {c['max_error']:.2g} from t = {c['first_above_s']:.3g} s"
+        f"{n} (max {c['max_error']:.2g}; above {tol:.2g} from t = {c['first_above_s']:.3g} s"
         + (f", {c['pattern']}" if c["pattern"] else "") + ")" for n, c in cols.items())
     return det, s + " off"
 
