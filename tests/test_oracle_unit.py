@@ -1962,3 +1962,16 @@ def test_a_trajectory_file_with_two_pendulum_columns_swapped_is_named(tmp_path, 
     (d,) = chk.details["diagnoses"]
     assert (d["name"], d["pendulum_order"]) == ("pendulums_permuted", [1, 2, 4, 3])
     assert "the file's a1, a2, a3, a4 are the reference's a1, a2, a4, a3" in chk.diagnosis
+
+
+def test_the_report_marks_the_columns_it_does_not_grade():
+    """The grade is the states' (path, orientation, pendulums): a failing trajectory's rates,
+    energy, work and normal force are listed apart, as reported only (a normal force written as
+    0 is no alarm)."""
+    cols = {"x": 0.5, "a1": 0.25, "x_d": 1.0, "energy": 2.0, "normal_force": 19.6}
+    r = checks.Report("impl", [OracleCheck("trajectory:paper_free", "fail", 0.5, 1e-7,
+                                           "oracle_tier_exact", "contact path (x, y)", "t = 1 s",
+                                           details={"per_column_max_error": cols})])
+    line = next(ln for ln in checks.format_report(r).splitlines() if "per-column" in ln)
+    assert line.strip() == ("per-column max error: x 0.5, a1 0.25; not graded, reported only: "
+                            "x_d 1, energy 2, normal_force 20")

@@ -19,6 +19,7 @@ import numpy as np
 from crossval.families import registry
 from crossval.families.base import OraclePart
 from crossval.foundations.params import PAPER, RobotParams
+from crossval.grading import reference as ref
 from crossval.grading import tiers as grading
 from crossval.grading.reference import DATA_VERSION
 from crossval.grading.verdict import OracleCheck
@@ -146,6 +147,12 @@ def check(impl, *, quick: bool = False, scenarios=None, tier: str | None = None,
                   quick=quick, robot=params.name)
 
 
+#: Columns of a trajectory compared and reported but not graded: the grade is the states'
+#: (path, orientation, pendulums); the rates, energy, work and normal force only inform.
+UNGRADED_COLUMNS = frozenset({f"{c}_d" for c in ref.COORDINATES} | {"energy", "work",
+                                                                    "normal_force"})
+
+
 def format_report(report: Report) -> str:
     """A diff report: one line per check, then for each failure the worst quantity, the first
     divergence, the per-column max errors and the likely cause."""
@@ -169,7 +176,11 @@ def format_report(report: Report) -> str:
                 lines.append(f"       {c.note}")
             cols = c.details.get("per_column_max_error")
             if cols:
+                graded = {k: v for k, v in cols.items() if k not in UNGRADED_COLUMNS}
+                other = {k: v for k, v in cols.items() if k in UNGRADED_COLUMNS}
                 lines.append("       per-column max error: " + ", ".join(
-                    f"{k} {v:.2g}" for k, v in cols.items()))
+                    f"{k} {v:.2g}" for k, v in graded.items()) + (
+                    "; not graded, reported only: " + ", ".join(
+                        f"{k} {v:.2g}" for k, v in other.items()) if other else ""))
             lines.append("       likely cause: " + (c.diagnosis or "no recognised pattern"))
     return "\n".join(lines)
