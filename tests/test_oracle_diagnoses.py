@@ -222,7 +222,7 @@ def _names(chk) -> list[tuple]:
 def test_the_bias_without_the_velocity_maps_derivative_is_named():
     """MuJoCo's bias mapped to paper coordinates without T^T M Tdot qd (the planted adapter
     of the mutation score, crossval.engines.adapter_mutants): "velocity_map_derivative" for
-    MuJoCo's representation, and the mass matrix is right."""
+    the free joint's representation (MuJoCo's), and the mass matrix is right."""
     from crossval.engines.adapter_mutants import mutant
     from crossval.foundations.params import PAPER
 
@@ -230,7 +230,7 @@ def test_the_bias_without_the_velocity_maps_derivative_is_named():
     assert matrices_oracle.run_matrix_check(impl, "mass_matrix", quick=True).passed
     chk = matrices_oracle.run_matrix_check(impl, "bias", quick=True)
     assert not chk.passed
-    assert ("velocity_map_derivative", {"representation": "mujoco"}) in _names(chk)
+    assert ("velocity_map_derivative", {"representation": "free_joint"}) in _names(chk)
     assert "the velocity map's time derivative is missing from the bias" in chk.diagnosis
 
 
@@ -271,7 +271,7 @@ def test_a_body_fixed_base_mapped_as_mixed_is_named():
 
 def test_a_world_angular_velocity_mapped_with_the_body_euler_map_is_named():
     """The opposite of omega_frame: a base whose angular velocity is the world one (MuJoCo's M
-    rotated to [W_v, W_omega]) mapped with E_B: library mixed, mapped as MuJoCo's."""
+    rotated to [W_v, W_omega]) mapped with E_B: library mixed, mapped as a free joint's."""
     from crossval.engines import get_engine
     from crossval.foundations import conventions as cv
 
@@ -285,4 +285,4 @@ def test_a_world_angular_velocity_mapped_with_the_body_euler_map_is_named():
             return _mapped(D.T @ mj.floating_mass_matrix(q) @ D, q, "body", False)
 
     chk = matrices_oracle.run_matrix_check(BodyMap(), "mass_matrix", quick=True)
-    assert ("velocity_representation", {"library": "mixed", "mapped_as": "mujoco"}) in _names(chk)
+    assert ("velocity_representation", {"library": "mixed", "mapped_as": "free_joint"}) in _names(chk)

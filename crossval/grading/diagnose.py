@@ -31,7 +31,7 @@ named orders listed for every kind), ``block_layout`` for any output order (M, G
 ``pendulums_permuted``, ``axis_sign`` (any one of the nine), ``gravity_sign``,
 ``gravity_missing_from_bias``, ``gravity_counted_twice``, ``euler_convention`` (z-y-x, z-y-z,
 x-y-z), ``velocity_representation`` (a floating base's M in one velocity representation mapped
-as another: MuJoCo's [W_v, B_omega], mixed [W_v, W_omega], body-fixed [B_v, B_omega]),
+as another: a free joint's [W_v, B_omega], mixed [W_v, W_omega], body-fixed [B_v, B_omega]),
 ``velocity_map_derivative`` (the bias mapped without T^T M Tdot qd, each representation),
 ``wrong_parameter`` (R, M, m, r_p, r_m, g, bob_inertia fitted one at a time, matrices
 only) and, for trajectories, ``time_shift`` and ``pendulums_permuted`` (a file's pendulum
@@ -349,7 +349,7 @@ def _linear(T, params):
 
 
 #: A floating base's velocity representations: (name, what its 6 base velocities are).
-REPRESENTATIONS = {"mujoco": "[W_v, B_omega] (MuJoCo's free joint)",
+REPRESENTATIONS = {"free_joint": "[W_v, B_omega] (a free joint's, MuJoCo's)",
                    "mixed": "[W_v, W_omega] (mixed: the base's linear and angular velocity "
                             "in the world frame)",
                    "body": "[B_v, B_omega] (body-fixed, Pinocchio's free-flyer)"}
@@ -357,7 +357,7 @@ REPRESENTATIONS = {"mujoco": "[W_v, B_omega] (MuJoCo's free joint)",
 
 def free_mass_matrix_in(rep: str, q, params: RobotParams = PAPER) -> np.ndarray:
     """The free body's M (10, 10) in representation ``rep`` (:data:`REPRESENTATIONS`): D^T M D
-    with nu_mujoco = D nu_rep (B_omega = W_R_B^T W_omega for "mixed", W_v = W_R_B B_v for
+    with nu_free_joint = D nu_rep (B_omega = W_R_B^T W_omega for "mixed", W_v = W_R_B B_v for
     "body")."""
     D = np.eye(10)
     R = euler_zxz_to_matrix(*np.asarray(q, dtype=float)[:3])
@@ -391,11 +391,11 @@ def representation_hypotheses(params: RobotParams = PAPER) -> list[Hypothesis]:
     representation X mapped with T_Y (Y != X) as if it were Y, T_Y^T M_X T_Y (the bias of that
     mass matrix, gravity right); and the bias mapped without the map's time-derivative term,
     b = T_X^T (M_X Tdot_X qd + h_X) with the first term dropped: V + G - T_X^T M_X Tdot_X qd.
-    The MuJoCo-as-mixed pair is ``omega_frame`` (:func:`matrix_hypotheses`)."""
+    The free-joint-as-mixed pair is ``omega_frame`` (:func:`matrix_hypotheses`)."""
     L = _BoundLagrangian(params)
     out = []
     for lib, mapped in itertools.permutations(REPRESENTATIONS, 2):
-        if (lib, mapped) == ("mujoco", "mixed"):
+        if (lib, mapped) == ("free_joint", "mixed"):
             continue
 
         def mass(q, lib=lib, mapped=mapped):
