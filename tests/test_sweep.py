@@ -326,6 +326,7 @@ def test_an_engine_that_does_not_load_is_an_error_row_never_a_pass(monkeypatch, 
     assert worst["engine"] == name and worst["status"] == "error" and worst["worst_ratio"] == "nan"
 
 
+@pytest.mark.dask_cluster
 def test_a_killed_worker_leaves_error_rows_with_the_case_seed():
     """A task whose worker process dies is recorded (error rows with its seed); the other
     cases still run."""
