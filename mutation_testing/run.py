@@ -368,7 +368,7 @@ def package_table() -> tuple[list[dict], bool]:
     target with every survivor explained."""
     rows, ok = [], True
     core = json.loads((HERE / "result.json").read_text())
-    for package, res in [("checking core (16 modules)", core)] + [
+    for package, res in [(f"checking core ({len(core.get('modules', []))} modules)", core)] + [
             (p, json.loads(f.read_text()) if (f := PACKAGE_RESULTS / f"{_slug(p)}.json").exists()
              else None) for p in packages()]:
         if res is None:

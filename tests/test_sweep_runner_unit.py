@@ -566,3 +566,29 @@ def test_status_rank_and_one_line():
     assert R.one_line(ValueError("  \n  ")) == "ValueError: "
     long = R.one_line(RuntimeError("x" * 500))
     assert long == ("RuntimeError: " + "x" * 500)[:300] and len(long) == 300
+
+
+def test_a_timeout_raised_while_the_deadline_ends_is_absorbed_and_the_watch_stops():
+    """The watchdog re-arms its CaseTimeout every REARM_S until the block ends; one that lands
+    inside the exit itself, before it holds the lock (simulated: the lock's first acquire
+    raises it), must not leave the watchdog armed (it would raise later, anywhere: inside the
+    caller's error handling, or pytest's)."""
+    d = D.Deadline(30.0)
+
+    class InterruptedOnce:
+        calls = 0
+
+        def __enter__(self):
+            InterruptedOnce.calls += 1
+            if InterruptedOnce.calls == 1:
+                raise D.CaseTimeout
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    with d:
+        d._lock = InterruptedOnce()
+    assert d._done.is_set() and InterruptedOnce.calls == 2
+    d._thread.join(timeout=5)
+    assert not d._thread.is_alive()  # the watch ended with the block

@@ -25,7 +25,8 @@ class Deadline:
     so this works in a Dask worker's executor thread. An exception delivered inside a callback
     that swallows it (a gc callback, a __del__) is lost, so the watchdog raises it again every
     ``REARM_S`` until the block exits. The exit clears any exception still pending, under the
-    same lock, so nothing fires after the block.
+    same lock, so nothing fires after the block; a CaseTimeout re-armed while the exit itself runs
+(before it holds the lock) is absorbed there and the exit done again.
 
     ``on_fire``: called once (from the watchdog thread) when the limit passes, so that someone
     else can tell a task that never returns from C code (``crossval.studies.sweep.cluster``); its errors are ignored.
@@ -69,8 +70,12 @@ class Deadline:
         return self
 
     def __exit__(self, *exc) -> bool:
-        with self._lock:
-            self._done.set()
-            if self.fired:  # clear an exception not delivered yet
-                self._raise_in_task(None)
-        return False
+        while True:
+            try:
+                with self._lock:
+                    self._done.set()
+                    if self.fired:  # clear an exception not delivered yet
+                        self._raise_in_task(None)
+                return False
+            except CaseTimeout:  # re-armed before the block could end: end it again, or the
+                continue         # watchdog would keep raising after the block, anywhere
