@@ -592,3 +592,25 @@ def test_a_timeout_raised_while_the_deadline_ends_is_absorbed_and_the_watch_stop
     assert d._done.is_set() and InterruptedOnce.calls == 2
     d._thread.join(timeout=5)
     assert not d._thread.is_alive()  # the watch ended with the block
+
+
+def test_the_clock_starts_once_the_block_is_entered(monkeypatch):
+    """A deadline shorter than starting its watchdog thread takes (slowed here to 50 ms) still
+    raises inside the block, never inside __enter__ (which would skip __exit__ and leave the
+    watchdog raising after the block)."""
+    real_start = D.threading.Thread.start
+
+    def slow_start(self):
+        real_start(self)
+        time.sleep(0.05)  # the watchdog's 1 ms pass here, while __enter__ has not returned
+
+    monkeypatch.setattr(D.threading.Thread, "start", slow_start)
+    d = D.Deadline(0.001)
+    entered = False
+    with pytest.raises(D.CaseTimeout):
+        with d:
+            entered = True
+            _spin(3.0)
+    assert entered and d._done.is_set()
+    d._thread.join(timeout=5)
+    assert not d._thread.is_alive()

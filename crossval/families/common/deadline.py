@@ -39,6 +39,7 @@ class Deadline:
         self.on_fire = on_fire
         self._lock = threading.Lock()
         self._done = threading.Event()
+        self._entered = threading.Event()
         self.fired = False
 
     def _raise_in_task(self, exc) -> None:
@@ -46,6 +47,7 @@ class Deadline:
                                                    ctypes.py_object(exc) if exc else None)
 
     def _watch(self) -> None:
+        self._entered.wait()  # the clock starts once the block is entered (see __enter__)
         if self._done.wait(self.seconds):
             return
         if self.on_fire is not None:
@@ -67,6 +69,9 @@ class Deadline:
             self._thread = threading.Thread(target=self._watch, daemon=True,
                                             name="crossval-sweep-deadline")
             self._thread.start()
+            # only now may the watchdog fire: an exception raised inside __enter__ would skip
+            # __exit__ and leave the watchdog re-arming after the block, anywhere
+            self._entered.set()
         return self
 
     def __exit__(self, *exc) -> bool:
