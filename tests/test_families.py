@@ -21,6 +21,7 @@ import pytest
 from crossval.errors import ParameterError
 from crossval.families import registry
 from crossval.families.base import Family
+from tests.installed import pip_target
 
 HERE = Path(__file__).resolve().parent
 BUILTIN = ("models", "matrices", "scenarios", "known", "closed_loop", "planted_bugs", "table1")
@@ -46,13 +47,8 @@ def _crossval(args, site: Path | None, timeout=600) -> subprocess.CompletedProce
 @pytest.fixture(scope="module")
 def family_site(tmp_path_factory) -> Path:
     """tests/family_plugin_pkg installed by pip into a folder of its own (``--target``)."""
-    site = tmp_path_factory.mktemp("family_site")
-    out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                          "--target", str(site), str(HERE / "family_plugin_pkg")],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert list(site.glob("crossval_massfact-*.dist-info")), "pip wrote no distribution metadata"
-    return site
+    return pip_target(HERE / "family_plugin_pkg", tmp_path_factory.mktemp("family_site"),
+                      "crossval_massfact")
 
 
 def test_builtin_families_in_order_each_with_a_run_part():

@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from crossval.engines import BUILTIN
+from tests.installed import pip_target
 
 HERE = Path(__file__).resolve().parent
 #: The Python package each built-in adapter imports (blocked in turn below).
@@ -39,13 +40,7 @@ def _crossval(args, env_path: Path | None, timeout=600):
 @pytest.fixture(scope="module")
 def plugin_site(tmp_path_factory) -> Path:
     """tests/plugin_pkg installed by pip into a folder of its own (``--target``)."""
-    site = tmp_path_factory.mktemp("plugin_site")
-    out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                          "--target", str(site), str(HERE / "plugin_pkg")],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert list(site.glob("crossval_twin-*.dist-info")), "pip wrote no distribution metadata"
-    return site
+    return pip_target(HERE / "plugin_pkg", tmp_path_factory.mktemp("plugin_site"), "crossval_twin")
 
 
 def test_plugin_engine_is_registered(plugin_site):
