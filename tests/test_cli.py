@@ -223,7 +223,7 @@ def interrupt_run(out: Path, settle_s: float = 1.0, command=INTERRUPTED_RUN,
         finally:
             watchdog.cancel()
         stopped = time.perf_counter() - t0
-        left = _group_members(proc.pid)
+        left = _group_left(proc.pid)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -232,6 +232,16 @@ def interrupt_run(out: Path, settle_s: float = 1.0, command=INTERRUPTED_RUN,
         proc.stderr.close()
     return {"returncode": proc.returncode, "progress": lines, "rest": rest, "stdout": stdout,
             "stopped_s": stopped, "left": left}
+
+
+def _group_left(pgid: int, grace_s: float = 5.0) -> list[str]:
+    """:func:`_group_members` once it is empty, or after ``grace_s``: a worker that is already
+    exiting when its parent is reaped (its command line empty, its memory released, not yet a
+    zombie) is gone a moment later; one that keeps running is still listed after the grace."""
+    end = time.perf_counter() + grace_s
+    while (left := _group_members(pgid)) and time.perf_counter() < end:
+        time.sleep(0.05)
+    return left
 
 
 def _group_members(pgid: int) -> list[str]:
