@@ -405,6 +405,18 @@ def _ratio_pattern(vs: np.ndarray, rs: np.ndarray) -> str:
     return ""
 
 
+def _row_space_residual(V, R, fit_columns) -> np.ndarray:
+    """Per column of A (9,), the largest residual over the configurations of r - W v, W the
+    best row combination (least squares) of v fitted on ``fit_columns`` only, relative to
+    1 + max |r|."""
+    cols = list(fit_columns)
+    res = np.zeros(9)
+    for v, r in zip(V, R):
+        W = np.linalg.lstsq(v[:, cols].T, r[:, cols].T, rcond=None)[0].T
+        res = np.maximum(res, np.linalg.norm(W @ v - r, axis=0) / (1.0 + np.abs(r).max()))
+    return res
+
+
 def error_structure(kind: str, values, refs, tol: float) -> tuple[dict, str]:
     """(details, one-line summary) of where values differ from refs by more than tol (the
     check's own relative measure per configuration), and whether the ratio or difference is
@@ -417,11 +429,15 @@ def error_structure(kind: str, values, refs, tol: float) -> tuple[dict, str]:
                 f"energy differs by a non-constant amount (spread {np.ptp(d):.3g} over "
                 f"{len(d)} configurations)")
     if kind == "constraint":
-        col = np.zeros(9)
-        for v, r in zip(V, R):
-            W = np.linalg.lstsq(v.T, r.T, rcond=None)[0].T  # best row combination of v
-            col = np.maximum(col, np.linalg.norm(W @ v - r, axis=0) / (1.0 + np.abs(r).max()))
+        col = _row_space_residual(V, R, range(9))
         off = [i for i in range(9) if col[i] > tol]
+        if len(off) > 1:  # one wrong column smears over the others in the fit: leave it out
+            for j in off:
+                rest = [i for i in range(9) if i != j]
+                col_j = _row_space_residual(V, R, rest)
+                if all(col_j[i] <= tol for i in rest):
+                    col, off = col_j, [j]
+                    break
         return ({"kind": kind, "columns_off": off,
                  "column_error": [float(x) for x in col]},
                 f"A columns {_ranges(off)} ({_names(off)}) off after the best row combination"
@@ -439,6 +455,8 @@ def error_structure(kind: str, values, refs, tol: float) -> tuple[dict, str]:
         det = {"kind": kind, "entries_off": [list(e) for e in off], "rows_off": rows,
                "worst_entry_error": float(emax.max()),
                "pattern": pat, "entry_patterns": {f"{i},{j}": p for (i, j), p in pats.items()}}
+        if not off:
+            return det, f"no single {label} entry off by more than the tolerance"
         ent = ", ".join(f"({i},{j})" for i, j in off[:8]) + (" ..." if len(off) > 8 else "")
         s = (f"{label} rows/columns {_ranges(rows)} ({_names(rows)}) off: entries {ent}"
              + (f", by a {pat}" if pat else ", not a constant factor or offset"))
@@ -449,6 +467,8 @@ def error_structure(kind: str, values, refs, tol: float) -> tuple[dict, str]:
     pat = common.pop() if len(common) == 1 else ""
     det = {"kind": kind, "entries_off": off, "worst_entry_error": float(emax.max()),
            "pattern": pat, "entry_patterns": {str(i): p for i, p in pats.items()}}
+    if not off:
+        return det, f"no single {label} row off by more than the tolerance"
     s = (f"{label} rows {_ranges(off)} ({_names(off)}) off"
          + (f" by a {pat}" if pat else ", not by a constant factor or offset"))
     return det, s

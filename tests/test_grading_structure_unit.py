@@ -1,0 +1,200 @@
+"""The oracle's documented configurations and its error-structure summaries, against the values
+the documentation states and hand-planted differences (crossval/grading/reference.py,
+crossval/grading/diagnose_search.py).
+
+The configurations are the oracle's published data set: a submitted matrices file names them and
+the export writes them, so each one must be what the module docstring says it is. The error
+structure is what a user reads when no diagnosis matches: each planted difference below has its
+summary written out by hand.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crossval.grading import diagnose_search as ds
+from crossval.grading import reference as ref
+
+PAPER_POSE = [0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+#: the paper's free-response velocity (psi_d = -2 pi, x_d = 2 pi), as the docstring states
+PAPER_FREE_QD = [0.0, 0.0, -2 * math.pi, 2 * math.pi, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def _by_name():
+    return {c.name: c for c in ref.CONFIGURATIONS}
+
+
+def test_the_named_configurations_are_what_the_docstring_says():
+    c = _by_name()
+    names = ["paper_pose", "paper_pose_at_rest", "pendulums_zero", "pendulums_equal",
+             "near_singular_low", "near_singular_high"] + [f"random_{k:02d}" for k in range(12)]
+    assert [x.name for x in ref.CONFIGURATIONS] == names and ref.N_NAMED == 6
+    np.testing.assert_array_equal(c["paper_pose"].q, PAPER_POSE)
+    np.testing.assert_allclose(c["paper_pose"].qd, PAPER_FREE_QD, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(c["paper_pose_at_rest"].q, PAPER_POSE)
+    np.testing.assert_array_equal(c["paper_pose_at_rest"].qd, np.zeros(9))
+    np.testing.assert_array_equal(c["pendulums_zero"].q[5:], np.zeros(4))
+    np.testing.assert_allclose(c["pendulums_equal"].q[5:], np.full(4, 2 * math.pi / 3),
+                               rtol=0, atol=1e-15)
+    assert abs(c["near_singular_low"].q[1] - 0.05) < 1e-15
+    assert abs(c["near_singular_high"].q[1] - (math.pi - 0.05)) < 1e-15
+    # "a generic orientation": not on a symmetry of the z-x-z angles, not near gimbal lock
+    for name in ("pendulums_zero", "pendulums_equal"):
+        q = c[name].q
+        assert 0.3 < q[1] < math.pi - 0.3 and np.all(np.abs(q[[0, 2, 3, 4]]) > 0.1), name
+    # the two near-singular ones are generic elsewhere: every other coordinate non-zero and
+    # the pendulum angles distinct
+    for name in ("near_singular_low", "near_singular_high"):
+        q = c[name].q
+        assert np.all(np.abs(q[[0, 2, 3, 4, 5, 6, 7, 8]]) > 0.05), name
+        assert len(set(np.round(q[5:], 6))) == 4, name
+
+
+def test_the_seeded_velocities_are_the_documented_draws():
+    """The named ones' qd (except the paper poses) are numpy.random.default_rng(20162) normal
+    draws, in the order listed."""
+    rng = np.random.default_rng(20162)
+    c = _by_name()
+    for name in ("pendulums_zero", "pendulums_equal", "near_singular_low", "near_singular_high"):
+        np.testing.assert_array_equal(c[name].qd, rng.normal(size=9), err_msg=name)
+
+
+def test_the_random_ones_are_the_documented_sampler_and_seed():
+    from crossval.foundations.sampling import random_configurations
+
+    c = _by_name()
+    for k, (q, qd) in enumerate(random_configurations(12, 20161)):
+        np.testing.assert_array_equal(c[f"random_{k:02d}"].q, q)
+        np.testing.assert_array_equal(c[f"random_{k:02d}"].qd, qd)
+        assert "random_configurations(12, 20161)" in c[f"random_{k:02d}"].note
+
+
+def test_quick_is_the_named_six_and_four_random_and_all_are_read_only():
+    quick = ref.configurations(quick=True)
+    assert [x.name for x in quick] == [x.name for x in ref.CONFIGURATIONS[:6]] + [
+        f"random_{k:02d}" for k in range(4)]
+    assert len(ref.configurations()) == 18
+    for x in ref.CONFIGURATIONS:
+        assert not x.q.flags.writeable and not x.qd.flags.writeable, x.name
+        with pytest.raises(ValueError):
+            x.q[0] = 1.0
+
+
+def test_describe_q_four_significant_digits():
+    assert ref.describe_q([math.pi, 0.0, -1.23456, 12345.6, 1e-5]) == (
+        "q = [3.142, 0, -1.235, 1.235e+04, 1e-05]")
+
+
+# -- the error-structure summaries --------------------------------------------------------------
+def test_ranges_and_names():
+    assert ds._ranges([]) == ""
+    assert ds._ranges([4]) == "4"
+    assert ds._ranges([3, 4]) == "3, 4"
+    assert ds._ranges([7, 5, 6, 0, 2]) == "0, 2, 5..7"
+    assert ds._names([8, 0, 3]) == "phi, x, a4"
+
+
+def test_ratio_pattern_offset_factor_and_neither():
+    r = np.array([1.0, -2.0, 3.0])
+    assert ds._ratio_pattern(r + 0.25, r) == "constant offset 0.25"
+    assert ds._ratio_pattern(1.5 * r, r) == "constant factor 1.5"
+    assert ds._ratio_pattern(r ** 2, r) == ""
+    # one sample: an offset cannot be told from anything else, a factor can
+    assert ds._ratio_pattern([3.0], [2.0]) == "constant factor 1.5"
+    # zero references: a factor needs the values there to be zero too
+    assert ds._ratio_pattern([0.0, 4.0], [0.0, 2.0]) == "constant factor 2"
+    assert ds._ratio_pattern([1.0, 4.0], [0.0, 2.0]) == ""
+    assert ds._ratio_pattern([0.0, 0.0], [0.0, 0.0]) == "constant offset 0"
+
+
+def _sym(rng, n=9):
+    a = rng.normal(size=(n, n))
+    return a + a.T + 20 * np.eye(n)
+
+
+def test_mass_matrix_structure_names_entries_rows_and_the_factor():
+    rng = np.random.default_rng(3)
+    refs = [_sym(rng) for _ in range(3)]
+    vals = [m.copy() for m in refs]
+    for m in vals:  # entry (3, 4) and its mirror too heavy by 10 %
+        m[3, 4] *= 1.1
+        m[4, 3] *= 1.1
+    det, s = ds.error_structure("mass_matrix", vals, refs, 1e-10)
+    assert det["entries_off"] == [[3, 4]] and det["rows_off"] == [3, 4]
+    assert det["pattern"] == "constant factor 1.1" and det["entry_patterns"] == {
+        "3,4": "constant factor 1.1"}
+    worst = max(abs(0.1 * r[3, 4]) / (1 + np.abs(r).max()) for r in refs)
+    assert det["worst_entry_error"] == pytest.approx(worst, rel=1e-12)
+    assert s == "M rows/columns 3, 4 (x, y) off: entries (3,4), by a constant factor 1.1"
+
+
+def test_mass_matrix_structure_without_a_common_pattern_and_many_entries():
+    rng = np.random.default_rng(4)
+    refs = [_sym(rng) for _ in range(2)]
+    vals = [m + np.triu(np.full((9, 9), 1.0)) + np.triu(np.full((9, 9), 1.0), 1).T for m in refs]
+    vals[1][0, 0] += 0.5  # the (0, 0) offset is not constant: no common pattern
+    det, s = ds.error_structure("mass_matrix", vals, refs, 1e-10)
+    assert len(det["entries_off"]) == 45 and det["rows_off"] == list(range(9))
+    assert det["pattern"] == "" and det["entry_patterns"]["0,1"] == "constant offset 1"
+    assert s.startswith("M rows/columns 0..8 (phi, theta, psi, x, y, a1, a2, a3, a4) off: "
+                        "entries (0,0), (0,1), (0,2), (0,3), (0,4), (0,5), (0,6), (0,7) ...")
+    assert s.endswith(", not a constant factor or offset")
+
+
+def test_vector_structure_bias_and_gravity():
+    rng = np.random.default_rng(5)
+    refs = [rng.normal(size=9) for _ in range(4)]
+    vals = [r.copy() for r in refs]
+    for v in vals:
+        v[[5, 6, 7]] += 0.125
+    det, s = ds.error_structure("bias", vals, refs, 1e-10)
+    assert det["entries_off"] == [5, 6, 7] and det["pattern"] == "constant offset 0.125"
+    assert det["entry_patterns"] == {"5": "constant offset 0.125", "6": "constant offset 0.125",
+                                     "7": "constant offset 0.125"}
+    worst = max(0.125 / (1 + np.abs(r).max()) for r in refs)
+    assert det["worst_entry_error"] == pytest.approx(worst, rel=1e-12)
+    assert s == "bias rows 5..7 (a1, a2, a3) off by a constant offset 0.125"
+    vals[0][5] += 1.0  # now no common pattern
+    _, s = ds.error_structure("gravity", vals, refs, 1e-10)
+    assert s == "G rows 5..7 (a1, a2, a3) off, not by a constant factor or offset"
+
+
+def test_vector_structure_below_the_tolerance_is_nothing_off():
+    refs = [np.arange(9.0)]
+    det, s = ds.error_structure("bias", [refs[0] + 1e-12], refs, 1e-10)
+    assert det["entries_off"] == [] and s == "no single bias row off by more than the tolerance"
+    m = np.eye(9)
+    det, s = ds.error_structure("mass_matrix", [m], [m], 1e-10)
+    assert det["entries_off"] == [] and s == "no single M entry off by more than the tolerance"
+
+
+def test_energy_structure_spread():
+    det, s = ds.error_structure("energy", [1.0, 2.5, 3.0], [1.0, 2.0, 2.0], 1e-10)
+    assert det == {"kind": "energy", "spread_of_difference": 1.0}
+    assert s == "energy differs by a non-constant amount (spread 1 over 3 configurations)"
+
+
+def test_constraint_structure_finds_the_column_off_after_any_row_combination():
+    rng = np.random.default_rng(6)
+    refs = [rng.normal(size=(2, 9)) for _ in range(3)]
+    W = np.array([[2.0, 1.0], [-1.0, 3.0]])  # another basis of the same row space: not off
+    same = [W @ r for r in refs]
+    det, s = ds.error_structure("constraint", same, refs, 1e-9)
+    assert det["columns_off"] == [] and s == "A differs (row space) with no single column off"
+    assert max(det["column_error"]) < 1e-12
+    off = [w.copy() for w in same]
+    for a in off:
+        a[:, 4] += np.array([0.3, -0.2])  # column y off
+    det, s = ds.error_structure("constraint", off, refs, 1e-9)
+    assert det["columns_off"] == [4], det
+    assert s == "A columns 4 (y) off after the best row combination"
+    assert len(det["column_error"]) == 9 and det["column_error"][4] > 1e-3
+    assert max(e for i, e in enumerate(det["column_error"]) if i != 4) < 1e-12
+    two = [a.copy() for a in off]
+    for a in two:
+        a[:, 7] -= np.array([0.1, 0.4])  # a second column off: both reported
+    det, s = ds.error_structure("constraint", two, refs, 1e-9)
+    assert {4, 7} <= set(det["columns_off"]), det
