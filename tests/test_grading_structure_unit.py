@@ -198,3 +198,134 @@ def test_constraint_structure_finds_the_column_off_after_any_row_combination():
         a[:, 7] -= np.array([0.1, 0.4])  # a second column off: both reported
     det, s = ds.error_structure("constraint", two, refs, 1e-9)
     assert {4, 7} <= set(det["columns_off"]), det
+
+
+# -- permutations, fitted parameters, time shifts ---------------------------------------------
+def test_classify_permutation_names_each_kind():
+    assert ds.classify_permutation((0, 1, 2, 4, 3, 5, 6, 7, 8)) == ("xy_swap", "x and y exchanged")
+    name, text = ds.classify_permutation((0, 1, 2, 3, 4, 5, 6, 8, 7))
+    assert name == "pendulums_permuted"
+    assert text == "pendulums in the order a1, a2, a4, a3 (submission slot a1..a4 holds these)"
+    name, text = ds.classify_permutation((3, 4, 0, 1, 2, 5, 6, 7, 8))
+    assert name == "permuted_coordinates" and text.startswith(
+        "coordinates ordered [x, y, phi, theta, psi, a1..a4] (translation first")
+    assert ds.classify_permutation((5, 6, 7, 8, 0, 1, 2, 3, 4)) == (
+        "permuted_coordinates", "coordinates ordered [a1..a4, phi, theta, psi, x, y]")
+    assert ds.classify_permutation((1, 0, 2, 3, 4, 5, 6, 7, 8)) == (
+        "permuted_coordinates", "coordinates ordered [theta, phi, psi, x, y, a1, a2, a3, a4]")
+    # a permutation touching a pendulum and a base coordinate is not "pendulums permuted"
+    assert ds.classify_permutation((5, 1, 2, 3, 4, 0, 6, 7, 8))[0] == "permuted_coordinates"
+
+
+def test_signed_permutation_is_the_documented_matrix():
+    """q_paper = T q_sub with q_paper[perm[k]] = signs[k] q_sub[k]."""
+    perm = (3, 4, 0, 1, 2, 5, 6, 7, 8)
+    signs = (1, -1, 1, 1, 1, 1, 1, -1, 1)
+    q_sub = np.arange(1.0, 10.0)
+    want = np.empty(9)
+    for k in range(9):
+        want[perm[k]] = signs[k] * q_sub[k]
+    np.testing.assert_array_equal(ds.signed_permutation(perm, signs) @ q_sub, want)
+    np.testing.assert_array_equal(ds.signed_permutation(ds.IDENTITY), np.eye(9))
+
+
+def _reference_terms(kind, configs):
+    f = ds.reference_fn(kind)
+    return [np.asarray(f(np.array(c.q), np.array(c.qd)), dtype=float) for c in configs]
+
+
+def test_output_permutation_of_a_pendulum_swap_in_the_mass_matrix_and_gravity():
+    configs = ref.configurations(quick=True)[6:]
+    perm = (0, 1, 2, 3, 4, 5, 7, 6, 8)  # submission row k holds reference row perm[k]
+    for kind in ("mass_matrix", "gravity"):
+        refs = _reference_terms(kind, configs)
+        vals = [r[np.ix_(perm, perm)] if kind == "mass_matrix" else r[list(perm)] for r in refs]
+        found = ds.search_output_permutations(kind, vals, refs)
+        assert perm in found and ds.IDENTITY not in found, (kind, found)
+        # the reference itself: never the identity (rows that coincide, such as G_x = G_y = 0,
+        # still allow other orders)
+        assert ds.IDENTITY not in ds.search_output_permutations(kind, refs, refs), kind
+    # a value that matches no reference row anywhere: nothing found
+    refs = _reference_terms("gravity", configs)
+    vals = [r.copy() for r in refs]
+    for v in vals:
+        v[6] += 1.0
+    assert ds.search_output_permutations("gravity", vals, refs) == []
+
+
+def test_coordinate_permutation_search_finds_x_and_y_exchanged_in_gravity_and_m():
+    configs = ref.configurations(quick=True)[6:]
+    f_g, f_m = ds.reference_fn("gravity"), ds.reference_fn("mass_matrix")
+    p = list(ds.XY_SWAP)
+    for kind, f in (("gravity", f_g), ("mass_matrix", f_m)):
+        vals = []
+        for c in configs:  # the submission's coordinate k is the paper's p[k], in and out
+            qp = np.empty(9)
+            qp[p] = np.array(c.q)
+            r = np.asarray(f(qp, None), dtype=float)
+            vals.append(r[np.ix_(p, p)] if kind == "mass_matrix" else r[p])
+        found = ds.search_coordinate_permutations(kind, vals, configs)
+        assert ds.XY_SWAP in found and ds.IDENTITY not in found, (kind, found)
+        assert ds.prefer(found) == ds.XY_SWAP
+    assert ds.search_coordinate_permutations("bias", vals, configs) == []
+
+
+def test_prefer_named_orders_then_fewest_moved():
+    a = (1, 0, 2, 3, 4, 5, 6, 7, 8)
+    b = (2, 1, 0, 4, 3, 5, 6, 7, 8)
+    assert ds.prefer([b, ds.PENDULUMS_FIRST, ds.TRANSLATION_FIRST]) == ds.TRANSLATION_FIRST
+    assert ds.prefer([b, ds.XY_SWAP]) == ds.XY_SWAP
+    assert ds.prefer([b, a]) == a
+
+
+@pytest.mark.parametrize("kind, field, factor", [
+    ("mass_matrix", "m", 1.25), ("gravity", "g", 0.5), ("mass_matrix", "R", 1.1),
+    ("gravity", "r_p", 0.9)])
+def test_fit_parameter_recovers_a_planted_parameter(kind, field, factor):
+    from crossval.foundations.params import PAPER
+
+    configs = ref.configurations(quick=True)
+    true = ds.with_field(PAPER, field, factor * getattr(PAPER, field))
+    f = ds.reference_fn(kind, true)
+    vals = [np.asarray(f(np.array(c.q), np.array(c.qd)), dtype=float) for c in configs]
+    got = ds.fit_parameter(kind, vals, configs, PAPER, field)
+    assert got == pytest.approx(factor * getattr(PAPER, field), rel=1e-9)
+    # a field the quantity does not depend on has no slope: no fit
+    if kind == "gravity":
+        assert ds.fit_parameter(kind, vals, configs, PAPER, "R") is None
+
+
+def test_fit_time_shift_recovers_a_planted_delay():
+    t = np.arange(0, 2.0, 0.01)
+    Qref = np.column_stack([np.sin(1.3 * t + k) for k in range(9)])
+    delta = 0.0237
+    Q = np.column_stack([np.sin(1.3 * (t + delta) + k) for k in range(9)])
+
+    def err(a, b):
+        return float(np.abs(a - b).max())
+
+    got = ds.fit_time_shift(t, Q, Qref, err)
+    assert got is not None and got[0] == pytest.approx(delta, abs=1e-6) and got[1] < 1e-5
+    got = ds.fit_time_shift(t, Qref, Qref, err)  # no delay: the fit is at 0
+    assert abs(got[0]) < 1e-6 and got[1] < 1e-8
+    assert ds.fit_time_shift(t[:7], Q[:7], Qref[:7], err) is None
+
+
+def test_trajectory_structure_names_states_times_and_patterns():
+    t = np.arange(0, 1.0, 0.1)
+    Qref = np.ones((10, 9)) + t[:, None]
+    Q = Qref.copy()
+    Q[4:, 6] += 0.013  # a2 off from t = 0.4 s, by 0.013
+    Q[:, 3] *= 1.5  # x off by a factor 1.5 from t = 0
+    det, s = ds.trajectory_structure(t, Q, Qref, 1e-7)
+    assert det["states_off"] == ["x", "a2"]
+    assert det["states"]["a2"]["first_above_s"] == pytest.approx(0.4)
+    assert det["states"]["a2"]["max_error"] == pytest.approx(0.013)
+    assert det["states"]["x"]["pattern"] == "constant factor 1.5"
+    assert s == ("states x (max 0.95; above 1e-07 from t = 0 s, constant factor 1.5), "
+                 "a2 (max 0.013; above 1e-07 from t = 0.4 s) off")
+    # an angle off by 2 pi is not off
+    Q2 = Qref.copy()
+    Q2[:, 0] += 2 * math.pi
+    det, s = ds.trajectory_structure(t, Q2, Qref, 1e-7)
+    assert det["states_off"] == [] and s.startswith("no single state off")
