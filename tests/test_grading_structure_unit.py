@@ -329,3 +329,58 @@ def test_trajectory_structure_names_states_times_and_patterns():
     Q2[:, 0] += 2 * math.pi
     det, s = ds.trajectory_structure(t, Q2, Qref, 1e-7)
     assert det["states_off"] == [] and s.startswith("no single state off")
+
+
+# -- the reference's helpers --------------------------------------------------------------------
+def test_numeric_coriolis_of_a_closed_form_mass_matrix():
+    """M(q) = diag(1 + q_0^2, 2 + sin q_1, 1, ...): V_k = sum_l dM_kk/dq_l qd_l qd_k
+    - 1/2 sum_i dM_ii/dq_k qd_i^2, written out by hand."""
+    def M(q):
+        d = np.ones(9)
+        d[0] = 1 + q[0] ** 2
+        d[1] = 2 + math.sin(q[1])
+        return np.diag(d)
+
+    q = np.array([0.7, 0.3, 0, 0, 0, 0, 0, 0, 0.0])
+    qd = np.array([1.5, -2.0, 0.5, 0, 0, 0, 0, 0, 1.0])
+    want = np.zeros(9)
+    want[0] = 2 * q[0] * qd[0] * qd[0] - 0.5 * 2 * q[0] * qd[0] ** 2
+    want[1] = math.cos(q[1]) * qd[1] * qd[1] - 0.5 * math.cos(q[1]) * qd[1] ** 2
+    np.testing.assert_allclose(ref.numeric_coriolis(M, q, qd), want, rtol=0, atol=1e-9)
+
+
+def test_sample_grid_and_horizons():
+    assert ref.n_samples_for(0.5) == 51 and ref.n_samples_for(5.0) == 501
+    g = ref.grid(4)
+    assert list(g) == [0.0, 0.01, 0.02, 0.03]
+
+    class Tr:
+        t = np.arange(6) * 0.01
+        normal_force = np.array([50.0, 40.0, 0.0, -1.0, 5.0, -2.0])
+
+    assert ref.export_horizon(Tr) == 3  # the first N < 0 (N = 0 is still in contact)
+    from crossval.foundations.params import PAPER
+
+    w = PAPER.total_mass * PAPER.g
+    Tr.normal_force = np.array([w, 0.2 * w, 0.09 * w, w, w, w])
+    assert ref.check_horizon(Tr) == 2  # first below a tenth of the weight
+    Tr.normal_force = np.full(6, w)
+    assert ref.check_horizon(Tr) == 6 and ref.export_horizon(Tr) == 6
+
+
+def test_constraint_world_to_body_swaps_the_euler_rate_map():
+    """A = [S E_W | rest] becomes [S E_B | rest]: rows built on the world angular velocity now
+    read the body one; columns 3.. unchanged."""
+    from crossval.foundations.conventions import (
+        euler_rates_to_body_omega_matrix,
+        euler_rates_to_world_omega_matrix,
+    )
+
+    q = np.array([0.4, 1.1, -0.6, 0, 0, 0.1, 0.2, 0.3, 0.4])
+    S = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    rest = np.arange(12.0).reshape(2, 6)
+    A = np.hstack([S @ euler_rates_to_world_omega_matrix(q[0], q[1]), rest])
+    got = ref.constraint_world_to_body(q, A)
+    np.testing.assert_allclose(got[:, :3], S @ euler_rates_to_body_omega_matrix(q[1], q[2]),
+                               rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(got[:, 3:], rest)
