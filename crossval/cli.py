@@ -3,7 +3,7 @@
     crossval models build [--check]     write (or check) the committed model files
     crossval models check [-n N]        engine parity with the parameters, lint, freshness
     crossval run [--quick] [--jobs N]   the whole validation and its HTML report
-    crossval table [--json]             the paper's Table 1, computed
+    crossval table [--json]             the paper's Table 1, computed (exit 1: engine cross-check failed)
     crossval oracle export DIR          reference data for other implementations
     crossval check --trajectory F.csv --scenario NAME | --matrices F.json | --impl mod:obj
     crossval sweep -n N [--scheduler ADDRESS]   randomized cases on Dask

@@ -588,10 +588,36 @@ def test_run_into_a_folder_in_use_names_the_option(monkeypatch, tmp_path, capsys
 # =============================================================================================
 # table
 # =============================================================================================
+def test_table_exits_1_when_its_engine_cross_check_fails(monkeypatch, capsys):
+    """Class (a): the table's engine cross-check is its failing result. The real computation,
+    then one engine's CoM difference planted 1e-3 R (far beyond its bound) and another engine
+    marked skipped: exit 1, one stderr line per failed engine naming it, the table printed."""
+    from crossval.studies import table1
+
+    real = table1.compute_table
+
+    def planted(*a, **k):
+        result = real(*a, **k)
+        engines = result["designs"]["four_pendulums"]["engines"]
+        first, second = list(engines)[:2]
+        engines[first]["com_max_abs_over_R"] = 1e-3
+        engines[second] = {"skipped": "planted"}
+        return result
+
+    monkeypatch.setattr(table1, "compute_table", planted)
+    code = cli.main(["table", "--seed", "3", "--n-samples", "100"])
+    out, err = capsys.readouterr()
+    assert code == 1 and out.startswith("Table 1 (DeJong et al. 2016), computed")
+    lines = [ln for ln in err.splitlines() if ln.startswith("crossval table:")]
+    assert len(lines) == 2, err
+    assert "engine cross-check failed for " in lines[0] and ": 0.001 against the bound" in lines[0]
+    assert lines[1].endswith("(skipped: planted)") and ": inf against" in lines[1]
+
+
 def test_table_prints_its_verdicts_and_exits_0(capsys):
-    """Class (a) as far as it applies: ``crossval table`` has no failing result (its verdicts
-    are findings: four cells are "not reproduced" by the paper's own numbers; the engine
-    cross-check is a check of ``crossval run``), so it exits 0 with them printed; class (b):
+    """Class (a) as far as it applies: the cells' verdicts are findings (four cells are "not
+    reproduced" by the paper's own numbers), so with the engine cross-check passing it exits 0
+    with them printed; class (b):
     ``--seed`` and ``--n-samples`` reach the computation (the header and the sampled minimum
     name them, and another seed draws another mean). A real table at the smallest sample count
     it accepts (100; about 1.5 s)."""

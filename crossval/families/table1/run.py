@@ -5,7 +5,6 @@ cross-check of its geometry as checks. Not run with ``--quick`` (its optimisatio
 
 from __future__ import annotations
 
-from crossval.checks.results import make_result
 from crossval.families.base import Collected, Job, Plan, RunContext, RunPart
 from crossval.foundations.params import RobotParams
 
@@ -22,10 +21,9 @@ def table1_job(params: RobotParams, seed: int, engines: tuple[str, ...]) -> dict
 
 def table1_checks(result: dict) -> list:
     """The engines' cross-check of Table 1's geometry, as checks."""
-    from crossval.studies import table1
+    from crossval.studies.table1.cli import engine_crosscheck
 
-    return [make_result("table1", "table1_engine_crosscheck", item["engine"], item["where"],
-                        item["value"]) for item in table1.engine_checks(result)]
+    return engine_crosscheck(result)
 
 
 class Table1Run(RunPart):

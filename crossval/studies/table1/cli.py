@@ -1,5 +1,10 @@
 """``crossval table``: compute Table 1 and print it beside the paper's values, or as JSON.
 
+Exit status 1 when the engines' cross-check of the table's geometry fails (an engine's CoM,
+inertia or e^2 beyond its ``table1_engine_crosscheck`` bound, or an engine skipped): the same
+checks ``crossval run`` makes, named on stderr. The cells' verdicts against the paper's printed
+values are findings (four are not reproduced by the paper's own numbers), not failures.
+
 The JSON is the :func:`~crossval.studies.table1.table.compute_table` result written by the
 project's one JSON policy (:func:`crossval.foundations.jsonio.dumps`: non-finite floats as the
 strings "inf", "-inf", "nan"); the text is :func:`~crossval.studies.table1.table.format_table`.
@@ -25,7 +30,20 @@ def _cli_table(args: argparse.Namespace) -> int:
     result = table1.compute_table(seed=args.seed, n_samples=args.n_samples, progress=bar)
     bar.close()
     print(dumps(result, indent=2) if args.json else format_table(result))
-    return 0
+    failed = [c for c in engine_crosscheck(result) if not c.passed]
+    for c in failed:
+        print(f"crossval table: engine cross-check failed for {c.engine}: {c.value:.3g} against "
+              f"the bound {c.bound:.3g} ({c.where})", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def engine_crosscheck(result: dict) -> list:
+    """The table's engine cross-check as checks (CheckResult), each with its tolerance row."""
+    from crossval.checks.results import make_result
+    from crossval.studies import table1
+
+    return [make_result("table1", "table1_engine_crosscheck", item["engine"], item["where"],
+                        item["value"]) for item in table1.engine_checks(result)]
 
 
 def add_cli(subparsers) -> argparse.ArgumentParser:
