@@ -362,6 +362,19 @@ def run_package(package: str, max_children: int, fresh: bool) -> dict:
     return res
 
 
+def stale_record(res: dict) -> str:
+    """What changed since a package's record was made ("" when nothing): its modules (one
+    added, removed or renamed) or its test list. A stale record's score is of other code."""
+    package = res.get("package")
+    if package is None or package not in packages():
+        return ""
+    if res["modules"] != package_modules(package):
+        return "modules changed"
+    if res["tests"] != packages()[package]["tests"]:
+        return "tests changed"
+    return ""
+
+
 def package_table() -> tuple[list[dict], bool]:
     """One row per package of mutation_testing/packages.toml (the checking core first): mutants,
     killed, score, unexplained survivors, the run's date; and whether every package meets the
@@ -376,11 +389,14 @@ def package_table() -> tuple[list[dict], bool]:
             ok = False
             continue
         met = res["score"] >= TARGET and not res["unexplained"]
-        ok = ok and met
+        stale = stale_record(res)
+        ok = ok and met and not stale
         rows.append({"package": package, "total": res["total"], "killed": res["killed"],
                      "score": res["score"], "unexplained": res["unexplained"],
                      "date": res.get("full_run_date", res["date"]),
-                     "wall_s": res.get("wall_s"), "state": "met" if met else "NOT met"})
+                     "wall_s": res.get("wall_s"),
+                     "state": f"stale ({stale}): re-run" if stale else
+                     "met" if met else "NOT met"})
     return rows, ok
 
 

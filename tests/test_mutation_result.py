@@ -120,15 +120,18 @@ def test_every_module_is_mutated_by_exactly_one_run():
 
 
 def test_package_records_add_up_and_explain_their_survivors():
-    """Each committed package record (mutation_testing/packages/*.json) is of its package's modules and
-    tests, its counts add up, and each survivor has its diff and verdict."""
+    """Each committed package record (mutation_testing/packages/*.json) is of its package, its
+    counts add up, and each survivor has its diff and verdict; a record whose modules or tests
+    are no longer the package's is shown as stale in the table (not met), never as met."""
     run = _run_py()
+    rows = {r["package"]: r for r in run.package_table()[0]}
     for f in sorted((ROOT / "mutation_testing" / "packages").glob("*.json")):
         res = json.loads(f.read_text())
         package = res["package"]
         assert f.name == package.replace("/", ".") + ".json"
-        assert res["modules"] == run.package_modules(package), package
-        assert res["tests"] == run.packages()[package]["tests"], package
+        same = (res["modules"] == run.package_modules(package)
+                and res["tests"] == run.packages()[package]["tests"])
+        assert rows[package]["state"].startswith("stale") != same, (package, rows[package])
         assert sum(sum(c.values()) for c in res["per_module"].values()) == res["total"]
         assert len(res["survivors"]) == res["total"] - res["killed"]
         assert all(s["diff"].strip() for s in res["survivors"])
