@@ -1019,6 +1019,42 @@ _register([k for k in TOLERANCES if k[0].startswith("closed_loop_")], _closed_lo
               "through crossval run's closed-loop checks (assemble)")
 
 
+# tests/test_derivatives.py: the test functions with one derivative block off ----------------------
+def _derivatives_control(key, factor, ctx) -> list[bool]:
+    """dqdd/dq[0, 0] of the checked derivatives moved by factor x the bound (relative to the
+    block's largest entry): the exact model's against the complex step, or an engine's."""
+    from crossval.engines import derivatives_ as ED
+    from crossval.lagrangian import derivatives as D
+    from tests import test_derivatives as td
+
+    d = factor * _bound(key)
+
+    def bumped(fn):
+        def wrapper(*a, **k):
+            out = fn(*a, **k)
+            J = out.dqdd_dq.copy()
+            J[0, 0] += d * np.max(np.abs(J))
+            return dataclasses.replace(out, dqdd_dq=J)
+        return wrapper
+
+    with pytest.MonkeyPatch.context() as mp:
+        if key[0] == "derivatives_complex_step":
+            mp.setattr(D, "acceleration_derivatives", bumped(D.acceleration_derivatives))
+            return [_test_passes(td.test_exact_derivatives_match_the_complex_step, "corrected",
+                                 False, token='TOL["complex_step"]')]
+        engine = key[1]
+        fn, terms = ED.DERIVATIVES[engine]
+        mp.setitem(ED.DERIVATIVES, engine, (bumped(fn), terms))
+        test = {"pinocchio": td.test_pinocchio_derivatives_match_the_exact_ones,
+                "drake": td.test_drake_derivatives_match_the_exact_ones}[engine]
+        return [_test_passes(test, token=f'TOL["{engine}"]')]
+
+
+_register([("derivatives_complex_step", "lagrangian", "*"), ("derivatives", "pinocchio", "*"),
+           ("derivatives", "drake", "*")], _derivatives_control,
+          how="tests/test_derivatives.py functions with dqdd/dq off")
+
+
 # -- the tests ---------------------------------------------------------------------------------------
 def _builtin(key) -> bool:
     """A row of the table as committed (plugin engines register rows of their own at run time,

@@ -714,6 +714,37 @@ _ENTRIES += [
     for scenario, (measure, value, why) in CLOSED_LOOP_TRACKING.items()]
 
 
+# Derivatives of the constrained rolling dynamics (crossval/lagrangian/derivatives.py, crossval/
+# engines/derivatives_.py): the worst block of each comparison, max |got - ref| / max |ref|.
+DERIVATIVES = (f"{PY} tests/test_derivatives.py (default: 3 states on the paper robot; slow: "
+               f"100 states on the paper, prototype and third robots)")
+_ENTRIES += [
+    Tolerance("derivatives_complex_step", "lagrangian", 1e-12,
+              "exact: the generated derivatives of M, h = V + G, A, Adot qd and the implicit "
+              "derivatives of the KKT solution against complex steps (h = 1e-30, no "
+              "subtraction) through the model's own generated terms and a complex KKT solve; "
+              "both are exact to rounding, so only rounding separates them",
+              measured=1.228e-14, headroom=100,
+              measured_at=f"{DERIVATIVES}: dM/dq, damped prototype (both variants, rolling and "
+                          f"locked, paper and damped prototype; the slow run's 20 states)"),
+    Tolerance("derivatives", "pinocchio", 1e-10,
+              "exact: Pinocchio's analytic RNEA derivatives (dM/dq . qdd + dh/dq, dh/dqd) "
+              "assembled through the KKT elimination, its dM/dq and dh, and its ABA "
+              "derivatives of the free dynamics, against the exact model; different "
+              "algorithms on the same doubles, rounding only: the worst is ABA's dqdd/dq at "
+              "cond(M) = 2.4e3 (theta = 0.38 rad; 8.5e-15 for the exact model against the "
+              "complex step there), then dM/dq by RNEA differences (1.2e-12); the constrained "
+              "derivatives <= 6.8e-13 (dqdd/dqd; Drake's <= 1.4e-14 on the same states)",
+              measured=3.746e-12, headroom=50,
+              measured_at=f"{DERIVATIVES}: ABA dqdd/dq, prototype"),
+    Tolerance("derivatives", "drake", 1e-12,
+              "exact: Drake's AutoDiffXd M and h (CalcMassMatrix, CalcBiasTerm - "
+              "CalcGravityGeneralizedForces) and their derivatives assembled through the KKT "
+              "elimination, against the exact model; forward-mode differentiation, rounding only",
+              measured=1.372e-14, headroom=100, measured_at=f"{DERIVATIVES}: dqdd/dqd"),
+]
+
+
 TOLERANCES: dict[tuple[str, str, str], Tolerance] = {
     (t.quantity, t.engine, t.case): t for t in _ENTRIES}
 
