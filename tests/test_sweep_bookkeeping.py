@@ -248,14 +248,15 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
         finally:
             worker_runner._reference = real
 
-    # stuck: still running 1 s after its 2-s deadline passed; no retry of the killed task (Dask's
+    # stuck: still running 1 s after its deadline passed; no retry of the killed task (Dask's
     # allowed-failures). Two workers for four cases: each case runs alone on its worker, so the
-    # death and the restart cost no other case anything.
+    # death and the restart cost no other case anything. The deadline, 10 s, is the one case 2
+    # (a fresh worker's imports, then a 0.02-s case) must meet on a loaded machine.
     monkeypatch.setattr(cluster, "HUNG_GRACE_S", 1.0)
     monkeypatch.setattr(scenarios.PART, "task", lambda: task)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), fail_after(120):
         res = sweep.run_sweep(4, seed=SEED, t_end=T_END, engines=ENGINES, n_workers=2,
-                              timeout=2.0, progress=True)
+                              timeout=10.0, progress=True)
     assert res["execution"]["scheduler"] == "LocalCluster"
     rows, seeds = res["rows"], scenarios.case_seeds(4, SEED)
     by_case = collections.defaultdict(dict)
@@ -271,7 +272,7 @@ def test_a_killed_or_stuck_worker_leaves_rows_with_its_seed_on_dask(monkeypatch)
     for m in MODELS:
         assert by_case[0][m]["message"] == "RuntimeError: the task itself broke"
         assert by_case[1][m]["message"].startswith("KilledWorker: ")
-        assert by_case[3][m]["message"].startswith("CaseTimeout: case over 2 s and still running")
+        assert by_case[3][m]["message"].startswith("CaseTimeout: case over 10 s and still running")
     summary = res["summary"]
     assert_counts_match(rows, summary)
     for m in MODELS:
