@@ -507,8 +507,14 @@ def test_check_trajectory_exact_engine_window():
     assert state.value == 2.0**-25 and state.engine == "pinocchio" and state.where == where
     assert state.bound == bound("trajectory_state", "pinocchio", "free") and state.passed
     assert state.reason == tolerance("trajectory_state", "pinocchio", "free").reason
-    assert state.details == {"distances": metrics.trajectory_distance(a, ref, 3),
-                             "settings": {"dt": 5e-4}, "horizon": 0.5, "case": "free"}
+    scales = ("reference_path_length", "motion_energy", "energy_scale")
+    assert {k: v for k, v in state.details.items() if k not in scales} == {
+        "distances": metrics.trajectory_distance(a, ref, 3), "settings": {"dt": 5e-4},
+        "horizon": 0.5, "case": "free"}
+    # the relative criteria's scales: the reference stands still (no path), no work is done
+    assert state.details["reference_path_length"] == 0.0
+    assert state.details["energy_scale"] == 2.0 * 9.81  # (M + 4 m) g R
+    assert state.details["motion_energy"] == lagrangian.kinetic_energy(ref.q[0], ref.qd[0])
     assert state.details["distances"]["pendulum"] == 2.0**-25
     assert drift.value == 2.0**-33 / (2.0 * 9.81) and drift.where == where
     assert drift.bound == bound("energy_drift", "pinocchio") and drift.passed
@@ -730,7 +736,9 @@ def test_as_dict_and_from_dict():
     assert d == {"area": "energy", "quantity": "energy_drift", "engine": "mujoco",
                  "where": "paper_free, 0-1 s", "value": 6e-4, "bound": 1e-3, "reason": "why",
                  "expect_above": False, "details": {"t": [0.0, 1.0]}, "passed": True,
-                 "severity": "near", "message": c.message}
+                 "severity": "near", "message": c.message,
+                 # 1e-5 < 6e-4 <= 1e-3: tier contact; no scales in the details: no criterion
+                 "grade": "contact", "grade_reason": "", "relative": None}
     assert CheckResult.from_dict(d) == c
     assert CheckResult.from_dict({**d, "unknown": 1}) == c
     e = res(1.5e-3, expect_above=True, area="matrices")

@@ -15,6 +15,7 @@ samples), so the three figures draw in a second or two.
 from __future__ import annotations
 
 import copy
+import math
 import re
 from html.parser import HTMLParser
 
@@ -174,7 +175,9 @@ def test_every_model_has_its_tracking_value_bound_and_verdict_from_its_check(pag
         cells = page.row(m)
         c = _check(r, m, "tracking")
         assert c["passed"] and c["bound"] > 0
-        assert cells[1].startswith(f"cross_track_max {fmt(c['value'])} {_bound(c)} PASS")
+        # the measure in R, its bound; the verdict once per row (a cell says only FAIL)
+        assert cells[1].startswith(f"cross_track_max {fmt(c['value'])} R {_bound(c)}")
+        assert "PASS" not in cells[1]
         assert cells[0].startswith(m) and "PASS" in cells[0]
     assert "(reference)" in page.row(REFERENCE)[0]
     assert "compared with it" in page.row(REFERENCE)[3]  # no difference of the reference to itself
@@ -187,7 +190,8 @@ def test_every_difference_shows_its_checks_value_bound_and_verdict(page):
         assert len(cells) == 4 + len(CHANNELS)  # model, tracking, completed, path, channels
         for cell, quantity in zip(cells[3:], ("path", *CHANNELS)):
             c = _check(r, m, quantity)
-            assert cell == f"{fmt(c['value'])} {_bound(c)} PASS", (m, quantity)
+            assert cell.startswith(f"{fmt(c['value'])} {_bound(c)}"), (m, quantity)
+            assert "PASS" not in cell and "FAIL" not in cell, (m, quantity)  # the row's says it
         assert cells[0] == f"{m} PASS ({3 + len(CHANNELS)} checks) wall time " \
             f"{fmt(r['closed_loop']['scenarios'][SCENARIO]['models'][m]['wall_time_s'])} s"
 
@@ -201,8 +205,11 @@ def test_a_failed_check_shows_as_failed():
     _set_checks(r, [failed if c is accel else c for c in r["checks"]])
     p = _Page(builder.build_html(r))
     cells = p.row("mujoco")
+    # its grade: the tightest of the documented tiers its value meets
+    grade = next(n for n, b in (("exact", 1e-7), ("tight_contact", 1e-5), ("contact", 1e-3),
+                                ("qualitative", 1e-1), ("none", math.inf)) if failed["value"] <= b)
     assert cells[3 + 1 + CHANNELS.index("accel")] == \
-        f"{fmt(failed['value'])} {_bound(failed)} FAIL"
+        f"{fmt(failed['value'])} {_bound(failed)} grade {grade} FAIL"
     assert cells[0].startswith("mujoco FAIL: accel")
     assert "PASS" in p.row("lagrangian")[0]  # the others untouched
     n = sum(c["area"] == "closed_loop" for c in r["checks"])
@@ -228,7 +235,7 @@ def test_a_missing_check_is_never_shown_as_passed():
     _set_checks(r, [c for c in r["checks"] if c is not gyro])
     cells = _Page(builder.build_html(r)).row("lagrangian")
     value = r["closed_loop"]["scenarios"][SCENARIO]["models"]["lagrangian"]["sensor_diff"]["gyro"]
-    assert cells[3 + 1 + CHANNELS.index("gyro")] == f"{fmt(value)} bound - NO CHECK"
+    assert cells[3 + 1 + CHANNELS.index("gyro")] == f"{fmt(value)} bound - grade - NO CHECK"
     assert cells[0].startswith("lagrangian NO CHECK")
 
 
@@ -264,9 +271,10 @@ def test_results_without_a_closed_loop_have_no_section():
 
 
 def test_each_scenario_has_its_three_figures_with_every_model(page):
-    assert page.figures == ["closed-loop-path", "closed-loop-sensors", "closed-loop-differences"]
+    # the differences from the reference first: the main figure
+    assert page.figures == ["closed-loop-differences", "closed-loop-sensors", "closed-loop-path"]
     r = make_results()
-    (job_path, job_sensors, job_diff) = closed_loop_report.closed_loop_jobs(r)
+    (job_diff, job_path, job_sensors) = closed_loop_report.closed_loop_jobs(r)
     assert job_path[0] is figures.closed_loop_path_figure
     assert job_sensors[0] is figures.closed_loop_sensor_figure
     assert job_diff[0] is figures.closed_loop_difference_figure

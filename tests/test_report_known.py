@@ -213,18 +213,19 @@ def test_the_table_has_one_row_per_case_and_one_column_per_model(page):
     line = page.row("known-table", "known-straight_line")
     assert line[0] == f"straight_line {FORMULA['straight_line']} pass (3 of 3) wall time 1.25 s"
     assert line[1] == "speed = 1 m/s y = 0 m omega_y = 1 rad/s"
-    # each model's measured values, its error and its check's bound (the tolerance table's)
-    assert line[2:] == ["speed 1 y_max 9.40e-17 error 1.25e-15 bound <= 1.00e-11 pass",
-                        "speed 1 y_max 5.40e-16 error 5.50e-14 bound <= 1.00e-11 pass",
-                        "speed 1 y_max 6.90e-12 error 1.50e-09 bound <= 1.00e-08 pass"]
+    # each model's measured values, its error, its check's bound (the tolerance table's) and
+    # its grade (every error here <= 1e-7: tier exact)
+    assert line[2:] == ["speed 1 y_max 9.40e-17 error 1.25e-15 bound <= 1.00e-11 grade exact pass",
+                        "speed 1 y_max 5.40e-16 error 5.50e-14 bound <= 1.00e-11 grade exact pass",
+                        "speed 1 y_max 6.90e-12 error 1.50e-09 bound <= 1.00e-08 grade exact pass"]
 
 
 def test_a_failing_known_check_shows_as_failed(page):
     line = page.row("known-table", "known-rocking_1")
     assert line[0] == f"rocking_1 {FORMULA['rocking_1']} FAIL: mujoco wall time 1.25 s"
     assert line[1] == "omega = 2.008 rad/s"
-    assert line[4] == "omega 2.008 error 3.00e-08 bound <= 5.00e-09 FAIL"
-    assert line[2].endswith("error 2.50e-12 bound <= 1.00e-11 pass")
+    assert line[4] == "omega 2.008 error 3.00e-08 bound <= 5.00e-09 grade exact FAIL"
+    assert line[2].endswith("error 2.50e-12 bound <= 1.00e-11 grade exact pass")
     (ka,) = [s["data"] for s in builder.context(make_results())["family_sections"]
              if s["name"] == "known"]
     (row,) = [r for r in ka["rows"] if r["case"] == "rocking_1"]
@@ -246,11 +247,11 @@ def test_the_verdict_is_the_checks_never_recomputed():
     (c,) = [c for c in r["checks"] if c["engine"] == "mujoco" and c["where"].startswith("rocking_1:")]
     c.update(bound=1e-7, passed=True, severity="pass")
     line = _Page(builder.build_html(r)).row("known-table", "known-rocking_1")
-    assert line[4] == "omega 2.008 error 3.00e-08 bound <= 1.00e-07 pass"
+    assert line[4] == "omega 2.008 error 3.00e-08 bound <= 1.00e-07 grade exact pass"
     (c,) = [c for c in r["checks"] if c["engine"] == "lagrangian" and c["where"].startswith("straight_line:")]
     c.update(passed=False, severity="fail")
     line = _Page(builder.build_html(r)).row("known-table", "known-straight_line")
-    assert line[2].endswith("bound <= 1.00e-11 FAIL") and line[0].endswith("FAIL: lagrangian wall time 1.25 s")
+    assert line[2].endswith("bound <= 1.00e-11 grade exact FAIL") and line[0].endswith("FAIL: lagrangian wall time 1.25 s")
 
 
 def test_a_model_without_its_check_is_never_shown_as_passed():
@@ -258,7 +259,7 @@ def test_a_model_without_its_check_is_never_shown_as_passed():
     r["checks"] = [c for c in r["checks"]
                    if not (c["engine"] == "pinocchio" and c["where"].startswith("straight_line:"))]
     line = _Page(builder.build_html(r)).row("known-table", "known-straight_line")
-    assert line[3] == "speed 1 y_max 5.40e-16 error - bound - NO CHECK"
+    assert line[3] == "speed 1 y_max 5.40e-16 error - bound - grade - NO CHECK"
     assert "FAIL: pinocchio" in line[0]
 
 
@@ -266,7 +267,7 @@ def test_not_applicable_and_not_run_cases_are_named_with_their_reasons(page):
     line = page.row("known-table", "known-sliding")
     assert line[2:4] == ["n/a: applies to contact models only (lagrangian is exact)",
                          "n/a: applies to contact models only (pinocchio is exact)"]
-    assert line[4] == "t_roll 0.0235 v_roll 3.679 error 0.175 bound <= 0.2 pass"
+    assert line[4] == "t_roll 0.0235 v_roll 3.679 error 0.175 bound <= 0.2 grade none pass"
     assert line[0].endswith("pass (1 of 1) wall time 1.25 s")
     routh = page.row("known-table", "known-routh")
     assert routh == ["routh not run", f"NOT RUN (not a pass): {ROUTH_WHY}"]
@@ -278,10 +279,10 @@ def test_the_energy_work_row_gives_each_engines_balance_check(page):
     assert line[0] == "energy_work E(t) - E(0) = sum_i tau_i (a_i(t) - a_i(0)) FAIL: mujoco"
     assert line[2] == "-"  # the reference has no entry
     assert line[3] == ("2 checks; nearest its bound: paper_double, 0-5 s error 6.00e-09 "
-                       "bound <= 1.00e-08 pass")
+                       "bound <= 1.00e-08 grade exact pass")
     # paper_free has no motor torque: its far larger drift is not part of the balance row
     assert line[4] == ("1 checks; nearest its bound: paper_single, 0-5 s error 3.00e-06 "
-                       "bound <= 1.00e-06 FAIL")
+                       "bound <= 1.00e-06 grade tight_contact FAIL")
 
 
 def test_a_case_no_model_ran_is_not_a_pass():

@@ -647,7 +647,7 @@ def test_the_shaded_window_and_lift_offs_are_the_checks_and_the_series(quick_rep
         assert len(span) == 1 and span[0] == (pytest.approx(0.42), 1.0)
     contact = {e for e in series if engines[e]["kind"] == "contact"}
     args = _scenario_args(r, name)
-    for fn, shown in (("states_figure", [set(series)] * 3), ("energy_figure", [set(series)] * 2),
+    for fn, shown in (("states_figure", [set(series)] * 9), ("energy_figure", [set(series)] * 2),
                       ("error_figure", [set(series)]),
                       ("contact_figure", [set(series), contact])):
         axes = _drawn(monkeypatch, getattr(scenarios_figures, fn), *args[fn])
@@ -687,32 +687,24 @@ def test_path_figure_draws_each_models_contact_point_and_its_marks(quick_report,
 
 
 def test_states_figure_draws_every_coordinate_of_every_model(quick_report, monkeypatch):
-    """Three axes: x, y (q columns 3, 4); phi, theta, psi (0, 1, 2); a1..a4 (5..8); each
-    coordinate in its own colour, each model in its own dashes, against the series' times.
-    Catches a wrong or repeated column, or a coordinate under another's colour."""
+    """Nine panels, titled phi, theta, psi (rad), x, y (m), a1..a4 (rad): q columns 0..8 in
+    that order; in each, one line per model, in the series' order and in the model's own colour
+    (the results' engine table), against the series' times. Catches a wrong or repeated column,
+    a panel under another coordinate's title, or a model under another's colour."""
     r = quick_report[0]
-    series = r["scenarios"]["double_half"]["series"]
+    series, engines = r["scenarios"]["double_half"]["series"], r["engines"]
     axes = _drawn(monkeypatch, scenarios_figures.states_figure,
                   *_scenario_args(r, "double_half")["states_figure"])
     n = len(series[REF]["t"])
-    dashes = None
-    for ax, cols in zip(axes, ((3, 4), (0, 1, 2), (5, 6, 7, 8))):
+    titles = ["phi (rad)", "theta (rad)", "psi (rad)", "x (m)", "y (m)", "a1 (rad)", "a2 (rad)",
+              "a3 (rad)", "a4 (rad)"]
+    assert [ax["title"] for ax in axes] == titles
+    for i, ax in enumerate(axes):
         lines = _data(ax, n)
-        assert len(lines) == len(series) * len(cols)
-        got = {}
-        for ln in lines:
-            got[(str(ln["dashes"]), ln["color"])] = ln
-        assert len(got) == len(lines)  # a model and a colour name one line each
-        model_dash = [str(lines[k * len(cols)]["dashes"]) for k in range(len(series))]
-        assert len(set(model_dash)) == len(series)
-        dashes = dashes or model_dash
-        assert model_dash == dashes  # a model keeps its dashes on every axes
-        for e, dash in zip(series, model_dash):
-            q = np.array(series[e]["q"])
-            for k, i in enumerate(cols):
-                ln = got[(dash, to_hex(draw.COORD_COLOURS[k]))]
-                np.testing.assert_array_equal(ln["x"], series[e]["t"])
-                np.testing.assert_array_equal(ln["y"], q[:, i])
+        assert [ln["color"] for ln in lines] == [to_hex(engines[e]["color"]) for e in series]
+        for ln, e in zip(lines, series):
+            np.testing.assert_array_equal(ln["x"], series[e]["t"])
+            np.testing.assert_array_equal(ln["y"], np.array(series[e]["q"])[:, i])
 
 
 def test_heatmap_draws_each_engines_own_entrywise_error(quick_report, monkeypatch):

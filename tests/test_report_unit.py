@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 from markupsafe import Markup, escape
 
+from crossval.checks.grades import DISAGREEMENT, UNGRADED
 from crossval.checks.results import CheckResult, summarize
 from crossval.families.common import figures as draw
 from crossval.families.common import format as report_format
@@ -91,23 +92,29 @@ CHECKS = [
 ROWS = [
     {"area": "energy", "quantity": "energy_drift", "engine": "lagrangian",
      "where": "double_half, 0-1 s (until lift-off)", "value": "3.00e-06", "bound": "<= 1.00e-06",
-     "margin": "3", "severity": "fail", "reason": "DOP853 at rtol 1e-10"},
+     "margin": "3", "severity": "fail", "reason": "DOP853 at rtol 1e-10",
+     "grade": "tight_contact", "grade_reason": ""},  # 1e-7 < 3e-6 <= 1e-5
     {"area": "contact", "quantity": "lift_off_time", "engine": "pinocchio", "where": "free_slow",
      "value": "inf", "bound": "<= 0.01", "margin": "inf", "severity": "fail",
-     "reason": "one-sided lift-off"},
+     "reason": "one-sided lift-off", "grade": "n/a", "grade_reason": UNGRADED["lift_off_time"]},
     {"area": "trajectory", "quantity": "contact_path", "engine": "pinocchio",
      "where": "free_slow, 0-1 s", "value": "7.00e-04", "bound": "<= 0.001", "margin": "0.7",
-     "severity": "near", "reason": "integrator <tolerance> & step"},
+     "severity": "near", "reason": "integrator <tolerance> & step",
+     "grade": "contact", "grade_reason": ""},  # 1e-5 < 7e-4 <= 1e-3
     {"area": "matrices", "quantity": "mass_matrix", "engine": "pinocchio",
      "where": "paper, 20 configurations", "value": "2.50e-15", "bound": "<= 1.00e-12",
-     "margin": "0.0025", "severity": "pass", "reason": "round-off of the assembly"},
+     "margin": "0.0025", "severity": "pass", "reason": "round-off of the assembly",
+     "grade": "exact", "grade_reason": ""},
     {"area": "matrices", "quantity": "paper_literal", "engine": "pinocchio",
      "where": "paper, min at config 3", "value": "0.25", "bound": "> 0.05", "margin": "5",
-     "severity": "pass", "reason": "the erratum must show"},
+     "severity": "pass", "reason": "the erratum must show", "grade": "n/a",
+     "grade_reason": DISAGREEMENT},
     {"area": "models", "quantity": "lint_problems", "engine": "*", "where": "all model files",
      "value": "0", "bound": "<= 0", "margin": "-", "severity": "pass",
-     "reason": "no problem allowed"},
+     "reason": "no problem allowed", "grade": "n/a", "grade_reason": UNGRADED["lint_problems"]},
 ]
+for _row in ROWS:  # no check here has the scales of a relative criterion
+    _row.update(relative="", relative_of="")
 
 ANIMATION = {"scenario": "double_half", "source": "lagrangian</script><script>alert(1)</script>",
              "t": [0.0, 0.5], "centre": [[0.0, 0.0, 0.5], [0.1, 0.0, 0.5]],
@@ -142,13 +149,17 @@ SWEEP = {
 
 SWEEP_ROWS = [
     {"engine": "pinocchio", "quantity": "contact_path", "kind": "free", "n": 8,
-     "median": "1.00e-09", "p90": "2.50e-08", "max": "0.5", "bound": "1.00e-06", "holds": False},
+     "median": "1.00e-09", "p90": "2.50e-08", "max": "0.5", "bound": "1.00e-06", "holds": False,
+     "unit": "m", "median_ratio": "0.001", "p90_ratio": "0.025", "max_ratio": "5e+05"},
     {"engine": "pinocchio", "quantity": "contact_path", "kind": "torque", "n": 7,
-     "median": "0", "p90": "0.002", "max": "0.004", "bound": "0.01", "holds": True},
+     "median": "0", "p90": "0.002", "max": "0.004", "bound": "0.01", "holds": True,
+     "unit": "m", "median_ratio": "0", "p90_ratio": "0.2", "max_ratio": "0.4"},
     {"engine": "pinocchio", "quantity": "orientation", "kind": "free", "n": 8,
-     "median": "3", "p90": "1.23e+04", "max": "inf", "bound": "[1e-06, 1e-05]", "holds": False},
+     "median": "3", "p90": "1.23e+04", "max": "inf", "bound": "[1e-06, 1e-05]", "holds": False,
+     "unit": "rad", "median_ratio": "-", "p90_ratio": "-", "max_ratio": "-"},  # two bounds
     {"engine": "mujoco", "quantity": "slip", "kind": "free", "n": 1,
-     "median": "0.125", "p90": "0.125", "max": "0.125", "bound": "1", "holds": True},
+     "median": "0.125", "p90": "0.125", "max": "0.125", "bound": "1", "holds": True,
+     "unit": "m/s", "median_ratio": "0.12", "p90_ratio": "0.12", "max_ratio": "0.12"},
 ]
 
 
@@ -257,6 +268,8 @@ def calls(monkeypatch):
 
     for name, module in FIGURES.items():
         monkeypatch.setattr(module, name, stub(name))
+    # no recorded convergence study: the page is the results' alone
+    monkeypatch.setattr(scenarios_report, "CONVERGENCE_RECORD", Path("/nonexistent/c.json"))
     return made
 
 
@@ -357,7 +370,8 @@ def test_context_every_key(calls):
         "not_run_notes", "engines", "engines_missing", "checks", "params", "model_hashes",
         "versions", "machine", "engine_settings", "options", "seed", "created",
         "schema_version", "family_sections", "findings", "animation_json", "timings", "sweep",
-        "sections", "quick", "quick_note", "verdict_text", "agreement", "robot_svg"}
+        "sections", "quick", "quick_note", "verdict_text", "agreement", "robot_svg", "tiers",
+        "option_rows", "engine_setting_rows"}
     assert ctx["title"] == "crossval report: four-pendulum spherical robot (quick run)"
     assert ctx["quick"] is True
     assert ctx["quick_note"] == (
@@ -381,16 +395,19 @@ def test_context_every_key(calls):
     assert ctx["agreement"] == {"engines": ["lagrangian", "pinocchio"], "rows": [
         {"quantity": "mass_matrix", "cells": [None, {
             "value": "2.50e-15", "bound": "<= 1.00e-12", "ratio": "0.0025", "severity": "pass",
-            "where": "paper, 20 configurations"}]},
+            "where": "paper, 20 configurations", "grade": "exact"}]},
         {"quantity": "contact_path", "cells": [None, {
             "value": "7.00e-04", "bound": "<= 0.001", "ratio": "0.7", "severity": "near",
-            "where": "free_slow, 0-1 s"}]},
+            "where": "free_slow, 0-1 s", "grade": "contact"}]},
         {"quantity": "energy_drift", "cells": [{
             "value": "3.00e-06", "bound": "<= 1.00e-06", "ratio": "3", "severity": "fail",
-            "where": "double_half, 0-1 s (until lift-off)"}, None]},
+            "where": "double_half, 0-1 s (until lift-off)", "grade": "tight_contact"},
+            None]},
         {"quantity": "lift_off_time", "cells": [None, {
             "value": "inf", "bound": "<= 0.01", "ratio": "inf", "severity": "fail",
-            "where": "free_slow"}]}]}
+            "where": "free_slow", "grade": "n/a"}]}]}
+    # the grades by hand from the tier bounds (exact 1e-7, tight_contact 1e-5, contact 1e-3):
+    # 2.5e-15 exact, 7e-4 contact, 3e-6 tight_contact; a lift-off time is not graded
     assert ctx["summary_parts"] == [{
         "template": "scenarios_summary.html.j2", "template_dir": None,
         "data": {"lift_off_table": {"engines": ["lagrangian", "pinocchio"], "rows": [
@@ -453,7 +470,8 @@ def test_context_every_key(calls):
          "severity": "pass", "where": "paper, min at config 3"}]
     assert mat["matrix_n"] == 20
     assert mat["literal"] == {"pinocchio": "25.0%", "mujoco": "12.3%"}
-    assert _section(ctx, "table1") == {"table1_rows": [], "table1_text": ""}
+    assert _section(ctx, "table1") == {"table1_rows": [], "table1_settings": [],
+                                       "table1_notes": []}
     assert ctx["findings"] == [{"title": "Energy <drift>", "verdict": "not reproduced",
                                 "evidence": "E - E0 = 3e-6 & more", "id": "energy_error",
                                 "links": []}]
@@ -470,8 +488,9 @@ def test_context_every_key(calls):
          "checks_run": 0}]
     assert isinstance(ctx["animation_json"], Markup)
     assert json.loads(ctx["animation_json"]) == {  # an older result: the reference's frames only
+        # the engines' declared colours; drake and twin, declaring none, the spare ones in turn
         "default": "double_half", "colors": {"lagrangian": "#222222", "pinocchio": "#1f77b4",
-                                             "drake": "#7f7f7f", "twin": "#7f7f7f"},
+                                             "drake": "#9467bd", "twin": "#393b79"},
         "reference": "lagrangian",  # the engine table's entry of kind "reference"
         "scenarios": {"double_half": {
             "t": ANIMATION["t"], "R": ANIMATION["R"], "source": ANIMATION["source"],
@@ -491,7 +510,7 @@ def test_context_scenarios_and_their_figures(calls):
     s1, s2 = _section(ctx, "scenarios")["scenarios"]
     n_fig = 5
     assert [c[0] for c in calls] == ["heatmap_figure"] + (  # in page order
-        ["path_figure", "states_figure", "energy_figure", "error_figure", "contact_figure"] * 2)
+        ["error_figure", "states_figure", "energy_figure", "contact_figure", "path_figure"] * 2)
     for k, name in enumerate(["free_slow", "double_half"]):
         window = {"t_end": r["scenarios"][name]["t_end"],
                   "horizon": {e: None for e in r["scenarios"][name]["series"]}}
@@ -513,7 +532,7 @@ def test_context_scenarios_and_their_figures(calls):
         "lift_off": {"lagrangian": "0.5", "pinocchio": "-"},
         "friction_ratio_max": "0.0456",
         "checks": [ROWS[1], ROWS[2]],  # "free_slow" and "free_slow, ...": failures first
-        "description": "", "paper_ref": "", "setup": "",
+        "description": "", "paper_ref": "", "setup": "", "setup_table": None, "cut": "",
         "window": "every model is compared over the whole horizon, 0-1 s",
         "captions": s1["captions"],
     }
@@ -529,7 +548,7 @@ def test_context_scenarios_and_their_figures(calls):
         "lift_off": {"lagrangian": "-"},
         "friction_ratio_max": "-",  # no such key: "-"
         "checks": [ROWS[0]],
-        "description": "", "paper_ref": "", "setup": "",
+        "description": "", "paper_ref": "", "setup": "", "setup_table": None, "cut": "",
         "window": "every model is compared over the whole horizon, 0-0.5 s",
         "captions": s2["captions"],
     }
@@ -606,7 +625,9 @@ def test_context_table1(monkeypatch):
     assert "Table 1" not in ctx["verdict_text"]
     r["table1"] = table = {"designs": {}}
     ctx = builder.context(r)
-    assert _section(ctx, "table1") == {"table1_rows": rows, "table1_text": "TEXT"}
+    # the cells once; of the text only what follows its cells and reasons (none in "TEXT")
+    assert _section(ctx, "table1") == {"table1_rows": rows, "table1_settings": [],
+                                       "table1_notes": []}
     assert table1_report.table1_counts(rows) == {"reproduced": 2, "not_reproduced": 1,
                                                  "total": 3}
     assert ctx["summary_rows"] == [{
@@ -621,7 +642,8 @@ def test_context_with_a_sweep():
     r = make_results()
     r["sweep"] = copy.deepcopy(SWEEP)
     ctx = builder.context(r)
-    assert ctx["sweep"] == builder._sweep(SWEEP)
+    # the same figure, its models in the results' styles: a pure function
+    assert ctx["sweep"] == builder._sweep(SWEEP, r["engines"])
     assert ctx["sweep"]["rows"] == SWEEP_ROWS
     assert ctx["sections"] == SECTIONS + ("sweep",)
     r["sweep"] = None
@@ -639,7 +661,9 @@ def test_sweep_none_or_empty():
 
 
 def test_sweep_rows_and_header():
-    assert builder._sweep(copy.deepcopy(SWEEP)) == {
+    out = builder._sweep(copy.deepcopy(SWEEP))
+    assert out.pop("svg").startswith("<svg")  # the distributions' figure
+    assert out == {
         "source": "/data/sweep/sweep_summary.json", "n_cases": 16, "seed": 7, "t_end": 2.0,
         "scheduler": "processes", "wall": "61.25 s wall", "rows": SWEEP_ROWS,
         "worst": [{"engine": "pinocchio", "seed": 11, "status": "fail", "ratio": "5.00e+05",
@@ -650,7 +674,9 @@ def test_sweep_rows_and_header():
 
 
 def test_sweep_without_settings_execution_or_worst():
-    assert builder._sweep({"source": "s.json", "summary": {"distributions": {}}}) == {
+    out = builder._sweep({"source": "s.json", "summary": {"distributions": {}}})
+    assert out.pop("svg").startswith("<svg")
+    assert out == {
         "source": "s.json", "n_cases": None, "seed": None, "t_end": None, "scheduler": "?",
         "wall": "", "rows": [], "worst": []}
     sw = {"source": "s.json", "summary": {"distributions": {},
@@ -848,7 +874,7 @@ def test_agreement_keeps_the_check_nearest_its_bound():
     a = builder.agreement(r)
     assert a == {"engines": ["pinocchio"], "rows": [{"quantity": "contact_path", "cells": [{
         "value": "3", "bound": "<= 4", "ratio": "0.75", "severity": "near",
-        "where": "b, 0-1 s"}]}]}
+        "where": "b, 0-1 s", "grade": "none"}]}]}  # 3 > 1e-1: above every tier
 
 
 def test_area_rows_say_what_mutations_count():
@@ -863,17 +889,18 @@ def test_area_rows_say_what_mutations_count():
 def test_build_html_tables_show_each_check():
     html = builder.build_html(make_results())
     p = _Page(html)
-    keys = ("severity", "area", "quantity", "engine", "where", "value", "bound", "margin", "reason")
+    keys = ("severity", "area", "quantity", "engine", "where", "value", "bound", "margin",
+            "grade", "relative", "reason")
     assert p.tables["checks"][1:] == [[row[k] for k in keys] for row in ROWS]
     assert p.tables["summary-areas"][1:] == [
         ["matrices", "2", "0", "0", ""], ["trajectory", "1", "0", "1", ""],
         ["energy", "0", "1", "0", ""], ["models", "1", "0", "0", ""], ["contact", "0", "1", "0", ""]]
     assert p.tables["agreement"] == [
         ["quantity", "lagrangian", "pinocchio"],
-        ["mass_matrix", "-", "2.50e-15 <= 1.00e-12"],
-        ["contact_path", "-", "7.00e-04 <= 0.001"],
-        ["energy_drift", "3.00e-06 <= 1.00e-06", "-"],
-        ["lift_off_time", "-", "inf <= 0.01"]]
+        ["mass_matrix", "-", "2.50e-15 <= 1.00e-12 grade exact"],
+        ["contact_path", "-", "7.00e-04 <= 0.001 grade contact"],
+        ["energy_drift", "3.00e-06 <= 1.00e-06 grade tight_contact", "-"],
+        ["lift_off_time", "-", "inf <= 0.01 grade n/a"]]
     assert p.tables["lift-off"] == [["lift-off time (s)", "lagrangian", "pinocchio"],
                                     ["free_slow (0-1 s)", "0.5", "-"],
                                     ["double_half (0-0.5 s)", "-", "not run"]]
@@ -892,7 +919,8 @@ def test_build_html_tables_show_each_check():
     assert p.tables["params"][1:] == [[d["name"], d["value"], d["unit"], d["description"]]
                                       for d in builder.context(make_results())["params"]]
     assert "sweep" not in p.tables and "sweep-distributions" not in p.tables
-    assert "12.3%" in html and "25.0%" in html and "time: total" in html and "12.3 s" in html
+    assert "12.3%" in html and "25.0%" in html and "12.3 s" in html
+    assert ["total", "12.3 s"] in p.tables["provenance-timings"]
 
 
 def test_build_html_escapes_text_but_not_figures_or_data():
@@ -916,8 +944,9 @@ def test_build_html_sweep_section():
     p = _Page(builder.build_html(r))
     assert p.sections[-3:] == ["sweep", "animation", "provenance"]
     assert p.tables["sweep-distributions"][1:] == [
-        [x["engine"], x["quantity"], x["kind"], str(x["n"]), x["median"], x["p90"], x["max"],
-         x["bound"], "yes" if x["holds"] else "NO"] for x in SWEEP_ROWS]
+        [x["engine"], x["quantity"], x["kind"], str(x["n"]), x["median_ratio"], x["p90_ratio"],
+         x["max_ratio"], x["median"], x["p90"], x["max"], x["bound"], x["unit"],
+         "yes" if x["holds"] else "NO"] for x in SWEEP_ROWS]
     assert p.tables["sweep-worst"][1:] == [
         ["pinocchio", "11", "fail", "5.00e+05", "crossval sweep --seed 11 --n 1"],
         ["mujoco", "3", "error", "-", "crossval sweep --seed 3"]]
@@ -1283,19 +1312,29 @@ def test_scenario_parts_and_captions(calls):
          "unsafe; shaded)")
     assert (s["description"], s["paper_ref"], s["window"]) == ("Rolls <slowly>.", "Sect. 4.1", w)
     assert s["setup"] == scenarios_report.setup_text(out["setup"])
+    # the window ends at 0.5 s, the lift-off at 0.5 s: axes drawn to 0.5 / (1 - 0.2) = 0.625 s
+    cut = (" Time axes drawn to 0.625 s of 0-1 s: the last compared instant or lift-off, then "
+           "20% of the axis (the rest of the horizon, after lift-off, is in results.json and the "
+           "animation).")
+    assert s["cut"] == cut
     assert s["captions"] == {
         "path": "Path of the contact point (lagrangian, pinocchio); each engine's against the "
-                "Lagrangian's, the whole horizon drawn.",
-        "states": f"The nine coordinates against time, every model overlaid; {w}.",
+                "Lagrangian's, faded after the first compared window ends, the axes zoomed to "
+                "the part the time axes show.",
+        "states": f"The nine coordinates against time, one panel each, every model overlaid; "
+                  f"{w}.{cut}",
         "energy": "Energy change E - E0 and the motors' work W; below, the balance error "
-                  f"|E - E0 - W| that the energy_drift check bounds; {w}.",
+                  f"|E - E0 - W| that the energy_drift check bounds; {w}.{cut}",
         "error": f"Distance of each engine's contact point from the Lagrangian's (the "
-                 f"contact_path check); {w}.",
+                 f"contact_path check); {w}.{cut}",
         "contact": "Ground normal force, on the Lagrangian's scale (a contact engine's bounce "
-                   "after lift-off can leave it; the reference lifts off where it reaches 0) "
-                   f"and the contact engines' slip speed (the slip check); {w}."}
+                   "beyond it is marked at the edge with its value; the reference lifts off "
+                   "where it reaches 0) and the contact engines' slip speed (the slip check); "
+                   f"{w}.{cut}"}
+    assert s["setup_table"]["coords"][:4] == ["phi (rad)", "theta (rad)", "psi (rad)", "x (m)"]
+    assert s["setup_table"]["damping"] == [("b_motor", "0", "N m s/rad"), ("b_roll", "0", "N s/m")]
     window = {"t_end": 1.0, "horizon": {"lagrangian": None, "pinocchio": 0.5}}
-    assert calls[-1] == ("contact_figure", (out["series"], r["engines"], window, 19.62))
+    assert calls[-2] == ("contact_figure", (out["series"], r["engines"], window, 19.62))
     assert all(c[1][2] == window for c in calls[-5:])
     html = builder.build_html({**r, "scenarios": {"free_slow": out}})
     assert "Rolls &lt;slowly&gt;. (Sect. 4.1)" in html and f"Window: {w}." in html

@@ -223,7 +223,8 @@ def test_sweep_section_from_a_real_sweep(quick_report, tmp_path):
     dist = sweep.sweep_summary(out)["distributions"]
     expected = sorted((e, q, k, str(st["n"]), fmt(st["max"]))
                       for e, qs in dist.items() for q, ks in qs.items() for k, st in ks.items())
-    rows = sorted((r[0], r[1], r[2], r[3], r[6]) for r in p.tables["sweep-distributions"][1:])
+    # engine, quantity, case, n, then median, p90, max over the bound, then median, p90, max
+    rows = sorted((r[0], r[1], r[2], r[3], r[9]) for r in p.tables["sweep-distributions"][1:])
     assert rows == expected
 
 

@@ -1,7 +1,12 @@
 """The one result type of every check (run, sweep, tests, report) and its formatter.
 
 A :class:`CheckResult` names the quantity, the engine and where, with the measured value and
-the bound and reason of its entry in :mod:`crossval.checks.tolerances`.
+the bound and reason of its entry in :mod:`crossval.checks.tolerances` (the bound: the value
+measured for that engine at its settings times a headroom), and the value's grade on the
+oracle's tiers (:mod:`crossval.checks.grades`: the same tiers for every engine and for a user's
+implementation; "n/a", with the reason, for a quantity without tier meaning), and, where the
+quantity allows, its engine-independent relative criterion (path error over the reference's
+path length, energy error over the motion's energy).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 
+from crossval.checks.grades import check_grade, relative_criterion
 from crossval.checks.tolerances import tolerance
 
 #: Fraction of the bound above which a passing check is reported as "near".
@@ -51,9 +57,27 @@ class CheckResult:
         return (f"{self.quantity} {'ok' if self.passed else 'mismatch'} ({self.engine}, {self.where}): "
                 f"{self.value:.2e} {rel} {self.bound:.0e}")
 
+    @property
+    def grade(self) -> str:
+        """The tightest oracle tier the value meets ("exact", "tight_contact", "contact",
+        "qualitative"), "none" above them all, or "n/a" (:attr:`grade_reason` says why)."""
+        return check_grade(self.quantity, self.value, self.expect_above)[0]
+
+    @property
+    def grade_reason(self) -> str:
+        """Why the check is graded "n/a" ("" when it is graded)."""
+        return check_grade(self.quantity, self.value, self.expect_above)[1]
+
+    @property
+    def relative(self) -> dict | None:
+        """The engine-independent criterion {"value", "of", "grade"}, or None
+        (:func:`crossval.checks.grades.relative_criterion`)."""
+        return relative_criterion(self.quantity, self.value, self.details)
+
     def as_dict(self) -> dict:
         d = asdict(self)
-        d.update(passed=self.passed, severity=self.severity, message=self.message)
+        d.update(passed=self.passed, severity=self.severity, message=self.message,
+                 grade=self.grade, grade_reason=self.grade_reason, relative=self.relative)
         return d
 
     @classmethod

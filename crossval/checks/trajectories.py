@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from crossval.checks import metrics
+from crossval.checks.grades import relative_scales
 from crossval.checks.results import CheckResult, make_result
 from crossval.engines import reference_engine
 from crossval.foundations.params import PAPER, RobotParams
@@ -73,7 +74,8 @@ def check_trajectory(traj: Trajectory, ref: Trajectory, capabilities, params: Ro
     where = f"{ref.scenario}, 0-{horizon:.3g} s" + ("" if t_stop is None else f" (until {why})")
     case = case or scenario_case(ref.scenario)
     d = metrics.trajectory_distance(traj, ref, until)
-    details = {"distances": d, "settings": traj.settings, "horizon": horizon, "case": case}
+    details = {"distances": d, "settings": traj.settings, "horizon": horizon, "case": case,
+               **relative_scales(traj, ref, params, until)}
     values = {
         "trajectory_state": lambda: d["state"],
         "contact_path": lambda: d["path"],
@@ -102,7 +104,8 @@ def check_reference_energy(ref: Trajectory, params: RobotParams = PAPER) -> list
     out = [make_result("energy", "constraint_residual", REFERENCE, where, metrics.slip_speed(ref))]
     if not (params.b_motor or params.b_roll):  # W(t) does not count damping losses
         out.insert(0, make_result("energy", "energy_drift", REFERENCE, where,
-                                  metrics.energy_drift(ref, params)))
+                                  metrics.energy_drift(ref, params),
+                                  details=relative_scales(ref, ref, params)))
     return out
 
 

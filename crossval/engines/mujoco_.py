@@ -75,6 +75,16 @@ def integrator_named(integrator: str) -> mujoco.mjtIntegrator:
         raise ParameterError(f"integrator: unknown MuJoCo integrator {integrator!r}") from None
 
 
+def cone_named(cone: str) -> mujoco.mjtCone:
+    """MuJoCo's friction cone by name ("elliptic", "pyramidal"); ParameterError otherwise."""
+    cones = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+    if cone not in cones:
+        from crossval.errors import ParameterError
+
+        raise ParameterError(f"mujoco: cone {cone!r}: expected one of {', '.join(cones)}")
+    return cones[cone]
+
+
 def warning_counts(data: mujoco.MjData) -> dict[str, int]:
     """Nonzero MuJoCo warning counters by name (empty when clean)."""
     out = {}
@@ -278,16 +288,17 @@ class MujocoEngine(AdapterBase):
     def simulate(self, initial, t_end=None, *, tau=None, dt: float | None = None,
                  n_samples: int = 501, integrator: str | None = None, impratio: float | None = None,
                  solref: tuple[float, float] | None = None, locked: bool = False,
-                 gravity=None):
+                 gravity=None, cone: str | None = None):
         """Soft-contact rolling on the ground plane; returns a Trajectory (source "mujoco").
 
         The initial state puts the centre at height R (the shell touching the floor), with the
         paper's (q0, qd0) mapped through the free joint. Motors apply the scenario's torques
         (ctrl = tau, gear 1); params.b_motor and params.b_roll become the run's dof damping.
         Settings default to the MJCF's (see crossval.models); ``dt``,
-        ``integrator`` ("RK4", "Euler", "implicit", "implicitfast"), ``impratio`` and ``solref``
-        override them for this run. Energy is data.energy (potential + kinetic); applied work is
-        tau . (a(t) - a(0)) for constant torques (exact) and the trapezoid rule otherwise.
+        ``integrator`` ("RK4", "Euler", "implicit", "implicitfast"), ``impratio``, ``solref`` and
+        ``cone`` ("elliptic" or "pyramidal") override them for this run. Energy is data.energy
+        (potential + kinetic); applied work is tau . (a(t) - a(0)) for constant torques (exact)
+        and the trapezoid rule otherwise.
 
         ``locked=True`` holds a1..a4 at a(0) relative to the shell (one rigid body) by the locked
         variant's joint equalities a_i - a_i(0) = 0 (solref :data:`LOCK_SOLREF`, timeconst raised
@@ -313,7 +324,7 @@ class MujocoEngine(AdapterBase):
             self.model, self.data = self._locked_variant()
         m = self.model
         saved = (m.opt.timestep, m.opt.integrator, m.opt.impratio, m.geom_solref.copy(),
-                 m.dof_damping.copy(), m.opt.gravity.copy())
+                 m.dof_damping.copy(), m.opt.gravity.copy(), m.opt.cone)
         try:
             if W_g is not None:
                 m.opt.gravity[:] = W_g
@@ -326,6 +337,8 @@ class MujocoEngine(AdapterBase):
                 m.opt.impratio = impratio
             if solref is not None:
                 m.geom_solref[:] = np.asarray(solref, dtype=float)
+            if cone is not None:
+                m.opt.cone = cone_named(cone)
             ts, steps, h = sample_grid(t_end, n_samples, m.opt.timestep)
             m.opt.timestep = h
             lock = "none"
@@ -340,6 +353,7 @@ class MujocoEngine(AdapterBase):
             m.geom_solref[:] = saved[3]
             m.dof_damping[:] = saved[4]
             m.opt.gravity[:] = saved[5]
+            m.opt.cone = saved[6]
             self.model, self.data = unlocked
 
     def _set_damping(self, m: mujoco.MjModel) -> None:

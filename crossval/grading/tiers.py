@@ -10,7 +10,9 @@ trajectory check therefore carries a *profile* (``OracleCheck.details["profile"]
   submission gives rates, rad/s and R/s: reported, never graded); the graded *state error* is the
   per-sample max of path, orientation and pendulum, the quantity the check has always compared;
 * the :data:`TIERS`, tightest first, with their bounds in the one tolerance table
-  (``oracle_tier_<name>`` in crossval/checks/tolerances.py)::
+  (``oracle_tier_<name>`` in crossval/checks/tolerances.py; the tiers, :func:`tier_horizons`,
+  :func:`grade_of` and :func:`grade_value` are :mod:`crossval.checks.grades`', the one code
+  every check of ``crossval run`` is graded by too)::
 
       exact          1e-7   exact models (the suite's Pinocchio: <= 1.7e-9 over 5 s)
       tight_contact  1e-5   very stiff soft contact (MuJoCo, elliptic cone: <= 8.8e-6)
@@ -56,66 +58,25 @@ import math
 import numpy as np
 
 from crossval import lagrangian
-from crossval.errors import ParameterError
+from crossval.checks.grades import (  # noqa: F401 - the tiers' one code, shared with every check
+    DEFAULT_TIER,
+    TIERS,
+    grade_of,
+    grade_value,
+    tier_bounds,
+    tier_horizons,
+    tier_name,
+    tier_tolerance,
+)
 from crossval.foundations.jsonio import jsonable
 from crossval.foundations.params import PAPER
 from crossval.foundations.trajectory import LIFT_OFF_HEIGHT, lift_off_by_force, lift_off_by_height
 from crossval.grading import reference as ref
-from crossval.grading.bounds import tolerance
 
-#: Tier names, tightest first; bound of tier X: the table entry ``oracle_tier_X``.
-TIERS = ("exact", "tight_contact", "contact", "qualitative")
-#: The tier pass/fail is judged against unless the user chooses another (see the docstring).
-DEFAULT_TIER = "exact"
 #: Largest number of points of ``profile["series"]``.
 SERIES_POINTS = 500
 #: State groups compared (graded) and reported.
 GROUPS = ("path", "orientation", "pendulum")
-
-
-def tier_name(tier: str | None) -> str:
-    """``tier`` checked against :data:`TIERS` (None: :data:`DEFAULT_TIER`); ParameterError
-    (one line) naming the tiers otherwise."""
-    if tier is None:
-        return DEFAULT_TIER
-    if tier not in TIERS:
-        raise ParameterError(f"tier {tier!r}: expected one of {', '.join(TIERS)}")
-    return tier
-
-
-def tier_tolerance(tier: str | None):
-    """The table entry of a tier (``oracle_tier_<name>``)."""
-    return tolerance(f"oracle_tier_{tier_name(tier)}")
-
-
-def tier_bounds() -> dict[str, float]:
-    return {n: tier_tolerance(n).bound for n in TIERS}
-
-
-# -- tiers and grade ----------------------------------------------------------------------------
-def tier_horizons(t, err) -> dict:
-    """{tier: {"bound", "held_until_s", "left_at_s", "whole_horizon"}} of a per-sample error
-    ``err`` (n,) at times ``t`` (n,), s. A bound is inclusive (err <= bound holds it); NaN or
-    infinity never holds."""
-    t = np.asarray(t, dtype=float)
-    err = np.where(np.isfinite(err), np.asarray(err, dtype=float), np.inf)
-    out = {}
-    for name in TIERS:
-        b = tier_tolerance(name).bound
-        above = np.flatnonzero(err > b)
-        if above.size == 0:
-            out[name] = {"bound": b, "held_until_s": float(t[-1]), "left_at_s": None,
-                         "whole_horizon": True}
-        else:
-            k = int(above[0])
-            out[name] = {"bound": b, "held_until_s": float(t[k - 1]) if k > 0 else 0.0,
-                         "left_at_s": float(t[k]), "whole_horizon": False}
-    return out
-
-
-def grade_of(tiers: dict) -> str:
-    """The tightest tier held over the whole horizon, or "none"."""
-    return next((n for n in TIERS if tiers[n]["whole_horizon"]), "none")
 
 
 def summary(profile: dict) -> str:

@@ -24,10 +24,18 @@ from pathlib import Path
 import jinja2
 from markupsafe import Markup
 
+from crossval.checks.grades import tier_bounds
 from crossval.errors import CrossvalError
 from crossval.families import registry
-from crossval.families.common.figures import DEFAULT_STYLE, render
-from crossval.families.common.format import bound_text, by_reason, check_rows, fmt, ratio
+from crossval.families.common.figures import render, style
+from crossval.families.common.format import (
+    bound_text,
+    by_reason,
+    check_rows,
+    fmt,
+    grade_text,
+    ratio,
+)
 from crossval.foundations.params import RobotParams
 from crossval.report import figures
 from crossval.report.files import finite, json_default, write_atomically
@@ -112,7 +120,8 @@ def agreement(results: dict) -> dict:
     for q in quantities:
         cells = [None if (c := worst.get((e, q))) is None else {
             "value": fmt(c["value"]), "bound": bound_text(c), "ratio": f"{ratio(c):.2g}",
-            "severity": c["severity"], "where": c["where"]} for e in engines]
+            "severity": c["severity"], "where": c["where"], "grade": grade_text(c)}
+            for e in engines]
         rows.append({"quantity": q, "cells": cells})
     return {"engines": engines, "rows": rows}
 
@@ -179,21 +188,22 @@ def animation(results: dict) -> dict | None:
     if not cases:
         return None
     first = results["options"].get("animation_scenario")
-    colors = {e: v.get("color", DEFAULT_STYLE[0]) for e, v in results["engines"].items()}
+    colors = {e: style(results["engines"], e)[0] for e in results["engines"]}
     reference = next((e for e, v in results["engines"].items() if v.get("kind") == "reference"),
                      None)
     return {"default": first if first in cases else next(iter(cases)),
             "scenarios": cases, "colors": colors, "reference": reference}
 
 
-def _sweep(sweep: dict | None) -> dict | None:
-    """Rows of a sweep summary (crossval sweep's sweep_summary.json), if the run found one."""
+def _sweep(sweep: dict | None, engines: dict | None = None) -> dict | None:
+    """Rows of a sweep summary (crossval sweep's sweep_summary.json), if the run found one, and
+    its figure (the models in their styles from ``engines``, the results' engine table)."""
     if not sweep:
         return None
     summary = sweep["summary"]
     rows = [{"engine": engine, "quantity": quantity, "kind": kind, "n": st["n"],
              "median": fmt(st["median"]), "p90": fmt(st["p90"]), "max": fmt(st["max"]),
-             "bound": fmt(st["bound"]), "holds": st["holds"]}
+             "bound": fmt(st["bound"]), "holds": st["holds"], **figures.sweep_cells(quantity, st)}
             for engine, quantities in summary["distributions"].items()
             for quantity, kinds in quantities.items() for kind, st in kinds.items()]
     s, ex = summary.get("settings", {}), summary.get("execution", {})
@@ -201,7 +211,7 @@ def _sweep(sweep: dict | None) -> dict | None:
         "source": sweep["source"], "n_cases": s.get("n"), "seed": s.get("seed"),
         "t_end": s.get("t_end"), "scheduler": ex.get("scheduler", "?"),
         "wall": fmt(ex.get("wall_s")) + " s wall" if ex.get("wall_s") is not None else "",
-        "rows": rows,
+        "rows": rows, "svg": Markup(figures.sweep_figure(summary["distributions"], engines)),
         "worst": [{"engine": w["engine"], "seed": w["seed"], "status": w["status"],
                    "ratio": fmt(w.get("worst_ratio")), "command": w["command"]}
                   for w in summary.get("worst", [])],
@@ -240,6 +250,8 @@ def context(results: dict, svgs: dict | None = None) -> dict:
                           for f, s in zip(fams, summaries) if s.not_run],
         "verdict_text": verdict_paragraph(results, summaries),
         "agreement": agreement(results),
+        "tiers": [{"name": n, "bound": f"{b:.0e}".replace("e-0", "e-").replace("e+0", "e+")}
+                  for n, b in tier_bounds().items()],
         "engines": [{"name": k, "kind": v.get("kind", "-"), "ran": v["ran"], "reason": v["reason"],
                      "notes": "; ".join(v.get("notes", []))} for k, v in results["engines"].items()],
         "engines_missing": summary.get("engines_missing", {}),
@@ -252,7 +264,11 @@ def context(results: dict, svgs: dict | None = None) -> dict:
         "versions": results["versions"],
         "machine": results["machine"],
         "engine_settings": {k: json.dumps(v) for k, v in results["engine_settings"].items()},
+        "engine_setting_rows": {k: [(n, json.dumps(x) if not isinstance(x, str) else x)
+                                    for n, x in v.items()]
+                                for k, v in results["engine_settings"].items()},
         "options": json.dumps(results["options"]),
+        "option_rows": [(k, json.dumps(v)) for k, v in results["options"].items()],
         "seed": results["options"]["seed"],
         "created": results["created"],
         "schema_version": results["schema_version"],
@@ -262,7 +278,7 @@ def context(results: dict, svgs: dict | None = None) -> dict:
                      for f in results["findings"]],
         "animation_json": _json_script(animation(results)),
         "timings": {k: f"{v:.1f} s" for k, v in results["timings_s"].items()},
-        "sweep": _sweep(results.get("sweep")),
+        "sweep": _sweep(results.get("sweep"), results["engines"]),
         "sections": _sections(results, sections),
     }
 

@@ -130,8 +130,12 @@ CORE_PACKAGES = ("numpy", "scipy", "sympy", "jinja2", "matplotlib")
 
 
 def versions() -> dict[str, str]:
-    """crossval, Python and the core packages (each engine reports its own: versions())."""
-    out = {"crossval": __version__, "python": platform.python_version()}
+    """crossval (and the git commit it runs from, :func:`git_commit`), Python and the core
+    packages (each engine reports its own: versions())."""
+    from crossval.foundations.provenance import git_commit
+
+    out = {"crossval": __version__, "crossval_commit": git_commit(),
+           "python": platform.python_version()}
     for pkg in CORE_PACKAGES:
         try:
             out[pkg] = importlib.metadata.version(pkg)

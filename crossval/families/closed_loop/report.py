@@ -22,9 +22,27 @@ from crossval.families.common.format import SEVERITY_ORDER, by_reason, check_cel
 
 #: The per-model closed-loop checks that are not a sensor channel's (closed_loop_<quantity>).
 _CL_OWN = ("completed", "tracking", "path")
+#: Units of the tracking measures (crossval.closedloop.compare.tracking_error: lengths in R).
+MEASURE_UNITS = {"cross_track_max": "R", "cross_track_end": "R", "speed_error_end": "R/s",
+                 "heading_error_end": "rad", "goal_distance_end": "R", "speed_end": "R/s"}
+
+
+def channel_unit(channel: str) -> str:
+    """A sensor channel's unit (crossval.closedloop.sensors.CHANNELS; lengths in m, the
+    parameters being SI); "" for a channel it does not name."""
+    from crossval.closedloop.sensors import CHANNELS
+
+    units = {name: unit.replace("length", "m") for name, _, unit in CHANNELS}
+    return units.get(channel, "")
+
+
+def _with_unit(name: str, unit: str) -> str:
+    return f"{name} ({unit})" if unit else name
+
+
 #: The keys of a closed-loop scenario's figures in its part of the section, in the order of
 #: :func:`closed_loop_figures`' jobs.
-CLOSED_LOOP_FIGURES = ("path_svg", "sensors_svg", "differences_svg")
+CLOSED_LOOP_FIGURES = ("differences_svg", "path_svg", "sensors_svg")
 
 
 def closed_loop_key(scenario: str) -> str:
@@ -34,12 +52,12 @@ def closed_loop_key(scenario: str) -> str:
 
 def closed_loop_figures(out: dict, engines: dict) -> list[tuple]:
     """The (figure function, args) jobs of a closed-loop scenario's figures (CLOSED_LOOP_FIGURES'
-    order: its paths, its sensor traces and its differences from the reference, from each
-    model's series only)."""
+    order: its differences from the reference, the main figure, its paths and its sensor
+    traces, from each model's series only)."""
     series = {m: e["series"] for m, e in out["models"].items()}
     args = (series, engines, out["reference"])
-    return [(figures.closed_loop_path_figure, args), (figures.closed_loop_sensor_figure, args),
-            (figures.closed_loop_difference_figure, args)]
+    return [(figures.closed_loop_difference_figure, args), (figures.closed_loop_path_figure, args),
+            (figures.closed_loop_sensor_figure, args)]
 
 
 def closed_loop_jobs(results: dict, skip=()) -> list[tuple]:
@@ -95,8 +113,10 @@ def _cl_row(model: str, entry: dict, got: dict, channels: list[str], reference: 
         severity = max((c["severity"] for c in cells), key=SEVERITY_ORDER.__getitem__)
         verdict = f"PASS ({len(got)} checks)"
     stopped = entry.get("stopped")
-    return {"model": model, "reference": is_ref, "measure": measure, "tracking": cells[0],
-            "others": [f"{k} {fmt(v)}" for k, v in track.items() if k != measure],
+    return {"model": model, "reference": is_ref, "measure": measure,
+            "measure_unit": MEASURE_UNITS.get(measure, ""), "tracking": cells[0],
+            "others": [f"{k} {fmt(v)} {MEASURE_UNITS.get(k, '')}".rstrip()
+                       for k, v in track.items() if k != measure],
             "completed": {**cells[1], "text": "to the end" if stopped is None
                           else f"stopped: {stopped}"},
             "path": None if is_ref else cells[2], "sensors": cells[3:],
@@ -139,16 +159,18 @@ def _cl_scenario(results: dict, name: str, out: dict, checks: dict, svgs: list[s
     return {
         "name": name, "description": out.get("description", ""), "t_end": fmt(out["t_end"]),
         "rate": fmt(out.get("control_rate_hz")), "reference": ref, "channels": channels,
+        "channel_heads": [_with_unit(ch, channel_unit(ch)) for ch in channels],
+        "radius": f"{fmt(results.get('params', {}).get('R'))} m",
         "rows": rows, "not_run": [{"model": m, "reason": why}
                                   for m, why in out.get("not_run", {}).items()],
         **{key: Markup(svg) for key, svg in zip(CLOSED_LOOP_FIGURES, svgs)},
         "captions": {
             "path": f"Path of the shell's centre in the plane ({models}), equal scales; the "
-                    f"reference {ref} dashed over the others (where the lines coincide at "
+                    f"reference {ref} drawn over the others (where the lines coincide at "
                     "this scale, the table gives the differences).",
             "sensors": "What the controller read: the accelerometer's z component and the "
                        "gyro's three components against time, every model overlaid (the "
-                       f"reference {ref} dashed); their differences are in the table.",
+                       f"reference {ref} on top); their differences are in the table.",
             "differences": f"Difference from the reference {ref} against time, log scale, one "
                            f"line per model ({', '.join(r['model'] for r in rows if not r['reference'])}"
                            "): above, the horizontal distance |(x, y) - (x_ref, y_ref)| of the "

@@ -46,24 +46,86 @@ import numpy as np
 
 from crossval.foundations.workers import terminate, worker_initializer
 
+#: Styles for a model whose declared colour is near a colour already taken (:func:`style`).
+SPARE_STYLES = (("#9467bd", "--"), ("#393b79", "-."), ("#e7ba52", ":"), ("#7b4173", "-"))
 #: Colour and line style of an engine the results do not describe.
-DEFAULT_STYLE = ("#7f7f7f", "-")
-#: Colours of four things told apart by colour (the coordinates of a group, the four pendulums;
-#: colour-blind-safe, Okabe-Ito).
-COORD_COLOURS = ("#0072b2", "#d55e00", "#009e73", "#cc79a7")
+DEFAULT_STYLE = SPARE_STYLES[0]
+#: What is not a model: annotation lines and marks (zero, thresholds, the start), the motors'
+#: work, the shading of what is not compared.
+NEUTRAL = "#777777"
+WORK_GREY = "#999999"
+SHADE = "#808080"
+#: Colours of four things told apart by colour (the four pendulums, a group's coordinates), no
+#: model's (tab10's brown, pink, olive, cyan; :func:`style` keeps the models off them).
+COORD_COLOURS = ("#8c564b", "#e377c2", "#bcbd22", "#17becf")
+#: Least RGB distance (0-255 per channel, Euclidean) between two colours that must not be
+#: taken for each other.
+MIN_DISTANCE = 60.0
 WIDTH = 5.6  # inches: every time-series figure has the same width, so their time axes align
 #: Margins (inches) around the axes of a figure laid out by :func:`fit`: left for the y tick
-#: labels and the y label (at most ~0.7 in here), bottom for the x tick labels and label, top
+#: labels and the y label (at most ~0.8 in here), bottom for the x tick labels and label, top
 #: for half a tick label; the right one is the legends' width plus ``PAD``.
-MARGIN_LEFT, MARGIN_BOTTOM, MARGIN_TOP, PAD = 0.8, 0.5, 0.12, 0.1
+MARGIN_LEFT, MARGIN_BOTTOM, MARGIN_TOP, PAD = 0.85, 0.55, 0.14, 0.1
 #: Worker processes of :func:`render`.
 WORKERS = 2
+#: Font size (pt) of every text of a figure at its natural size; the page shows a figure at its
+#: natural size up to ``CONTENT_PX`` wide (the report's column at a 1400-px window), so no text
+#: is smaller than this on screen there (tests/test_report_figure_rules.py, tests/test_browser.py).
+FONT_PT = 9.0
+CONTENT_PX = 1100
+#: At most this fraction of a time axis lies after the last compared instant or lift-off
+#: (the rest of the horizon is cut; :func:`cut_time_axis`).
+TAIL_FRACTION = 0.2
+
+
+def _rgb(colour: str) -> np.ndarray:
+    from matplotlib.colors import to_rgb
+
+    return np.array(to_rgb(colour)) * 255.0
+
+
+def distance(a: str, b: str) -> float:
+    """RGB distance of two colours (0-255 per channel)."""
+    return float(np.linalg.norm(_rgb(a) - _rgb(b)))
+
+
+def distinct(colour: str, others) -> bool:
+    """Whether ``colour`` is at least ``MIN_DISTANCE`` from every one of ``others``."""
+    return all(distance(colour, o) >= MIN_DISTANCE for o in others)
+
+
+def _reserved() -> list[str]:
+    return [NEUTRAL, WORK_GREY, SHADE, *COORD_COLOURS]
 
 
 def style(engines: dict, name: str) -> tuple[str, str]:
-    """(colour, line style) from the engine's declared capabilities (results["engines"])."""
-    e = engines.get(name, {})
-    return e.get("color", DEFAULT_STYLE[0]), e.get("linestyle", DEFAULT_STYLE[1])
+    """(colour, line style) of a model in every figure. The one table of them is the engines'
+    (results["engines"]: each engine's declared ``Capabilities.color`` and ``linestyle``, as
+    results.json records them); a model keeps its declared pair unless its colour is near
+    (:func:`distinct`) a colour no model may take (the marks', the pendulums') or an earlier
+    model's in that table, when it gets the first spare style (:data:`SPARE_STYLES`) near none
+    taken. A model the table lacks comes after the others."""
+    taken = _reserved()
+    for n in [*engines, *([] if name in engines else [name])]:
+        e = engines.get(n, {})
+        declared = (e.get("color"), e.get("linestyle", "-"))
+        pick = (declared if declared[0] and distinct(declared[0], taken)
+                else next((st for st in SPARE_STYLES if distinct(st[0], taken)), DEFAULT_STYLE))
+        if n == name:
+            return pick
+        taken.append(pick[0])
+    return DEFAULT_STYLE
+
+
+def plot_model(ax, x, y, engines: dict, name: str, label: bool | str = True, **kw):
+    """A model's line in its style (:func:`style`), marked as the model's for the figure's data
+    (:func:`to_svg`); labelled with its name (``label`` True), ``label`` (a string) or not."""
+    color, ls = style(engines, name)
+    kw = {"lw": 1.2, **kw}
+    text = name if label is True else (label or None)
+    (line,) = ax.plot(x, y, color=color, ls=kw.pop("ls", ls), label=text, **kw)
+    line._cv_model = name
+    return line
 
 
 def of_kind(series: dict, engines: dict, *kinds: str) -> dict:
@@ -79,10 +141,11 @@ def pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"svg.hashsalt": "crossval", "font.size": 8, "axes.grid": True,
-                         "grid.alpha": 0.3, "svg.fonttype": "none", "legend.fontsize": 7,
-                         "legend.frameon": False, "axes.titlesize": 8,
-                         "font.family": "DejaVu Sans"})
+    plt.rcParams.update({"svg.hashsalt": "crossval", "font.size": FONT_PT, "axes.grid": True,
+                         "grid.alpha": 0.3, "svg.fonttype": "none", "legend.fontsize": FONT_PT,
+                         "legend.frameon": False, "axes.titlesize": FONT_PT,
+                         "axes.labelsize": FONT_PT, "xtick.labelsize": FONT_PT,
+                         "ytick.labelsize": FONT_PT, "font.family": "DejaVu Sans"})
     return plt
 
 
@@ -129,6 +192,14 @@ def log_y(ax) -> None:
     ax.yaxis.set_minor_formatter(formatter(10, labelOnlyBase=False))
 
 
+def log_x(ax) -> None:
+    """A log x axis labelled as :func:`log_y` labels its y axis."""
+    ax.set_xscale("log")
+    formatter = _plain_log_formatter()
+    ax.xaxis.set_major_formatter(formatter(10))
+    ax.xaxis.set_minor_formatter(formatter(10, labelOnlyBase=False))
+
+
 def fit(fig, left: float = MARGIN_LEFT, bottom: float = MARGIN_BOTTOM, top: float = MARGIN_TOP,
          right: float = PAD) -> None:
     """Lay the figure out without a trial draw: its axes keep their sizes and places relative to
@@ -159,15 +230,60 @@ def fit(fig, left: float = MARGIN_LEFT, bottom: float = MARGIN_BOTTOM, top: floa
                          b.width * w / (right - left), b.height * h / (top - bottom)])
 
 
+def _hex(colour) -> str | None:
+    from matplotlib.colors import to_hex
+
+    try:
+        return to_hex(colour)
+    except (ValueError, TypeError):
+        return None
+
+
+def _dash(line) -> str:
+    ls = getattr(line, "_cv_dash", None) or line.get_linestyle()
+    return ls if isinstance(ls, str) else str(ls)
+
+
+def figure_data(fig) -> dict:
+    """What the figure draws, for tests and readers of the SVG: its natural width (pt) and per
+    axes (``id`` the SVG id of its background) the limits, scales, labels, and every line (SVG id
+    ``gid``, label, the model whose data it is (``model``) or whose mark (``of``: a lift-off, a
+    spike's marker), None for neither, colour, line style, marker, number of points) and shaded span (colour); ``facts``: what the figure function
+    added (``fig._cv_facts``: e.g. the time axis' cut, the spikes marked)."""
+    out = {"width_pt": float(fig.get_size_inches()[0] * 72.0), "axes": [],
+           "facts": getattr(fig, "_cv_facts", {})}
+    for k, ax in enumerate(fig.axes):
+        lines = [{"gid": ln.get_gid(), "label": ln.get_label(),
+                  "model": getattr(ln, "_cv_model", None), "of": getattr(ln, "_cv_of", None),
+                  "color": _hex(ln.get_color()),
+                  "dash": _dash(ln), "marker": str(ln.get_marker()),
+                  "n": int(np.size(ln.get_xdata()))} for ln in ax.lines]
+        spans = [{"color": _hex(p.get_facecolor())} for p in ax.patches if p is not ax.patch
+                 and getattr(p, "_cv_span", False)]
+        out["axes"].append({"id": f"cv-axes-{k}", "xlim": [float(v) for v in ax.get_xlim()],
+                            "ylim": [float(v) for v in ax.get_ylim()],
+                            "xscale": ax.get_xscale(), "yscale": ax.get_yscale(),
+                            "xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel(),
+                            "title": ax.get_title(), "lines": lines, "spans": spans})
+    return out
+
+
 def to_svg(fig, alt: str, tight: bool = True) -> str:
     """The figure as an SVG string: no comments, no date, ``role="img"`` and the alt text as
-    ``aria-label`` and ``<title>`` (what a screen reader and a search see). ``tight``: cropped
-    to its contents (two draws); else as laid out (by :func:`fit`: one draw)."""
+    ``aria-label`` and ``<title>`` (what a screen reader and a search see), and what it draws as
+    JSON in ``<metadata class="cv-figure-data">`` (:func:`figure_data`; each line's SVG id is
+    ``cv-line-<axes>-<k>``). ``tight``: cropped to its contents (two draws); else as laid out
+    (by :func:`fit`: one draw)."""
+    import json
+
     for k, ax in enumerate(fig.axes):
         ax.patch.set_gid(f"cv-axes-{k}")
         leg = ax.get_legend()
         if leg is not None:
             leg.set_gid(f"cv-legend-{k}")
+        for j, ln in enumerate(ax.lines):
+            ln.set_gid(f"cv-line-{k}-{j}")
+    data = html.escape(json.dumps(figure_data(fig), separators=(",", ":")), quote=False)
     buf = io.StringIO()
     fig.savefig(buf, format="svg", bbox_inches="tight" if tight else None,
                 metadata={"Date": None})
@@ -180,15 +296,112 @@ def to_svg(fig, alt: str, tight: bool = True) -> str:
     text = buf.getvalue()
     text = re.sub(r"<!--.*?-->", "", text[text.index("<svg"):], flags=re.S)
     alt = html.escape(alt, quote=True)
-    return re.sub(r"<svg\b", f'<svg role="img" aria-label="{alt}"', text, count=1).replace(
-        ">", f"><title>{alt}</title>", 1)
+    text = re.sub(r"<svg\b", f'<svg role="img" aria-label="{alt}"', text, count=1)
+    return text.replace(">", f"><title>{alt}</title><metadata class=\"cv-figure-data\">{data}"
+                        "</metadata>", 1)
 
 
-def time_figure_svg(fig, alt: str) -> str:
-    """A figure against time, finished: "t (s)" under its last axes, laid out by :func:`fit`,
-    as an SVG string (one draw, :func:`to_svg`)."""
-    fig.axes[-1].set_xlabel("t (s)")
-    fit(fig)
+def facts(fig, **kw) -> None:
+    """Add to what :func:`figure_data` reports of the figure (``facts``)."""
+    if not hasattr(fig, "_cv_facts"):
+        fig._cv_facts = {}
+    fig._cv_facts.update(kw)
+
+
+def shade(ax, x0: float, x1: float, label: str | None = None):
+    """The span [x0, x1] of a time axis shaded (what is not compared), in :data:`SHADE`."""
+    span = ax.axvspan(x0, x1, color=SHADE, alpha=0.15, lw=0, label=label)
+    span._cv_span = True
+    return span
+
+
+def _visible(line, x0: float, x1: float, log: bool) -> np.ndarray:
+    x = np.asarray(line.get_xdata(), dtype=float)
+    y = np.asarray(line.get_ydata(), dtype=float)
+    if x.size != y.size or x.size < 2 or (x.size == 2 and x[0] == x[1]):  # a vertical mark
+        return np.zeros(0)
+    y = y[(x >= x0) & (x <= x1) & np.isfinite(y)]
+    return y[y > 0] if log else y
+
+
+def autoscale_visible(ax) -> None:
+    """The y limits of the data within the x limits (matplotlib's autoscale takes all of it),
+    with matplotlib's 5 % margin (in decades on a log axis); axes whose y limits were set are
+    left as they are."""
+    if not ax.get_autoscaley_on():
+        return
+    x0, x1 = ax.get_xlim()
+    log = ax.get_yscale() == "log"
+    ys = [v for ln in ax.lines for v in _visible(ln, x0, x1, log)]
+    if not ys:
+        return
+    lo, hi = min(ys), max(ys)
+    if log:
+        lo, hi = np.log10(lo), np.log10(hi)
+    pad = 0.05 * (hi - lo) if hi > lo else 0.5 if log else max(abs(hi), 1.0) * 0.05
+    lo, hi = lo - pad, hi + pad
+    ax.set_ylim(*((10 ** lo, 10 ** hi) if log else (lo, hi)))
+
+
+def mark_spikes(ax) -> list[dict]:
+    """Mark each model's data beyond the y limits within the x limits: a triangle at the edge it
+    leaves by (its colour) at the time of its extreme there, and that extreme's value written
+    beside it, so that nothing is clipped silently. Returns the marks (model, side, t, value)."""
+    x0, x1 = ax.get_xlim()
+    lo, hi = sorted(ax.get_ylim())
+    marks = []
+    for ln in [ln for ln in ax.lines if getattr(ln, "_cv_model", None)]:
+        x = np.asarray(ln.get_xdata(), dtype=float)
+        y = np.asarray(ln.get_ydata(), dtype=float)
+        keep = (x >= x0) & (x <= x1) & np.isfinite(y)
+        for side, beyond in (("above", keep & (y > hi)), ("below", keep & (y < lo))):
+            if not beyond.any():
+                continue
+            k = int(np.flatnonzero(beyond)[np.argmax(np.abs(y[beyond]))])
+            marks.append({"model": ln._cv_model, "side": side, "t": float(x[k]),
+                          "value": float(y[k]), "color": ln.get_color()})
+    for n, m in enumerate(marks):
+        edge = hi if m["side"] == "above" else lo
+        (tri,) = ax.plot([m["t"]], [edge], "^" if m["side"] == "above" else "v", ls="none",
+                         color=m["color"], ms=8, clip_on=False, zorder=5)
+        tri._cv_of = m["model"]
+        frac = (m["t"] - x0) / (x1 - x0) if x1 > x0 else 0.5
+        ax.annotate(f"{m['model']} {m['value']:.3g}", (m["t"], edge), color="#333333",
+                    xytext=(-4 if frac > 0.6 else 4, -11 - 11 * n if m["side"] == "above"
+                            else 11 + 11 * n), textcoords="offset points", va="center",
+                    ha="right" if frac > 0.6 else "left", fontsize=FONT_PT)
+    return [{k: v for k, v in m.items() if k != "color"} for m in marks]
+
+
+def cut_time_axis(axes, t_show: float | None, t_end: float) -> None:
+    """Show the time axes from 0 to ``t_show`` (None or ``t_end``: the whole horizon), their y
+    limits from the data shown (:func:`autoscale_visible`)."""
+    t1 = t_end if t_show is None else min(t_show, t_end)
+    for ax in axes:
+        ax.set_xlim(0.0, t1)
+        autoscale_visible(ax)
+
+
+def time_figure_svg(fig, alt: str, t_show: float | None = None,
+                    t_end: float | None = None) -> str:
+    """A figure against time, finished: its time axes cut at ``t_show`` (:func:`cut_time_axis`;
+    None: the whole horizon), each model's data beyond an axes' y limits marked
+    (:func:`mark_spikes`), "t (s)" under its bottom axes (with where the axis is cut), laid out
+    by :func:`fit`, as an SVG string (one draw, :func:`to_svg`)."""
+    if t_end is not None:
+        cut_time_axis(fig.axes, t_show, t_end)
+    cut = t_show is not None and t_end is not None and t_show < t_end
+    grid = any(ax.get_subplotspec() is not None and ax.get_subplotspec().get_gridspec().ncols > 1
+               for ax in fig.axes)
+    label = (f"t (s), drawn to {t_show:.3g} s of 0-{t_end:g} s" if cut and not grid
+             else "t (s)")  # a grid's panels are narrow: its caption says where it is cut
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is None or spec.is_last_row():
+            ax.set_xlabel(label)
+    facts(fig, spikes=[m for ax in fig.axes for m in mark_spikes(ax)],
+          time_axis={"shown_to": fig.axes[-1].get_xlim()[1], "t_end": t_end, "cut": cut})
+    fit(fig, top=0.3 if any(ax.get_title() for ax in fig.axes) else MARGIN_TOP)  # titles above
     return to_svg(fig, alt, tight=False)
 
 
@@ -198,9 +411,10 @@ def time_figure_svg(fig, alt: str) -> str:
 _SHELLS: dict = {}
 
 
-def subplots(kind: str, nrows: int, figsize: tuple[float, float]):
-    """``plt.subplots(nrows, 1, figsize=figsize, sharex=True)``, the figure of this kind drawn
-    last (by :func:`to_svg`) reused if there is one: same axes, ticks kept, nothing drawn on."""
+def subplots(kind: str, nrows: int, figsize: tuple[float, float], ncols: int = 1, **grid):
+    """``plt.subplots(nrows, ncols, figsize=figsize, sharex=True, gridspec_kw=grid)``, the figure
+    of this kind drawn last (by :func:`to_svg`) reused if there is one: same axes, ticks kept,
+    nothing drawn on. The axes: one, or an array (of shape (nrows,) or (nrows, ncols))."""
     pyplot()
     fig = _SHELLS.pop(kind, None)  # popped: a figure that fails half-made is never reused
     if fig is None:
@@ -209,12 +423,16 @@ def subplots(kind: str, nrows: int, figsize: tuple[float, float]):
 
         fig = Figure(figsize=figsize)
         FigureCanvasAgg(fig)
-        fig.subplots(nrows, 1, sharex=True)
+        fig.subplots(nrows, ncols, sharex=True, gridspec_kw=grid or None)
         fig._cv_reuse = kind
     fig.set_size_inches(figsize)
     for ax in fig.axes:
         ax.set_position(ax.get_subplotspec().get_position(fig))
-    return fig, (fig.axes[0] if nrows == 1 else np.array(fig.axes))
+    fig._cv_facts = {}
+    if nrows * ncols == 1:
+        return fig, fig.axes[0]
+    axes = np.array(fig.axes)
+    return fig, (axes if ncols == 1 else axes.reshape(nrows, ncols))
 
 
 def _empty(fig) -> None:
@@ -228,6 +446,7 @@ def _empty(fig) -> None:
             artist.remove()
         if ax.get_legend() is not None:
             ax.get_legend().remove()
+        ax.set_xscale("linear")
         ax.set_yscale("linear")
         ax.dataLim = Bbox.null()  # as a new Axes' (ignore_existing_data_limits is not enough:
         ax.ignore_existing_data_limits = True  # an axvspan updates x only and clears it)
@@ -237,6 +456,7 @@ def _empty(fig) -> None:
         ax.set_prop_cycle(None)
         ax.set_xlabel("")
         ax.set_ylabel("")
+        ax.set_title("")
 
 
 def legend(ax, handles=None, **kw):
@@ -253,39 +473,92 @@ def array(values) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
+def few_x_ticks(ax, nbins: int = 4) -> None:
+    """At most ``nbins`` intervals between x ticks: a plane figure's narrow x axis has room for
+    no more labels like "−0.025" side by side at FONT_PT."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]))
+
+
+def shown_until(window: dict | None, series: dict) -> float | None:
+    """Where a scenario's time axes end: None (the whole horizon) without a window or when every
+    model is compared to the end; else the last instant of interest (the latest end of a
+    compared window before the horizon's end and the latest lift-off) over 1 - TAIL_FRACTION,
+    so that at most ``TAIL_FRACTION`` of the axis lies after it; at most the horizon's end."""
+    if not window:
+        return None
+    t_end = window["t_end"]
+    ends = [h for h in window.get("horizon", {}).values() if h is not None and h < t_end]
+    if not ends:
+        return None
+    lifts = [s["lift_off_time"] for s in series.values()
+             if s.get("lift_off_time") is not None and s["lift_off_time"] <= t_end]
+    t_mark = max(ends + lifts)
+    return min(t_end, t_mark / (1.0 - TAIL_FRACTION))
+
+
 def path_figure(series: dict, engines: dict, window: dict | None = None) -> str:
     """Path of the contact point in the plane (as the paper's Fig. 4a-6a), equal scales, the
-    figure sized to the path; start and lift-off marked. ``series``: {model: {"t": [s], "q":
-    [[9 coordinates]], "lift_off_time": s or None}} (x, y: columns 3 and 4, metres); a
-    scenario's figure and the conformance page's."""
-    xy = np.concatenate([np.array(s["q"], dtype=float)[:, 3:5] for s in series.values()])
+    figure sized to the path up to :func:`shown_until` (the time figures' end; the path goes on
+    beyond the axes after it); after the earliest end of a compared window each path is faded;
+    start and lift-off marked. ``series``: {model: {"t": [s], "q": [[9 coordinates]],
+    "lift_off_time": s or None}} (x, y: columns 3 and 4, metres); a scenario's figure and the
+    conformance page's."""
+    from matplotlib.lines import Line2D
+
+    t_show = shown_until(window, series)
+    ends = [h for h in (window or {}).get("horizon", {}).values() if h is not None]
+    t_fade = min(ends) if ends and t_show is not None else None
+    shown = [np.array(s["q"], dtype=float)[np.asarray(s["t"]) <= (t_show or np.inf), 3:5]
+             for s in series.values()]
+    xy = np.concatenate(shown) if shown else np.zeros((0, 2))
     span = np.ptp(xy, axis=0) if xy.size else np.ones(2)
     span = np.maximum(span, 0.05 * max(span.max(), 1e-9))
     aspect = float(np.clip(span[1] / span[0], 0.35, 1.3))
-    fig, ax = subplots("path", 1, figsize=(3.4, 0.6 + 3.0 * aspect))
+    fig, ax = subplots("path", 1, figsize=(4.4, 0.6 + 3.8 * aspect))
+    handles = []
     for name, s in series.items():
-        q = np.array(s["q"], dtype=float)
+        q, t = np.array(s["q"], dtype=float), np.asarray(s["t"])
         color, ls = style(engines, name)
-        ax.plot(q[:, 3], q[:, 4], ls=ls, color=color, lw=1.2, label=name)
-        t = s.get("lift_off_time")
-        if t is not None:
-            k = int(np.searchsorted(np.asarray(s["t"]), t))
+        faded = t_fade is not None
+        plot_model(ax, q[:, 3], q[:, 4], engines, name, alpha=0.3 if faded else 1.0)
+        if faded:
+            k = t <= t_fade
+            plot_model(ax, q[k, 3], q[k, 4], engines, name, label=False)
+        handles.append(Line2D([], [], color=color, ls=ls, lw=1.2, label=name))
+        t_lift = s.get("lift_off_time")
+        if t_lift is not None:
+            k = int(np.searchsorted(t, t_lift))
             if k < len(q):
-                ax.plot(q[k, 3], q[k, 4], "x", color=color, ms=6, mew=1.4)
+                mark = ax.plot(q[k, 3], q[k, 4], "x", color=color, ms=6, mew=1.4)[0]
+                mark._cv_of = name
     first = next(iter(series.values()), None)
-    handles = ax.get_legend_handles_labels()[0]
     if first is not None:
         q0 = np.array(first["q"], dtype=float)[0]
-        handles.append(ax.plot(q0[3], q0[4], "o", color="k", ms=4, ls="none", label="start")[0])
+        handles.append(ax.plot(q0[3], q0[4], "o", color=NEUTRAL, ms=4, ls="none",
+                               label="start")[0])
     if any(s.get("lift_off_time") is not None for s in series.values()):
-        handles.append(ax.plot([], [], "x", color="k", ms=6, ls="none", label="lift-off")[0])
+        handles.append(ax.plot([], [], "x", color=NEUTRAL, ms=6, ls="none",
+                               label="lift-off (model's colour)")[0])
+    if t_fade is not None:
+        handles.append(Line2D([], [], color=NEUTRAL, alpha=0.3, lw=1.2,
+                              label=f"after {t_fade:.3g} s (faded)"))
+    if t_show is not None and xy.size:
+        pad = 0.08 * span
+        ax.set_xlim(xy[:, 0].min() - pad[0], xy[:, 0].max() + pad[0])
+        ax.set_ylim(xy[:, 1].min() - pad[1], xy[:, 1].max() + pad[1])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
+    few_x_ticks(ax)
+    ax.set_aspect("equal", adjustable="box" if t_show is not None else "datalim")
     legend(ax, handles)
+    facts(fig, shown_until=t_show, faded_after=t_fade)
     fit(fig)
+    cut = (f" to t = {t_show:.3g} s (beyond, the path leaves the axes)" if t_show is not None
+           else "")
     return to_svg(fig, "Path of the contact point in the plane, x against y in metres, one line "
-                  "per model; start and lift-off marked.", tight=False)
+                  f"per model{cut}; start and lift-off marked.", tight=False)
 
 
 def _importable(fn) -> bool:

@@ -50,10 +50,22 @@ def ratio(c: dict) -> float:
     return 0.0 if v == 0 else math.inf
 
 
+def grade_text(c: dict) -> str:
+    """A check's grade as the tables write it (its ``grade`` field: the tightest oracle tier its
+    value meets, "none", or "n/a"); "-" for a check without one."""
+    return c.get("grade") or "-"
+
+
+def relative_text(c: dict) -> str:
+    """A check's engine-independent criterion, "value (grade)", "" for a check without one."""
+    rel = c.get("relative")
+    return "" if not rel else f"{fmt(rel['value'])} ({rel['grade']})"
+
+
 def check_rows(results: dict) -> list[dict]:
-    """Every check of the results as a table row (value, bound, value/bound formatted), the
-    failures first, then those near their bound, then the passes (each group in the results'
-    order)."""
+    """Every check of the results as a table row (value, bound, value/bound formatted, the
+    grade, with why for "n/a", and the relative criterion), the failures first, then those near
+    their bound, then the passes (each group in the results' order)."""
     rows = []
     for c in results["checks"]:
         margin = (c["value"] / c["bound"]) if c["bound"] else None
@@ -61,7 +73,9 @@ def check_rows(results: dict) -> list[dict]:
             "area": c["area"], "quantity": c["quantity"], "engine": c["engine"], "where": c["where"],
             "value": fmt(c["value"]), "bound": bound_text(c),
             "margin": "-" if margin is None else f"{margin:.2g}", "severity": c["severity"],
-            "reason": c["reason"],
+            "reason": c["reason"], "grade": grade_text(c),
+            "grade_reason": c.get("grade_reason", ""), "relative": relative_text(c),
+            "relative_of": (c.get("relative") or {}).get("of", ""),
         })
     order = {"fail": 0, "near": 1, "pass": 2}
     return sorted(rows, key=lambda r: order[r["severity"]])
@@ -69,14 +83,15 @@ def check_rows(results: dict) -> list[dict]:
 
 def check_cell(c: dict | None, missing: str = "no check in the results") -> dict:
     """A model's cell in a section's table, from its check: value, bound, value/bound, severity,
-    verdict ("pass" or "FAIL") and the bound's reason. None (no check found) is a cell that
+    verdict ("pass" or "FAIL"), the bound's reason and the grade (with why for "n/a"). None (no check found) is a cell that
     says NO CHECK, never shown as passed, with ``missing`` as its reason."""
     if c is None:
         return {"value": "-", "bound": "-", "ratio": "-", "severity": "near",
-                "verdict": "NO CHECK", "reason": missing}
+                "verdict": "NO CHECK", "reason": missing, "grade": "-", "grade_reason": ""}
     return {"value": fmt(c["value"]), "bound": bound_text(c), "ratio": f"{ratio(c):.2g}",
             "severity": c["severity"], "verdict": "pass" if c["passed"] else "FAIL",
-            "reason": c["reason"]}
+            "reason": c["reason"], "grade": grade_text(c),
+            "grade_reason": c.get("grade_reason", "")}
 
 
 def by_reason(not_run: dict) -> list[tuple[list[str], str]]:

@@ -81,8 +81,7 @@ def run_known_check(impl, case: str, quick: bool = False, *, tier: str | None = 
                            f"{case}, 0-{s.t_end:.4g} s", note=f"simulate_locked raised "
                            f"{_failure_text(exc)}", seconds=time.perf_counter() - t0)
     measured, err = cases.measure(s, trajs, params)
-    bounds = grading.tier_bounds()
-    grade = next((k for k, b in bounds.items() if err <= b), "none")
+    grade = grading.grade_value(err)
     status = "pass" if err <= tol.bound else "fail"
     return OracleCheck(name, status, float(err), tol.bound, tol.quantity,
                        "relative error to the formula", f"{case}, 0-{s.t_end:.4g} s",

@@ -5,12 +5,17 @@ verdict, the meaning of its area, and the link of its finding.
 
 ``results["known_answers"]``: ``cases`` {case: {"models": {model: {"measured", "expected",
 "formula", ...}}, "not_applicable": {model: why}, "expected", "formula", "wall_time_s"}},
-``not_run`` {case: why}, ``energy_work`` {engine: {"scenarios": [...], "where"}}. Every bound
-and verdict shown is the case's ``known_answer`` check's (``results["checks"]``).
+``not_run`` {case: why}, ``energy_work`` {engine: {"scenarios": [...], "where"}},
+``settings_study`` {model: :func:`crossval.families.known.settings_study.study_model`}. Every
+bound, grade and verdict shown is the case's ``known_answer`` check's (``results["checks"]``).
+A model that misses a closed form by more than :data:`MISS_FRACTION` is named in words, with
+each of its measured values against the formula's (:func:`misses`); the settings study is a
+table with one row per setting and its sentence (:func:`settings_study`).
 """
 
 from __future__ import annotations
 
+from crossval.checks.grades import grade_value
 from crossval.families.base import ReportPart, ReportSummary
 from crossval.families.common.format import SEVERITY_ORDER, check_cell, fmt, ratio
 
@@ -25,6 +30,8 @@ KNOWN_UNITS = {"speed": "m/s", "y": "m", "omega_y": "rad/s", "y_max": "m", "omeg
 ENERGY_WORK_FORMULA = "E(t) - E(0) = sum_i tau_i (a_i(t) - a_i(0))"
 #: The reason of a cell whose check is not in the results.
 MISSING = "no known_answer check in the results"
+#: A relative error to a closed form above this is said in words (:func:`misses`).
+MISS_FRACTION = 0.01
 
 
 def known_values(values: dict, units: bool = True) -> list[str]:
@@ -122,6 +129,86 @@ def known_answers(results: dict) -> dict | None:
     }
 
 
+def _deviations(measured: dict, expected: dict) -> list[str]:
+    """"name measured against expected unit (+x %)" for each value both give (nonzero
+    expected, numbers only)."""
+    out = []
+    for k, e in expected.items():
+        v = measured.get(k)
+        if not isinstance(v, (int, float)) or not isinstance(e, (int, float)) or not e:
+            continue
+        unit = KNOWN_UNITS.get(k, "")
+        d = (v - e) / e
+        out.append(f"{k} {fmt(float(v))} against {fmt(float(e))}{' ' + unit if unit else ''} "
+                   + (f"({d:+.2%})" if not abs(d) < 1e-4 else f"({d:+.1e})"))
+    return out
+
+
+def misses(results: dict) -> list[dict]:
+    """Each (case, model) whose relative error to the closed form exceeds :data:`MISS_FRACTION`,
+    worst first: {"case", "model", "error", "text"}, the text naming the error and every
+    measured value against the formula's."""
+    cases = (results.get("known_answers") or {}).get("cases") or {}
+    found = []
+    for case, out in cases.items():
+        for m, r in out["models"].items():
+            err = r["error"]
+            if not err <= MISS_FRACTION:
+                devs = _deviations(r["measured"], r["expected"])
+                found.append({"case": case, "model": m, "error": err, "text": (
+                    f"{m} misses the {case} closed form ({r['formula']}) by {err:.1%}"
+                    + (": " + ", ".join(devs) if devs else "") + ".")})
+    study = (results.get("known_answers") or {}).get("settings_study") or {}
+    for f in found:
+        f["study"] = f"#known-settings-{f['model']}" if (
+            study.get(f["model"], {}).get("case") == f["case"]) else ""
+    return sorted(found, key=lambda x: -x["error"] if x["error"] == x["error"] else -1e300)
+
+
+def _study_row(r: dict) -> dict:
+    return {"cone": r["cone"], "impratio": fmt(r["impratio"]),
+            "timeconst": f"{fmt(r['timeconst'])} s ({r['timeconst_dt']} dt)",
+            "measured": known_values(r["measured"]), "error": fmt(r["error"]),
+            "percent": f"{r['error']:.3%}", "penetration": fmt(r["penetration"]),
+            "grade": grade_value(r["error"]),
+            "own": r["own"], "severity": "pass" if r["error"] <= MISS_FRACTION else "near"}
+
+
+def _study_text(st: dict) -> str:
+    """The study's sentence: the own settings' error, the time constant's trend at the own cone
+    and impratio, the grid's best setting, and 1 dt against 2 dt; every figure from ``st``."""
+    own, rows = st["own"], st["rows"]
+    dt = st["dt"]
+    k_own = own["solref"][0] / dt
+    text = [f"At its own settings ({own['cone']} cone, impratio {fmt(own['impratio'])}, solref "
+            f"time constant {fmt(own['solref'][0])} s = {k_own:.3g} dt) {st['model']} misses the "
+            f"{st['case']} closed form by {own['error']:.1%}, its worst case in this run."]
+    line = [r for r in rows if r["cone"] == own["cone"] and r["impratio"] == own["impratio"]]
+    if line:
+        text.append("With that cone and impratio the error is " + ", ".join(
+            f"{r['error']:.2%} at {r['timeconst_dt']} dt" for r in line) + ".")
+    best = min(rows, key=lambda r: r["error"])
+    text.append(f"The grid's best setting ({best['cone']} cone, impratio {fmt(best['impratio'])}, "
+                f"{best['timeconst_dt']} dt) misses it by {best['error']:.3%}, the shell sinking "
+                f"up to {fmt(best['penetration'])} m (own settings: {fmt(own['penetration'])} m).")
+    one = {(r["cone"], r["impratio"]): r["error"] for r in rows if r["timeconst_dt"] == 1}
+    two = {(r["cone"], r["impratio"]): r["error"] for r in rows if r["timeconst_dt"] == 2}
+    if one and one == two:
+        text.append("1 dt measures exactly as 2 dt at every cone and impratio: a time constant "
+                    "below 2 dt is raised to 2 dt (MuJoCo's refsafe rule, max(solref[0], 2 dt)).")
+    return " ".join(text)
+
+
+def settings_study(results: dict) -> list[dict]:
+    """Per studied model (results["known_answers"]["settings_study"]): its case, formula, time
+    step, sentence and table rows (one per setting, in grid order)."""
+    study = (results.get("known_answers") or {}).get("settings_study") or {}
+    return [{"model": m, "case": st["case"], "formula": st["formula"], "dt": fmt(st["dt"]),
+             "expected": known_values(st["expected"]), "text": _study_text(st),
+             "wall_time": fmt(st["wall_time_s"]),
+             "rows": [_study_row(r) for r in st["rows"]]} for m, st in study.items()]
+
+
 def verdict(results: dict) -> str:
     """The known answers' sentence of the verdict: how many of their checks are within their
     bounds, those failing, the cases not run ("" for results without known answers)."""
@@ -146,7 +233,11 @@ class KnownReport(ReportPart):
     template = "known.html.j2"
 
     def section(self, results: dict, svgs: dict | None = None) -> dict | None:
-        return known_answers(results)
+        data = known_answers(results)
+        if data is not None:
+            data.update(misses=misses(results), miss_fraction=f"{MISS_FRACTION:.0%}",
+                        settings_study=settings_study(results))
+        return data
 
     def summary(self, results: dict) -> ReportSummary:
         return ReportSummary(

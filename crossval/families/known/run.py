@@ -1,7 +1,9 @@
 """``crossval run``'s known answers: each case of :mod:`crossval.known.cases` on the reference
 and every engine (one pool job per case), each model's measured value against the case's closed
-form; and the energy-work balance of the torque scenarios, read from their ``energy_drift``
-checks."""
+form; the energy-work balance of the torque scenarios, read from their ``energy_drift``
+checks; and, once every case is done, the settings study (one more pool job,
+:mod:`crossval.families.known.settings_study`): each soft-contact model's worst case again at
+the settings its users turn."""
 
 from __future__ import annotations
 
@@ -10,9 +12,11 @@ import time
 import numpy as np
 
 from crossval.checks.results import CheckResult, make_result
+from crossval.engines import engine_class
 from crossval.errors import ParameterError
 from crossval.families.base import Collected, Job, Plan, RunContext, RunPart
 from crossval.families.common.loaded import worker_engine
+from crossval.families.known.settings_study import settings_study_job, studied
 from crossval.foundations.params import RobotParams
 from crossval.foundations.scenarios import SCENARIOS
 from crossval.known import cases as known_cases
@@ -21,6 +25,8 @@ from crossval.known import cases as known_cases
 #: which crossval run submits them (longest first).
 JOB_COST_S = {"rocking_1": 12.7, "rocking_2": 11.7, "routh": 4.9, "straight_line": 2.4,
               "slope": 2.3, "sliding": 0.5}
+#: The settings study's job key (its output is ``results["known_answers"]["settings_study"]``).
+STUDY_KEY = ("known_study", "settings")
 
 
 def known_cases_for(options) -> tuple[tuple[str, ...], dict]:
@@ -83,6 +89,18 @@ def energy_work_summary(checks: list[CheckResult]) -> dict:
     return out
 
 
+def worst_cases(outputs: dict) -> dict[str, str]:
+    """{model: the case it misses most} over the case jobs' ``outputs`` ({("known", case):
+    :func:`known_job`'s output}), for the models :func:`~crossval.families.known.
+    settings_study.studied` takes (their classes' capabilities and simulate keywords)."""
+    errors: dict[str, dict[str, float]] = {}
+    for (_, case), out in outputs.items():
+        for name, r in out.get("models", {}).items():
+            errors.setdefault(name, {})[case] = r["error"]
+    return {name: max(e, key=e.__getitem__) for name, e in errors.items()
+            if studied(engine_class(name))}
+
+
 class KnownRun(RunPart):
     def plan(self, ctx: RunContext) -> Plan:
         kept, not_run = known_cases_for(ctx.options)
@@ -90,14 +108,25 @@ class KnownRun(RunPart):
                     label=f"known answer {c}", cost_s=JOB_COST_S.get(c, 1.0)) for c in kept]
         return Plan(jobs, found={"not_run": not_run})
 
+    def followups(self, ctx, plan, key, outputs) -> list[Job]:
+        """The settings study, once every case job is done (and one model to study ran)."""
+        cases = {k: v for k, v in outputs.items() if k[0] == "known"}
+        if key == STUDY_KEY or len(cases) < len(plan.jobs):
+            return []
+        worst = worst_cases(cases)
+        return [Job(STUDY_KEY, settings_study_job, (worst, ctx.params))] if worst else []
+
     def collect(self, ctx, plan, outputs, earlier) -> Collected:
+        study = outputs.get(STUDY_KEY, {})
+        outputs = {k: v for k, v in outputs.items() if k[0] == "known"}
         not_run = dict(plan.found["not_run"])
         not_run.update({c: o["not_run"] for (_, c), o in outputs.items() if "not_run" in o})
         cases = {c: o for (_, c), o in outputs.items() if "not_run" not in o}
         checks = known_checks(cases)
         return Collected(checks=checks, data={"known_answers": {
             "cases": cases, "not_run": not_run,
-            "energy_work": energy_work_summary([*earlier, *checks])}})
+            "energy_work": energy_work_summary([*earlier, *checks]),
+            "settings_study": study}})
 
 
 PART = KnownRun()

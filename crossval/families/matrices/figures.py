@@ -20,12 +20,12 @@ def heatmap_figure(matrices: dict) -> str:
         E = np.array(matrices[name], dtype=float)
         im = ax.imshow(np.log10(np.maximum(E, 1e-18)), vmin=-18, vmax=-12, cmap="viridis")
         ax.set_title(name)
-        ax.set_xticks(range(9), labels, rotation=90, fontsize=6)
-        ax.set_yticks(range(9), labels, fontsize=6)
+        ax.set_xticks(range(9), labels, rotation=90, fontsize=draw.FONT_PT)
+        ax.set_yticks(range(9), labels, fontsize=draw.FONT_PT)
         ax.grid(False)
     if im is not None:
         fig.colorbar(im, ax=list(axes[0]), shrink=0.8,
                      label="log10 max |M_engine - M_Lagrangian|\n(SI units of each entry)")
-    draw.fit(fig, left=0.45, top=0.45, right=0.8)  # titles above, the colour bar's labels right
+    draw.fit(fig, left=0.55, top=0.5, right=0.9)  # titles above, the colour bar's labels right
     return draw.to_svg(fig, "Heat maps of the largest entry-wise difference between each engine's "
                        "mass matrix and the Lagrangian's, log10, one panel per engine.", tight=False)

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 from markupsafe import Markup
 
+from crossval.errors import DataFileError
 from crossval.families.base import ReportPart, ReportSummary
 from crossval.families.common import figures as draw
 from crossval.families.common.figures import render
@@ -28,7 +30,59 @@ from crossval.families.scenarios import figures
 COORDS = ("phi", "theta", "psi", "x", "y", "a1", "a2", "a3", "a4")
 #: The keys of a scenario's figures in its part of the section, in the order of
 #: :func:`scenario_figures`' jobs.
-SCENARIO_FIGURES = ("path_svg", "states_svg", "energy_svg", "error_svg", "contact_svg")
+SCENARIO_FIGURES = ("error_svg", "states_svg", "energy_svg", "contact_svg", "path_svg")
+#: Units of the coordinates' values and rates (the order of ``q``).
+UNITS = ("rad", "rad", "rad", "m", "m", "rad", "rad", "rad", "rad")
+
+
+#: The recorded convergence study the section draws (``python benchmarks/convergence.py`` writes
+#: it; absent from a copy without the repository's benchmarks/ folder).
+CONVERGENCE_RECORD = Path(__file__).resolve().parents[3] / "benchmarks" / "convergence.json"
+#: The key of ``svgs`` for the convergence figure.
+CONVERGENCE_SVG = "(convergence figure)"
+
+
+def convergence_study(path: Path | None = None) -> dict | None:
+    """The recorded convergence study (None when there is no record); DataFileError naming the
+    file and what is wrong when it is not one."""
+    path = CONVERGENCE_RECORD if path is None else Path(path)
+    if not path.is_file():
+        return None
+    try:
+        study = json.loads(path.read_text())
+        for s in study["scenarios"].values():
+            for r in s["runs"]:
+                if not len(r["dt_s"]) == len(r["error_m"]) > 1:
+                    raise ValueError(f"run {r['engine']} {r['setting']}: dt_s and error_m "
+                                     "differ in length or have fewer than two points")
+        missing = [k for k in ("date", "versions", "machine") if k not in study]
+        if missing:
+            raise KeyError(", ".join(missing))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DataFileError(f"{path}: not a convergence study ({type(exc).__name__}: {exc})") \
+            from None
+    return study
+
+
+def convergence_part(study: dict | None, svg: str) -> dict | None:
+    """The convergence subsection: the figure, the fitted order of every run in every scenario
+    (a table), and the record's date, command, machine and versions."""
+    if study is None:
+        return None
+    scenarios = list(study["scenarios"])
+    runs = {figures.run_label(r): {} for s in study["scenarios"].values() for r in s["runs"]}
+    for name, s in study["scenarios"].items():
+        for r in s["runs"]:
+            runs[figures.run_label(r)][name] = (f"{r['order']:.2f}", fmt(r["error_m"][-1]),
+                                                fmt(r["dt_s"][-1]))
+    m = study.get("machine", {})
+    return {"svg": Markup(svg), "date": study["date"], "command": study.get("command", "").strip(),
+            "machine": f"{m.get('cpu', '?')}, {m.get('cpu_count', '?')} cores, "
+                       f"{m.get('platform', '?')}",
+            "versions": ", ".join(f"{k} {v}" for k, v in study["versions"].items()),
+            "scenarios": scenarios,
+            "rows": [{"run": k, "cells": [v.get(n, ("-", "-", "-")) for n in scenarios]}
+                     for k, v in runs.items()]}
 
 
 def scenario_of(where: str, names) -> str | None:
@@ -75,6 +129,30 @@ def setup_text(setup: dict | None) -> str:
     return f"Start: {q0} (rad, m); initial rates: {qd0} (rad/s, m/s); {torques}; {damping}."
 
 
+def setup_table(setup: dict | None) -> dict | None:
+    """A scenario's start as tables: per coordinate (with its unit) the initial value and rate;
+    the motor torques (N m) and the damping (each with its unit). None without a setup."""
+    if not setup:
+        return None
+    return {"coords": [f"{c} ({u})" for c, u in zip(COORDS, UNITS)],
+            "q0": [fmt(float(v)) for v in setup["q0"]],
+            "qd0": [fmt(float(v)) for v in setup["qd0"]],
+            "rates": [f"d{c}/dt ({u}/s)" for c, u in zip(COORDS, UNITS)],
+            "tau": [fmt(float(v)) for v in setup["tau"]],
+            "damping": [("b_motor", fmt(setup["b_motor"]), "N m s/rad"),
+                        ("b_roll", fmt(setup["b_roll"]), "N s/m")]}
+
+
+def cut_text(window: dict, series: dict) -> str:
+    """Where the time axes end, in words ("" for the whole horizon; draw.shown_until)."""
+    t_show = draw.shown_until(window, series)
+    if t_show is None or t_show >= window["t_end"]:
+        return ""
+    return (f" Time axes drawn to {fmt(t_show)} s of 0-{fmt(window['t_end'])} s: the last "
+            f"compared instant or lift-off, then {draw.TAIL_FRACTION:.0%} of the axis (the rest "
+            "of the horizon, after lift-off, is in results.json and the animation).")
+
+
 def scenario_figures(results: dict, name: str, out: dict, engines: dict) -> list[tuple]:
     """The (figure function, args) jobs of a scenario's figures, in SCENARIO_FIGURES' order."""
     series = out["series"]
@@ -82,9 +160,9 @@ def scenario_figures(results: dict, name: str, out: dict, engines: dict) -> list
     setup = out.get("setup")
     weight = setup["weight"] if setup else None
     args = (series, engines, window)
-    return [(draw.path_figure, args), (figures.states_figure, args),
-            (figures.energy_figure, args), (figures.error_figure, args),
-            (figures.contact_figure, (*args, weight))]
+    return [(figures.error_figure, args), (figures.states_figure, args),
+            (figures.energy_figure, args), (figures.contact_figure, (*args, weight)),
+            (draw.path_figure, args)]
 
 
 def scenario_svgs(name: str, out: dict, engines: dict) -> list[str]:
@@ -116,23 +194,29 @@ def scenario(results: dict, name: str, out: dict, svgs: list[str]) -> dict:
               if r["where"].startswith(name + ",") or r["where"] == name]
     models = ", ".join(series)
     w = window_text(window)
+    cut = cut_text(window, series)
     return {
         "name": name, "t_end": fmt(out["t_end"]), "wall_time": fmt(out["wall_time_s"]),
         "description": setup["description"] if setup else "",
         "paper_ref": setup["paper_ref"] if setup else "",
-        "setup": setup_text(setup), "window": w,
+        "setup": setup_text(setup), "setup_table": setup_table(setup), "window": w,
+        "cut": cut,
         **{key: Markup(svg) for key, svg in zip(SCENARIO_FIGURES, svgs)},
         "captions": {
             "path": f"Path of the contact point ({models}); each engine's against the "
-                    "Lagrangian's, the whole horizon drawn.",
-            "states": f"The nine coordinates against time, every model overlaid; {w}.",
+                    "Lagrangian's, " + ("the whole horizon drawn." if not cut else
+                                        "faded after the first compared window ends, the axes "
+                                        "zoomed to the part the time axes show."),
+            "states": f"The nine coordinates against time, one panel each, every model "
+                      f"overlaid; {w}.{cut}",
             "energy": "Energy change E - E0 and the motors' work W; below, the balance error "
-                      f"|E - E0 - W| that the energy_drift check bounds; {w}.",
+                      f"|E - E0 - W| that the energy_drift check bounds; {w}.{cut}",
             "error": "Distance of each engine's contact point from the Lagrangian's (the "
-                     f"contact_path check); {w}.",
+                     f"contact_path check); {w}.{cut}",
             "contact": "Ground normal force, on the Lagrangian's scale (a contact engine's bounce "
-                       "after lift-off can leave it; the reference lifts off where it reaches 0) "
-                       f"and the contact engines' slip speed (the slip check); {w}.",
+                       "beyond it is marked at the edge with its value; the reference lifts off "
+                       "where it reaches 0) and the contact engines' slip speed (the slip "
+                       f"check); {w}.{cut}",
         },
         "lift_off": {k: fmt(v.get("lift_off_time")) for k, v in series.items()},
         "friction_ratio_max": fmt(out.get("friction_ratio_max")),
@@ -149,8 +233,12 @@ class ScenariosReport(ReportPart):
                  "energy_drift", "constraint_residual", "lift_off_time")
 
     def figures(self, results: dict, svgs: dict) -> dict:
-        return {name: scenario_figures(results, name, out, results["engines"])
+        jobs = {name: scenario_figures(results, name, out, results["engines"])
                 for name, out in results.get("scenarios", {}).items() if name not in svgs}
+        study = convergence_study() if "scenarios" in results else None
+        if study is not None and CONVERGENCE_SVG not in svgs:
+            jobs[CONVERGENCE_SVG] = [(figures.convergence_figure, (study, results["engines"]))]
+        return jobs
 
     def section(self, results: dict, svgs: dict | None = None) -> dict | None:
         """{"scenarios": each scenario's part (:func:`scenario`)}; ``svgs``: {name: its
@@ -158,15 +246,19 @@ class ScenariosReport(ReportPart):
         if "scenarios" not in results:
             return None
         svgs = {**(svgs or {}), **self._draw(results, svgs or {})}
+        conv = svgs.get(CONVERGENCE_SVG)
         return {"scenarios": [scenario(results, name, out, svgs[name])
-                              for name, out in results["scenarios"].items()]}
+                              for name, out in results["scenarios"].items()],
+                "convergence": convergence_part(convergence_study(), conv[0]) if conv else None}
 
     def _draw(self, results: dict, svgs: dict) -> dict:
-        """{name: its figures} of the scenarios whose figures ``svgs`` lacks, drawn at once."""
+        """{key: its figures} of the figures ``svgs`` lacks (:meth:`figures`), drawn at once."""
         jobs = self.figures(results, svgs)
         drawn = render([job for js in jobs.values() for job in js])
-        n = len(SCENARIO_FIGURES)
-        return {name: drawn[n * k:n * k + n] for k, name in enumerate(jobs)}
+        out = {}
+        for key, js in jobs.items():
+            out[key], drawn = drawn[:len(js)], drawn[len(js):]
+        return out
 
     def summary(self, results: dict) -> ReportSummary:
         """The scenarios not run, the quick run's horizons and scenarios, the lift-off table."""

@@ -19,16 +19,37 @@ def table1_counts(rows: list[dict]) -> dict | None:
     return {"reproduced": n_ok, "not_reproduced": len(verdicts) - n_ok, "total": len(verdicts)}
 
 
+def table1_settings(table: dict) -> list[tuple[str, str]]:
+    """(setting, value) of the computation: seed, samples, the robot preset, the versions."""
+    meta = table.get("meta", {})
+    names = (("seed", "seed"), ("n_samples", "configurations sampled"), ("python", "Python"),
+             ("numpy", "numpy"), ("scipy", "scipy"))
+    out = [(label, str(meta[k])) for k, label in names if k in meta]
+    preset = (meta.get("params") or {}).get("name")
+    return out + ([("robot preset", str(preset))] if preset else [])
+
+
+def table1_notes(text: str) -> list[str]:
+    """The lines of the table's text after its header, its cells and its not-reproduced
+    reasons (the blocks the cells table and its reason column already show): the readings,
+    the engines' cross-check and the prototype's variants."""
+    blocks = text.split("\n\n")
+    return [line for block in blocks[3:] for line in block.splitlines() if line.strip()]
+
+
 class Table1Report(ReportPart):
     anchor = "table1"
     title = "Table 1: the paper's comparison, computed"
     template = "table1.html.j2"
 
     def section(self, results: dict, svgs: dict | None = None) -> dict | None:
-        """The table's cells and text (none of either when it was not computed)."""
+        """The table's cells (once), its settings as a table, and the notes its text adds below
+        the cells (the readings, the engines' cross-check, the prototype's variants); none of
+        them when it was not computed."""
         table = results.get("table1")
         return {"table1_rows": table1_cells(table) if table else [],
-                "table1_text": table1_format(table) if table else ""}
+                "table1_settings": table1_settings(table) if table else [],
+                "table1_notes": table1_notes(table1_format(table)) if table else []}
 
     def summary(self, results: dict) -> ReportSummary:
         """The cells reproduced, as a row under the per-area counts and a sentence."""

@@ -14,7 +14,7 @@
   window.crossvalAnimation = { frame: function () { return frame; } };
   if (!data) { play.disabled = true; return; }
   Object.keys(data.scenarios).forEach(function (n) { pickScenario.add(new Option(n, n, n === data.default, n === data.default)); });
-  var bobColors = ["#0072b2", "#d55e00", "#009e73", "#cc79a7"];
+  var bobColors = ["#8c564b", "#e377c2", "#bcbd22", "#17becf"];  // figures.py's COORD_COLOURS: no model's
   var M = { l: 54, r: 10, t: 10, b: 30 };  // margins for the axes
   function niceStep(span) { var s = Math.pow(10, Math.floor(Math.log10(span / 4))); return [1, 2, 5, 10].map(function (k) { return k * s; }).filter(function (v) { return span / v <= 6; })[0] || s * 10; }
   function view(canvas, u0, u1, v0, v1) {
@@ -100,6 +100,12 @@
           f.overlaps = [];
           var axes = el.querySelectorAll("[id^='cv-axes-']"), legends = el.querySelectorAll("[id^='cv-legend-']");
           f.legends = legends.length;
+          // the smallest text on screen, in pt (1 CSS px = 0.75 pt): each text's font size in the
+          // SVG's units scaled by the rendered width over the viewBox's width
+          var vb = el.viewBox && el.viewBox.baseVal, scale = vb && vb.width ? r.width / vb.width : 1;
+          f.min_font_pt = Math.min.apply(null, Array.prototype.map.call(el.querySelectorAll("text"), function (t) {
+            return parseFloat(getComputedStyle(t).fontSize) * scale * 0.75;
+          }).concat([1e9]));
           Array.prototype.forEach.call(legends, function (lg) {
             var a = lg.getBoundingClientRect();
             Array.prototype.forEach.call(axes, function (ax) {
