@@ -40,8 +40,11 @@ from crossval import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 THIRD = ROOT / "tests" / "data" / "third_robot.toml"
-#: README.md with its whitespace collapsed (statements there wrap across lines).
-README = " ".join((ROOT / "README.md").read_text().split())
+#: The documentation: README.md and the docs pages it points to for the details (the user guide,
+#: the oracle guide), one after the other.
+DOC_PAGES = ("README.md", "docs/user-guide.md", "docs/oracle.md")
+#: The documentation's text with its whitespace collapsed (statements there wrap across lines).
+README = " ".join(" ".join((ROOT / page).read_text().split()) for page in DOC_PAGES)
 
 
 class Handed(Exception):
@@ -820,10 +823,10 @@ def test_check_tier_default_is_exact_and_tier_reaches_the_check(quick_export, tm
 
 
 def test_check_quick_caps_the_horizon(full_export, tmp_path, capsys):
-    """Class (b)/(c): ``--quick`` ("0.5-s horizons", README "`--quick`: 0.5 s") reaches the
+    """Class (b)/(c): ``--quick`` ("0.5-s horizons", docs "`--quick`: a 0.5-s horizon") reaches the
     trajectory check, and without it the whole horizon is checked: a path off by 1e-3 R only
     after twice that horizon passes with --quick and fails without."""
-    cap = float(_stated(README, r"`--quick`: ([\d.]+) s\)"))
+    cap = float(_stated(README, r"`--quick`: a ([\d.]+)-s horizon\)"))
     path = _shift_column(full_export / "trajectories" / "double_half.csv", tmp_path / "late.csv",
                          "x", 1e-3, after=2 * cap)
     code, text = _main(capsys, "check", "--trajectory", path, "--quick")
@@ -1205,6 +1208,7 @@ COMMAND_WORDS = {
     ("check",): ["check", "oracle"],
     ("sweep",): ["Dask"],
     ("compare",): ["differs"],
+    ("conformance",): ["outside libraries", "oracle", "conformance matrix page"],
 }
 
 
@@ -1246,7 +1250,7 @@ def _readme_usages() -> list[list[str]]:
     """README's usages of the command line, as tokens (brackets and "|" apart): each entry of
     its "Commands" block (continuation lines starting with "[" included) and each inline
     `crossval ...` code span."""
-    text = (ROOT / "README.md").read_text()
+    text = "\n".join((ROOT / page).read_text() for page in DOC_PAGES)
     block = re.search(r"^## Commands\n\n```\n(.*?)\n```", text, flags=re.S | re.M).group(1)
     usages: list[str] = []
     for line in block.splitlines():

@@ -1,4 +1,5 @@
-"""Every code block of the README's "Validate your own implementation" section, executed.
+"""Every code block of the oracle guide's "Validate your own implementation" section
+(docs/oracle.md), executed.
 
 The ```python blocks run as scripts and the ```bash blocks line by line (bash, the venv's
 ``bin`` first on PATH, so ``python``, ``pytest`` and ``crossval`` are the installed ones), all in
@@ -23,8 +24,14 @@ ROOT = Path(__file__).resolve().parent.parent
 SECTION = "## Validate your own implementation"
 
 
+#: The page holding that section.
+ORACLE_GUIDE = ROOT / "docs" / "oracle.md"
+#: The page holding the "Your own robot" commands.
+USER_GUIDE = ROOT / "docs" / "user-guide.md"
+
+
 def section_text() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = ORACLE_GUIDE.read_text(encoding="utf-8")
     start = text.index(SECTION + "\n")
     nxt = re.search(r"^## ", text[start + len(SECTION):], flags=re.M)
     return text[start:start + len(SECTION) + (nxt.start() if nxt else len(text))]
@@ -103,10 +110,10 @@ def test_bash_block_runs(workdir, k):
 
 
 def test_own_robot_block_runs(tmp_path):
-    """The README's "Your own robot" commands (models build, export, check with the third
+    """The user guide's "Your own robot" commands (models build, export, check with the third
     robot's parameter file), run as written in a fresh folder holding the file at the same
     relative path."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = USER_GUIDE.read_text(encoding="utf-8")
     start = text.index("### Your own robot: a parameter file\n")
     block = re.findall(r"^```bash\n(.*?)^```", text[start:], flags=re.S | re.M)[0]
     (tmp_path / "tests").mkdir()

@@ -34,6 +34,7 @@ import importlib.metadata
 from functools import lru_cache
 
 from crossval.errors import EngineNotAvailable, ParameterError
+from crossval.foundations.interrupt import deferred
 from crossval.foundations.params import PAPER, RobotParams
 
 #: The entry-point group through which installed packages register adapters.
@@ -116,7 +117,8 @@ def engine_class(name: str):
         return _CLASSES[name]
     module_name, _, cls_name = reg[name].partition(":")
     try:
-        module = importlib.import_module(module_name)
+        with deferred():  # a Ctrl-C during an engine package's own initialisation: after it
+            module = importlib.import_module(module_name)
         cls = getattr(module, cls_name)
     except EngineNotAvailable:
         raise

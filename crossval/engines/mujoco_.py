@@ -29,6 +29,8 @@ Options of :meth:`MujocoEngine.simulate` that change the model for one run (rest
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from crossval import models
@@ -39,6 +41,10 @@ from crossval.foundations import conventions
 from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.validation import gravity_vector, lock_requested
+
+# no OpenGL context: MuJoCo's renderer is never used here, and its GLFW probe starts a Python
+# subprocess at import (a Ctrl-C landing in it prints that interpreter's fatal error)
+os.environ.setdefault("MUJOCO_GL", "disable")
 
 try:
     import mujoco

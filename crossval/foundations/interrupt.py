@@ -68,3 +68,26 @@ def latched():
     finally:  # pending() stays readable after the block (the caller reports the interrupt)
         signal.signal(signal.SIGINT, old_handler)
         sys.unraisablehook = old_hook
+
+
+def _record_sigint(signum, frame) -> None:
+    global _pending
+    _pending = True
+
+
+@contextlib.contextmanager
+def deferred():
+    """Under :func:`latched`, a SIGINT inside the block is recorded, not raised, and raised at
+    its end: for an extension module's initialisation (an engine package's import), which
+    reports an exception raised inside it on stderr before it fails. Elsewhere the block runs
+    as it is."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not _on_sigint):
+        yield
+        return
+    signal.signal(signal.SIGINT, _record_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, _on_sigint)
+    check()

@@ -405,8 +405,8 @@ def representation_hypotheses(params: RobotParams = PAPER) -> list[Hypothesis]:
             "velocity_representation",
             f"velocity representation: the matrices match a floating base in "
             f"{REPRESENTATIONS[lib]} mapped to paper coordinates as if it were "
-            f"{REPRESENTATIONS[mapped]}; map with the library's own representation (README, "
-            f"floating-base table)",
+            f"{REPRESENTATIONS[mapped]}; map with the library's own representation "
+            f"(docs/conventions.md, floating-base table)",
             mass_matrix=mass, bias=(lambda m: lambda q, qd: ref.numeric_coriolis(m, q, qd)
                                     + L.gravity(q))(mass),
             energy=_energy_of_mass(mass, params), extras={"library": lib, "mapped_as": mapped}))
