@@ -8,6 +8,7 @@
     crossval check --trajectory F.csv --scenario NAME | --matrices F.json | --impl mod:obj
     crossval sweep -n N [--scheduler ADDRESS]   randomized cases on Dask
     crossval compare OLD NEW            what differs between two results (exit 1 if anything)
+    crossval conformance [--quick]      outside libraries through the oracle: the matrix page
 
 Errors the user can cause (a bad argument, an unwritable output folder, bad input data) print
 one line ``crossval: <message>`` and exit with status 2; output folders are checked before any
@@ -174,6 +175,8 @@ _LAZY_COMMANDS = (
     ("crossval.studies.sweep.cli",
      {"sweep": "seeded random cases on Dask against the Lagrangian"}),
     ("crossval.studies.compare", {"compare": "what differs between two runs' results"}),
+    ("crossval.conformance.cli",
+     {"conformance": "outside libraries through the oracle: the conformance matrix page"}),
 )
 
 
@@ -253,14 +256,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     from crossval.foundations.interrupt import latched, pending
-    from crossval.foundations.workers import single_thread_blas
 
     try:
-        with latched(), single_thread_blas():  # tiny linear algebra: threads only cost
-            return args.func(args)
+        with latched():  # from the start: parsing a lazy command imports its module
+            args = build_parser().parse_args(argv)
+            from crossval.foundations.workers import single_thread_blas
+
+            with single_thread_blas():  # tiny linear algebra: threads only cost
+                return args.func(args)
     except CrossvalError as exc:
         if pending():  # an error that a Ctrl-C caused is the Ctrl-C
             return _interrupted()
@@ -298,6 +302,8 @@ def entry() -> None:
     try:
         status = main()
         sys.stdout.flush()
+    except KeyboardInterrupt:  # a Ctrl-C outside main's latch (after it returned)
+        status = _interrupted()
     except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
         os._exit(CLOSED_PIPE)

@@ -38,6 +38,8 @@ LAYERS = (
     ("studies", ("crossval/studies/",), "crossval run and its findings, compare, the sweep"),
     ("report", ("crossval/report/",), "the HTML report and its figures"),
     ("oracle", ("crossval/oracle/",), "the test oracle for other code, its conformance page"),
+    ("conformance", ("crossval/conformance/",), "outside libraries through the oracle: the "
+                                                "registry, adapters, the matrix page"),
     ("cli", ("crossval/cli.py",), "the command line"),
 )
 

@@ -43,6 +43,11 @@ def _sources(exclude_engines: bool):
         yield rel, path.read_text()
 
 
+#: An outside library's adapter (crossval/conformance/) that loads the model through an engine
+#: package because that library's users do: MuJoCo Warp builds its model from mujoco.MjModel.
+OUTSIDE_LIBRARY_IMPORTS = {("crossval/conformance/mujoco_warp_.py", "mujoco")}
+
+
 def test_engine_packages_are_imported_only_by_the_adapters():
     offenders = []
     for rel, text in _sources(exclude_engines=True):
@@ -53,7 +58,8 @@ def test_engine_packages_are_imported_only_by_the_adapters():
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module]
             offenders += [f"{rel}:{node.lineno} {n}" for n in names
-                          if n.split(".")[0] in ENGINE_PACKAGES]
+                          if n.split(".")[0] in ENGINE_PACKAGES
+                          and (rel, n.split(".")[0]) not in OUTSIDE_LIBRARY_IMPORTS]
     assert not offenders, offenders
 
 
