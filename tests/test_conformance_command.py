@@ -165,6 +165,10 @@ def test_the_readme_shows_the_recorded_figures():
     assert page.fill_readme(text) == text, "run python -m crossval.conformance.page"
     for block in page.readme_blocks().values():
         assert block in text
+    # the project's README shows the recorded matrix (with its date and versions)
+    text = page.PROJECT_README.read_text()
+    assert page.fill_readme(text) == text, "run python -m crossval.conformance.page"
+    assert page.readme_blocks()["measured-matrix"] in text
 
 
 def test_the_ci_budget_needs_both_the_time_and_the_size():

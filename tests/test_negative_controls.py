@@ -1062,6 +1062,33 @@ def _builtin(key) -> bool:
     return key[1] in BUILTIN or key[1] in ("*", REFERENCE)
 
 
+# crossval conformance: a float32 library's representation named to its rounding ---------------
+def _float32_representation_control(key, factor, ctx) -> list[bool]:
+    """A library whose free-joint M_lib (the exact one, crossval.grading.reference) is off by
+    factor x the bound (relative, in one pendulum entry): named "free_joint" at float32
+    precision within the bound, "none" beyond it."""
+    from crossval import lagrangian
+    from crossval.conformance.run import measure_representation
+    from crossval.foundations.conventions import matrix_to_euler_zxz
+    from crossval.grading.reference import free_mass_matrix
+
+    d = factor * _bound(key)
+
+    class Float32Library:
+        def library_terms(self, H, alpha, nu):
+            q = np.concatenate([matrix_to_euler_zxz(H[:3, :3]), H[:2, 3], alpha])
+            M = free_mass_matrix(q)
+            M[9, 9] += d * np.max(np.abs(lagrangian.mass_matrix(q)))
+            return M, None, None
+
+    got = measure_representation(Float32Library())
+    return [got["measured"] == "free_joint" and got["precision"] == "float32"]
+
+
+_register([("conformance_float32_representation", "*", "*")], _float32_representation_control,
+          how="crossval.conformance.run.measure_representation on a planted free-joint M")
+
+
 def test_every_entry_has_a_negative_control():
     table = {k for k in TOLERANCES if _builtin(k)}
     missing = sorted(table - set(CONTROLS))
@@ -1089,3 +1116,4 @@ def test_negative_control(key, references, tmp_path):
     good = control.run(key, control.good, ctx)
     assert good and all(good), (f"{key}: the check failed at {control.good:g} x its bound "
                                 f"({control.how}): the control perturbs more than it says")
+

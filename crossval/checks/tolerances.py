@@ -395,6 +395,14 @@ _ENTRIES = [
               "1e-10 admits another language's summation order and 17-digit I/O",
               measured=8.913e-16, headroom=2e5,
               measured_at=f"{ORACLE} (mujoco, quick and full)"),
+    Tolerance("conformance_float32_representation", "*", 1e-5,
+              "a library that computes in float32 (MuJoCo Warp on Warp's CPU device): its M "
+              "mapped with its own representation's T agrees to float32 rounding (eps 6e-8 "
+              "times the entries' spread), while every other map misses by 22 % or more; "
+              "1e-5 is 30x above the rounding and 2e4x below a wrong map. Used only to name "
+              "the representation, never to pass a check",
+              measured=3.1e-7, headroom=50,
+              measured_at="crossval conformance --libraries 'MuJoCo Warp' (4 configurations)"),
     Tolerance("oracle_bias", "*", 1e-10,
               "exact: |b_impl - b_ref| / (|b_ref| + |G_ref|), b = V + G; engines measure <= 1.4e-15",
               measured=1.380e-15, headroom=1e5,

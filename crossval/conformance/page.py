@@ -260,5 +260,11 @@ def fill_readme(text: str) -> str:
     return text
 
 
-if __name__ == "__main__":  # pragma: no cover  (python -m crossval.conformance.page: the README)
-    README.write_text(fill_readme(README.read_text()))
+#: The project's README (in a source checkout): it shows the recorded matrix too.
+PROJECT_README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+if __name__ == "__main__":  # pragma: no cover  (python -m crossval.conformance.page: the READMEs)
+    for path in (README, PROJECT_README):
+        if path.exists():
+            path.write_text(fill_readme(path.read_text()))

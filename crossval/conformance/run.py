@@ -8,7 +8,8 @@ For each library of the registry (:mod:`crossval.conformance.libraries`):
   library's own floating-base M_lib at :data:`MEASURE_N` seeded configurations mapped with each
   candidate T of :data:`crossval.conformance.maps.REPRESENTATIONS`, M = T^T M_lib T, against the
   hand-derived Lagrangian's M; the candidate within the oracle's M bound at every configuration
-  is the measured one, "none" when no candidate is), then the oracle's checks
+  is the measured one; for a library that computes in float32, the one within float32
+  rounding, with "precision": "float32"; "none" when no candidate is), then the oracle's checks
   (:func:`crossval.oracle.run_check`) its capabilities bring: the matrix checks for every
   representation; the trajectory, known-answer and closed-loop checks for the library's default
   representation only (a simulation does not depend on how its matrices are mapped);
@@ -91,9 +92,14 @@ def measure_representation(impl, params: RobotParams = PAPER, n: int = MEASURE_N
             err = float(np.max(np.abs(T.T @ M_lib @ T - M_ref)) / np.max(np.abs(M_ref)))
             errors[rep] = max(errors[rep], err if np.isfinite(err) else np.inf)
     within = [rep for rep, e in errors.items() if e <= bound]
+    precision = "float64"
+    if not within:  # a float32 library: named to its rounding (conformance_float32_representation)
+        within = [rep for rep, e in errors.items()
+                  if e <= tolerance("conformance_float32_representation").bound]
+        precision = "float32" if within else "none"
     return {"measured": within[0] if len(within) == 1 else ("none" if not within
                                                             else " or ".join(within)),
-            "errors": errors, "bound": bound, "configurations": n}
+            "precision": precision, "errors": errors, "bound": bound, "configurations": n}
 
 
 def check_names(lib: Library, default: bool, scenarios=None) -> list[str]:
