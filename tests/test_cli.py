@@ -188,8 +188,8 @@ def _first_case_done(line: str) -> bool:
     return line.startswith("[1/")
 
 
-def interrupt_run(out: Path, settle_s: float = 1.0, command=INTERRUPTED_RUN,
-                  ready=_matrices_checked) -> dict:
+def interrupt_run(out: Path | None, settle_s: float = 1.0, command=INTERRUPTED_RUN,
+                  ready=_matrices_checked, after_s: float | None = None) -> dict:
     """Start ``crossval COMMAND --out OUT`` (:data:`INTERRUPTED_RUN`: wait until its progress
     says the matrices are checked, the scenarios running in the pool meanwhile;
     :data:`INTERRUPTED_SWEEP` with ``ready=_first_case_done``), ``settle_s`` more, then send
@@ -197,20 +197,23 @@ def interrupt_run(out: Path, settle_s: float = 1.0, command=INTERRUPTED_RUN,
 
     Returns {"returncode", "progress" (stderr lines before the signal), "rest" (stderr after
     it), "stdout", "stopped_s" (seconds from the signal to the process's exit), "left" (the
-    processes of its group still there after it exited)}."""
-    proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *command,
-                             "--out", str(out)],
+    processes of its group still there after it exited)}. With ``out`` None no ``--out`` is
+    passed; with ``after_s`` the signal goes ``after_s`` seconds after the start, whatever the
+    progress says."""
+    proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *map(str, command),
+                             *([] if out is None else ["--out", str(out)])],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     lines = []
     try:
-        for line in proc.stderr:  # progress, one plain line per step (not a terminal)
-            lines.append(line)
-            if ready(line):
-                break
-        else:
-            raise AssertionError(f"no progress seen: {lines}")
-        time.sleep(settle_s)
+        if after_s is None:
+            for line in proc.stderr:  # progress, one plain line per step (not a terminal)
+                lines.append(line)
+                if ready(line):
+                    break
+            else:
+                raise AssertionError(f"no progress seen: {lines}")
+        time.sleep(settle_s if after_s is None else after_s)
         t0 = time.perf_counter()
         os.killpg(proc.pid, signal.SIGINT)
         # a run that does not stop is killed (and fails the test) rather than hanging it: the

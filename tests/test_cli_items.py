@@ -20,13 +20,12 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from tests.test_cli import INTERRUPTED, STOP_BOUND_S, _group_left
+from tests.test_cli import INTERRUPTED, STOP_BOUND_S, interrupt_run
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Seconds after the start at which the starting command is interrupted: within its imports.
@@ -41,37 +40,12 @@ def interrupt(command, *, after_s: float | None = None, ready=_progress_line,
               settle_s: float = 0.3) -> dict:
     """Start ``crossval COMMAND`` in a process group of its own, then send the group SIGINT
     ``after_s`` seconds after the start, or (``after_s`` None) ``settle_s`` after the first
-    stderr line that ``ready`` accepts. Returns {"returncode", "stderr", "stdout",
-    "stopped_s" (from the signal to the exit), "left" (processes of its group still running)}."""
-    proc = subprocess.Popen([sys.executable, "-m", "crossval.cli", *map(str, command)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    before = []
-    try:
-        if after_s is None:
-            for line in proc.stderr:
-                before.append(line)
-                if ready(line):
-                    break
-            else:
-                raise AssertionError(f"no progress line: {before}")
-        time.sleep(settle_s if after_s is None else after_s)
-        t0 = time.perf_counter()
-        os.killpg(proc.pid, signal.SIGINT)
-        watchdog = threading.Timer(2 * STOP_BOUND_S, os.killpg, (proc.pid, signal.SIGKILL))
-        watchdog.start()
-        try:
-            stdout, rest = proc.communicate()
-        finally:
-            watchdog.cancel()
-        stopped = time.perf_counter() - t0
-        left = _group_left(proc.pid)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return {"returncode": proc.returncode, "stderr": "".join(before) + rest, "stdout": stdout,
-            "stopped_s": stopped, "left": left}
+    stderr line that ``ready`` accepts (tests/test_cli.py's interrupt_run). Returns
+    {"returncode", "stderr", "stdout", "stopped_s" (from the signal to the exit), "left"
+    (processes of its group still running)}."""
+    got = interrupt_run(None, settle_s=settle_s, command=command, ready=ready, after_s=after_s)
+    return {"returncode": got["returncode"], "stderr": "".join(got["progress"]) + got["rest"],
+            "stdout": got["stdout"], "stopped_s": got["stopped_s"], "left": got["left"]}
 
 
 def _assert_one_interrupted_line(got: dict) -> None:
