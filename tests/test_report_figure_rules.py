@@ -384,15 +384,15 @@ def _git(root: Path, *args: str) -> str:
 
 
 def test_provenance_names_the_commit(quick_report, page):
-    """The page's commit is `git rev-parse HEAD` of the checkout (with " + uncommitted changes"
-    when `git status` lists a changed tracked file), as git says it here; a folder that is no
-    checkout, and a git checkout's commit read from a fresh repository."""
+    """The page's commit is the run's recorded one, `git rev-parse HEAD` of the checkout, with
+    " + uncommitted changes" when a tracked file was changed at the time of the run (other
+    tests, the browser test's screenshots among them, change tracked files while this session
+    runs, so that part is checked in a repository of its own below)."""
     head = _git(ROOT, "rev-parse", "HEAD")
-    dirty = _git(ROOT, "status", "--porcelain", "--untracked-files=no")
-    want = head + (" + uncommitted changes" if dirty else "")
+    recorded = quick_report[0]["versions"]["crossval_commit"]
+    assert recorded in (head, head + " + uncommitted changes"), (recorded, head)
     m = re.search(r'<td id="provenance-commit"><code>(.*?)</code></td>', page)
-    assert m and m.group(1) == want
-    assert quick_report[0]["versions"]["crossval_commit"] == want
+    assert m and m.group(1) == recorded
 
 
 def test_the_commit_of_a_fresh_repository_and_of_no_checkout(tmp_path):
