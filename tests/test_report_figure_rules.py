@@ -388,9 +388,12 @@ def test_provenance_names_the_commit(quick_report, page):
     " + uncommitted changes" when a tracked file was changed at the time of the run (other
     tests, the browser test's screenshots among them, change tracked files while this session
     runs, so that part is checked in a repository of its own below)."""
-    head = _git(ROOT, "rev-parse", "HEAD")
     recorded = quick_report[0]["versions"]["crossval_commit"]
-    assert recorded in (head, head + " + uncommitted changes"), (recorded, head)
+    if not (ROOT / ".git").exists():  # a copy of the source that is no checkout
+        assert recorded == "not a git checkout"
+    else:
+        head = _git(ROOT, "rev-parse", "HEAD")
+        assert recorded in (head, head + " + uncommitted changes"), (recorded, head)
     m = re.search(r'<td id="provenance-commit"><code>(.*?)</code></td>', page)
     assert m and m.group(1) == recorded
 
