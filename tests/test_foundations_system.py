@@ -194,6 +194,15 @@ def test_worker_initializer_ignores_sigint_and_limits_blas_only():
         threadpool_limits(limits=before)
 
 
+def _exited(p) -> bool:
+    """Whether the pool's worker process has exited: its sentinel (a pipe the child holds
+    open) is ready. ``is_alive()`` cannot tell: the pool's manager thread may reap the child
+    first, and then ``is_alive()`` stays True and ``exitcode`` None."""
+    from multiprocessing.connection import wait
+
+    return bool(wait([p.sentinel], timeout=1.0))
+
+
 def _sleep(s):
     time.sleep(s)
     return s
@@ -211,13 +220,34 @@ def test_terminate_stops_running_workers_and_cancels_pending_jobs():
     t0 = time.monotonic()
     workers.terminate(pool)
     assert time.monotonic() - t0 < 10
-    assert procs and all(not p.is_alive() for p in procs)
-    assert all(p.exitcode == -signal.SIGTERM for p in procs)
+    assert procs and all(_exited(p) for p in procs)
     for _ in range(200):  # the pool's manager thread settles the futures
         if all(f.done() for f in futures):
             break
         time.sleep(0.05)
     assert all(f.cancelled() for f in futures[3:])
+
+
+def _deaf_sleep(s):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    time.sleep(s)
+    return s
+
+
+def test_terminate_kills_a_worker_that_ignores_sigterm():
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=1)
+    future = pool.submit(_deaf_sleep, 30)
+    procs = []
+    for _ in range(200):  # until the worker runs the job (and has set SIGTERM aside)
+        procs = list(pool._processes.values())
+        if procs and future.running():
+            break
+        time.sleep(0.05)
+    time.sleep(0.2)
+    t0 = time.monotonic()
+    workers.terminate(pool)
+    assert 1.9 < time.monotonic() - t0 < 10  # the 2-s grace, then SIGKILL
+    assert procs and all(_exited(p) for p in procs)  # SIGTERM ignored: gone by SIGKILL only
 
 
 def test_terminate_of_a_pool_without_processes():

@@ -37,10 +37,15 @@ def worker_initializer() -> None:
 
 def terminate(pool) -> None:
     """Stop a concurrent.futures process pool at once: pending jobs cancelled, running ones
-    killed (Python 3.11 has no public terminate_workers; the pool's process table is read)."""
+    terminated (SIGTERM), and any still alive 2 s later killed (SIGKILL) and waited for
+    (Python 3.11 has no public terminate_workers; the pool's process table is read)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
         p.terminate()
     for p in procs:
         p.join(2.0)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+            p.join(2.0)
