@@ -112,7 +112,7 @@ def test_screenshots_show_the_figure_rules(quick_report, tmp_path):
 
     run_sweep(3, t_end=0.3, scheduler="serial", progress=False, out_dir=tmp_path)
     sweep = builder._env().get_template("sections/sweep.html.j2").render(
-        sweep=builder._sweep(load_sweep(tmp_path)))
+        sweep=builder._sweep(load_sweep(tmp_path), quick_report[0]["engines"]))
     one = tmp_path / "sweep.html"
     one.write_text(_page_of(page, sweep))
     out = _run(browser, tmp_path, "--window-size=1400,1700", "--virtual-time-budget=3000",

@@ -415,3 +415,21 @@ def test_the_commit_of_a_fresh_repository_and_of_no_checkout(tmp_path):
     (repo / "new.txt").write_text("untracked\n")  # an untracked file is no change of the commit
     (repo / "f.txt").write_text("one\n")
     assert provenance.git_commit(repo) == head
+
+
+def test_the_sweep_figure_gives_engines_the_results_do_not_describe_styles_of_their_own():
+    """Without an engine table (a sweep folder on its own) each engine still gets its own
+    colour: the spares in order, not one default for all."""
+    import re
+
+    from crossval.families.common import figures as draw
+    from crossval.report import figures
+
+    st = {"n": 3, "min": 1e-5, "median": 2e-5, "p90": 3e-5, "max": 4e-5, "bound": 1e-3,
+          "max_over_bound": 0.04}
+    dist = {e: {"contact_path": {"torque": dict(st)}} for e in ("a", "b", "c")}
+    svg = figures.sweep_figure(dist, None)
+    used = set(re.findall(r"stroke: ?(#[0-9a-f]{6})", svg))
+    spares = [c for c, _ in draw.SPARE_STYLES[:3]]
+    assert set(spares) <= used, (spares, used)
+    assert len({draw.style({e: {} for e in dist}, e) for e in dist}) == 3

@@ -83,9 +83,13 @@ def sweep_figure(distributions: dict, engines: dict | None = None) -> str:
     from matplotlib.lines import Line2D
 
     rows = sweep_rows(distributions)
-    table = engines or {}
-    order = list(table)
-    engines = sorted(distributions, key=lambda e: (order.index(e) if e in order else len(order)))
+    order = list(engines or {})
+    engines_drawn = sorted(distributions,
+                           key=lambda e: (order.index(e) if e in order else len(order)))
+    # every drawn engine in the table, so that one the results do not describe still gets a
+    # style of its own (the next spare), not the same default as the others
+    table = {**(engines or {}), **{e: {} for e in engines_drawn if e not in order}}
+    engines = engines_drawn
     fig, ax = draw.subplots("sweep", 1, figsize=(7.6, 0.5 + 0.09 * len(rows)
                                                  * max(3, len(engines))))
     step = 0.8 / max(len(engines), 1)
