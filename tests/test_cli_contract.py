@@ -1251,7 +1251,9 @@ def _readme_usages() -> list[list[str]]:
     its "Commands" block (continuation lines starting with "[" included) and each inline
     `crossval ...` code span."""
     text = "\n".join((ROOT / page).read_text() for page in DOC_PAGES)
-    block = re.search(r"^## Commands\n\n```\n(.*?)\n```", text, flags=re.S | re.M).group(1)
+    # README's short block and the user guide's whole one ("## Commands and options")
+    block = "\n".join(re.findall(r"^## Commands[^\n]*\n\n(?:[^`\n][^\n]*\n\n)?```\n(.*?)\n```",
+                                  text, flags=re.S | re.M))
     usages: list[str] = []
     for line in block.splitlines():
         if line.startswith("crossval "):

@@ -163,12 +163,22 @@ def test_the_readme_shows_the_recorded_figures():
     and installs.json (``python -m crossval.conformance.page`` writes them)."""
     text = page.README.read_text()
     assert page.fill_readme(text) == text, "run python -m crossval.conformance.page"
-    for block in page.readme_blocks().values():
-        assert block in text
+    blocks = page.readme_blocks()
+    for name in ("install-table", "measured-matrix"):
+        assert blocks[name] in text, name
     # the project's README shows the recorded matrix (with its date and versions)
     text = page.PROJECT_README.read_text()
     assert page.fill_readme(text) == text, "run python -m crossval.conformance.page"
-    assert page.readme_blocks()["measured-matrix"] in text
+    assert page.readme_blocks()["measured-summary"] in text
+    # one row per library: the five recorded, each with its own measured representations
+    rows = [ln for ln in page.readme_blocks()["measured-summary"].splitlines()
+            if ln.startswith("| ") and not ln.startswith("| library")]
+    from crossval.conformance.run import RECORDED
+
+    ran = [e for e in json.loads(RECORDED.read_text())["libraries"] if e["status"] == "ran"]
+    assert [r.split(" | ")[0][2:] for r in rows] == [e["library"] for e in ran], rows
+    for r, e in zip(rows, ran):
+        assert r.split(" | ")[2] == ", ".join(x["measured"] for x in e["representations"])
 
 
 def test_the_ci_budget_needs_both_the_time_and_the_size():

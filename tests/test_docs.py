@@ -158,7 +158,7 @@ def test_no_page_tells_history(page):
     if page == MEASUREMENTS:  # its machine line dates the measurement
         text = re.sub(r"\b(?:19|20)\d\d-\d\d-\d\d\b", "", text)
     # the recorded conformance matrix (crossval/conformance/page.py writes it) dates its run
-    text = re.sub(r"(<!-- measured-matrix -->\n)Measured (?:19|20)\d\d-\d\d-\d\d", r"\1", text)
+    text = re.sub(r"(<!-- measured-(?:matrix|summary) -->\n)Measured (?:19|20)\d\d-\d\d-\d\d", r"\1", text)
     found = [f"{page.name}:{n}: {line.strip()}" for n, line in
              enumerate(text.splitlines(), 1) if HISTORY.search(line)]
     assert not found, "\n".join(found)

@@ -236,6 +236,30 @@ def markdown_table(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def summary_table(doc: dict) -> str:
+    """The matrix in one row per library (the project README's block): its version, the
+    representations measured, how many of the matrix checks pass over them with the worst
+    value, and one cell per other group of its default representation (how many pass, grades,
+    worst), after :func:`markdown_table`'s provenance line."""
+    entries = [e for e in doc["libraries"] if e["status"] == "ran"]
+    others = list(dict.fromkeys(c["group"] for c in columns(entries) if c["group"] != "matrices"))
+    full = markdown_table(doc).split("\n")
+    lines = [full[0], "", "| " + " | ".join(["library", "version", "measured", "matrix checks",
+                                              *others]) + " |",
+             "|" + "---|" * (4 + len(others))]
+    for e in entries:
+        reps = e["representations"]
+        mat = [c for r in reps for c in r["checks"] if group_of(c["name"])[0] == "matrices"]
+        worst = max((c["value"] for c in mat), default=float("nan"))
+        passed = sum(c["status"] == "pass" for c in mat)
+        cells = [e["library"], e["version"], ", ".join(r["measured"] for r in reps),
+                 f"{passed} of {len(mat)} pass, worst {fmt(worst)}"]
+        cells += [_group_summary([c for c in reps[0]["checks"] if group_of(c["name"])[0] == g])
+                  for g in others]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 #: The generated blocks of crossval/conformance/README.md, between <!-- name --> and
 #: <!-- /name -->.
 README = Path(__file__).with_name("README.md")
@@ -248,7 +272,9 @@ def readme_blocks() -> dict[str, str]:
 
     blocks = {"install-table": installs.install_table()}
     if RECORDED.exists():
-        blocks["measured-matrix"] = markdown_table(json.loads(RECORDED.read_text()))
+        doc = json.loads(RECORDED.read_text())
+        blocks["measured-matrix"] = markdown_table(doc)
+        blocks["measured-summary"] = summary_table(doc)
     return blocks
 
 
