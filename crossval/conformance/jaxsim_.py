@@ -178,6 +178,16 @@ def _model(path: str, g: float, sphere_points: int, dt: float | None):
     return model
 
 
+
+def _step_gaps(t, dt: float, what: str) -> np.ndarray:
+    """The number of steps dt between consecutive sample times ``t`` (from 0); ParameterError
+    unless the times are increasing multiples of dt."""
+    t = np.asarray(t, dtype=float)
+    steps = np.rint(t / dt).astype(int)
+    if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps) < 0):
+        raise ParameterError(f"{what}'s times must be increasing multiples of dt = {dt} s")
+    return np.diff(np.concatenate([[0], steps]))
+
 class JaxsimImplementation(FloatingBaseAdapter):
     """The robot of the committed floating-base URDF as a jaxsim model."""
 
@@ -291,11 +301,7 @@ class JaxsimImplementation(FloatingBaseAdapter):
             joint_velocities=sd, velocity_representation=jaxsim.VelRepr.Mixed)
         tau = np.zeros(4)
         tau[self.joint_index] = sc.tau
-        t = np.asarray(t, dtype=float)
-        steps = np.rint(t / dt).astype(int)
-        if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps) < 0):
-            raise ParameterError(f"simulate's times must be increasing multiples of dt = {dt} s")
-        gaps = np.diff(np.concatenate([[0], steps]))
+        gaps = _step_gaps(t, dt, "simulate")
         stepper = {n: self._stepper(model, int(n)) for n in set(gaps.tolist()) if n > 0}
         out = []
         for n in gaps:
@@ -343,12 +349,7 @@ class JaxsimImplementation(FloatingBaseAdapter):
             base_linear_velocity=nu[:3], base_angular_velocity=nu[3:6],
             velocity_representation=jaxsim.VelRepr.Mixed)
         f = float(js.model.total_mass(model)) * np.array([gvec[0], gvec[1], 0.0])
-        t = np.asarray(t, dtype=float)
-        steps = np.rint(t / dt).astype(int)
-        if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps) < 0):
-            raise ParameterError(f"simulate_locked's times must be increasing multiples of "
-                                 f"dt = {dt} s")
-        gaps = np.diff(np.concatenate([[0], steps]))
+        gaps = _step_gaps(t, dt, "simulate_locked")
         stepper = {n: self._locked_stepper(model, int(n)) for n in set(gaps.tolist()) if n > 0}
         out = []
         for n in gaps:

@@ -36,52 +36,39 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def _blocks(rep: str, q: np.ndarray, R: float) -> np.ndarray:
-    """D (10, 10) with nu_rep = D nu_free_joint."""
+def _blocks(rep: str, q: np.ndarray, qd: np.ndarray | None, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """D (10, 10) with nu_rep = D nu_free_joint, and dD/dt along qd (zeros when qd is None)."""
     W_R_B = cv.euler_zxz_to_matrix(*q[:3])
-    D = np.eye(10)
-    if rep == "mixed":
-        D[3:6, 3:6] = W_R_B
-    elif rep == "body":
-        D[0:3, 0:3] = W_R_B.T
-    elif rep == "inertial":
-        p = np.array([q[3], q[4], R])
-        D[3:6, 3:6] = W_R_B
-        D[0:3, 3:6] = _skew(p) @ W_R_B
-    elif rep != "free_joint":
-        raise ValueError(f"unknown representation {rep!r}; known: {', '.join(REPRESENTATIONS)}")
-    return D
-
-
-def _blocks_dot(rep: str, q: np.ndarray, qd: np.ndarray, R: float) -> np.ndarray:
-    """dD/dt (10, 10) along qd."""
-    W_R_B = cv.euler_zxz_to_matrix(*q[:3])
+    qd = np.zeros(9) if qd is None else qd
     B_omega = cv.euler_rates_to_body_omega_matrix(q[1], q[2]) @ qd[:3]
     R_dot = W_R_B @ _skew(B_omega)
-    Dd = np.zeros((10, 10))
+    D, Dd = np.eye(10), np.zeros((10, 10))
     if rep == "mixed":
-        Dd[3:6, 3:6] = R_dot
+        D[3:6, 3:6], Dd[3:6, 3:6] = W_R_B, R_dot
     elif rep == "body":
-        Dd[0:3, 0:3] = R_dot.T
+        D[0:3, 0:3], Dd[0:3, 0:3] = W_R_B.T, R_dot.T
     elif rep == "inertial":
         p = np.array([q[3], q[4], R])
         p_dot = np.array([qd[3], qd[4], 0.0])
-        Dd[3:6, 3:6] = R_dot
+        D[3:6, 3:6], Dd[3:6, 3:6] = W_R_B, R_dot
+        D[0:3, 3:6] = _skew(p) @ W_R_B
         Dd[0:3, 3:6] = _skew(p_dot) @ W_R_B + _skew(p) @ R_dot
-    return Dd
+    elif rep != "free_joint":
+        raise ValueError(f"unknown representation {rep!r}; known: {', '.join(REPRESENTATIONS)}")
+    return D, Dd
 
 
 def velocity_map(rep: str, q, R: float) -> np.ndarray:
     """T (10, 9): nu_rep = T qd; R is the shell radius (the centre's height)."""
     q = np.asarray(q, dtype=float)
-    return _blocks(rep, q, R) @ cv.paper_velocity_jacobian(q)
+    return _blocks(rep, q, None, R)[0] @ cv.paper_velocity_jacobian(q)
 
 
 def velocity_map_dot(rep: str, q, qd, R: float) -> np.ndarray:
     """dT/dt (10, 9) along qd."""
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    return (_blocks_dot(rep, q, qd, R) @ cv.paper_velocity_jacobian(q)
-            + _blocks(rep, q, R) @ cv.paper_velocity_jacobian_dot(q, qd))
+    D, Dd = _blocks(rep, q, qd, R)
+    return Dd @ cv.paper_velocity_jacobian(q) + D @ cv.paper_velocity_jacobian_dot(q, qd)
 
 
 def base_pose(q, R: float) -> np.ndarray:

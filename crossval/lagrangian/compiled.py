@@ -140,24 +140,31 @@ class CompiledKKT:
 _CACHE: dict[str, CompiledKKT | str] = {}
 
 
+def cached(cache: dict, key, make):
+    """``make()`` built once per ``key`` into ``cache``, or None where it cannot be built
+    (:class:`~crossval.errors.NativeUnavailable`) or with CROSSVAL_NATIVE=0; the reason,
+    "python (<why>)", is kept in ``cache[key]`` for the backend's description.
+    CROSSVAL_NATIVE=require raises instead."""
+    if key not in cache:
+        m = native.mode()
+        if m == "0":
+            cache[key] = f"python ({native.SWITCH_ENV}=0)"
+        else:
+            try:
+                cache[key] = make()
+            except NativeUnavailable as exc:
+                if m == "require":
+                    raise
+                cache[key] = f"python ({exc})"
+    got = cache[key]
+    return None if isinstance(got, str) else got
+
+
 def compiled_kkt(gen) -> CompiledKKT | None:
     """The compiled kkt of a generated module, or None (the Python function is used) where it
     cannot be built, or with CROSSVAL_NATIVE=0; CROSSVAL_NATIVE=require raises instead. The
     reason is kept in :func:`backend`."""
-    key = gen.VARIANT
-    if key not in _CACHE:
-        m = native.mode()
-        if m == "0":
-            _CACHE[key] = f"python ({native.SWITCH_ENV}=0)"
-        else:
-            try:
-                _CACHE[key] = CompiledKKT(gen)
-            except NativeUnavailable as exc:
-                if m == "require":
-                    raise
-                _CACHE[key] = f"python ({exc})"
-    got = _CACHE[key]
-    return None if isinstance(got, str) else got
+    return cached(_CACHE, gen.VARIANT, lambda: CompiledKKT(gen))
 
 
 def backend(gen) -> str:

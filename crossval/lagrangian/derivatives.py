@@ -58,6 +58,7 @@ from crossval.foundations.validation import vector
 from crossval.lagrangian import VARIANTS, _ptuple
 from crossval.lagrangian._generated import derivatives_corrected as _dgen_corrected
 from crossval.lagrangian._generated import derivatives_paper_literal as _dgen_paper_literal
+from crossval.lagrangian.compiled import cached
 
 _DGEN = {"corrected": _dgen_corrected, "paper_literal": _dgen_paper_literal}
 #: (name, shape) of the generated function's outputs, in order.
@@ -138,19 +139,7 @@ _CACHE: dict[str, _CompiledTerms | str] = {}
 def _compiled(variant: str) -> _CompiledTerms | None:
     """The compiled terms of ``variant``, or None where they do not build or with
     CROSSVAL_NATIVE=0 (the reason kept for :func:`backend`); CROSSVAL_NATIVE=require raises."""
-    if variant not in _CACHE:
-        m = native.mode()
-        if m == "0":
-            _CACHE[variant] = f"python ({native.SWITCH_ENV}=0)"
-        else:
-            try:
-                _CACHE[variant] = _CompiledTerms(_DGEN[variant])
-            except NativeUnavailable as exc:
-                if m == "require":
-                    raise
-                _CACHE[variant] = f"python ({exc})"
-    got = _CACHE[variant]
-    return None if isinstance(got, str) else got
+    return cached(_CACHE, variant, lambda: _CompiledTerms(_DGEN[variant]))
 
 
 def backend(variant: str = "corrected") -> str:

@@ -244,19 +244,11 @@ def _normalize(text: str) -> str:
     return _VERSION_RE.sub("(sympy *)", text, count=1)
 
 
-def regenerate(check: bool = False, variants=VARIANTS, directory: Path | None = None) -> list[str]:
-    """Write (or, with check, compare) the generated files; returns the stale/written paths.
-
-    ``directory`` defaults to ``crossval/lagrangian/_generated``; with ``check`` nothing is written and
-    each stale file is returned with the first lines of its diff.
-    """
-    directory = GENERATED_DIR if directory is None else Path(directory)
-    if not check:
-        directory.mkdir(exist_ok=True)
+def sync(wanted: dict[Path, str], check: bool) -> list[str]:
+    """Write each ``{path: text}`` that differs (or, with ``check``, write nothing and compare);
+    returns the written paths, or the stale ones each with the first lines of its diff. The
+    sympy version in the header is ignored by the comparison (:func:`_normalize`)."""
     result = []
-    wanted = {directory / "__init__.py": INIT_TEXT}
-    for v in variants:
-        wanted[directory / f"lagrangian_{v}.py"] = generate_source(v)
     for path, text in wanted.items():
         old = path.read_text() if path.exists() else None
         if check:
@@ -270,3 +262,48 @@ def regenerate(check: bool = False, variants=VARIANTS, directory: Path | None = 
             path.write_text(text)
             result.append(str(path))
     return result
+
+
+def regenerate(check: bool = False, variants=VARIANTS, directory: Path | None = None) -> list[str]:
+    """Write (or, with check, compare) the generated files; returns the stale/written paths.
+
+    ``directory`` defaults to ``crossval/lagrangian/_generated``; with ``check`` nothing is written and
+    each stale file is returned with the first lines of its diff.
+    """
+    directory = GENERATED_DIR if directory is None else Path(directory)
+    if not check:
+        directory.mkdir(exist_ok=True)
+    wanted = {directory / "__init__.py": INIT_TEXT}
+    for v in variants:
+        wanted[directory / f"lagrangian_{v}.py"] = generate_source(v)
+    return sync(wanted, check)
+
+
+def command_line(prog: str, label: str, description: str, regenerate_fn, argv=None) -> int:
+    """The ``--check`` / ``--variant`` / ``--directory`` command of a generator:
+    ``regenerate_fn(check, variants, directory) -> paths``; exit 1 when ``--check`` finds a
+    stale file, 0 otherwise."""
+    import argparse
+    import time
+
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--check", action="store_true",
+                        help="do not write; exit 1 if regeneration would change a file")
+    parser.add_argument("--variant", choices=VARIANTS, action="append",
+                        help="only this variant (repeatable; default: all)")
+    parser.add_argument("--directory", default=None,
+                        help="target directory (default: the package's crossval/lagrangian/_generated)")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    changed = regenerate_fn(args.check, tuple(args.variant or VARIANTS), args.directory)
+    dt = time.perf_counter() - t0
+    if args.check:
+        if changed:
+            print(f"{label}: generated code is stale:\n" + "\n".join(changed))
+            return 1
+        print(f"{label}: generated code is fresh ({dt:.1f} s)")
+        return 0
+    for path in changed:
+        print(f"wrote {path}")
+    print(f"{label}: {len(changed)} file(s) written ({dt:.1f} s)")
+    return 0

@@ -24,11 +24,8 @@ wrapping) is codegen's own.
 
 from __future__ import annotations
 
-import argparse
-import difflib
 import re
 import sys
-import time
 from pathlib import Path
 
 import sympy as sp
@@ -111,48 +108,14 @@ def target_path(variant: str, directory: Path | None = None) -> Path:
 
 def regenerate(check: bool = False, variants=VARIANTS, directory: Path | None = None) -> list[str]:
     """Write (or, with ``check``, compare) ``derivatives_<variant>.py``; returns the written
-    (or stale, each with the first lines of its diff) paths. The sympy version in the header
-    is ignored by the comparison."""
-    result = []
-    for v in variants:
-        path = target_path(v, directory)
-        text = generate_source(v)
-        old = path.read_text() if path.exists() else None
-        if check:
-            if old is None or codegen._normalize(old) != codegen._normalize(text):
-                diff = difflib.unified_diff((old or "").splitlines(), text.splitlines(),
-                                            str(path), "regenerated", lineterm="", n=1)
-                result.append(f"{path}\n" + "\n".join(list(diff)[:20]))
-        elif old != text:
-            path.write_text(text)
-            result.append(str(path))
-    return result
+    (or stale, each with the first lines of its diff) paths (:func:`codegen.sync`)."""
+    return codegen.sync({target_path(v, directory): generate_source(v) for v in variants}, check)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m crossval.lagrangian.symbolic.derivatives_codegen",
-        description="Regenerate crossval/lagrangian/_generated/derivatives_<variant>.py.")
-    parser.add_argument("--check", action="store_true",
-                        help="do not write; exit 1 if regeneration would change a file")
-    parser.add_argument("--variant", choices=VARIANTS, action="append",
-                        help="only this variant (repeatable; default: all)")
-    parser.add_argument("--directory", default=None,
-                        help="target directory (default: crossval/lagrangian/_generated)")
-    args = parser.parse_args(argv)
-    t0 = time.perf_counter()
-    changed = regenerate(args.check, tuple(args.variant or VARIANTS), args.directory)
-    dt = time.perf_counter() - t0
-    if args.check:
-        if changed:
-            print("derivatives_codegen: generated code is stale:\n" + "\n".join(changed))
-            return 1
-        print(f"derivatives_codegen: generated code is fresh ({dt:.1f} s)")
-        return 0
-    for path in changed:
-        print(f"wrote {path}")
-    print(f"derivatives_codegen: {len(changed)} file(s) written ({dt:.1f} s)")
-    return 0
+    return codegen.command_line(
+        "python -m crossval.lagrangian.symbolic.derivatives_codegen", "derivatives_codegen",
+        "Regenerate crossval/lagrangian/_generated/derivatives_<variant>.py.", regenerate, argv)
 
 
 if __name__ == "__main__":
