@@ -88,6 +88,7 @@ def table1_result():
     calls it made recorded in TABLE1_PROGRESS."""
     from crossval.studies import table1
 
+    TABLE1_PROGRESS.clear()  # a second pytest session in one process (mutmut) starts empty
     return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20,
                                 progress=lambda *call: TABLE1_PROGRESS.append(call))
 
