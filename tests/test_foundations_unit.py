@@ -5,7 +5,10 @@ Used by the mutation run of the package (mutation_testing/packages.toml)."""
 
 import io
 import json
+import locale
 import math
+import signal
+import subprocess
 import types
 
 import numpy as np
@@ -14,7 +17,15 @@ from scipy.spatial.transform import Rotation
 
 from crossval.errors import ParameterError, SingularConfiguration
 from crossval.foundations import conventions as C
-from crossval.foundations import interrupt, jsonio, params, sampling, scenarios, validation
+from crossval.foundations import (
+    interrupt,
+    jsonio,
+    params,
+    provenance,
+    sampling,
+    scenarios,
+    validation,
+)
 from crossval.foundations.progress import ProgressBar
 from crossval.foundations.trajectory import Trajectory
 
@@ -593,3 +604,162 @@ def test_quiet_unraisable_passes_other_reports_on():
     for u in (ki, other, bare):
         hook(u)
     assert seen == [other, bare]
+
+
+def test_a_sigint_inside_deferred_is_recorded_and_raised_at_the_block_end(monkeypatch):
+    """deferred()'s docstring: under latched(), a SIGINT inside the block is recorded, not
+    raised, and raised at its end (and pending() says so after)."""
+    monkeypatch.setattr(interrupt, "_pending", False)  # reset after: check() would raise later
+    ran = []
+    with interrupt.latched():
+        with pytest.raises(KeyboardInterrupt):
+            with interrupt.deferred():
+                signal.raise_signal(signal.SIGINT)  # the handler runs before the next line
+                ran.append("after the signal")
+        assert interrupt.pending() is True
+    assert ran == ["after the signal"]
+
+
+# -- double precision whatever the input's dtype ------------------------------------------------
+def test_float32_input_is_computed_in_double():
+    """The functions convert their input to float64 first: a float32 array (a recording kept
+    in single precision) gives the double-precision closed form of the same values, not a
+    float32 result (errors ~1e-8)."""
+    h = math.sqrt(0.5)  # a quarter turn about z: q = (cos 45 deg, 0, 0, sin 45 deg)
+    quarter_z = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=np.float32)
+    assert np.max(np.abs(C.matrix_to_quat_wxyz(quarter_z) - [h, 0, 0, h])) < 1e-15
+    assert C.wrap_angle(np.float32(7.0)) == pytest.approx(7.0 - 2 * PI, abs=1e-15)
+    assert C.wrap_angle(np.array([7.0, -4.0], dtype=np.float32)) == \
+        pytest.approx([7.0 - 2 * PI, 2 * PI - 4.0], abs=1e-15)
+    alpha = np.array([0.1, 0.2, 0.3, 0.4], dtype=np.float32)
+    p = params.PAPER
+    got = params.bob_positions(p, alpha)
+    R = params.motor_rotations()
+    for i, a in enumerate(float(v) for v in alpha):
+        assert got[i] == pytest.approx(R[i] @ [p.r_p * math.cos(a), p.r_p * math.sin(a), p.r_m],
+                                       abs=1e-15)
+
+
+def test_a_float32_rotation_vector_and_body_rate_are_computed_in_double():
+    """As above for so3_exp (Rodrigues' formula against scipy's rotation vector) and
+    body_omega_to_euler_rates (its docstring's E_B^-1): float32 arithmetic would be off by
+    ~1e-10 and ~1e-8."""
+    w = np.array([0.1, 0.2, 0.3], dtype=np.float32)
+    w64 = w.astype(float)  # the same values (float32 -> float64 is exact)
+    assert np.max(np.abs(C.so3_exp(w) - Rotation.from_rotvec(w64).as_matrix())) < 1e-15
+    th, ps = 1.0, 0.5  # E_B^-1 of body_omega_to_euler_rates' docstring, written out
+    E_inv = np.array([[math.sin(ps) / math.sin(th), math.cos(ps) / math.sin(th), 0.0],
+                      [math.cos(ps), -math.sin(ps), 0.0],
+                      [-math.sin(ps) / math.tan(th), -math.cos(ps) / math.tan(th), 1.0]])
+    assert np.max(np.abs(C.body_omega_to_euler_rates(th, ps, w) - E_inv @ w64)) < 1e-15
+
+
+def test_integer_and_float32_inputs_become_float_arrays():
+    q, qd = scenarios.scaled_state([0, 0, 0, 1, 2, 0, 0, 0, 0], [0, 0, 0, 3, 4, 0, 0, 0, 0], 0.5)
+    assert q.tolist() == [0, 0, 0, 0.5, 1.0, 0, 0, 0, 0] and q.dtype == np.float64
+    assert qd.tolist() == [0, 0, 0, 1.5, 2.0, 0, 0, 0, 0] and qd.dtype == np.float64
+    for given in ([[1, 2], [3, 4], [5, 6]], np.array([[1, 2], [3, 4], [5, 6]], dtype=np.float32)):
+        tr = _traj(tangential_force=given)
+        assert tr.tangential_force.dtype == np.float64
+        assert tr.tangential_force.tolist() == [[1, 2], [3, 4], [5, 6]]
+
+
+def test_matrix_to_quat_takes_the_x_branch_only_when_r00_is_the_largest():
+    """Shepperd's method divides by the largest of 4w^2, 4x^2, 4y^2, 4z^2. Here z^2 is the
+    largest and x^2 = 1e-14 only just exceeds y^2 = 0 (R00 > R11 but R00 < R22): dividing by
+    the x term would lose ~1e-10 to rounding."""
+    q = np.array([0.4, 1e-7, 0.0, math.sqrt(1 - 0.16 - 1e-14)])
+    R = _quat_matrix(q)
+    assert R[0, 0] > R[1, 1] and R[0, 0] < R[2, 2]
+    assert np.max(np.abs(C.matrix_to_quat_wxyz(R) - q)) < 1e-14
+
+
+def test_a_callable_torque_is_refused_even_when_numpy_reads_it_as_zeros():
+    """lock_requested's docstring: a callable tau is refused. A zero polynomial is callable and
+    np.asarray reads it as [0.]."""
+    tau = np.poly1d([0.0])
+    assert np.asarray(tau).tolist() == [0.0]
+    with pytest.raises(ParameterError) as err:
+        validation.lock_requested(True, [0] * 9, tau)
+    assert str(err.value).endswith("got a callable")
+
+
+def test_a_utf8_parameter_file_loads_under_a_non_utf8_locale(tmp_path):
+    """load_params reads its file as UTF-8 (TOML's encoding), not in the locale's encoding: a
+    comment with non-ASCII text loads under the C locale (ASCII), as on a machine whose locale
+    is not UTF-8."""
+    f = tmp_path / "r.toml"
+    f.write_text(params.params_toml(params.PAPER, comment="Kugel für Tests: ρ = 1 (ä, µ)"),
+                 encoding="utf-8")
+    before = locale.setlocale(locale.LC_CTYPE)
+    try:
+        locale.setlocale(locale.LC_CTYPE, "C")
+        got = params.load_params(f)
+    finally:
+        locale.setlocale(locale.LC_CTYPE, before)
+    assert got == params.PAPER
+
+
+# -- provenance --------------------------------------------------------------------------------
+def _git_in(repo, *args):
+    subprocess.run(["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t",
+                    "-c", "commit.gpgsign=false", *args], check=True, capture_output=True)
+
+
+def _head_from_files(repo) -> str:
+    """HEAD's commit read from the repository's files (.git/HEAD names the branch's ref file),
+    not through git."""
+    head = (repo / ".git" / "HEAD").read_text().strip()
+    assert head.startswith("ref: ")
+    return (repo / ".git" / head[len("ref: "):]).read_text().strip()
+
+
+def test_git_commit_of_a_repository_and_its_changes(tmp_path):
+    """git_commit's docstring: the 40-hex commit of the checkout at root, " + uncommitted
+    changes" when a tracked file differs from it (an untracked file is no change)."""
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _git_in(repo, "init", "-q")
+    (repo / "f.txt").write_text("one\n")
+    _git_in(repo, "add", "f.txt")
+    _git_in(repo, "commit", "-q", "-m", "one")
+    head = _head_from_files(repo)
+    assert len(head) == 40 and set(head) <= set("0123456789abcdef")
+    assert provenance.git_commit(repo) == head
+    assert provenance.git_commit(str(repo)) == head
+    (repo / "new.txt").write_text("untracked\n")
+    assert provenance.git_commit(repo) == head
+    (repo / "f.txt").write_text("two\n")
+    assert provenance.git_commit(repo) == head + " + uncommitted changes"
+
+
+def test_git_commit_when_git_cannot_tell(tmp_path):
+    """NOT_A_CHECKOUT without .git, with a .git that is no repository, and in a repository
+    without a commit (where `git rev-parse HEAD` fails but still prints "HEAD")."""
+    assert provenance.git_commit(tmp_path) == provenance.NOT_A_CHECKOUT
+    fake = tmp_path / "fake"
+    (fake / ".git").mkdir(parents=True)
+    assert provenance.git_commit(fake) == provenance.NOT_A_CHECKOUT
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _git_in(empty, "init", "-q")
+    assert provenance.git_commit(empty) == provenance.NOT_A_CHECKOUT
+
+
+def test_git_commit_does_not_wait_for_a_git_that_hangs(tmp_path, monkeypatch):
+    """A git that never answers: git_commit gives up (subprocess's timeout, then
+    TimeoutExpired) and says it cannot tell. The stand-in for subprocess.run raises what the
+    real one raises once a timeout runs out; without a timeout the real one would wait
+    forever."""
+    calls = []
+
+    def hung_git(args, **kw):
+        calls.append(kw.get("timeout"))
+        if kw.get("timeout") is None:
+            raise AssertionError("git started without a timeout would hang crossval")
+        raise subprocess.TimeoutExpired(args, kw["timeout"])
+
+    (tmp_path / ".git").mkdir()
+    monkeypatch.setattr(provenance.subprocess, "run", hung_git)
+    assert provenance.git_commit(tmp_path) == provenance.NOT_A_CHECKOUT
+    assert len(calls) == 1 and 0 < calls[0] < math.inf
