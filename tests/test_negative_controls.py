@@ -1055,6 +1055,117 @@ _register([("derivatives_complex_step", "lagrangian", "*"), ("derivatives", "pin
           how="tests/test_derivatives.py functions with dqdd/dq off")
 
 
+# crossval/closedloop/lqr.py: a real small study with one design's gains or one entry's measure
+# off ----------------------------------------------------------------------------------------------
+@functools.cache
+def _lqr_study() -> dict:
+    from crossval.closedloop import lqr
+
+    return lqr.lqr_study(PAPER, {"lagrangian": "lagrangian", "pinocchio": "pinocchio"},
+                         plants={"pinocchio": ["lagrangian/exact"]})
+
+
+def _lqr_control(key, factor, ctx) -> list[bool]:
+    """The study's checks (crossval.closedloop.lqr.lqr_checks) with the quantity at factor x
+    the bound: a design's K_x moved in one entry by that fraction of |K_ref|_F (the exact
+    design copied as the engine's), the exact design's radius, or the entry's measure."""
+    from crossval.closedloop import lqr
+
+    quantity, engine, _ = key
+    study = copy.deepcopy(_lqr_study())
+    ref = study["reference"]
+    v = factor * _bound(key)
+    if quantity.startswith("lqr_gains"):
+        entry = copy.deepcopy(study["designs"][ref])
+        K = np.array(entry["K_x"])
+        K[0, 5] += v * np.linalg.norm(K)
+        how = "derivatives" if quantity == "lqr_gains" else quantity[len("lqr_gains_"):]
+        entry.update(model=engine, how=how, K_x=K.tolist())
+        study["designs"] = {ref: study["designs"][ref], f"{engine}/{how}": entry}
+        study["matrix"] = {}
+    elif quantity == "lqr_closed_loop_radius":
+        study["designs"] = {ref: study["designs"][ref]}
+        study["designs"][ref]["exact_radius"] = v
+        study["matrix"] = {}
+    else:
+        study["designs"] = {ref: study["designs"][ref]}
+        m = study["matrix"][ref]["pinocchio"]
+        field = {"lqr_closed_loop_decay": "decay_error",
+                 "lqr_closed_loop_linear": "linear_deviation"}.get(quantity)
+        if field:
+            m[field] = v
+        else:
+            m["time_to_stop"] = v * study["horizon"]
+    return [_result(lqr.lqr_checks(study), key).passed]
+
+
+def _lqr_linear_decay_control(key, factor, ctx) -> list[bool]:
+    """tests/test_lqr.py's small-push decay test with the fitted rate off by factor x the
+    bound (relative)."""
+    from crossval.closedloop import lqr
+    from tests import test_lqr as tl
+
+    real = lqr.modal_decay
+
+    def off(Z, A_cl, period):
+        _, predicted = real(Z, A_cl, period)
+        return predicted * (1 + factor * _bound(key)), predicted
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(lqr, "modal_decay", off)
+        red = lqr.reduction(PAPER)
+        design = tl.exact_design.__wrapped__(red)
+        return [_test_passes(tl.test_simulated_decay_is_the_slowest_eigenvalues, red, design,
+                             token='TOL["decay_linear"]')]
+
+
+_register([k for k in TOLERANCES if k[0].startswith("lqr_") and k[0] != "lqr_closed_loop_"
+           "decay_linear"], _lqr_control,
+          how="crossval.closedloop.lqr.lqr_checks on a real study with the quantity off")
+_register([("lqr_closed_loop_decay_linear", "*", "*")], _lqr_linear_decay_control,
+          how="tests/test_lqr.py's small-push decay test with the fitted rate off")
+
+
+# tests/test_transition.py: the transition comparisons fed a synthetic engine map ---------------------
+def _transition_control(key, factor, ctx) -> list[bool]:
+    from tests import test_transition as tt
+
+    return tt.transition_control(key, factor)
+
+
+_register([(q, e, "*") for q in ("transition_one_step", "transition_horizon",
+                                 "transition_eigenvalues") for e in ("mujoco", "pybullet", "drake")],
+          _transition_control,
+          how="the exact flow as the engine's map with one admissible column or one B entry "
+              "moved, or the exact locked map with its rocking frequency scaled (crossval.known."
+              "transitions.judge, judge_eigenvalue)")
+
+
+# crossval/families/derivatives/oracle.py: a derivative mistake named within the bound -----------
+def _derivatives_diagnosis_control(key, factor, ctx) -> list[bool]:
+    """dqdd/dq returned transposed and then moved by factor x the bound (in the check's
+    measure) at one entry of every configuration: past the bound it is no longer named."""
+    from crossval.families.derivatives import oracle as dor
+    from crossval.grading import diagnose_derivatives as dd
+    from crossval.grading import reference as ref
+
+    configs = ref.configurations(quick=True)
+    taus = dor.torques(configs)
+    values = []
+    for c, tau in zip(configs, taus):
+        ex = dd.reference_blocks(np.array(c.q), np.array(c.qd), tau)
+        J = ex["dqdd_dq"].T.copy()
+        J[0, 0] += factor * _bound(key) * (np.abs(J).max() + PAPER.g / PAPER.R)
+        values.append({"dqdd_dq": J, "dqdd_dqd": ex["dqdd_dqd"], "dqdd_dtau": ex["dqdd_dtau"]})
+    chk = dor.acceleration_check(values, configs, taus)
+    assert chk.status == "fail"  # transposed: wrong either way
+    return ["transposed" in [d["name"] for d in chk.details["diagnoses"]]]
+
+
+_register([("derivatives_diagnosis", "*", "*")], _derivatives_diagnosis_control,
+          how="the transposed-derivative diagnosis of crossval.families.derivatives.oracle")
+
+
 # -- the tests ---------------------------------------------------------------------------------------
 def _builtin(key) -> bool:
     """A row of the table as committed (plugin engines register rows of their own at run time,

@@ -732,9 +732,12 @@ _ENTRIES += [
               "derivatives of the KKT solution against complex steps (h = 1e-30, no "
               "subtraction) through the model's own generated terms and a complex KKT solve; "
               "both are exact to rounding, so only rounding separates them",
-              measured=1.228e-14, headroom=100,
-              measured_at=f"{DERIVATIVES}: dM/dq, damped prototype (both variants, rolling and "
-                          f"locked, paper and damped prototype; the slow run's 20 states)"),
+              measured=2.311e-13, headroom=5,
+              measured_at="crossval run (the derivatives family): dqdd/dq at the oracle's "
+                          "near_singular_low configuration (theta = 0.05 rad, cond(M) ~ 2e3), "
+                          "paper robot, the oracle's torques; at theta in [0.3, pi - 0.3] "
+                          f"{DERIVATIVES}: 1.2e-14 (dM/dq, damped prototype; both variants, "
+                          "rolling and locked; the slow run's 20 states)"),
     Tolerance("derivatives", "pinocchio", 1e-10,
               "exact: Pinocchio's analytic RNEA derivatives (dM/dq . qdd + dh/dq, dh/dqd) "
               "assembled through the KKT elimination, its dM/dq and dh, and its ABA "
@@ -749,7 +752,168 @@ _ENTRIES += [
               "exact: Drake's AutoDiffXd M and h (CalcMassMatrix, CalcBiasTerm - "
               "CalcGravityGeneralizedForces) and their derivatives assembled through the KKT "
               "elimination, against the exact model; forward-mode differentiation, rounding only",
-              measured=1.372e-14, headroom=100, measured_at=f"{DERIVATIVES}: dqdd/dqd"),
+              measured=2.661e-13, headroom=5,
+              measured_at="crossval run (the derivatives family): dqdd/dq at the oracle's "
+                          "near_singular_high configuration (theta = pi - 0.05 rad), paper "
+                          f"robot, the oracle's torques; {DERIVATIVES}: 1.4e-14 (dqdd/dqd)"),
+    Tolerance("derivatives_diagnosis", "*", 1e-6,
+              "a suspected derivative mistake (transposed, unprojected, dropped term, velocity "
+              "map, finite-difference step) is named when the submission matches the reference "
+              "transformed by it this closely, in the check's measure (crossval/grading/"
+              "diagnose_derivatives.py); the fakes' mistakes match to <= 5.3e-11 (a library's "
+              "derivative at fixed nu by extrapolated differences against the hypothesis' "
+              "differences of T: the other fakes <= 4.6e-13), the closest wrong hypothesis is "
+              "0.54 off (finite differences at h = 1e-2 against the velocity map's)",
+              measured=5.286e-11, headroom=2e4,
+              measured_at=f"{PY} tests/test_oracle_derivatives.py: the velocity-map fake in "
+                          f"mixed velocities (quick and full configurations)"),
+]
+
+# The LQR stabilizer designed on each model's linearization (crossval/closedloop/lqr.py), at the
+# default period 0.02 s, push 0.2 R/s, horizon 2.5 s; measured on the paper, prototype and
+# third robots (every designer on Pinocchio's plant, the exact and each contact engine's own
+# design on that engine's plant).
+LQR = "python benchmarks/bench_lqr.py (the full matrix on the paper, prototype and third robots)"
+_ENTRIES += [
+    Tolerance("lqr_gains", "pinocchio", 1e-12,
+              "exact: the same linearization as the exact model's to rounding (derivatives "
+              "row: <= 7e-13), through the same reduction, zero-order hold and discrete "
+              "Riccati solve; K_x's relative Frobenius difference is rounding amplified by the "
+              "Riccati solve",
+              measured=1.19e-13, headroom=10, measured_at=f"{LQR}: paper robot"),
+    Tolerance("lqr_gains", "drake", 1e-12,
+              "exact: Drake's AutoDiffXd linearization of its continuous plant, the same "
+              "reduction and design as the exact model's; rounding only",
+              measured=1.11e-13, headroom=10, measured_at=f"{LQR}: paper robot"),
+    Tolerance("lqr_gains_transition", "mujoco", 5e-7,
+              "MuJoCo's transition Jacobians over the period (RK4 at 1e-4 s, its stiff soft "
+              "contact settled), reduced by the exact basis, against the exact zero-order hold: "
+              "the contact's compliance and the 1e-6 tangent differences leave ~1e-7 in K",
+              measured=1.54e-7, headroom=5,
+              measured_at=f"{LQR}: third robot (paper 3.2e-8)"),
+    Tolerance("lqr_gains_transition", "pybullet", 5e-4,
+              "PyBullet's transition Jacobians over the period (central differences of eps "
+              "1e-5 of a restored world; its sequential-impulse contact and the slip its "
+              "friction needs), reduced by the exact basis: the pendulum-rate gains differ "
+              "most (1.8e-4 on the paper robot)", measured=1.37e-4,
+              headroom=5, measured_at=f"{LQR}: third robot (paper 6.3e-5)"),
+    Tolerance("lqr_gains_transition", "drake", 5e-4,
+              "Drake's discrete contact plant's transition Jacobians over the period (TAMSI, "
+              "point contact of finite stiffness, the stiction tolerance's creep), reduced by "
+              "the exact basis", measured=2.61e-4, headroom=2,
+              measured_at=f"{LQR}: third robot (paper 3.5e-5)"),
+    Tolerance("lqr_closed_loop_radius", "*", 1.0,
+              "stability: every design's gains on the exact model's discrete pair must give "
+              "a closed loop with its eigenvalues inside the unit circle; the slowest mode "
+              "decays at ~1.3 1/s (paper robot) per the weights", measured=0.97419,
+              headroom=2, measured_at=f"{LQR}: PyBullet's and Drake's transition designs, "
+                                      f"paper robot"),
+    Tolerance("lqr_closed_loop_decay", "*", 1e-2,
+              "the slowest closed-loop mode's simulated decay rate (its modal coordinate's "
+              "log-slope on the plant's true states) against ln |lambda_1| / T: the push's "
+              "second-order terms (4.4e-5 at push 0.01 R/s), the same on every plant",
+              measured=5.032e-3, headroom=2,
+              measured_at=f"{LQR}: paper robot, the exact design on PyBullet"),
+    Tolerance("lqr_closed_loop_decay_linear", "*", 1e-4,
+              "the same at the small push 0.001 R/s on Pinocchio's plant, where the motion is "
+              "linear (5e-5 at 0.003 R/s, 1.3e-4 at 0.01 R/s: the second-order terms): the "
+              "sensors' estimate of the orientation (the gyro's trapezoid, a one-sided first "
+              "step from t = 0) and the integration remain; a first tick read as the pose at "
+              "t = 0 gives 3e-2",
+              measured=2.78e-5, headroom=5,
+              measured_at=f"{PY} tests/test_lqr.py::test_simulated_decay_is_the_slowest_"
+                          f"eigenvalues"),
+    Tolerance("lqr_closed_loop_linear", "*", 5e-2,
+              "max_k |z_k - z_k,lin| / max |z_lin| of each plant's closed loop against the "
+              "exact pair's linear closed loop with the same gains: the push's second-order "
+              "terms (0.2 R/s; they scale with it), the contact engines' own part <= 1e-3",
+              measured=0.03772, headroom=2,
+              measured_at=f"{LQR}: paper robot, the exact design on PyBullet"),
+    Tolerance("lqr_closed_loop_stop_time", "*", 1.0,
+              "every designer's gains stop every plant within the horizon: the time from which "
+              "the centre's speed stays below 5 % of the push, over the horizon (inf: it did "
+              "not stop); the slowest mode (1.3 1/s) sets it", measured=0.776, headroom=2,
+              measured_at=f"{LQR}: paper robot, every entry (1.94 s of 2.5 s)"),
+]
+
+# The contact engines' transition Jacobians against the exact variational flow (crossval/
+# engines/transition_.py, crossval/known/transitions.py): on the admissible basis V,
+# max |Phi_eng V - Phi_ex V| / max |Phi_ex V - V| and max |B_eng - B_ex| / max |B_ex|, the worst
+# of A and B over the states rest, rolling, rolling_torque; the locked robot's rocking frequencies
+# from the eigenvalues of its whole 100-step map at rocking_1's pose (relative to the closed
+# forms), where the engine's linearization misses its known-answer bound on some robot.
+TRANSITION = ("crossval.known.transitions.transition_checks (tests/test_transition.py) on the "
+              "paper and prototype robots")
+TRANSITION_EIG = ("crossval.known.transitions.eigenvalue_rows (tests/test_transition.py) on the "
+                  "paper, prototype and tests/data/third_robot.toml robots")
+_ENTRIES += [
+    Tolerance("transition_one_step", "mujoco", 2e-4,
+              "one step (1e-4 s) of MuJoCo's RK4 and soft contact: the contact's impedance "
+              "0.999 answers a perturbation's new contact force at once but to 0.1 %, so the "
+              "pendulum rows of dx/dx carry 1e-3 of the constraint's share of the "
+              "acceleration sensitivity; the one-step FD's rounding adds ~1e-7",
+              measured=1.203e-4, headroom=2,
+              measured_at=f"{TRANSITION}: B, rolling_torque, paper robot"),
+    Tolerance("transition_horizon", "mujoco", 1e-7,
+              "100 steps (0.01 s, 20 solref time constants): the soft contact has reached its "
+              "quasi-steady answer, RK4's error is 1e-13; what is left is the difference noise "
+              "of the Newton solver (tolerance 1e-12) over eps 1e-5",
+              measured=6.082e-8, headroom=2,
+              measured_at=f"{TRANSITION}: A, rolling_torque, prototype"),
+    Tolerance("transition_one_step", "pybullet", 5e-2,
+              "one step of PyBullet's semi-implicit Euler with velocity-level rigid contact: "
+              "the step's position update uses the new velocity (dq1/dq0 carries dt^2 dqdd/dq, "
+              "twice the exact dt^2 / 2) and the contact impulse answers the perturbation's "
+              "contact velocity, not its acceleration; first order, 1.9e-2 of the part that "
+              "moves while rolling, 3e-3 at rest",
+              measured=1.874e-2, headroom=5,
+              measured_at=f"{TRANSITION}: A, rolling, paper robot"),
+    Tolerance("transition_horizon", "pybullet", 2e-4,
+              "100 steps: semi-implicit Euler's positions lag the velocity by half a step, "
+              "dt / 2 = 5e-5 of the part that moves (B at every state, A at rest), more while "
+              "rolling (the contact's first-order rolling error)",
+              measured=1.277e-4, headroom=2,
+              measured_at=f"{TRANSITION}: A, rolling_torque, paper robot"),
+    Tolerance("transition_one_step", "drake", 0.2,
+              "one step of Drake's compliant point contact (k = 5e6 N/m, period "
+              "2 pi sqrt(M_t / k) ~ 4 ms on the paper robot): the normal force follows the "
+              "penetration, so within one step it does not answer a perturbation's change of "
+              "the vertical load, which the exact model's rigid ground carries at once; the "
+              "shell's vertical acceleration then acts on the pendulums as changed gravity (the "
+              "pendulum rate rows carry the error)",
+              measured=0.161, headroom=2,
+              measured_at=f"{TRANSITION}: B, rolling, paper robot"),
+    Tolerance("transition_horizon", "drake", 1e-3,
+              "100 steps (2.5 contact periods): the spring has carried the load change; left "
+              "are TAMSI's first-order step (positions lag by dt / 2: 5e-5) and the normal "
+              "oscillation the perturbation excites (no Hunt-Crossley dissipation)",
+              measured=6.437e-4, headroom=2,
+              measured_at=f"{TRANSITION}: A, rolling, prototype"),
+    Tolerance("transition_eigenvalues", "mujoco", 1e-8,
+              "the locked robot's linearized rocking at rest: the eigenvalues of its whole "
+              "100-step map (fourth-order differences, eps 5e-4; the method's own error "
+              "<= 3e-10: 10 to 1000 steps and eps 2e-4 to 5e-4 agree to it). The paper robot's "
+              "(1.2e-9) meets MuJoCo's known-answer bound 5e-9; the prototype's (6.7e-9) and the "
+              "third robot's (7.6e-9) do not: MuJoCo's linearization there rocks 4e-9 to 7e-9 "
+              "faster than its known-answer trajectory measures (2.2e-9 and 2.3e-10)",
+              measured=7.593e-9, headroom=2,
+              measured_at=f"{TRANSITION_EIG}: rocking_1, third robot"),
+    Tolerance("transition_eigenvalues", "pybullet", 2e-7,
+              "as MuJoCo's: the paper robot's linearized rocking (1.7e-8) meets PyBullet's "
+              "known-answer bound 1e-7; the prototype's rocking_2 (1.008e-7) and the third "
+              "robot's rocking_1 (1.3e-7) do not; the same to 3e-9 between 10 and 1000 steps and "
+              "eps 3e-5 to 5e-4, so PyBullet's own linearization, 2e-8 to 8e-8 slower than its "
+              "known-answer trajectory measures (8.3e-8 prototype, 4.7e-8 third robot)",
+              measured=1.297e-7, headroom=2,
+              measured_at=f"{TRANSITION_EIG}: rocking_1, third robot"),
+    Tolerance("transition_eigenvalues", "drake", 5e-5,
+              "as MuJoCo's: the compliant contact's penetration shortens the rolling radius; the "
+              "paper robot's linearized rocking (1.6e-6) meets Drake's known-answer bound 2e-5, "
+              "the prototype's rocking_1 (2.011e-5) exceeds it by 0.5 %: Drake's linearization "
+              "rocks 9e-7 faster than its known-answer trajectory measures (1.92e-5); the same "
+              "to 1e-9 between 10 and 1000 steps",
+              measured=2.011e-5, headroom=5,
+              measured_at=f"{TRANSITION_EIG}: rocking_1, prototype"),
 ]
 
 
