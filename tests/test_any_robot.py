@@ -241,7 +241,7 @@ def test_python_check_with_params(third):
     from crossval.oracle.adapters import LagrangianImplementation
 
     rep = check(LagrangianImplementation(third), quick=True, scenarios=["double_half"],
-                params=third)
+                params=third, derivatives=False)
     from crossval.families.known.oracle import KNOWN_CHECKS
 
     assert rep.passed and rep.robot == "third_robot"

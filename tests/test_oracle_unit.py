@@ -29,6 +29,7 @@ from crossval import lagrangian as L
 from crossval.checks.tolerances import TOLERANCES, Tolerance
 from crossval.errors import CrossvalError, DataFileError, ParameterError
 from crossval.families.common.measures import rowspace_distance
+from crossval.families.derivatives.oracle import DERIVATIVE_CHECKS
 from crossval.families.known.oracle import KNOWN_CHECKS
 from crossval.families.matrices import oracle as matrices_oracle
 from crossval.families.scenarios import oracle as scenarios_oracle
@@ -323,17 +324,19 @@ def test_small_helpers():
 def test_check_names_missing_methods_and_unknown_check():
     matrix = ["mass_matrix", "bias", "gravity", "energy", "constraint"]
     every = matrix + [f"trajectory:{s}" for s in ref.SCENARIO_NAMES]
-    assert checks.check_names() == every + list(KNOWN_CHECKS)
-    assert checks.check_names(known=False) == every
-    assert checks.check_names(["paper_free"], known=False) == matrix + ["trajectory:paper_free"]
-    assert checks.check_names([], known=False) == matrix
+    assert checks.check_names() == every + list(KNOWN_CHECKS) + list(DERIVATIVE_CHECKS)
+    assert checks.check_names(known=False, derivatives=False) == every
+    assert checks.check_names(["paper_free"], known=False, derivatives=False) == \
+        matrix + ["trajectory:paper_free"]
+    assert checks.check_names([], known=False, derivatives=False) == matrix
     impl = SimpleNamespace(mass_matrix=3, gravity=lambda q: q)
     assert checks.missing_methods(impl) == ["mass_matrix", "bias"]
     assert checks.missing_methods(fakes.LagrangianImplementation()) == []
     with pytest.raises(KeyError) as exc:
         checks.run_check(impl, "nope")
     assert exc.value.args[0] == ("unknown oracle check 'nope'; known: "
-                                 + ", ".join(every + list(KNOWN_CHECKS)))
+                                 + ", ".join(every + list(KNOWN_CHECKS)
+                                             + list(DERIVATIVE_CHECKS)))
     with pytest.raises(TypeError) as exc:
         checks.check(impl)
     assert str(exc.value) == ("SimpleNamespace is not a crossval.oracle.Implementation: "
@@ -658,7 +661,7 @@ def test_run_matrix_check_an_exception_is_a_failure():
 
 def test_check_the_exact_model_and_its_name():
     impl = fakes.LagrangianImplementation()
-    report = checks.check(impl, quick=True, scenarios=[], known=False)
+    report = checks.check(impl, quick=True, scenarios=[], known=False, derivatives=False)
     assert report.passed and report.quick and report.implementation == "lagrangian"
     assert report["gravity"].details["n_configurations"] == 10
     assert [c.name for c in report.checks] == list(KINDS)

@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 #: What an adapter can do, and the oracle's checks each brings: "matrices" (mass_matrix, bias,
 #: gravity, energy, constraint), "simulate" (``simulate(scenario, t)``: trajectory:<scenario>),
 #: "known" (``simulate_locked``: known:<case>), "closed_loop" (``closed_loop_plant(q0, qd0)``:
-#: the closed-loop scenarios run with crossval's controller, checked as a closed-loop log).
-CAPABILITIES = ("matrices", "simulate", "known", "closed_loop")
+#: the closed-loop scenarios run with crossval's controller, checked as a closed-loop log),
+#: "derivatives" (``acceleration_derivatives``, ``mass_matrix_derivative``: derivatives:<check>).
+CAPABILITIES = ("matrices", "simulate", "known", "closed_loop", "derivatives")
 
 
 @dataclass(frozen=True)

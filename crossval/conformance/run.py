@@ -103,14 +103,15 @@ def measure_representation(impl, params: RobotParams = PAPER, n: int = MEASURE_N
 
 
 def check_names(lib: Library, default: bool, scenarios=None) -> list[str]:
-    """The oracle's checks ``lib``'s capabilities bring (the non-matrix ones only for its
-    ``default`` representation)."""
+    """The oracle's checks ``lib``'s capabilities (``lib.can``: "matrices", "simulate",
+    "known", "derivatives") bring (the non-matrix ones only for its ``default``
+    representation)."""
     from crossval.oracle import check_names as all_names
 
     names = []
     for n in all_names(scenarios):
         kind = ("simulate" if n.startswith("trajectory:") else "known" if n.startswith("known:")
-                else "matrices")
+                else "derivatives" if n.startswith("derivatives:") else "matrices")
         if kind in lib.can and (kind == "matrices" or default):
             names.append(n)
     return names

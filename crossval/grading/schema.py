@@ -6,6 +6,15 @@ _NUM = {"type": "number"}
 _VEC9 = {"type": "array", "items": _NUM, "minItems": 9, "maxItems": 9}
 _MAT = {"type": "array", "items": _VEC9, "minItems": 9, "maxItems": 9}
 _A = {"type": "array", "items": _VEC9, "minItems": 2, "maxItems": 2}
+_VEC4 = {"type": "array", "items": _NUM, "minItems": 4, "maxItems": 4}
+_M94 = {"type": "array", "items": _VEC4, "minItems": 9, "maxItems": 9}
+_DM = {"type": "array", "items": _MAT, "minItems": 9, "maxItems": 9}
+#: A configuration's reference derivatives (crossval.families.derivatives.oracle): row = the
+#: acceleration component, column = the coordinate differentiated; dM[k][j][l] = dM_kj/dq_l.
+_DERIVATIVES = {"type": "object",
+                "required": ["tau", "qdd", "dqdd_dq", "dqdd_dqd", "dqdd_dtau", "dM"],
+                "properties": {"tau": _VEC4, "qdd": _VEC9, "dqdd_dq": _MAT, "dqdd_dqd": _MAT,
+                               "dqdd_dtau": _M94, "dM": _DM}}
 _TOL = {"type": "object", "required": ["name", "bound", "reason"],
         "properties": {"name": {"type": "string"}, "bound": _NUM, "reason": {"type": "string"}}}
 
@@ -34,7 +43,12 @@ SCHEMA = {
                       "properties": {"name": {"type": "string"}, "note": {"type": "string"},
                                      "q": _VEC9, "qd": _VEC9, "M": _MAT, "V": _VEC9,
                                      "bias": _VEC9, "gravity": _VEC9, "energy": _NUM,
-                                     "constraint_matrix": _A}}},
+                                     "constraint_matrix": _A, "derivatives": _DERIVATIVES}}},
+        "derivatives_verification": {
+            "type": "object", "required": ["engine"],
+            "properties": {"engine": {"type": ["string", "null"]}, "tolerance": {"type": "string"},
+                           "bound": _NUM, "max_error": _NUM,
+                           "configurations": {"type": "integer"}, "note": {"type": "string"}}},
         "scenarios": {
             "type": "object",
             "additionalProperties": {

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crossval.engines import get_engine, reference_engine
+from crossval.engines import derivatives_, get_engine, reference_engine
 from crossval.foundations.params import PAPER
 
 
@@ -60,7 +60,9 @@ class EngineImplementation(_AdapterMatrices):
 
     M, bias and gravity come from the adapter; ``simulate`` runs the adapter's own simulator
     on linspace(0, t[-1], len(t)) (the oracle's grids are uniform). ``energy`` and
-    ``constraint_matrix`` are offered where the adapter's capabilities say it has them.
+    ``constraint_matrix`` are offered where the adapter's capabilities say it has them;
+    ``acceleration_derivatives`` and ``mass_matrix_derivative`` where the engine has a
+    derivatives route (:data:`crossval.engines.derivatives_.DERIVATIVES`).
     """
 
     def __init__(self, engine_name: str, params=PAPER):
@@ -74,6 +76,11 @@ class EngineImplementation(_AdapterMatrices):
             self.constraint_matrix = self.engine.constraint_matrix
         self.kind = caps.kind
         self.friction = caps.friction
+        if engine_name in derivatives_.DERIVATIVES:  # the engine's own derivatives route
+            self.acceleration_derivatives = lambda q, qd, tau: derivatives_.acceleration_derivatives(
+                self.engine, q, qd, tau)
+            self.mass_matrix_derivative = lambda q: derivatives_.term_derivatives(
+                self.engine, q, np.zeros(9))["dM"]
 
     def simulate(self, scenario, t):
         t = np.asarray(t, dtype=float)

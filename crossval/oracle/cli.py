@@ -125,7 +125,7 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
         return _check_closed_loop(argparse.Namespace(
             file=path, scenario=scenario, tier=getattr(args, "tier", None), t_end=None,
             json=getattr(args, "json", False)))
-    flag = "trajectory" if kind == "trajectory" else "matrices"
+    flag = kind if kind in ("trajectory", "derivatives") else "matrices"
     if getattr(args, flag):
         raise ParameterError(f"{path}: a {kind} file, and --{flag} {getattr(args, flag)} too: "
                              f"one {kind} file at a time")
@@ -162,6 +162,10 @@ def _check(args: argparse.Namespace) -> int:
                 args.trajectory, args.scenario or None)
     if args.matrices:
         reports.append(check_matrices_file(args.matrices, params=params))
+    if getattr(args, "derivatives", None):
+        from crossval.oracle.files import check_file
+
+        reports.append(check_file(args.derivatives, "derivatives", tier=tier, params=params))
     if args.impl:
         impl = load_implementation(args.impl)
         if html:  # keep what simulate returns, for the contact-path figures
@@ -294,6 +298,9 @@ def add_cli(subparsers) -> None:
                    help="scenario of --trajectory or FILE (default: the file header's "
                         "scenario=NAME)")
     c.add_argument("--matrices", metavar="FILE.json", help="M, bias, G at configurations (JSON)")
+    c.add_argument("--derivatives", metavar="FILE.json",
+                   help="dqdd/dq, dqdd/dqd, dqdd/dtau (and dM/dq) at configurations (JSON; the "
+                        "export's oracle.json is one), graded on the tiers (--tier)")
     c.add_argument("--impl", metavar="MODULE:OBJECT", help="a Python implementation")
     c.add_argument("--quick", action="store_true", help="0.5-s horizons, 10 configurations")
     c.add_argument("--params", metavar="FILE.toml",

@@ -3,9 +3,11 @@
 Writes into ``directory``:
 
 * ``oracle.json`` (schema ``oracle.schema.json``, ``data_version`` 2): parameters, tolerances,
-  the configurations with q, qd, M, V, G, bias = V + G, energy and A (see
-  :mod:`crossval.grading.reference`), the scenarios with q0, qd0, tau and their trajectories as
-  rows (the CSV columns), and, with ``table1=True`` (``--table1``), Table 1
+  the configurations with q, qd, M, V, G, bias = V + G, energy, A (see
+  :mod:`crossval.grading.reference`) and the reference ``derivatives`` at each configuration
+  and its seeded torques (tau, qdd, dqdd/dq, dqdd/dqd, dqdd/dtau, dM/dq:
+  :mod:`crossval.families.derivatives.oracle`), the scenarios with q0, qd0, tau and their
+  trajectories as rows (the CSV columns), and, with ``table1=True`` (``--table1``), Table 1
   (``crossval.studies.table1.compute_table`` cells and numbers; ~50 s, and no oracle check
   uses it: ``crossval table --json`` gives the same numbers);
 * ``trajectories/<scenario>.csv``: one per scenario, format in :mod:`crossval.families.scenarios.oracle`.
@@ -16,8 +18,10 @@ written (``verify``):
 
 * ``"samples"`` (default): Pinocchio's M, V + G and G at every configuration, to the tolerance
   table's ``mass_matrix``, ``bias`` and ``gravity`` bounds, and Pinocchio's contact Jacobian
-  against A there (``oracle_constraint``); at EVERY exported trajectory sample, the
-  accelerations solved from Pinocchio's M and V + G with the rolling constraint equal the
+  against A there (``oracle_constraint``), Pinocchio's derivatives route (RNEA derivatives
+  through the KKT elimination, dM/dq) against the exported derivatives there (each block to
+  Pinocchio's ``derivatives`` row; the record in ``derivatives_verification``); at EVERY
+  exported trajectory sample, the accelerations solved from Pinocchio's M and V + G with the rolling constraint equal the
   Lagrangian's (``oracle_export_accelerations``: the exported states obey Pinocchio's equations
   of motion), and every exported trajectory keeps the energy-work balance
   E(t) - E(0) = W(t) (``energy_drift``, lagrangian: the integration error). This costs about
@@ -50,6 +54,7 @@ from crossval.checks.tolerances import tolerance as table_tolerance
 from crossval.checks.trajectories import MIN_NORMAL_FRACTION, REFERENCE
 from crossval.errors import CrossvalError, ParameterError
 from crossval.families.common.measures import rowspace_distance
+from crossval.families.derivatives import oracle as derivatives_oracle
 from crossval.foundations.conventions import wrap_angle
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.foundations.scenarios import SCENARIOS, scaled_state
@@ -58,6 +63,7 @@ from crossval.grading import reference as ref
 from crossval.grading.bounds import ORACLE_TOLERANCES, tolerance
 from crossval.grading.reference import DATA_VERSION
 from crossval.grading.schema import SCHEMA
+from crossval.lagrangian import derivatives as lagrangian_derivatives
 
 COLUMNS = (["t"] + list(ref.COORDINATES) + [f"{c}_d" for c in ref.COORDINATES]
            + ["energy", "work", "normal_force"])
@@ -261,7 +267,7 @@ def _scenario_job(name: str, t_end: float, params: RobotParams, mode: str) -> tu
     return name, tr.lift_off_time, n, n_check, rows, verification
 
 
-def _tolerances(pin, mode: str, table1: bool) -> dict:
+def _tolerances(pin, mode: str, table1: bool, derivatives_verified: dict | None = None) -> dict:
     """Every oracle entry of the tolerance table (matrix bounds, trajectory tiers, diagnosis
     bounds), and the bounds the verification applied (none for an unverified export)."""
     verified = pin is not None and pin.capabilities.exact_rolling and mode != "none"
@@ -277,12 +283,15 @@ def _tolerances(pin, mode: str, table1: bool) -> dict:
     for n, engine in extra:
         t = table_tolerance(n, engine)
         tols[n] = {"name": n, "bound": t.bound, "reason": t.reason}
+    if derivatives_verified and "bound" in derivatives_verified:
+        t = table_tolerance("derivatives", derivatives_verified["engine"])
+        tols["derivatives"] = {"name": "derivatives", "bound": t.bound, "reason": t.reason}
     return tols
 
 
 def _configuration_entries(configs, params: RobotParams) -> list[dict]:
     out = []
-    for c in configs:
+    for c, tau in zip(configs, derivatives_oracle.torques(configs, params)):
         V = lagrangian.coriolis(c.q, c.qd, params)
         G = lagrangian.gravity(c.q, params)
         out.append({
@@ -290,8 +299,49 @@ def _configuration_entries(configs, params: RobotParams) -> list[dict]:
             "M": lagrangian.mass_matrix(c.q, params).tolist(), "V": V.tolist(),
             "gravity": G.tolist(), "bias": (V + G).tolist(),
             "energy": lagrangian.energy(c.q, c.qd, params),
-            "constraint_matrix": lagrangian.constraint_matrix(c.q, params).tolist()})
+            "constraint_matrix": lagrangian.constraint_matrix(c.q, params).tolist(),
+            "derivatives": derivatives_oracle.reference_entry(c.q, c.qd, tau, params)})
     return out
+
+
+def _block_error(got, exact) -> float:
+    """max |got - exact| / max |exact| (max |got - exact| where exact vanishes)."""
+    got, exact = np.asarray(got, dtype=float), np.asarray(exact, dtype=float)
+    err = float(np.max(np.abs(got - exact)))
+    scale = float(np.max(np.abs(exact)))
+    return err / scale if scale > 0 else err
+
+
+def _verify_derivatives(pin, configs, params: RobotParams = PAPER) -> dict:
+    """The verifier's own derivatives route (crossval.engines.derivatives_: Pinocchio's RNEA
+    derivatives through the KKT elimination, its dM/dq) against the exact derivatives at every
+    configuration and its torques, each block to the ``derivatives`` row of that engine; raises
+    CrossvalError on a disagreement. The record of what was verified (a verifier without
+    exact rolling verifies the matrices only)."""
+    from crossval.engines import derivatives_
+
+    if pin is None:
+        return {"engine": None, "note": "unverified"}
+    if not pin.capabilities.exact_rolling or pin.name not in derivatives_.DERIVATIVES:
+        return {"engine": pin.name, "note": f"{pin.name} has no exact-rolling derivatives "
+                                            "route: unverified"}
+    lim = table_bound("derivatives", pin.name)
+    worst = 0.0
+    for c, tau in zip(configs, derivatives_oracle.torques(configs, params)):
+        exact = lagrangian_derivatives.acceleration_derivatives(c.q, c.qd, tau, params)
+        got = derivatives_.acceleration_derivatives(pin, c.q, c.qd, tau)
+        errs = {b: _block_error(getattr(got, b), getattr(exact, b))
+                for b in ("dqdd_dq", "dqdd_dqd", "dqdd_dtau")}
+        errs["dM"] = _block_error(derivatives_.term_derivatives(pin, c.q, np.zeros(9))["dM"],
+                                  lagrangian_derivatives.mass_matrix_derivative(c.q, params))
+        block = max(errs, key=errs.get)
+        if not errs[block] <= lim:
+            raise CrossvalError(f"oracle export: {pin.name}'s derivatives and the Lagrangian's "
+                                f"disagree on {block} at configuration {c.name!r}: "
+                                f"{errs[block]:.3e} > {lim:.0e}; nothing written")
+        worst = max(worst, errs[block])
+    return {"engine": pin.name, "tolerance": "derivatives", "bound": lim, "max_error": worst,
+            "configurations": len(configs)}
 
 
 def _compute_scenarios(names, horizons, pin, params, mode, jobs, step) -> dict:
@@ -352,6 +402,7 @@ def build(*, quick: bool = False, table1: bool = False, verify="samples",
     configs = ref.configurations(quick)
     if pin is not None:
         _verify_matrices(pin, configs, params)
+    derivatives_verified = _verify_derivatives(pin, configs, params)
     doc = {
         "format": "crossval-oracle",
         "data_version": DATA_VERSION,
@@ -364,8 +415,9 @@ def build(*, quick: bool = False, table1: bool = False, verify="samples",
                        "F = [0, 0, 0, 0, 0, tau1..tau4] (motor torques on a1..a4); "
                        "U = sum m g (z_i - R) (energy compared up to a constant)",
         "params": params.as_dict(),
-        "tolerances": _tolerances(pin, mode, table1),
+        "tolerances": _tolerances(pin, mode, table1, derivatives_verified),
         "configurations": _configuration_entries(configs, params),
+        "derivatives_verification": derivatives_verified,
         "scenarios": {},
         "scenarios_not_exported": {},
         "table1": None,
