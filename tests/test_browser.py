@@ -50,7 +50,8 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
     st = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">"))
     assert st["errors"] == [], st["errors"]
     assert set(st["sections"]) == {"summary", "robot", "matrices", "scenarios", "known-answers",
-                                   "closed-loop", "table1", "findings", "mutations", "animation", "provenance"}
+                                   "closed-loop", "derivatives", "table1", "findings", "mutations",
+                                   "animation", "provenance"}
     kinds = {f["what"] for f in st["figures"]}
     assert {"robot", "heatmap", "path", "states", "energy", "error", "contact", "anim-top", "anim-side"} <= kinds
     assert all(f["w"] > 0 and f["h"] > 0 for f in st["figures"]), [f for f in st["figures"] if not f["w"] * f["h"]]

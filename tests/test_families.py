@@ -24,7 +24,8 @@ from crossval.families.base import Family
 from tests.installed import pip_target
 
 HERE = Path(__file__).resolve().parent
-BUILTIN = ("models", "matrices", "scenarios", "known", "closed_loop", "planted_bugs", "table1")
+BUILTIN = ("models", "matrices", "scenarios", "known", "closed_loop", "derivatives",
+           "planted_bugs", "table1")
 
 
 def _env(site: Path | None) -> dict:

@@ -148,6 +148,7 @@ ABOUT = {
     "qualitative_claims": lambda c: False,  # the reference's paths
     "known_answers": lambda c: c["area"] == "known",
     "closed_loop": lambda c: c["area"] == "closed_loop",
+    "derivatives": lambda c: c["area"] == "derivatives",
     "table1": lambda c: False,  # Table 1's cells against the paper's (no check)
 }
 #: The verdict each finding gives for the real quick run, where every check passes.

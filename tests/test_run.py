@@ -25,7 +25,8 @@ from crossval.studies import run as run_module
 #: One xdist worker runs this module's tests (they share an expensive fixture).
 pytestmark = pytest.mark.xdist_group("report")
 
-SECTIONS = {"summary", "robot", "matrices", "scenarios", "known-answers", "closed-loop", "table1",
+SECTIONS = {"summary", "robot", "matrices", "scenarios", "known-answers", "closed-loop",
+            "derivatives", "table1",
             "findings",
             "mutations", "animation", "provenance"}
 

@@ -26,6 +26,7 @@ def builtin() -> tuple[Family, ...]:
     """crossval's own families, in the order of their checks in ``results.json``."""
     from crossval.families import (
         closed_loop,
+        derivatives,
         known,
         matrices,
         models,
@@ -35,7 +36,7 @@ def builtin() -> tuple[Family, ...]:
     )
 
     return (models.FAMILY, matrices.FAMILY, scenarios.FAMILY, known.FAMILY, closed_loop.FAMILY,
-            planted_bugs.FAMILY, table1.FAMILY)
+            derivatives.FAMILY, planted_bugs.FAMILY, table1.FAMILY)
 
 
 def _load(ep) -> Family:
