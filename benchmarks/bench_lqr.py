@@ -2,14 +2,17 @@
 model's plant (crossval.closedloop.lqr.lqr_study(..., full=True)), on the paper, prototype and
 third robots, at the default period, push and horizon; then the worst value of each tolerance
 row of the LQR checks (the figures crossval/checks/tolerances.py records) and the CPU seconds
-of the default (cheap) matrix.
+of the default (cheap) matrix. Writes the paper robot's full study to ``--out`` (default
+``benchmarks/lqr_matrix.json``: date, command, machine and versions, commit, the study), which
+the report's derivatives section shows beside the run's own (cheaper) matrix.
 
-    python benchmarks/bench_lqr.py [--robots paper,prototype,third]
+    python benchmarks/bench_lqr.py [--robots paper,prototype,third] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import math
 import sys
 import time
@@ -21,9 +24,12 @@ from _env import describe  # noqa: E402
 
 from crossval.closedloop import lqr  # noqa: E402
 from crossval.engines import model_names  # noqa: E402
+from crossval.foundations import jsonio  # noqa: E402
 from crossval.foundations.params import PAPER, PROTOTYPE, load_params  # noqa: E402
+from crossval.foundations.provenance import git_commit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "benchmarks" / "lqr_matrix.json"
 ROBOTS = {"paper": lambda: PAPER, "prototype": lambda: PROTOTYPE,
           "third": lambda: load_params(ROOT / "tests" / "data" / "third_robot.toml")}
 
@@ -56,6 +62,7 @@ def _print(name: str, study: dict) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", default=",".join(ROBOTS))
+    ap.add_argument("--out", type=Path, default=OUT, help="the paper robot's full study (JSON)")
     args = ap.parse_args()
     print(describe())
     models = {n: n for n in model_names()}
@@ -65,6 +72,12 @@ def main() -> None:
         study = lqr.lqr_study(params, models, full=True)
         _print(f"{name} (full matrix)", study)
         _rows(study, worst)
+        if name == "paper":
+            record = {"date": datetime.date.today().isoformat(),
+                      "command": "python benchmarks/bench_lqr.py", "machine": describe(),
+                      "commit": git_commit(ROOT), "robot": params.name, "study": study}
+            args.out.write_text(jsonio.dumps(record, indent=1) + "\n")
+            print(f"wrote {args.out}")
     start = time.process_time()
     lqr.lqr_study(PAPER, models)
     print(f"\ndefault (cheap) matrix, paper robot: {time.process_time() - start:.2f} s CPU")

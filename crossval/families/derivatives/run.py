@@ -16,21 +16,21 @@
   design on each model's linearization run on the plants, its checks
   (``crossval.closedloop.lqr.lqr_checks``).
 
-The other modules' parts run when they are installed (:data:`HOOKS`). A model or part the
-family has nothing for is named in ``results["derivatives"]`` (``not_run``, ``parts_not_run``,
+A model or part the family has nothing for is named in ``results["derivatives"]`` (``not_run``, ``parts_not_run``,
 ``transition_not_run``) with why, never counted as a pass.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
 
 from crossval.checks.results import CheckResult, make_result
+from crossval.closedloop.lqr import lqr_checks, lqr_study
 from crossval.engines import engine_class
 from crossval.families.base import Collected, Job, Plan, RunContext, RunPart
 from crossval.families.common.loaded import worker_engine
 from crossval.families.derivatives import measure, oracle
+from crossval.known.transitions import transition_checks
 
 #: The check quantity of a rocking frequency read from a linearization (its bound: the model's
 #: ``known_answer`` row of the case, the one its simulated rocking meets).
@@ -84,22 +84,6 @@ def engine_job(name: str, params, quick: bool) -> dict:
     return out
 
 
-# -- the parts other modules bring ----------------------------------------------------------------
-#: {part: (module, function)} of the parts this family runs when their module is there: the
-#: contact engines' transition Jacobians and eigenvalues, the LQR comparison.
-HOOKS = {"transition": ("crossval.known.transitions", "transition_checks"),
-         "lqr": ("crossval.closedloop.lqr", "lqr_study")}
-
-
-def hook(part: str):
-    """The function of a part of :data:`HOOKS`, or None when its module is not installed."""
-    module, fn = HOOKS[part]
-    try:
-        return getattr(importlib.import_module(module), fn)
-    except (ImportError, AttributeError):
-        return None
-
-
 # -- the checks --------------------------------------------------------------------------------
 def block_checks(out: dict) -> list[CheckResult]:
     """One check per block of a model job's output, against the job's row."""
@@ -134,8 +118,8 @@ def transition_job(name: str, params, quick: bool) -> dict:
 
     start = time.perf_counter()
     try:
-        rows = hook("transition")(worker_engine(name, params), params,
-                                  **(QUICK_TRANSITION if quick else {}))
+        rows = transition_checks(worker_engine(name, params), params,
+                                 **(QUICK_TRANSITION if quick else {}))
     except ParameterError as exc:
         return {"not_run": str(exc)}
     return {"rows": rows, "wall_time_s": time.perf_counter() - start}
@@ -184,10 +168,12 @@ def transition_part(outputs: dict) -> tuple[list[CheckResult], dict, dict, dict]
 
 def lqr_job(models: tuple[str, ...], params) -> dict:
     """The LQR study (a pool job): designed on each model's linearization, run on the plants of
-    its default matrix (:func:`crossval.closedloop.lqr.lqr_study`), the models loaded here."""
-    study = hook("lqr")
+    its default matrix (:func:`crossval.closedloop.lqr.lqr_study`: every design on the exact
+    comparator's plant, the exact and its own design on the first contact engine's; every
+    design on every plant costs 11-14 s more, so the full matrix is recorded by
+    ``benchmarks/bench_lqr.py`` and shown beside it), the models loaded here."""
     start = time.perf_counter()
-    out = study(params, {name: worker_engine(name, params) for name in models})
+    out = lqr_study(params, {name: worker_engine(name, params) for name in models})
     out["wall_time_s"] = time.perf_counter() - start
     return out
 
@@ -213,16 +199,6 @@ def unpacked(outputs: dict) -> dict:
     return out
 
 
-def lqr_part(study: dict) -> tuple[list[CheckResult], str]:
-    """(the LQR study's checks, "" or why it has none: its rows not in the tolerance table)."""
-    from crossval.closedloop import lqr
-
-    try:
-        return lqr.lqr_checks(study, area="derivatives"), ""
-    except KeyError as exc:
-        return [], f"no tolerance row for the LQR checks ({exc})"
-
-
 class DerivativesRun(RunPart):
     def plan(self, ctx: RunContext) -> Plan:
         quick = bool(ctx.options.quick)
@@ -230,12 +206,9 @@ class DerivativesRun(RunPart):
                     (ctx.reference, ctx.params, quick),
                     label=f"derivatives of {ctx.reference}", cost_s=JOB_COST_S["reference"])]
         not_run, parts_not_run = {}, {}
-        transitions = hook("transition") is not None
-        if not transitions:
-            parts_not_run["transition"] = f"{HOOKS['transition'][0]} is not installed"
         for name in ctx.engines:
             has = measure.has_derivatives(name)
-            contact = transitions and engine_class(name).capabilities.contact
+            contact = engine_class(name).capabilities.contact
             if not has:
                 not_run[name] = ("no derivatives of the rolling dynamics "
                                  "(crossval.engines.derivatives_)"
@@ -247,8 +220,6 @@ class DerivativesRun(RunPart):
                                 label=f"derivatives of {name}", cost_s=cost))
         if quick:
             parts_not_run["lqr"] = "not run with --quick (crossval run without --quick runs it)"
-        elif hook("lqr") is None:
-            parts_not_run["lqr"] = f"{HOOKS['lqr'][0]} is not installed"
         else:
             jobs.append(Job(("lqr",), lqr_job, (ctx.models, ctx.params),
                             label="LQR designed on each model, run on the plants",
@@ -274,10 +245,7 @@ class DerivativesRun(RunPart):
         rock.update(contact_rock)
         lqr = outputs.get(("lqr",))
         if lqr is not None:
-            got, why = lqr_part(lqr)
-            checks += got
-            if why:
-                parts_not_run["lqr checks"] = why
+            checks += lqr_checks(lqr, area="derivatives")
         states = measure.reference_states(bool(ctx.options.quick), ctx.params)
         return Collected(checks=checks, data={"derivatives": {
             "states": [{"name": s, "tau": tau.tolist()} for s, _, _, tau in states],
