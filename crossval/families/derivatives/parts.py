@@ -7,8 +7,11 @@ the run has none. Every bound, grade and verdict shown is a check's of area ``de
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
+from crossval.errors import DataFileError
 from crossval.families.common.format import SEVERITY_ORDER, check_cell, fmt
 from crossval.families.derivatives.run import transition_where
 
@@ -16,6 +19,45 @@ from crossval.families.derivatives.run import transition_where
 LQR_PREFIX = "lqr_"
 #: The reason of a cell whose check is not in the results.
 MISSING = "no LQR check in the results"
+#: The recorded full designer x plant matrix (``python benchmarks/bench_lqr.py`` writes it;
+#: absent from a copy without the repository's benchmarks/ folder): every design on every
+#: plant costs 11-14 s of CPU, more than the run's budget for this family.
+LQR_RECORD = Path(__file__).resolve().parents[3] / "benchmarks" / "lqr_matrix.json"
+
+
+def recorded_study(path: Path | None = None) -> dict | None:
+    """The recorded full LQR study ({"date", "command", "machine", "commit", "robot",
+    "study"}), None when there is none; a file that cannot be read is a DataFileError naming
+    it."""
+    path = LQR_RECORD if path is None else Path(path)
+    if not path.exists():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        record["study"]["matrix"], record["study"]["designs"]  # noqa: B018 - the fields used
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise DataFileError(f"{path}: not a recorded LQR study ({type(exc).__name__}: {exc})") from None
+    return record
+
+
+def recorded_section(params_name: str, path: Path | None = None) -> dict | None:
+    """The recorded full matrix as the section shows it: every design on every plant, each
+    entry graded by the same LQR checks as the run's (the tolerance table's rows), with the
+    record's date, machine and commit; None without a record or for another robot. Its checks
+    are the record's, not the run's: they are not counted among the run's checks."""
+    from crossval.closedloop.lqr import lqr_checks
+
+    record = recorded_study(path)
+    if record is None or record.get("robot") != params_name:
+        return None
+    study = record["study"]
+    checks: dict = {}
+    for c in lqr_checks(study):
+        checks.setdefault((c.engine, c.where), {})[c.quantity] = c.as_dict()
+    return {"date": record.get("date", "?"), "machine": record.get("machine", "?"),
+            "commit": record.get("commit", "?"), "command": record.get("command", "?"),
+            "matrix": _matrix(study, checks),
+            "failed": sum(not c["passed"] for got in checks.values() for c in got.values())}
 
 
 def _checks(results: dict) -> dict:
@@ -102,6 +144,7 @@ def lqr_section(results: dict) -> dict | None:
             "states": study["states"], "pbh_margin": fmt(study["pbh_margin"]),
             "blocks": gain_blocks(study), "gains": _gain_rows(study, checks),
             "matrix": _matrix(study, checks),
+            "recorded": recorded_section(results.get("params", {}).get("name", "")),
             "not_run": [{"what": k, "why": v} for k, v in {**study.get("not_designed", {}),
                                                             **study.get("not_run", {})}.items()],
             "checks_missing": (der.get("parts_not_run") or {}).get("lqr checks", "")}
