@@ -75,7 +75,11 @@ def main() -> None:
         if name == "paper":
             record = {"date": datetime.date.today().isoformat(),
                       "command": "python benchmarks/bench_lqr.py", "machine": describe(),
-                      "commit": git_commit(ROOT), "robot": params.name, "study": study}
+                      "commit": git_commit(ROOT), "robot": params.name,
+                      "study": {**study, "matrix": {d: {p: {k: v for k, v in m.items()
+                                                            if k not in ("t", "speed")}
+                                                        for p, m in row.items()}
+                                                    for d, row in study["matrix"].items()}}}
             args.out.write_text(jsonio.dumps(record, indent=1) + "\n")
             print(f"wrote {args.out}")
     start = time.process_time()
