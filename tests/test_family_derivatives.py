@@ -502,3 +502,52 @@ def test_the_report_builds_without_the_familys_results(quick_report):
     assert report.section(results) is None and report.verdict(results) == ""
     assert findings.derivatives_finding(results) is None
     assert 'data-section="derivatives"' not in builder.build_html(results)
+
+
+def test_the_recorded_full_matrix_is_graded_by_the_runs_checks(tmp_path):
+    """The recorded full LQR matrix (benchmarks/lqr_matrix.json's format) is shown with the
+    record's date and commit, each entry graded by the LQR rows of the tolerance table: a
+    planted entry beyond its bound counts as a failing check of the record; a record of
+    another robot is not shown; an unreadable one is one DataFileError line naming it."""
+    import json
+
+    from crossval.errors import DataFileError
+    from crossval.families.derivatives import parts
+
+    ref = "lagrangian"
+    study = _fake_study(ref)
+    path = tmp_path / "lqr_matrix.json"
+    record = {"date": "D", "command": "C", "machine": "M", "commit": "abc", "robot": "paper",
+              "study": study}
+    path.write_text(json.dumps(record))
+    got = parts.recorded_section("paper", path)
+    assert (got["date"], got["commit"], got["failed"]) == ("D", "abc", 0)
+    assert got["matrix"]["plants"] == ["pinocchio"]
+    cell = got["matrix"]["rows"][0]["cells"][0]
+    assert {k["quantity"] for k in cell["checks"]} == {"lqr_closed_loop_decay",
+                                                       "lqr_closed_loop_linear",
+                                                       "lqr_closed_loop_stop_time"}
+    bound = tolerance("lqr_closed_loop_decay", "*").bound
+    study["matrix"][f"{ref}/exact"]["pinocchio"]["decay_error"] = 1.5 * bound
+    path.write_text(json.dumps(record))
+    assert parts.recorded_section("paper", path)["failed"] == 1
+    assert parts.recorded_section("prototype", path) is None
+    assert parts.recorded_section("paper", tmp_path / "absent.json") is None
+    path.write_text('{"study": {}}')
+    with pytest.raises(DataFileError, match="lqr_matrix.json: not a recorded LQR study"):
+        parts.recorded_section("paper", path)
+
+
+def test_the_committed_record_is_the_full_matrix_of_every_model():
+    """benchmarks/lqr_matrix.json: every design run on every model's plant (the issue's
+    matrix), each of its checks within its bound."""
+    from crossval.families.derivatives import parts
+
+    got = parts.recorded_section("paper")
+    assert got is not None, "benchmarks/lqr_matrix.json is missing"
+    record = parts.recorded_study()["study"]
+    designers = list(record["designs"])
+    plants = got["matrix"]["plants"]
+    assert len(designers) >= 6 and len(plants) >= 5
+    assert all(set(record["matrix"][d]) == set(plants) for d in designers)
+    assert got["failed"] == 0
