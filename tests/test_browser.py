@@ -79,7 +79,8 @@ def test_report_renders_in_chromium(quick_report, tmp_path):
 #: headless), 1400 px wide: (file, the part's first element, the element after it, height).
 SHOTS = (('scenario.png', '<h3 id="scenario-paper_free"', '<h3 id="scenario-', 2900),
          ('closed-loop.png', '<section id="closed-loop"', "</section>", 2300),
-         ('known.png', '<section id="known-answers"', "</section>", 1500))
+         ('known.png', '<section id="known-answers"', "</section>", 1500),
+         ('derivatives.png', '<section id="derivatives"', "</section>", 1700))
 
 
 def _page_of(page: str, body: str) -> str:
@@ -88,7 +89,7 @@ def _page_of(page: str, body: str) -> str:
 
 def test_screenshots_show_the_figure_rules(quick_report, tmp_path):
     """Screenshots of the first screen, one scenario (paper_free: it lifts off, so its time axes
-    are cut), the closed loop, the known answers and a sweep (a real three-case sweep, its
+    are cut), the closed loop, the known answers, the derivatives and a sweep (a real three-case sweep, its
     section alone) into docs/screenshots/, each a real picture (PNG of more than 20 kB)."""
     browser = _chromium()
     _, folder = quick_report
