@@ -320,7 +320,11 @@ class PybulletEngine(AdapterBase):
 
     def set_state(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Write paper (q, qd) into the floating body (centre at height R)."""
-        f = conventions.paper_to_floating(q, qd, self.params.R)
+        self.write_floating(conventions.paper_to_floating(q, qd, self.params.R))
+
+    def write_floating(self, f: dict) -> None:
+        """Write a floating state (:func:`~crossval.foundations.conventions.paper_to_floating`'s
+        dict: W_p, quat_wxyz, W_v, W_omega, alpha, alpha_d) into the floating body."""
         cid, body = self.cid, self.floating_body
         pybullet.resetBasePositionAndOrientation(body, f["W_p"].tolist(),
                                                  conventions.wxyz_to_xyzw(f["quat_wxyz"]).tolist(),

@@ -511,15 +511,7 @@ class _PybulletRuns:
 
         e, cid = self.eng, self.eng.cid
         pybullet.restoreState(self._snap, physicsClientId=cid)
-        f = _floating(x, *self._vertical, e.params.R)
-        body = e.floating_body
-        pybullet.resetBasePositionAndOrientation(body, f["W_p"].tolist(),
-                                                 conventions.wxyz_to_xyzw(f["quat_wxyz"]).tolist(),
-                                                 physicsClientId=cid)
-        pybullet.resetBaseVelocity(body, f["W_v"].tolist(), f["W_omega"].tolist(),
-                                   physicsClientId=cid)
-        for j, a, ad in zip(e._pend, f["alpha"], f["alpha_d"]):
-            pybullet.resetJointState(body, j, float(a), float(ad), physicsClientId=cid)
+        e.write_floating(_floating(x, *self._vertical, e.params.R))
         self._step(tau, self.steps)
         return self._read()
 

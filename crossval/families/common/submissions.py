@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from crossval.errors import DataFileError
 
 
@@ -75,3 +77,27 @@ def read_text(path: Path) -> str:
         return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise unreadable(path, exc) from None
+
+
+class FileConfiguration:
+    """One configuration read from a submission's JSON file: its name, q, qd and where it is
+    (``note``: the row, for the one-line errors)."""
+
+    def __init__(self, name, q, qd, note):
+        self.name, self.q, self.qd, self.note = name, q, qd, note
+
+
+def json_array(path, row, column, value, shape):
+    """``value`` (a JSON field) as a float array of ``shape``; a DataFileError naming the file,
+    the row and the field otherwise (not numbers, another shape, NaN or infinity)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise file_error(path, row, column, f"expected numbers of shape {shape}") from None
+    if arr.shape != shape:
+        raise file_error(path, row, column, f"expected shape {shape}, got {arr.shape}")
+    bad = np.argwhere(~np.isfinite(arr))
+    if len(bad):  # not bad.size: a 0-d array's hit has no coordinates (shape (1, 0))
+        raise file_error(path, row, column,
+                         f"NaN or infinity at index {tuple(int(i) for i in bad[0])}")
+    return arr

@@ -49,7 +49,12 @@ from pathlib import Path
 import numpy as np
 
 from crossval.families.base import FileChecked, FileFormat, OraclePart
-from crossval.families.common.submissions import file_error, unreadable
+from crossval.families.common.submissions import (
+    FileConfiguration,
+    file_error,
+    json_array,
+    unreadable,
+)
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.grading import diagnose
 from crossval.grading import diagnose_derivatives as dd
@@ -204,25 +209,6 @@ def reference_entry(q, qd, tau, params: RobotParams = PAPER) -> dict:
             "dM": D.mass_matrix_derivative(q, params).tolist()}
 
 
-class _Config:
-    def __init__(self, name, q, qd, note):
-        self.name, self.q, self.qd, self.note = name, q, qd, note
-
-
-def _array(path, row, column, value, shape):
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise file_error(path, row, column, f"expected numbers of shape {shape}") from None
-    if arr.shape != shape:
-        raise file_error(path, row, column, f"expected shape {shape}, got {arr.shape}")
-    bad = np.argwhere(~np.isfinite(arr))
-    if len(bad):
-        raise file_error(path, row, column,
-                         f"NaN or infinity at index {tuple(int(i) for i in bad[0])}")
-    return arr
-
-
 _FIELDS = (("q", (9,), True), ("qd", (9,), True), ("tau", (4,), True),
            ("dqdd_dq", (9, 9), True), ("dqdd_dqd", (9, 9), True), ("dqdd_dtau", (9, 4), True),
            ("dM", (9, 9, 9), False))
@@ -279,7 +265,7 @@ def read_derivatives_json(path, robot: str | None = None) -> list[dict]:
                 if required:
                     raise file_error(path, row, fld, "missing field")
                 continue
-            entry[fld] = _array(path, row, fld, c[fld], shape)
+            entry[fld] = json_array(path, row, fld, c[fld], shape)
         if abs(math.sin(entry["q"][1])) < 1e-6:
             raise file_error(path, row, "q", f"theta = {entry['q'][1]:.3g} is at gimbal lock")
         out.append(entry)
@@ -293,7 +279,7 @@ def derivatives_file_checks(path, *, tier: str | None = None,
     grading.tier_name(tier)
     entries = read_derivatives_json(path, params.name)
     src = f" ({Path(path).name})"
-    configs = [_Config(e["name"], e["q"], e["qd"], f"row {k}") for k, e in enumerate(entries)]
+    configs = [FileConfiguration(e["name"], e["q"], e["qd"], f"row {k}") for k, e in enumerate(entries)]
     checks = [acceleration_check([{b: e[b] for b in dd.BLOCKS} for e in entries], configs,
                                  [e["tau"] for e in entries], tier=tier, source=src,
                                  params=params)]

@@ -33,7 +33,12 @@ import numpy as np
 from crossval import lagrangian
 from crossval.families.base import FileChecked, FileFormat, OraclePart
 from crossval.families.common.measures import rowspace_distance
-from crossval.families.common.submissions import file_error, unreadable
+from crossval.families.common.submissions import (
+    FileConfiguration,
+    file_error,
+    json_array,
+    unreadable,
+)
 from crossval.foundations.params import PAPER, RobotParams
 from crossval.grading import diagnose
 from crossval.grading import reference as ref
@@ -198,25 +203,6 @@ def run_matrix_check(impl, kind: str, quick: bool = False,
 
 
 # -- matrices JSON files ------------------------------------------------------------------------
-class _Config:
-    def __init__(self, name, q, qd, note):
-        self.name, self.q, self.qd, self.note = name, q, qd, note
-
-
-def _array(path, row, column, value, shape):
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise file_error(path, row, column, f"expected numbers of shape {shape}") from None
-    if arr.shape != shape:
-        raise file_error(path, row, column, f"expected shape {shape}, got {arr.shape}")
-    bad = np.argwhere(~np.isfinite(arr))
-    if len(bad):  # not bad.size: a 0-d array's hit has no coordinates (shape (1, 0))
-        raise file_error(path, row, column,
-                         f"NaN or infinity at index {tuple(int(i) for i in bad[0])}")
-    return arr
-
-
 def read_matrices_json(path, robot: str | None = None) -> list[dict]:
     """The configurations of a matrices JSON file; ``robot``: the name of the robot it is
     checked against (a file whose top-level ``params.name`` says another robot is refused)."""
@@ -248,7 +234,7 @@ def read_matrices_json(path, robot: str | None = None) -> list[dict]:
                 if required:
                     raise file_error(path, row, fld, "missing field")
                 continue
-            entry[fld] = _array(path, row, fld, c[fld], shape)
+            entry[fld] = json_array(path, row, fld, c[fld], shape)
         if abs(math.sin(entry["q"][1])) < 1e-6:
             raise file_error(path, row, "q", f"theta = {entry['q'][1]:.3g} is at gimbal lock")
         out.append(entry)
@@ -260,7 +246,7 @@ def matrices_file_checks(path, *, params: RobotParams = PAPER) -> list[OracleChe
     them; energy only with at least 2 configurations) of a matrices JSON file (module docstring)
     against the reference of the robot ``params`` at the file's configurations."""
     entries = read_matrices_json(path, params.name)
-    configs = [_Config(e["name"], e["q"], e["qd"], f"row {k} of {Path(path).name}")
+    configs = [FileConfiguration(e["name"], e["q"], e["qd"], f"row {k} of {Path(path).name}")
                for k, e in enumerate(entries)]
     checks = []
     for kind, fld in (("mass_matrix", "M"), ("bias", "bias"), ("gravity", "gravity"),
