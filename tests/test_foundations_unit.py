@@ -763,3 +763,20 @@ def test_git_commit_does_not_wait_for_a_git_that_hangs(tmp_path, monkeypatch):
     monkeypatch.setattr(provenance.subprocess, "run", hung_git)
     assert provenance.git_commit(tmp_path) == provenance.NOT_A_CHECKOUT
     assert len(calls) == 1 and 0 < calls[0] < math.inf
+
+
+def test_an_interrupt_latched_by_an_earlier_block_does_not_stop_later_work(monkeypatch):
+    """check() raises only inside a latched() block: after a block that latched a SIGINT,
+    pending() still says so (its caller reports it), but progress in later work of the same
+    process (a second command run in-process, the next test) goes on."""
+    monkeypatch.setattr(interrupt, "_pending", False)
+    with interrupt.latched():
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()  # inside the block: raised at the safe point
+    assert interrupt.pending() is True
+    interrupt.check()  # outside any block: nothing raised
+    with interrupt.latched():  # a new block starts clean
+        assert interrupt.pending() is False
+        interrupt.check()

@@ -21,6 +21,8 @@ import sys
 import threading
 
 _pending = False
+#: How many latched() blocks are running (main thread): check() raises only inside one.
+_active = 0
 
 
 def _on_sigint(signum, frame) -> None:
@@ -45,9 +47,11 @@ def pending() -> bool:
 
 
 def check() -> None:
-    """Raise KeyboardInterrupt if a SIGINT arrived under :func:`latched` (it may have been
-    swallowed where it was raised)."""
-    if _pending:
+    """Raise KeyboardInterrupt if a SIGINT arrived under the :func:`latched` block now running
+    (it may have been swallowed where it was raised). Outside a block it does nothing: an
+    interrupt latched by an earlier block was that block's caller's to report (``pending()``
+    still says so), not a reason to stop later work in the same process."""
+    if _pending and _active:
         raise KeyboardInterrupt
 
 
@@ -55,7 +59,7 @@ def check() -> None:
 def latched():
     """Run the block with the latching SIGINT handler (main thread only; elsewhere, and
     outside the block, SIGINT behaves as Python's default)."""
-    global _pending
+    global _pending, _active
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -63,9 +67,11 @@ def latched():
     old_handler = signal.signal(signal.SIGINT, _on_sigint)
     old_hook = sys.unraisablehook
     sys.unraisablehook = _quiet_unraisable(old_hook)
+    _active += 1
     try:
         yield
     finally:  # pending() stays readable after the block (the caller reports the interrupt)
+        _active -= 1
         signal.signal(signal.SIGINT, old_handler)
         sys.unraisablehook = old_hook
 
