@@ -70,7 +70,7 @@ def _diagnoses(chk) -> list[tuple]:
 @pytest.mark.parametrize("lib,representation", CASES)
 def test_the_library_passes_the_oracles_matrix_checks(lib, representation):
     impl = LIBRARIES[lib](representation)
-    report = check(impl, quick=True, known=False, scenarios=[])
+    report = check(impl, quick=True, known=False, scenarios=[], derivatives=False)
     status = {c.name: c.status for c in report.checks}
     # every check of the matrix family really ran and passed (no skip)
     assert status == dict.fromkeys(MATRIX_CHECKS, "pass"), report
@@ -142,7 +142,7 @@ def test_adam_body_fixed_M_mapped_as_mixed_is_named():
     M off by 0.54 (measured), diagnosed "velocity_representation", library body, mapped as
     mixed."""
     impl = _adam("body", mapped_as="mixed")
-    report = check(impl, quick=True, known=False, scenarios=[])
+    report = check(impl, quick=True, known=False, scenarios=[], derivatives=False)
     chk = report["mass_matrix"]
     assert chk.status == "fail" and chk.value > 0.1
     assert ("velocity_representation", {"library": "body", "mapped_as": "mixed"}) \
@@ -156,7 +156,7 @@ def test_adam_bias_without_the_tdot_term_is_named():
     T_mixed^T M_mixed Tdot_mixed qd = T^T M (D^-1 Ddot T + Tdot) qd with
     D^-1 Ddot T qd = [B_omega]x B_omega = 0, so either representation is a right name."""
     impl = _adam("mixed", tdot=False)
-    report = check(impl, quick=True, known=False, scenarios=[])
+    report = check(impl, quick=True, known=False, scenarios=[], derivatives=False)
     assert report["mass_matrix"].passed and report["gravity"].passed
     chk = report["bias"]
     assert chk.status == "fail" and chk.value > 0.1
@@ -169,7 +169,7 @@ def test_idyntree_body_fixed_bias_without_the_tdot_term_is_named():
     """iDynTree in BODY_FIXED_REPRESENTATION without the Tdot term: the bias off by 1.6
     (measured), diagnosed "velocity_map_derivative" for the body-fixed representation."""
     impl = _idyntree("body", tdot=False)
-    report = check(impl, quick=True, known=False, scenarios=[])
+    report = check(impl, quick=True, known=False, scenarios=[], derivatives=False)
     assert report["mass_matrix"].passed
     chk = report["bias"]
     assert chk.status == "fail" and chk.value > 0.1
@@ -259,7 +259,7 @@ def test_jaxsim_passes_the_matrix_checks_and_its_representation_is_the_measured_
     library's M_lib mapped with its own representation's T is the reference's M, every other
     map misses by more than 10 % (measured >= 0.22)."""
     impl = _jaxsim(representation)
-    report = check(impl, quick=True, known=False, scenarios=[])
+    report = check(impl, quick=True, known=False, scenarios=[], derivatives=False)
     for name in JAXSIM_TERMS:
         assert report[name].status == "pass" and report[name].value <= BOUND, report[name].message
     for q, _ in _configs(2):
