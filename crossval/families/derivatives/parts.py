@@ -146,8 +146,7 @@ def lqr_section(results: dict) -> dict | None:
             "matrix": _matrix(study, checks),
             "recorded": recorded_section(results.get("params", {}).get("name", "")),
             "not_run": [{"what": k, "why": v} for k, v in {**study.get("not_designed", {}),
-                                                            **study.get("not_run", {})}.items()],
-            "checks_missing": (der.get("parts_not_run") or {}).get("lqr checks", "")}
+                                                            **study.get("not_run", {})}.items()]}
 
 
 def transition_section(results: dict) -> dict | None:

@@ -16,8 +16,8 @@
   design on each model's linearization run on the plants, its checks
   (``crossval.closedloop.lqr.lqr_checks``).
 
-A model or part the family has nothing for is named in ``results["derivatives"]`` (``not_run``, ``parts_not_run``,
-``transition_not_run``) with why, never counted as a pass.
+A model or part the family has nothing for is named in ``results["derivatives"]``
+(``not_run``, ``parts_not_run``, ``transition_not_run``) with why, never counted as a pass.
 """
 
 from __future__ import annotations
