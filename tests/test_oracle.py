@@ -71,6 +71,7 @@ def _result(procs, name):
     return procs[name].returncode, out
 
 
+@pytest.mark.child_pytest
 @pytest.mark.parametrize("name", ["lagrangian", "pinocchio", "mujoco"])
 def test_engines_pass_the_oracle_through_the_plugin(plugin_runs, name):
     rc, out = _result(plugin_runs, name)
@@ -86,6 +87,7 @@ def test_engines_pass_the_oracle_through_the_plugin(plugin_runs, name):
     assert "failed" not in out.splitlines()[-1]
 
 
+@pytest.mark.child_pytest
 def test_plugin_reports_a_fake_with_its_diagnosis(plugin_runs):
     rc, out = _result(plugin_runs, "fake_degrees")
     assert rc == 1, out
