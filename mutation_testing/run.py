@@ -1,4 +1,4 @@
-"""Mutation testing of crossval's checking code (issue 13): run mutmut, score, explain survivors.
+"""Mutation testing of crossval's checking code: run mutmut, score, explain survivors.
 
     python mutation_testing/run.py            # fresh run (removes mutants/), writes mutation_testing/result.json
                                       # and mutation_testing/RESULT.md; exit 1 if the score is below the

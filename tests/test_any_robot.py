@@ -1,5 +1,5 @@
 """Any robot: a TOML parameter file goes through models build, the engines, the oracle export,
-crossval check and crossval run (issue 12, item 3).
+crossval check and crossval run.
 
 The third robot (tests/data/third_robot.toml, also the README's example) differs from both
 presets in every field that matters: R = 0.2 m, m / M = 0.4, a longer rod (r_p / R = 0.75).

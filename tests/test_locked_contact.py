@@ -1,6 +1,6 @@
 """MuJoCo's and PyBullet's ``simulate(locked=..., gravity=...)``: pendulums held by the engine's
 own hard mechanism (MuJoCo: joint equalities in a model compiled in memory; PyBullet:
-POSITION_CONTROL motors), a tilted gravity, and the refusals (issue 17's known-answer cases).
+POSITION_CONTROL motors), a tilted gravity, and the refusals (the known-answer cases).
 
 Known answer. With the pendulum angles :func:`balanced_angles` the four bobs form a regular
 tetrahedron about the shell centre, so the locked robot is a ball with its centre of mass at the

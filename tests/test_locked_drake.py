@@ -1,5 +1,5 @@
 """Drake's ``simulate(locked=..., gravity=...)``: pendulums held by Joint.Lock, a tilted gravity
-through the plant's gravity field, and the refusals (issue 17's known-answer cases need both).
+through the plant's gravity field, and the refusals (the known-answer cases need both).
 
 Bounds: TOLERANCE (bound, value measured on Drake 1.51.1 with TAMSI at dt = 1e-4, reason).
 """

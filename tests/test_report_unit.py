@@ -1221,7 +1221,7 @@ def test_json_default_in_json_dumps():
 
 
 # ---------------------------------------------------------------------------------------------
-# both mutation scores (issue 13): the physics mutants of this run and the checking code's
+# both mutation scores: the physics mutants of this run and the checking code's
 
 
 CHECKING = {"date": "2026-12-16", "command": "python mutation_testing/run.py", "tool": "mutmut 3.8.1",
@@ -1254,7 +1254,7 @@ def test_checking_score_not_recorded_is_said():
     assert "Checking code: not recorded" in _scores_text(r)
 
 
-# --- the first screen's words, the scenarios' captions (issue 14) -----------------------------
+# --- the first screen's words, the scenarios' captions -----------------------------
 TAIL = (", each against the hand-derived Lagrangian within a bound that gives its reason (the "
         "table below: the check nearest its bound per engine and quantity).")
 
