@@ -273,7 +273,8 @@ GENERATED = ("crossval/lagrangian/_generated/",)  #: generated code: not mutated
 
 def packages() -> dict[str, dict]:
     """{package folder: its entry in mutation_testing/packages.toml} (keys ``tests``, optional
-    ``modules`` to name a subset of the package's files)."""
+    ``modules`` to name a subset of the package's files and ``markers``, the pytest marker
+    expression its tests run under, when it is not pyproject's)."""
     return tomllib.loads(PACKAGES.read_text())["package"]
 
 
@@ -294,6 +295,17 @@ def package_modules(package: str) -> list[str]:
             continue
         found.append(rel)
     return found
+
+
+def package_pytest_args(package: str) -> list[str]:
+    """pytest's arguments under the package's mutants: pyproject's ``pytest_add_cli_args``, with
+    the marker expression after ``-m`` replaced by the package's ``markers`` entry when it has
+    one (the outside libraries' adapters are reached only by tests marked ``conformance``)."""
+    args = list(_config()["pytest_add_cli_args"])
+    markers = packages()[package].get("markers")
+    if markers is not None:
+        args[args.index("-m") + 1] = markers
+    return args
 
 
 def _slug(package: str) -> str:
@@ -326,14 +338,15 @@ def _work_copy(package: str, fresh: bool) -> Path:
                  f"{missing[0]}")
     # the tests also read the documentation and the examples (README's stated defaults, ...)
     also = ["models/", "README.md", "docs/", "examples/", "benchmarks/", ".ci/"]
+    args = package_pytest_args(package)
     for key, value in (("only_mutate", modules), ("pytest_add_cli_args_test_selection", tests),
-                       ("also_copy", also)):
+                       ("also_copy", also), ("pytest_add_cli_args", args)):
         start = text.index(f"{key} = [")
         end = text.index("]", start) + 1
         text = text[:start] + f"{key} = " + json.dumps(value) + text[end:]
     cfg = tomllib.loads(text)["tool"]["mutmut"]
     assert cfg["only_mutate"] == modules and cfg["pytest_add_cli_args_test_selection"] == tests
-    assert cfg["also_copy"] == also
+    assert cfg["also_copy"] == also and cfg["pytest_add_cli_args"] == args
     (work / "pyproject.toml").write_text(text)
     return work
 

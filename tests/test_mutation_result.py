@@ -148,3 +148,21 @@ def test_a_mutant_is_filed_under_its_module_file():
     assert run.module_of("crossval.models.x_write_models__mutmut_7") == "crossval/models/__init__.py"
     with pytest.raises(ValueError, match="no module of crossval/"):
         run.module_of("nowhere.x_f__mutmut_1")
+
+
+def test_a_packages_marker_expression_replaces_only_the_marker_expression(tmp_path):
+    """A package with ``markers`` runs its tests under that expression (the conformance package
+    needs the tests on the installed libraries); every other argument is pyproject's, and a
+    package without the entry gets pyproject's arguments unchanged."""
+    run = _run_py()
+    base = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
+        "pytest_add_cli_args"]
+    entries = run.packages()
+    for package, entry in entries.items():
+        args = run.package_pytest_args(package)
+        i = base.index("-m") + 1
+        assert args[:i] + args[i + 1:] == base[:i] + base[i + 1:]
+        assert args[i] == entry.get("markers", base[i])
+    conformance = run.package_pytest_args("crossval/conformance")[i]
+    assert "not conformance_heavy" in conformance
+    assert "not conformance " not in conformance + " "
