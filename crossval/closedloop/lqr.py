@@ -49,7 +49,7 @@ outside span(T), which the projection drops).
 
 Controllability of the reduced pair (:func:`controllability_margin`): the Popov-Belevitch-
 Hautus margin, min over the eigenvalues lambda of A of sigma_min([A - lambda I, B]) /
-|[A, B]|_2, must exceed PBH_THRESHOLD (1e-8): measured 1.1e-2 on the continuous and 4.9e-3 on
+|[A, B]|_2, must exceed PBH_THRESHOLD (1e-8): measured 1.1e-2 on the continuous and 4.8e-3 on
 the discrete reduced pair of the paper robot at T = 0.02 s (1.3e-3 on the prototype); with the
 heading kept (the 14 coordinates (N^T dq, N^T dqd)), 1e-16.
 
@@ -369,7 +369,7 @@ def design(A_d: np.ndarray, B_d: np.ndarray, red: Reduction, params: RobotParams
     Q_x, R = (weights or Weights()).matrices(params)
     T = red.basis
     K = dlqr(A_d, B_d, T.T @ Q_x @ T, R)
-    model, _, how = designer.partition("/")
+    model, _, how = designer.rpartition("/")
     margin, _ = controllability_margin(A_d, B_d)
     return Design(designer, model, how, float(period), A_d, B_d, margin, K, K @ T.T,
                   np.linalg.eigvals(A_d - B_d @ K))
@@ -665,7 +665,7 @@ def default_matrix(models: dict, designers, params: RobotParams, *, full: bool =
     contact = [n for n in runnable if getattr(caps[n], "kind", "") == "contact"]
     if contact:
         exact = [d for d in designers if d.endswith("/exact")]
-        out[contact[0]] = exact + [d for d in designers if d.split("/")[0] == contact[0]]
+        out[contact[0]] = exact + [d for d in designers if d.rpartition("/")[0] == contact[0]]
     return out
 
 
