@@ -30,7 +30,34 @@ _VERSION_RE = re.compile(r"\(sympy [^)]*\)")
 
 
 class _Printer(PythonCodePrinter):
-    """Python printer: t*t for small powers of a symbol, bare sin/cos names, exact rationals."""
+    """Python printer: t*t for small powers of a symbol, bare sin/cos names, exact rationals.
+
+    sympy writes a product's lone denominator after "/" without parentheses (x/y**2), which is
+    right for a power but not for its t*t form: such a denominator is parenthesized, x/(y*y)
+    (a product of several denominators is already, x/(y*y*z))."""
+
+    _lone = None  #: the Pow written t*t that is the product being printed's lone denominator
+
+    def _print_Mul(self, expr):
+        # the factors CodePrinter._print_Mul puts in the denominator (a rational coefficient
+        # stays in the numerator, written (p/q))
+        den = [f for f in sp.Mul.make_args(expr)
+               if f.is_commutative and f.is_Pow and f.exp.is_Rational and f.exp.is_negative]
+        lone = None
+        if len(den) == 1:
+            base, exp = den[0].as_base_exp()
+            if base.is_Symbol and exp.is_Integer and -4 <= int(exp) <= -2:
+                lone = sp.Pow(base, -exp, evaluate=False)
+        previous, self._lone = self._lone, lone
+        try:
+            return super()._print_Mul(expr)
+        finally:
+            self._lone = previous
+
+    def parenthesize(self, item, level, strict=False):
+        if self._lone is not None and item == self._lone:
+            return f"({self._print(item)})"
+        return super().parenthesize(item, level, strict)
 
     def _print_Pow(self, expr, rational=False):  # noqa: D401 - sympy hook
         base, exp = expr.as_base_exp()
