@@ -495,10 +495,10 @@ def test_positive_time_refuses(bad):
 def test_gravity_vector():
     assert validation.gravity_vector(None, 9.81).tolist() == [0.0, 0.0, -9.81]
     assert validation.gravity_vector([1, 0, -2], 9.81).tolist() == [1.0, 0.0, -2.0]
-    for z in (0.0, 0.5):
+    for z, shown in ((0.0, "0.0"), (0.5, "0.5"), (np.float32(0.25), "0.25")):
         with pytest.raises(ParameterError) as err:
             validation.gravity_vector([0.0, 1.0, z], 9.81)
-        assert str(err.value) == (f"gravity: gravity[2] = {np.float64(z)!r} must be < 0 (the "
+        assert str(err.value) == (f"gravity: gravity[2] = {shown} must be < 0 (the "
                                   f"ground is z = 0 and pushes along +z)")
     with pytest.raises(ParameterError, match=r"^gravity: expected shape \(3,\)"):
         validation.gravity_vector([0.0, -1.0], 9.81)

@@ -36,7 +36,7 @@ def gravity_vector(gravity, g: float) -> np.ndarray:
         return np.array([0.0, 0.0, -float(g)])
     g_vec = vector(gravity, 3, "gravity")
     if not g_vec[2] < 0:
-        raise ParameterError(f"gravity: gravity[2] = {g_vec[2]!r} must be < 0 (the ground is "
+        raise ParameterError(f"gravity: gravity[2] = {float(g_vec[2])!r} must be < 0 (the ground is "
                              f"z = 0 and pushes along +z)")
     return g_vec
 
