@@ -620,7 +620,7 @@ def test_gravity_argument():
                       ((0.3, 0.4, -2.0), [0.3, 0.4, 0.0])):
         g, p, h = lg._gravity(vec, PARAMS)
         assert g.tolist() == list(vec) and p.g == -vec[2] and h.tolist() == want
-    with pytest.raises(ParameterError, match=r"^gravity: gravity\[2\] = .*1\.0\)? must be < 0"):
+    with pytest.raises(ParameterError, match=r"^gravity: gravity\[2\] = 1\.0 must be < 0"):
         lg._gravity((0.0, 0.0, 1.0), PARAMS)
 
 
