@@ -243,8 +243,10 @@ def search_coordinate_permutations(kind: str, values, configs, params=PAPER, *,
                 for ja, jb, ka, kb in ((j, jl, k, kl), (jl, j, kl, k)):
                     if deps[ja * 9 + jb] <= known:
                         pairs.append((ka * 9 + kb, ja * 9 + jb))
-        elif deps[j] <= known:
-            pairs.append((k, j))
+        else:  # every placed entry whose dependencies j completes (j's own among them)
+            for e, ke in {**place, j: k}.items():
+                if deps[e] <= known and (e == j or j in deps[e]):
+                    pairs.append((ke, e))
         if not pairs:
             return True
         sub = np.array([a for a, _ in pairs])
