@@ -1099,3 +1099,39 @@ def test_lift_off_just_ahead_is_not_a_start_off_the_ground(monkeypatch):
     two = lg.simulate((start.q[-1], start.qd[-1]), t_end=0.5, t_eval=[0.0, 0.001],
                       stop_at_lift_off=True)
     assert two.t.tolist() == [0.0, 0.001] and rec.calls[0][0][1] == (0.0, 0.001)
+
+
+# -- the derivatives' compiled terms, built in the test (not taken from a cache) ---------------------
+def test_compiled_derivative_terms_built_anew_are_the_generated_python_terms():
+    """_CompiledTerms built here (mutmut's fork parent may hold a filled cache): at random
+    states of the paper robot its (1199,) output equals the generated Python's flattened terms
+    to rounding, a fresh array per call, and inputs are not kept between calls."""
+    from crossval.lagrangian import derivatives as dv
+
+    dgen = dv._DGEN["corrected"]
+    ct = dv._CompiledTerms(dgen)
+    rng = np.random.default_rng(7)
+    P = lg._ptuple(PAPER)
+    outs = []
+    for _ in range(3):
+        q, qd = rng.uniform(-1.0, 1.0, 9), rng.uniform(-2.0, 2.0, 9)
+        q[1] = rng.uniform(0.3, 2.8)  # away from gimbal lock
+        ref = np.array([v for part in dgen.terms(q.tolist(), qd.tolist(), P) for v in part])
+        got = ct(q, qd, P)
+        assert got.shape == (1199,) == ref.shape
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+        outs.append(got)
+    assert not np.shares_memory(outs[0], outs[1])
+    assert not np.array_equal(outs[0], outs[1])
+
+
+def test_compiled_derivative_terms_refuse_a_terms_function_of_another_size(tmp_path):
+    from crossval.lagrangian import derivatives as dv
+
+    mod = _module(tmp_path, "def terms(q, qd, P):\n"
+                  "    " + ", ".join(_NAMES[:9]) + " = q\n"
+                  "    return ((phi, theta),)\n", name="unit_fake_terms")
+    fake = SimpleNamespace(terms=mod.terms, VARIANT="unit_fake")
+    with pytest.raises(NativeUnavailable) as err:
+        dv._CompiledTerms(fake)
+    assert str(err.value) == "lagrangian derivatives: terms returns 2 numbers, not 1199"
