@@ -273,8 +273,8 @@ GENERATED = ("crossval/lagrangian/_generated/",)  #: generated code: not mutated
 
 def packages() -> dict[str, dict]:
     """{package folder: its entry in mutation_testing/packages.toml} (keys ``tests``, optional
-    ``modules`` to name a subset of the package's files and ``markers``, the pytest marker
-    expression its tests run under, when it is not pyproject's)."""
+    ``modules`` to name a subset of the package's files and ``also_run``, a pytest marker
+    expression of tests run besides those pyproject's expression selects)."""
     return tomllib.loads(PACKAGES.read_text())["package"]
 
 
@@ -298,13 +298,15 @@ def package_modules(package: str) -> list[str]:
 
 
 def package_pytest_args(package: str) -> list[str]:
-    """pytest's arguments under the package's mutants: pyproject's ``pytest_add_cli_args``, with
-    the marker expression after ``-m`` replaced by the package's ``markers`` entry when it has
-    one (the outside libraries' adapters are reached only by tests marked ``conformance``)."""
+    """pytest's arguments under the package's mutants: pyproject's ``pytest_add_cli_args``, its
+    marker expression widened by the package's ``also_run`` entry when it has one, as
+    ``(pyproject's) or (also_run)`` (the outside libraries' adapters are reached only by tests
+    marked ``conformance``, which pyproject's expression leaves out)."""
     args = list(_config()["pytest_add_cli_args"])
-    markers = packages()[package].get("markers")
-    if markers is not None:
-        args[args.index("-m") + 1] = markers
+    also_run = packages()[package].get("also_run")
+    if also_run is not None:
+        i = args.index("-m") + 1
+        args[i] = f"({args[i]}) or ({also_run})"
     return args
 
 

@@ -150,19 +150,19 @@ def test_a_mutant_is_filed_under_its_module_file():
         run.module_of("nowhere.x_f__mutmut_1")
 
 
-def test_a_packages_marker_expression_replaces_only_the_marker_expression(tmp_path):
-    """A package with ``markers`` runs its tests under that expression (the conformance package
-    needs the tests on the installed libraries); every other argument is pyproject's, and a
-    package without the entry gets pyproject's arguments unchanged."""
+def test_a_packages_also_run_widens_only_the_marker_expression():
+    """A package with ``also_run`` runs, besides pyproject's selection, the tests that expression
+    selects (the conformance package needs the tests on the installed libraries, not the heavy
+    ones); every other argument is pyproject's, and a package without the entry gets pyproject's
+    arguments unchanged."""
     run = _run_py()
     base = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
         "pytest_add_cli_args"]
-    entries = run.packages()
-    for package, entry in entries.items():
+    i = base.index("-m") + 1
+    for package, entry in run.packages().items():
         args = run.package_pytest_args(package)
-        i = base.index("-m") + 1
         assert args[:i] + args[i + 1:] == base[:i] + base[i + 1:]
-        assert args[i] == entry.get("markers", base[i])
-    conformance = run.package_pytest_args("crossval/conformance")[i]
-    assert "not conformance_heavy" in conformance
-    assert "not conformance " not in conformance + " "
+        want = f"({base[i]}) or ({entry['also_run']})" if "also_run" in entry else base[i]
+        assert args[i] == want
+    assert run.package_pytest_args("crossval/conformance")[i] == (
+        f"({base[i]}) or (conformance and not conformance_heavy)")
