@@ -68,29 +68,69 @@ def preset(request) -> str:
     return request.param
 
 
-@pytest.fixture(scope="session")
-def quick_report(tmp_path_factory):
-    """One real quick run (every engine, two scenarios, 1-s horizons, and the closed-loop line,
-    which --quick leaves out unless asked) written to a temp folder: (results dict, folder)."""
-    from crossval.report import write_outputs
+#: Results computed by the session fixtures below, kept for the next pytest session in this
+#: process (see :func:`_results_of_unmutated_code`).
+_KEPT: dict = {}
+
+
+def _results_of_unmutated_code(key: str, compute):
+    """``compute()``'s value, a fresh deep copy per call, computed once per process when no code
+    that ``compute`` runs can be mutated.
+
+    mutmut starts a pytest session per mutant, in a child forked from the process that ran every
+    test once. No code of ``crossval.report`` computes the results of a run or of Table 1 (it
+    only writes them out), so a session judging a report mutant (``MUTANT_UNDER_TEST`` names it)
+    reuses what the unmutated code computed instead of redoing it (~15 s for the quick run,
+    ~20 s for Table 1). A mutant of any other module gets a computation of its own, so the
+    results it is judged on are its own."""
+    import copy
+
+    mutant = os.environ.get("MUTANT_UNDER_TEST", "")
+    reusable = mutant in ("", "stats") or mutant.startswith("crossval.report.")
+    if not reusable:
+        return compute()
+    if key not in _KEPT:
+        _KEPT[key] = compute()
+    return copy.deepcopy(_KEPT[key])
+
+
+def _quick_run() -> dict:
+    """One real quick run: every engine, two scenarios, 1-s horizons, and the closed-loop line
+    (which --quick leaves out unless asked)."""
     from crossval.studies.run import RunOptions, run_validation
 
+    return run_validation(RunOptions(scenarios=("paper_free", "double_half"), quick=True,
+                                     animation_scenario="double_half", closed_loop=("line",)))
+
+
+@pytest.fixture(scope="session")
+def quick_report(tmp_path_factory):
+    """The quick run's results written to a temp folder by the report writer: (results dict,
+    folder)."""
+    from crossval.report import write_outputs
+
     out = tmp_path_factory.mktemp("report")
-    results = run_validation(RunOptions(scenarios=("paper_free", "double_half"), quick=True,
-                                        animation_scenario="double_half", closed_loop=("line",)))
+    results = _results_of_unmutated_code("quick run", _quick_run)
     write_outputs(results, out)
     return results, out
+
+
+def _table1_with_progress() -> tuple[dict, list]:
+    from crossval.studies import table1
+
+    progress: list = []
+    result = table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20,
+                                  progress=lambda *call: progress.append(call))
+    return result, progress
 
 
 @pytest.fixture(scope="session")
 def table1_result():
     """Table 1 computed once per session (20k samples, 20 engine angle sets), with the progress
     calls it made recorded in TABLE1_PROGRESS."""
-    from crossval.studies import table1
-
-    TABLE1_PROGRESS.clear()  # a second pytest session in one process (mutmut) starts empty
-    return table1.compute_table(seed=SEED, n_samples=20_000, n_engine=20,
-                                progress=lambda *call: TABLE1_PROGRESS.append(call))
+    result, progress = _results_of_unmutated_code("table 1", _table1_with_progress)
+    TABLE1_PROGRESS[:] = progress  # a second pytest session in one process (mutmut) starts anew
+    return result
 
 
 TABLE1_PROGRESS: list = []

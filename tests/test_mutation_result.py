@@ -166,3 +166,33 @@ def test_a_packages_also_run_widens_only_the_marker_expression():
         assert args[i] == want
     assert run.package_pytest_args("crossval/conformance")[i] == (
         f"({base[i]}) or (conformance and not conformance_heavy)")
+
+
+def test_session_results_are_reused_only_for_mutants_that_cannot_change_them(monkeypatch):
+    """tests/conftest.py's session results (the quick run, Table 1) are computed once per process
+    only where no mutant can change them: without a mutant and for a mutant of crossval.report
+    (which only writes results out); a mutant of any other module, and mutmut's forced-failure
+    check, get a computation of their own. Each caller gets its own copy."""
+    from tests import conftest
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"values": [len(calls)]}
+
+    monkeypatch.setattr(conftest, "_KEPT", {})
+    monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
+    first = conftest._results_of_unmutated_code("k", compute)
+    first["values"].append("changed by a test")
+    monkeypatch.setenv("MUTANT_UNDER_TEST", "crossval.report.builder.x_build_html__mutmut_3")
+    assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
+    assert len(calls) == 1
+    for other in ("crossval.families.base.x_run__mutmut_1", "crossval.reporting.x_f__mutmut_1",
+                  "fail"):
+        monkeypatch.setenv("MUTANT_UNDER_TEST", other)
+        assert conftest._results_of_unmutated_code("k", compute) == {"values": [len(calls)]}
+    assert len(calls) == 4
+    monkeypatch.setenv("MUTANT_UNDER_TEST", "stats")
+    assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
+    assert conftest._results_of_unmutated_code("other key", compute) == {"values": [5]}
