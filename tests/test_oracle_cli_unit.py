@@ -956,3 +956,49 @@ def test_check_html_keys_each_input_s_samples_by_its_report(handed, tmp_path, ca
     assert kwargs["samples"] == {
         "t.csv": {"trajectory:from_file": {"path": "t.csv", "scenario": None}},
         "Model": {"trajectory:recorded": "Model"}}
+
+
+# =================================================================================================
+# the command line: check FILE of a plugin family's kind
+# =================================================================================================
+@pytest.fixture
+def spin_family(monkeypatch):
+    """A plugin family ("spin") whose oracle part checks JSON files with a top-level "spin" key,
+    registered next to the built-ins; its check_file records each call and passes a file whose
+    "spin" value is 1 and fails any other."""
+    from crossval.families import registry
+    from crossval.families.base import Family, FileChecked, FileFormat, OraclePart
+    from crossval.grading.verdict import OracleCheck
+
+    calls = []
+
+    class SpinOracle(OraclePart):
+        formats = (FileFormat("spin", json_key="spin"),)
+
+        def check_file(self, kind, path, **options):
+            calls.append((kind, str(path), options))
+            ok = json.loads(Path(path).read_text())["spin"] == 1
+            return FileChecked(implementation="spin file", checks=[OracleCheck(
+                name="spin", status="pass" if ok else "fail", value=0.0 if ok else 2.0,
+                tolerance=1.0, quantity="spin")])
+
+    fams = (*registry.builtin(), Family("spin", "Spin", oracle=SpinOracle()))
+    monkeypatch.setattr(registry, "families", lambda: fams)
+    return calls
+
+
+@pytest.mark.parametrize(("spin", "status"), [(1, 0), (3, 1)])
+def test_check_file_of_a_plugin_kind_is_checked_by_its_family(spin_family, tmp_path, capsys,
+                                                              spin, status):
+    """``crossval check FILE`` on a kind no flag names (a plugin family's) hands the file to that
+    family's check_file with the check's options, and exits with its verdict: it is not read as
+    a matrices file."""
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps({"spin": spin}))
+    code, text, _ = _main(capsys, "check", f, "--tier", "contact", "--quick")
+    assert code == status
+    ((kind, path, options),) = spin_family
+    assert (kind, path) == ("spin", str(f))
+    assert options["tier"] == "contact" and options["quick"] is True
+    assert options["scenario"] is None and options["params"] == PAPER
+    assert ("PASS spin: " if status == 0 else "FAIL spin: ") in text

@@ -94,7 +94,9 @@ CHECK_INPUTS = "FILE (a trajectory CSV, closed-loop log or matrices JSON), " + C
 
 def _check_file(args: argparse.Namespace, path: str) -> int | None:
     """``crossval check FILE``: the file's kind read from its content (:func:`file_kind`), and
-    the file put where the flag for that kind puts it (``args.trajectory``, ``args.matrices``;
+    the file put where the flag for that kind puts it (``args.trajectory``, ``args.matrices``,
+    ``args.derivatives``; a kind of a plugin family, which has no flag, in ``args.other_files``,
+    checked by its family's ``check_file`` with the scenario, quick, tier and params options;
     None: :func:`_check` goes on) or checked as ``crossval check closed-loop FILE`` is (its exit
     status)."""
     from crossval.errors import ParameterError
@@ -125,7 +127,10 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
         return _check_closed_loop(argparse.Namespace(
             file=path, scenario=scenario, tier=getattr(args, "tier", None), t_end=None,
             json=getattr(args, "json", False)))
-    flag = kind if kind in ("trajectory", "derivatives") else "matrices"
+    if kind not in ("trajectory", "derivatives", "matrices"):  # a kind of a plugin family
+        args.other_files = [*getattr(args, "other_files", []), (kind, path)]
+        return None
+    flag = kind
     if getattr(args, flag):
         raise ParameterError(f"{path}: a {kind} file, and --{flag} {getattr(args, flag)} too: "
                              f"one {kind} file at a time")
@@ -166,6 +171,11 @@ def _check(args: argparse.Namespace) -> int:
         from crossval.oracle.files import check_file
 
         reports.append(check_file(args.derivatives, "derivatives", tier=tier, params=params))
+    for kind, path in getattr(args, "other_files", []):
+        from crossval.oracle.files import check_file
+
+        reports.append(check_file(path, kind, scenario=args.scenario or None, quick=args.quick,
+                                  tier=tier, params=params))
     if args.impl:
         impl = load_implementation(args.impl)
         if html:  # keep what simulate returns, for the contact-path figures
