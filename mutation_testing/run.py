@@ -427,7 +427,8 @@ def package_markdown(rows: list[dict]) -> str:
             continue
         lines.append(f"| {r['package']} | {r['killed']} / {r['total']} | "
                      f"{100 * r['score']:.1f} % | {r['unexplained']} | {r['date']} | "
-                     f"{r['wall_s']} s | {r['state']} |")
+                     + ("not measured" if r["wall_s"] is None else f"{r['wall_s']} s")
+                     + f" | {r['state']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -987,18 +987,19 @@ def spin_family(monkeypatch):
     return calls
 
 
-@pytest.mark.parametrize(("spin", "status"), [(1, 0), (3, 1)])
+@pytest.mark.parametrize(("spin", "status", "scenario"), [(1, 0, None), (3, 1, "paper_free")])
 def test_check_file_of_a_plugin_kind_is_checked_by_its_family(spin_family, tmp_path, capsys,
-                                                              spin, status):
+                                                              spin, status, scenario):
     """``crossval check FILE`` on a kind no flag names (a plugin family's) hands the file to that
     family's check_file with the check's options, and exits with its verdict: it is not read as
     a matrices file."""
     f = tmp_path / "s.json"
     f.write_text(json.dumps({"spin": spin}))
-    code, text, _ = _main(capsys, "check", f, "--tier", "contact", "--quick")
+    code, text, _ = _main(capsys, "check", f, "--tier", "contact", "--quick",
+                          *(["--scenario", scenario] if scenario else []))
     assert code == status
     ((kind, path, options),) = spin_family
     assert (kind, path) == ("spin", str(f))
     assert options["tier"] == "contact" and options["quick"] is True
-    assert options["scenario"] is None and options["params"] == PAPER
+    assert options["scenario"] == scenario and options["params"] == PAPER
     assert ("PASS spin: " if status == 0 else "FAIL spin: ") in text

@@ -128,7 +128,7 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
             file=path, scenario=scenario, tier=getattr(args, "tier", None), t_end=None,
             json=getattr(args, "json", False)))
     if kind not in ("trajectory", "derivatives", "matrices"):  # a kind of a plugin family
-        args.other_files = [*getattr(args, "other_files", []), (kind, path)]
+        args.other_files = [(kind, path)]
         return None
     flag = kind
     if getattr(args, flag):
