@@ -94,7 +94,6 @@ def sweep_figure(distributions: dict, engines: dict | None = None) -> str:
                                                  * max(3, len(engines))))
     step = 0.8 / max(len(engines), 1)
     for k, engine in enumerate(engines):
-        color, ls = draw.style(table, engine)
         for i, (q, kind) in enumerate(rows):
             st = distributions[engine].get(q, {}).get(kind)
             r = sweep_ratios(st) if st else None
