@@ -131,6 +131,7 @@ KNOWN_FAILING = {"jaxsim": {"energy"}, "MuJoCo Warp": set(MATRIX_CHECKS)}
 
 
 @pytest.mark.conformance
+@pytest.mark.every_installed_library
 def test_the_real_libraries_measured_conventions_are_the_documented_ones(tmp_path, capsys):
     """Every registered library within the CI install budget installed and run (one that is
     not fails here), a heavier one run when installed, else its recorded last measurement

@@ -165,7 +165,7 @@ def test_a_packages_also_run_widens_only_the_marker_expression():
         want = f"({base[i]}) or ({entry['also_run']})" if "also_run" in entry else base[i]
         assert args[i] == want
     assert run.package_pytest_args("crossval/conformance")[i] == (
-        f"({base[i]}) or (conformance and not conformance_heavy)")
+        f"({base[i]}) or (conformance and not conformance_heavy and not every_installed_library)")
 
 
 def test_session_results_are_reused_only_for_mutants_that_cannot_change_them(monkeypatch):
