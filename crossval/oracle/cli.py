@@ -95,7 +95,7 @@ CHECK_INPUTS = "FILE (a trajectory CSV, closed-loop log or matrices JSON), " + C
 def _check_file(args: argparse.Namespace, path: str) -> int | None:
     """``crossval check FILE``: the file's kind read from its content (:func:`file_kind`), and
     the file put where the flag for that kind puts it (``args.trajectory``, ``args.matrices``,
-    ``args.derivatives``; a kind of a plugin family, which has no flag, in ``args.other_files``,
+    ``args.derivatives``; a kind of a plugin family, which has no flag, as ``args.plugin_file``,
     checked by its family's ``check_file`` with the scenario, quick, tier and params options;
     None: :func:`_check` goes on) or checked as ``crossval check closed-loop FILE`` is (its exit
     status)."""
@@ -128,7 +128,7 @@ def _check_file(args: argparse.Namespace, path: str) -> int | None:
             file=path, scenario=scenario, tier=getattr(args, "tier", None), t_end=None,
             json=getattr(args, "json", False)))
     if kind not in ("trajectory", "derivatives", "matrices"):  # a kind of a plugin family
-        args.other_files = [(kind, path)]
+        args.plugin_file = (kind, path)
         return None
     flag = kind
     if getattr(args, flag):
@@ -143,7 +143,7 @@ def _check(args: argparse.Namespace) -> int:
     from crossval.foundations.params import resolve_params
     from crossval.grading.tiers import reports_json
     from crossval.oracle.checks import check, format_report
-    from crossval.oracle.files import check_matrices_file, check_trajectory_file
+    from crossval.oracle.files import check_file, check_matrices_file, check_trajectory_file
 
     if getattr(args, "file", None) is not None:
         status = _check_file(args, args.file)
@@ -168,12 +168,9 @@ def _check(args: argparse.Namespace) -> int:
     if args.matrices:
         reports.append(check_matrices_file(args.matrices, params=params))
     if getattr(args, "derivatives", None):
-        from crossval.oracle.files import check_file
-
         reports.append(check_file(args.derivatives, "derivatives", tier=tier, params=params))
-    for kind, path in getattr(args, "other_files", []):
-        from crossval.oracle.files import check_file
-
+    if getattr(args, "plugin_file", None):
+        kind, path = args.plugin_file
         reports.append(check_file(path, kind, scenario=args.scenario or None, quick=args.quick,
                                   tier=tier, params=params))
     if args.impl:
