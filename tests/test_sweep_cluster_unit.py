@@ -665,3 +665,87 @@ def test_run_cases_on_dask(fake_dask, engines_as_given, capsys):
     assert fake_dask.clients[-1] == ("tcp://h:1", 4)
     assert info == {"scheduler": "tcp://h:1", "n_workers": 4, "startup_s": 4.0, "wall_s": 10.0}
     assert capsys.readouterr().err == ""
+
+
+def _loop_errors_of_a_sync_interrupted_before_start(monkeypatch) -> list:
+    """Run distributed's own ``sync`` on a real event loop with Ctrl-C landing in its first
+    wait, before the awaited call has started; return the records tornado's callback logger
+    then passes to its handlers."""
+    import asyncio
+    import logging
+    import threading
+
+    from distributed import utils as dutils
+
+    class InterruptedEvent(threading.Event):
+        def wait(self, timeout=None):
+            raise KeyboardInterrupt
+
+    async def never():
+        await asyncio.sleep(60)
+
+    log = logging.getLogger("tornado.application")
+    seen: list = []
+    handler = logging.Handler()
+    handler.emit = seen.append
+    log.addHandler(handler)
+    runner = dutils.LoopRunner(asynchronous=False)
+    runner.start()
+    try:
+        with monkeypatch.context() as m:
+            m.setattr(dutils, "threading", types.SimpleNamespace(
+                Event=InterruptedEvent, get_ident=threading.get_ident))
+            with pytest.raises(KeyboardInterrupt):
+                dutils.sync(runner.loop, never)
+        drained = threading.Event()
+        runner.loop.add_callback(drained.set)  # after the cancel callback: the loop ran it
+        assert drained.wait(10)
+    finally:
+        runner.stop()
+        log.removeHandler(handler)
+    return seen
+
+
+def test_a_ctrl_c_before_a_dask_call_starts_logs_no_traceback(monkeypatch):
+    """distributed's ``sync`` raises NameError in its cancel callback when Ctrl-C lands before
+    the call it waits for has started, and tornado logs that with a traceback (seen on stderr of
+    an interrupted sweep). Without the filter the record is there (this distributed still has
+    the race; if not, the filter can go); with it the record is dropped."""
+    import logging
+
+    log = logging.getLogger("tornado.application")
+    monkeypatch.setattr(log, "filters", [])
+    bare = _loop_errors_of_a_sync_interrupted_before_start(monkeypatch)
+    assert [type(r.exc_info[1]) for r in bare] == [NameError], bare
+    C.silence_cancel_before_start()
+    C.silence_cancel_before_start()  # once per process
+    assert sum(isinstance(f, C._CancelBeforeStartFilter) for f in log.filters) == 1
+    assert _loop_errors_of_a_sync_interrupted_before_start(monkeypatch) == []
+
+
+def test_the_cancel_filter_passes_every_other_loop_error(monkeypatch):
+    """Only that NameError from distributed/utils.py's ``cancel`` is dropped: another error of
+    the same logger, a NameError elsewhere, or a record without an exception passes."""
+    import logging
+
+    filt = C._CancelBeforeStartFilter()
+
+    def record_of(source: str, name: str, filename: str):
+        namespace: dict = {}
+        exec(compile(source, filename, "exec"), namespace)
+        try:
+            namespace[name]()
+        except Exception as exc:  # noqa: BLE001 - the record carries it
+            return logging.LogRecord("tornado.application", logging.ERROR, filename, 1,
+                                     "Exception in callback", None,
+                                     (type(exc), exc, exc.__traceback__))
+        raise AssertionError("the source did not raise")
+
+    cancel_src = "def cancel():\n    return future\n"
+    utils_path = "/site-packages/distributed/utils.py"
+    assert not filt.filter(record_of(cancel_src, "cancel", utils_path))
+    assert filt.filter(record_of(cancel_src, "cancel", "/site-packages/distributed/client.py"))
+    assert filt.filter(record_of("def other():\n    return future\n", "other", utils_path))
+    assert filt.filter(record_of("def cancel():\n    raise ValueError\n", "cancel", utils_path))
+    assert filt.filter(logging.LogRecord("tornado.application", logging.ERROR, "x", 1,
+                                         "no exception", None, None))

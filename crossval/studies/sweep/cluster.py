@@ -66,6 +66,37 @@ class Progress:
         self.stream.flush()
 
 
+class _CancelBeforeStartFilter(logging.Filter):
+    """Drops one record: the NameError that ``distributed.utils.sync``'s ``cancel`` callback
+    raises on the event loop when Ctrl-C lands before the awaited call has started (its
+    ``future`` is not yet bound; distributed 2026.11), which tornado logs as an ERROR with a
+    traceback. The interrupt itself is handled here (status 130, one line), so that record says
+    nothing to the user; every other record of the logger passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError):
+            return True
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code if tb is not None else None
+        return not (code is not None and code.co_name == "cancel"
+                    and code.co_filename.replace("\\", "/").endswith("distributed/utils.py"))
+
+
+#: The logger tornado reports exceptions of event-loop callbacks on.
+_LOOP_LOGGER = "tornado.application"
+
+
+def silence_cancel_before_start() -> None:
+    """Install :class:`_CancelBeforeStartFilter` on tornado's callback logger, once per process
+    (it stays: the loop may run the callback after the client has closed)."""
+    log = logging.getLogger(_LOOP_LOGGER)
+    if not any(isinstance(f, _CancelBeforeStartFilter) for f in log.filters):
+        log.addFilter(_CancelBeforeStartFilter())
+
+
 #: The module each worker process of a LocalCluster runs as it starts (SIGINT ignored there).
 WORKER_SETUP = "crossval.studies.sweep.worker_setup"
 
@@ -77,6 +108,7 @@ def dask_client(scheduler: str | None, n_workers: int):
     from dask.distributed import Client, LocalCluster
 
     cluster = None
+    silence_cancel_before_start()
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")  # inherited by the worker processes
     if scheduler is None:
