@@ -74,24 +74,43 @@ _KEPT: dict = {}
 
 
 def _results_of_unmutated_code(key: str, compute):
-    """``compute()``'s value, a fresh deep copy per call, computed once per process when no code
-    that ``compute`` runs can be mutated.
+    """``compute()``'s value, a fresh deep copy per call, computed once per process and reused
+    for every mutant whose function ``compute`` never called.
 
     mutmut starts a pytest session per mutant, in a child forked from the process that ran every
-    test once. No code of ``crossval.report`` computes the results of a run or of Table 1 (it
-    only writes them out), so a session judging a report mutant (``MUTANT_UNDER_TEST`` names it)
-    reuses what the unmutated code computed instead of redoing it (~15 s for the quick run,
-    ~20 s for Table 1). A mutant of any other module gets a computation of its own, so the
-    results it is judged on are its own."""
+    test once with ``MUTANT_UNDER_TEST=stats``; in that run every mutated function records its
+    name (``crossval.report.builder.x_write_outputs``, a method as ``xǁClassǁname``) in mutmut's
+    set of hits when called. The first computation, in the stats run, records which functions it
+    called. A mutant ``<function>__mutmut_<n>`` of a function that is not among them cannot
+    change the value: the computation is deterministic and runs the unmutated code up to the
+    first call of a mutated function, of which there is none. Its session reuses the value
+    (~15 s saved for the quick run, ~20 s for Table 1: the report's and the figures' mutants).
+    A mutant of a function it called, mutmut's forced-failure check, and every mutant when the
+    stats were not collected in this process get a computation of their own."""
     import copy
 
     mutant = os.environ.get("MUTANT_UNDER_TEST", "")
-    reusable = mutant in ("", "stats") or mutant.startswith("crossval.report.")
-    if not reusable:
-        return compute()
-    if key not in _KEPT:
-        _KEPT[key] = compute()
-    return copy.deepcopy(_KEPT[key])
+    if mutant == "stats" and key not in _KEPT:
+        from mutmut.state import state
+
+        hits = state()._stats
+        before = set(hits)
+        hits.clear()
+        try:
+            value = compute()
+        finally:
+            called = frozenset(hits)
+            hits |= before
+        _KEPT[key] = (value, called)
+    elif mutant in ("", "stats"):
+        if key not in _KEPT:
+            _KEPT[key] = (compute(), None)
+    else:
+        function, marker, _ = mutant.partition("__mutmut_")
+        called = _KEPT.get(key, (None, None))[1]
+        if not marker or called is None or function in called:
+            return compute()
+    return copy.deepcopy(_KEPT[key][0])
 
 
 def _quick_run() -> dict:

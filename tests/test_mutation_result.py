@@ -168,11 +168,65 @@ def test_a_packages_also_run_widens_only_the_marker_expression():
         f"({base[i]}) or (conformance and not conformance_heavy and not every_installed_library)")
 
 
-def test_session_results_are_reused_only_for_mutants_that_cannot_change_them(monkeypatch):
-    """tests/conftest.py's session results (the quick run, Table 1) are computed once per process
-    only where no mutant can change them: without a mutant and for a mutant of crossval.report
-    (which only writes results out); a mutant of any other module, and mutmut's forced-failure
-    check, get a computation of their own. Each caller gets its own copy."""
+def _stand_in_for_mutmut_state(monkeypatch, hits: set):
+    """mutmut's process state as the trampolines see it: ``state()._stats``, the set of the
+    mutated functions called so far in the current test (mutmut is not in the test extra)."""
+    import sys
+    import types
+
+    module = types.ModuleType("mutmut.state")
+    holder = types.SimpleNamespace(_stats=hits)
+    module.state = lambda: holder
+    monkeypatch.setitem(sys.modules, "mutmut.state", module)
+
+
+def test_session_results_are_reused_only_for_mutants_of_functions_they_never_called(monkeypatch):
+    """tests/conftest.py's session results (the quick run, Table 1): the stats run computes
+    them and records the functions the computation called (what the trampolines add to mutmut's
+    hits while it runs; the hits from before it stay in the set, and are not counted as called
+    by it). A mutant of a called function, the forced-failure check ("fail") and every mutant
+    when no stats run computed the value get a computation of their own; a mutant of any other
+    function, a method among them, reuses a fresh copy."""
+    from tests import conftest
+
+    hits = {"crossval.setup.x_before"}
+    calls = []
+
+    def compute():
+        calls.append(1)
+        hits.update({"crossval.families.scenarios.run.x_run_case",
+                     "crossval.engines.base.xǁEngineǁstep"})
+        return {"values": [len(calls)]}
+
+    _stand_in_for_mutmut_state(monkeypatch, hits)
+    monkeypatch.setattr(conftest, "_KEPT", {})
+    monkeypatch.setenv("MUTANT_UNDER_TEST", "stats")
+    first = conftest._results_of_unmutated_code("k", compute)
+    assert first == {"values": [1]}
+    assert hits == {"crossval.setup.x_before", "crossval.families.scenarios.run.x_run_case",
+                    "crossval.engines.base.xǁEngineǁstep"}
+    assert conftest._KEPT["k"][1] == {"crossval.families.scenarios.run.x_run_case",
+                                      "crossval.engines.base.xǁEngineǁstep"}
+    first["values"].append("changed by a test")
+    monkeypatch.setenv("MUTANT_UNDER_TEST", "")
+    assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
+    for unused in ("crossval.report.builder.x_build_html__mutmut_3",
+                   "crossval.families.scenarios.run.x_run_case_rows__mutmut_2",
+                   "crossval.setup.x_before__mutmut_1",
+                   "crossval.engines.base.xǁEngineǁreset__mutmut_7"):
+        monkeypatch.setenv("MUTANT_UNDER_TEST", unused)
+        assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
+    assert len(calls) == 1
+    for used in ("crossval.families.scenarios.run.x_run_case__mutmut_12",
+                 "crossval.engines.base.xǁEngineǁstep__mutmut_1", "fail"):
+        monkeypatch.setenv("MUTANT_UNDER_TEST", used)
+        assert conftest._results_of_unmutated_code("k", compute) == {"values": [len(calls)]}
+    assert len(calls) == 4
+
+
+def test_session_results_without_a_stats_run_are_recomputed_for_every_mutant(monkeypatch):
+    """Stats loaded from mutmut's file (no stats run in this process): the value the clean run
+    computed is reused without a mutant, and every mutant gets a computation of its own."""
     from tests import conftest
 
     calls = []
@@ -183,16 +237,11 @@ def test_session_results_are_reused_only_for_mutants_that_cannot_change_them(mon
 
     monkeypatch.setattr(conftest, "_KEPT", {})
     monkeypatch.delenv("MUTANT_UNDER_TEST", raising=False)
-    first = conftest._results_of_unmutated_code("k", compute)
-    first["values"].append("changed by a test")
-    monkeypatch.setenv("MUTANT_UNDER_TEST", "crossval.report.builder.x_build_html__mutmut_3")
     assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
-    assert len(calls) == 1
-    for other in ("crossval.families.base.x_run__mutmut_1", "crossval.reporting.x_f__mutmut_1",
-                  "fail"):
-        monkeypatch.setenv("MUTANT_UNDER_TEST", other)
-        assert conftest._results_of_unmutated_code("k", compute) == {"values": [len(calls)]}
-    assert len(calls) == 4
+    assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
     monkeypatch.setenv("MUTANT_UNDER_TEST", "stats")
     assert conftest._results_of_unmutated_code("k", compute) == {"values": [1]}
-    assert conftest._results_of_unmutated_code("other key", compute) == {"values": [5]}
+    monkeypatch.setenv("MUTANT_UNDER_TEST", "crossval.report.builder.x_build_html__mutmut_3")
+    assert conftest._results_of_unmutated_code("k", compute) == {"values": [2]}
+    assert conftest._results_of_unmutated_code("other key", compute) == {"values": [3]}
+    assert len(calls) == 3
