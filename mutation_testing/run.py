@@ -279,11 +279,14 @@ def packages() -> dict[str, dict]:
 
 
 def package_modules(package: str) -> list[str]:
-    """The package's mutated modules: its .py files (not its sub-packages when they are entries
-    of their own), generated code and the checking core's modules left out."""
+    """The package's mutated modules: its .py files (not its sub-packages or modules when they
+    are entries of their own), generated code and the checking core's modules left out. An entry
+    named by a module's path (``crossval/engines/drake_.py``) is that module."""
     entry = packages()[package]
     if "modules" in entry:
         return sorted(entry["modules"])
+    if package.endswith(".py"):
+        return [package]
     others = [p for p in packages() if p != package and p.startswith(package + "/")]
     core = set(_config()["only_mutate"])
     pattern = "*.py" if package == "crossval" else "**/*.py"
@@ -291,7 +294,7 @@ def package_modules(package: str) -> list[str]:
     for f in sorted((ROOT / package).glob(pattern)):
         rel = str(f.relative_to(ROOT))
         if (rel in core or rel.startswith(GENERATED) or "__pycache__" in rel
-                or any(rel.startswith(o + "/") for o in others)):
+                or any(rel == o or rel.startswith(o + "/") for o in others)):
             continue
         found.append(rel)
     return found

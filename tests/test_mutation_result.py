@@ -108,7 +108,8 @@ def test_every_module_is_mutated_by_exactly_one_run():
     for m in _config()["only_mutate"]:
         owners.setdefault(m, []).append("checking core")
     for package, entry in run.packages().items():
-        assert (ROOT / package).is_dir(), package
+        assert (ROOT / package).is_dir() or (
+            package.endswith(".py") and (ROOT / package).is_file()), package
         for t in entry["tests"]:
             assert (ROOT / t).is_file(), (package, t)
         for m in run.package_modules(package):
