@@ -1,0 +1,116 @@
+"""The small parts of the check families that the report and the run read without a check of
+their own: Table 1's settings and notes in the report, the planted-bugs job's one check and its
+wording, and where a plugin family's source is read from. Expected values are written out by
+hand."""
+
+from __future__ import annotations
+
+import pytest
+
+from crossval.checks.planted_bugs import MutationResult
+from crossval.errors import ParameterError
+from crossval.families import registry
+from crossval.families.base import Family
+from crossval.families.planted_bugs import run as planted_run
+from crossval.families.table1.report import table1_notes, table1_settings
+
+
+def test_table1_settings_in_their_order_with_the_robot_preset_last():
+    table = {"meta": {"scipy": "1.14.1", "seed": 12, "numpy": "2.1.0", "n_samples": 20000,
+                      "python": "3.11.7", "params": {"name": "prototype", "R": 0.2},
+                      "other": "not shown"}}
+    assert table1_settings(table) == [
+        ("seed", "12"), ("configurations sampled", "20000"), ("Python", "3.11.7"),
+        ("numpy", "2.1.0"), ("scipy", "1.14.1"), ("robot preset", "prototype")]
+
+
+def test_table1_settings_leave_out_what_the_table_does_not_record():
+    assert table1_settings({"meta": {"seed": 0, "scipy": "1"}}) == [("seed", "0"), ("scipy", "1")]
+    assert table1_settings({"meta": {"seed": 3, "params": {"R": 1.0}}}) == [("seed", "3")]
+    assert table1_settings({"meta": {"seed": 3, "params": None}}) == [("seed", "3")]
+    assert table1_settings({"meta": {"params": {"name": ""}}}) == []
+    assert table1_settings({}) == []
+
+
+def test_table1_notes_are_the_lines_after_header_cells_and_reasons():
+    text = ("Table 1 header\nsecond header line\n\n"
+            "design cell computed\n---\ncells row 1\ncells row 2\n\n"
+            "not reproduced because\n\n"
+            "reading one\n   \nreading two\n\n"
+            "engines agree\n\n\n")
+    assert table1_notes(text) == ["reading one", "reading two", "engines agree"]
+    assert table1_notes("a\n\nb\n\nc") == []
+    assert table1_notes("a b\n\nc d\n\ne f\n\ng h i\nj") == ["g h i", "j"]
+
+
+def _fake_results(*results):
+    calls = []
+
+    def mutation_score(params, n=20):
+        calls.append((params, n))
+        ran = [r for r in results if not r.skipped]
+        return sum(r.caught for r in ran) / len(ran), list(results)
+
+    return mutation_score, calls
+
+
+def test_the_planted_bugs_job_counts_missed_bugs_and_names_those_not_run(monkeypatch):
+    score, calls = _fake_results(
+        MutationResult("swap", "swapped rows", caught=True, checks_run=4),
+        MutationResult("sign", "gravity sign", caught=False, checks_run=4),
+        MutationResult("drake", "drake's inertia", caught=False, skipped="drake not installed"),
+        MutationResult("bullet", "bullet's axis", caught=False, skipped="pybullet not installed"))
+    monkeypatch.setattr(planted_run.planted_bugs, "mutation_score", score)
+    out = planted_run.planted_bugs_job("the robot")
+    assert calls == [("the robot", 20)]
+    (check,) = out["checks"]
+    assert (check.area, check.quantity, check.engine) == ("mutations", "mutations_missed", "*")
+    assert check.where == "2 planted bugs (2 not run: engine missing)"
+    assert check.value == 1.0 and not check.passed
+    assert check.details == {"score": 0.5, "caught": 1, "planted": 2}
+    assert [r["name"] for r in out["rows"]] == ["swap", "sign", "drake", "bullet"]
+    assert out["rows"][2]["skipped"] == "drake not installed"
+
+
+def test_the_planted_bugs_job_with_every_bug_run_says_only_how_many(monkeypatch):
+    score, _ = _fake_results(MutationResult("a", "A", caught=True),
+                             MutationResult("b", "B", caught=True),
+                             MutationResult("c", "C", caught=True))
+    monkeypatch.setattr(planted_run.planted_bugs, "mutation_score", score)
+    (check,) = planted_run.planted_bugs_job(None)["checks"]
+    assert check.where == "3 planted bugs"
+    assert check.value == 0.0 and check.passed
+    assert check.details == {"score": 1.0, "caught": 3, "planted": 3}
+
+
+class _EntryPoint:
+    """An entry point as importlib.metadata gives one; ``dist`` absent when none is known."""
+
+    def __init__(self, value, obj, dist=None):
+        self.name, self.value, self._obj = "ep", value, obj
+        if dist is not None:
+            self.dist = dist
+
+    def load(self):
+        return self._obj
+
+
+def test_a_plugin_family_without_a_distribution_is_from_its_module():
+    fam = registry._load(_EntryPoint("pkg_a.families:FAMILY", Family("extra", "Extra")))
+    assert fam.source == "pkg_a.families" and fam.name == "extra"
+    fam = registry._load(_EntryPoint("pkg_b", Family("extra", "Extra")))
+    assert fam.source == "pkg_b"
+
+
+def test_a_plugin_family_with_a_distribution_is_from_it():
+    from types import SimpleNamespace
+
+    fam = registry._load(_EntryPoint("pkg_a.families:FAMILY", Family("extra", "Extra"),
+                                     dist=SimpleNamespace(name="crossval-extra")))
+    assert fam.source == "crossval-extra"
+
+
+def test_a_plugin_family_that_is_not_one_is_refused():
+    with pytest.raises(ParameterError, match=r"entry point 'ep' = 'm:X' of group "
+                                             r"'crossval.families': int is not a"):
+        registry._load(_EntryPoint("m:X", 3))
