@@ -1433,3 +1433,27 @@ def test_run_offer_runs_only_the_scenarios_asked_for(monkeypatch):
     got = run.run_offer(lib, offer, default=False, quick=True, tier="exact", params=PAPER,
                         scenarios=[one])
     assert [c.name for c in got.report.checks] == MATRIX_NAMES
+
+
+def test_grades_put_a_grade_that_is_no_tier_after_the_tiers():
+    assert findings.grades([{"grade": "unheard_of"}, {"grade": "contact"}, {"grade": "exact"},
+                            {"grade": "unheard_of"}]) == "exact, contact, unheard_of (2)"
+
+
+def test_measure_keeps_a_tenth_of_a_megabyte(monkeypatch):
+    """Totals of sizes that are not whole megabytes: 1.3 + 2.6 = 3.9 MB (not rounded to 4)."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    def run(command, check):
+        target = Path(command[command.index("--target") + 1])
+        _dist_info(target, "lib_a", "1.0", [1_300_000])
+        _dist_info(target, "lib_b", "2.0", [2_600_000])
+
+    clock = iter([0.0, 2.0])
+    monkeypatch.setattr(installs.subprocess, "run", run)
+    monkeypatch.setattr(installs, "time", SimpleNamespace(perf_counter=lambda: next(clock)))
+    monkeypatch.setattr(installs, "crossval_requirements", lambda: set())
+    got = installs.measure("lib-a==1.0")
+    assert got["size_mb"] == pytest.approx(3.9, abs=1e-9)
+    assert got["beyond_crossval_mb"] == pytest.approx(3.9, abs=1e-9)

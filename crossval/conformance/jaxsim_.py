@@ -181,12 +181,13 @@ def _model(path: str, g: float, sphere_points: int, dt: float | None):
 
 def _step_gaps(t, dt: float, what: str) -> np.ndarray:
     """The number of steps dt between consecutive sample times ``t`` (from 0); ParameterError
-    unless the times are increasing multiples of dt."""
+    unless the times are multiples of dt increasing from 0 (none negative)."""
     t = np.asarray(t, dtype=float)
     steps = np.rint(t / dt).astype(int)
-    if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps) < 0):
+    gaps = np.diff(np.concatenate([[0], steps]))
+    if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(gaps < 0):
         raise ParameterError(f"{what}'s times must be increasing multiples of dt = {dt} s")
-    return np.diff(np.concatenate([[0], steps]))
+    return gaps
 
 class JaxsimImplementation(FloatingBaseAdapter):
     """The robot of the committed floating-base URDF as a jaxsim model."""

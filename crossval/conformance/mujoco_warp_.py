@@ -167,7 +167,7 @@ class MujocoWarpImplementation(FloatingBaseAdapter):
         dt = float(self.mjm.opt.timestep)
         t = np.asarray(t, dtype=float)
         steps = np.rint(t / dt).astype(int)
-        if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps) < 0):
+        if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps, prepend=0) < 0):
             raise ParameterError(f"simulate's times must be increasing multiples of {dt} s")
         out, done = [], 0
         with wp.ScopedDevice(DEVICE):
