@@ -114,3 +114,70 @@ def test_a_plugin_family_that_is_not_one_is_refused():
     with pytest.raises(ParameterError, match=r"entry point 'ep' = 'm:X' of group "
                                              r"'crossval.families': int is not a"):
         registry._load(_EntryPoint("m:X", 3))
+
+
+def _mutation_record(**over):
+    rec = {"date": "2026-01-02", "command": "python mutation_testing/run.py", "tool": "mutmut 3.8.1",
+           "total": 10, "killed": 8, "score": 0.8, "target": 0.9, "unexplained": 1,
+           "survivors": [{"name": "a"}, {"name": "b"}], "per_module": {"m.py": {}}}
+    rec.update(over)
+    return rec
+
+
+def test_the_checking_code_mutation_record_as_the_report_shows_it(tmp_path):
+    import json
+
+    path = tmp_path / "result.json"
+    path.write_text(json.dumps(_mutation_record()))
+    assert planted_run.checking_code_mutation(path) == {
+        "date": "2026-01-02", "command": "python mutation_testing/run.py", "tool": "mutmut 3.8.1",
+        "total": 10, "killed": 8, "score": 0.8, "target": 0.9, "unexplained": 1, "survivors": 2}
+    assert planted_run.checking_code_mutation(tmp_path / "absent.json") is None
+
+
+@pytest.mark.parametrize("text, why", [
+    ("{not json", "JSONDecodeError"),
+    ('{"date": "x"}', "KeyError"),
+    (None, "TypeError"),
+], ids=["not-json", "missing-field", "survivors-not-a-list"])
+def test_a_broken_mutation_record_is_one_line_naming_the_file(tmp_path, text, why):
+    import json
+
+    from crossval.errors import DataFileError
+
+    path = tmp_path / "result.json"
+    path.write_text(text if text is not None else json.dumps(_mutation_record(survivors=3)))
+    with pytest.raises(DataFileError) as exc:
+        planted_run.checking_code_mutation(path)
+    message = str(exc.value)
+    assert message.startswith(f"{path}: not a mutation result ({why}")
+    assert "\n" not in message
+
+
+def test_the_matrices_part_collects_the_reference_settings_beside_the_engines():
+    from types import SimpleNamespace
+
+    from crossval.engines import reference_engine
+    from crossval.families.base import Plan, RunContext
+    from crossval.families.matrices.run import PART as matrices_part
+    from crossval.foundations.params import PAPER
+
+    reference = reference_engine()
+    ctx = RunContext(options=SimpleNamespace(quick=False, n_configs=7, seed=1), params=PAPER,
+                     engines=("mujoco",), reference=reference)
+    out = {"checks": ["c1", "c2"], "heatmaps": {"mujoco": [[0.0]]}, "literal": {"mujoco": 0.3},
+           "settings": {"mujoco": {"timestep": 0.001}}, "versions": {"mujoco": "3.0"}}
+    got = matrices_part.collect(ctx, Plan(), {("matrices",): out}, [])
+    assert got.checks == ["c1", "c2"]
+    assert got.data == {"matrices": {"entrywise_max_abs": {"mujoco": [[0.0]]},
+                                     "paper_literal_min_rel": {"mujoco": 0.3}, "n_configs": 7}}
+    assert got.svgs == {}
+    assert got.provenance["versions"] == {"mujoco": "3.0"}
+    settings = got.provenance["engine_settings"]
+    assert list(settings) == [reference, "mujoco"] and settings["mujoco"] == {"timestep": 0.001}
+    assert settings[reference] == {"integrator": "DOP853", "rtol": 1e-12, "atol": 1e-14}
+    quick = RunContext(options=SimpleNamespace(quick=True, n_configs=7, seed=1), params=PAPER,
+                       engines=("mujoco",), reference=reference)
+    drawn = matrices_part.collect(quick, Plan(), {("matrices",): {**out, "svgs": {"k": ["<svg/>"]}}},
+                                  [])
+    assert drawn.svgs == {"k": ["<svg/>"]} and drawn.data["matrices"]["n_configs"] == 20
