@@ -10,8 +10,10 @@ mass, its variants, and what it would take to reach the printed figures.
 * variants: r_p = the preset's and the ideal ``R sqrt(2/3)`` (with r_m = R / sqrt(3)), each with
   a solid-sphere and a thin-shell static inertia;
 * what it takes (root finding by Brent's method): the r_p giving the printed torque arm, and
-  the r_p (solid sphere) or k (ideal r_p; None if no k in [0.3, 1] does) giving the printed mean
-  eccentricity, the mean over one common set of uniform angle samples.
+  the r_p (solid sphere; None if no r_p in [0.05 m, the ideal r_p] does) or k (ideal r_p; None
+  if no k in [0.3, 1] does) giving the printed mean eccentricity, the mean over one common set
+  of uniform angle samples (a small set's mean at the ideal r_p can fall short of the printed
+  one).
 """
 
 from __future__ import annotations
@@ -82,8 +84,11 @@ def _what_it_takes(p: RobotParams, ideal_rp: float, frac: float, max_direction: 
     except ValueError:
         need["k_for_mean_73_at_ideal_rp"] = None
     k_solid = STATIC_INERTIA_MODELS["solid_sphere"]
-    need["r_p_for_mean_73_solid_sphere"] = brentq(
-        lambda rp: mean_e(rp, k_solid) - MEAN_ECCENTRICITY_TARGET, 0.05, ideal_rp, xtol=1e-5)
+    try:
+        need["r_p_for_mean_73_solid_sphere"] = brentq(
+            lambda rp: mean_e(rp, k_solid) - MEAN_ECCENTRICITY_TARGET, 0.05, ideal_rp, xtol=1e-5)
+    except ValueError:  # the printed mean is not between the means at both ends of the bracket
+        need["r_p_for_mean_73_solid_sphere"] = None
     return need
 
 

@@ -68,11 +68,18 @@ def _check(label: str, value: float, printed: float, half: float = _HALF, scale:
             "interval": [printed - half, printed + half], "ok": ok}
 
 
+def _printed_text(printed) -> str:
+    """A printed value as a reason quotes it: a number by ``g``, a text as it is (the cable
+    mass's torque arm is checked against "< 100")."""
+    return printed if isinstance(printed, str) else f"{printed:g}"
+
+
 def _verdict(checks: list[dict], extra_reason: str = "") -> dict[str, Any]:
     bad = [c for c in checks if not c["ok"]]
     if not bad:
         return {"verdict": "reproduced", "checks": checks}
-    reason = "; ".join(f"{c['label']}: computed {c['computed']:.4g} vs printed {c['printed']:g} "
+    reason = "; ".join(f"{c['label']}: computed {c['computed']:.4g} vs printed "
+                       f"{_printed_text(c['printed'])} "
                        f"(needs [{c['interval'][0]:g}, {c['interval'][1]:g}))" for c in bad)
     if extra_reason:
         reason += "; " + extra_reason
@@ -329,7 +336,7 @@ def _engine_line(name: str, r: dict) -> str:
 
 def _prototype_lines(p: dict) -> list[str]:
     w = p["what_it_takes"]
-    k = w["k_for_mean_73_at_ideal_rp"]
+    k, rp = w["k_for_mean_73_at_ideal_rp"], w["r_p_for_mean_73_solid_sphere"]
     arm = paper.PROTOTYPE["torque_arm"]["max"]
     mean = paper.PROTOTYPE["eccentricity"]["mean"]
     return [
@@ -337,7 +344,7 @@ def _prototype_lines(p: dict) -> list[str]:
             f"{name} {_pct(v['min'])}/{_pct(v['max'])}/{_pct(v['mean'])}"
             for name, v in p["variants"].items()),
         (f"prototype: {arm:g} % torque arm needs r_p = {w['r_p_for_torque_arm_20']:.4f} m; "
-        f"mean {mean:g} % needs r_p = {w['r_p_for_mean_73_solid_sphere']:.4f} m (solid sphere) "
+        f"mean {mean:g} % needs r_p = {'n/a' if rp is None else format(rp, '.4f')} m (solid sphere) "
         f"or k = {'n/a' if k is None else format(k, '.4f')} at the ideal r_p"),
     ]
 
