@@ -181,3 +181,80 @@ def test_the_matrices_part_collects_the_reference_settings_beside_the_engines():
     drawn = matrices_part.collect(quick, Plan(), {("matrices",): {**out, "svgs": {"k": ["<svg/>"]}}},
                                   [])
     assert drawn.svgs == {"k": ["<svg/>"]} and drawn.data["matrices"]["n_configs"] == 20
+
+
+def _planted(name, caught, skipped="", failing=()):
+    return {"name": name, "description": f"{name} planted", "caught": caught,
+            "failing": list(failing), "checks_run": 0 if skipped else 5, "skipped": skipped}
+
+
+def test_the_planted_bugs_section_and_summary_read_each_bug():
+    from crossval.families.planted_bugs.report import PART as planted_report
+    from crossval.families.planted_bugs.report import mutation_counts
+
+    results = {"mutations": [_planted("swap", True, failing=["M (mujoco) 0.3", "G (drake)"]),
+                             _planted("sign", False),
+                             _planted("axis", False, skipped="pybullet not installed")],
+               "checking_code_mutation": {"killed": 8, "total": 10}, "created": "2026-01-02"}
+    assert mutation_counts(results) == {"caught": 1, "planted": 2, "not_run": 1}
+    section = planted_report.section(results)
+    assert section["mutations"] == [
+        {"name": "swap", "description": "swap planted", "caught": "caught",
+         "first": "M (mujoco) 0.3", "n_failing": 2, "checks_run": 5},
+        {"name": "sign", "description": "sign planted", "caught": "MISSED", "first": "-",
+         "n_failing": 0, "checks_run": 5},
+        {"name": "axis", "description": "axis planted", "caught": "NOT RUN: pybullet not installed",
+         "first": "-", "n_failing": 0, "checks_run": 0}]
+    assert section["checking_mutation"] == {"killed": 8, "total": 10}
+    assert section["created"] == "2026-01-02"
+    summary = planted_report.summary(results)
+    assert summary.verdict == "The checks caught 1 of 2 planted physics bugs."
+    assert summary.areas == {"mutations": "1/2 planted physics bugs caught (1 not run: engine missing)"}
+
+
+def test_the_planted_bugs_summary_without_bugs_or_with_all_run():
+    from crossval.families.base import ReportSummary
+    from crossval.families.planted_bugs.report import PART as planted_report
+
+    assert planted_report.section({"created": "x"}) is None
+    assert planted_report.summary({}) == ReportSummary()
+    every = {"mutations": [_planted("a", True), _planted("b", True)], "created": "x"}
+    assert planted_report.summary(every).areas == {"mutations": "2/2 planted physics bugs caught"}
+    assert planted_report.section(every)["checking_mutation"] is None
+    none_ran = {"mutations": [_planted("a", False, skipped="no engine")], "created": "x"}
+    assert planted_report.summary(none_ran).verdict == ""
+    assert planted_report.summary(none_ran).areas == {
+        "mutations": "0/0 planted physics bugs caught (1 not run: engine missing)"}
+
+
+def test_table1_counts_and_summary_from_its_cells(monkeypatch):
+    from crossval.families.table1 import report as t1_report
+
+    rows = [{"verdict": "reproduced"}, {"verdict": "not reproduced"}, {"verdict": "reproduced"},
+            {"verdict": "reproduced (text)"}]
+    assert t1_report.table1_counts(rows) == {"reproduced": 2, "not_reproduced": 2, "total": 4}
+    assert t1_report.table1_counts([]) is None
+    monkeypatch.setattr(t1_report, "table1_cells", lambda table: table["rows"])
+    summary = t1_report.PART.summary({"table1": {"rows": rows}})
+    assert summary.verdict == "The paper's Table 1: 2 of 4 cells reproduced, 2 not."
+    assert summary.rows == [{"label": "Table 1 cells", "href": "#table1",
+                             "text": "2 reproduced, 2 not reproduced (of 4)",
+                             "meaning": "findings on the paper, not pass/fail of the engines",
+                             "severity": "near"}]
+    assert summary.quick == "no Table 1"
+    assert summary.areas == {"table1": "the engines' cross-check of the Table 1 geometry"}
+    every = t1_report.PART.summary({"table1": {"rows": [{"verdict": "reproduced"}]}})
+    assert every.rows[0]["severity"] == "pass"
+    assert every.rows[0]["text"] == "1 reproduced, 0 not reproduced (of 1)"
+    empty = t1_report.PART.summary({"table1": None})
+    assert (empty.verdict, empty.rows, empty.quick) == ("", [], "no Table 1")
+
+
+def test_table1_links_only_its_own_findings():
+    from crossval.families.table1.report import PART as t1_part
+
+    assert t1_part.links({"id": "table1_torque_arm", "title": "x"}, {}) == [("Table 1", "#table1")]
+    assert t1_part.links({"id": "eq22", "title": "Table 1 disagrees"}, {}) == [("Table 1", "#table1")]
+    assert t1_part.links({"id": "eq22", "title": "table one"}, {}) == []
+    assert t1_part.links({}, {}) == []
+    assert t1_part.section({}) == {"table1_rows": [], "table1_settings": [], "table1_notes": []}
