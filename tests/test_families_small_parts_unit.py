@@ -258,3 +258,58 @@ def test_table1_links_only_its_own_findings():
     assert t1_part.links({"id": "eq22", "title": "table one"}, {}) == []
     assert t1_part.links({}, {}) == []
     assert t1_part.section({}) == {"table1_rows": [], "table1_settings": [], "table1_notes": []}
+
+
+def _matrix_check(quantity, engine, value, passed=True):
+    return {"quantity": quantity, "engine": engine, "value": value, "passed": passed}
+
+
+def _matrices_results(*extra):
+    return {"matrices": {"paper_literal_min_rel": {"mujoco": 0.25, "drake": 0.3}},
+            "checks": [_matrix_check("mass_matrix", "mujoco", 1e-13),
+                       _matrix_check("mass_matrix", "drake", 2e-13),
+                       _matrix_check("paper_literal_disagreement", "mujoco", 0.25),
+                       *extra]}
+
+
+def test_the_eq22_24_finding_says_paper_wrong_on_passing_checks_with_their_figures():
+    from crossval.families.matrices.findings import PART as matrices_findings
+
+    (finding,) = matrices_findings.collect(_matrices_results(
+        _matrix_check("energy_drift", "mujoco", 1.0, passed=False)))
+    assert finding["id"] == "eq22_24_double_counting"
+    assert finding["verdict"] == "paper wrong"
+    assert finding["figures"]["paper_literal_min_rel"] == {"mujoco": 0.25, "drake": 0.3}
+    assert finding["figures"]["corrected_max_rel"] == {"mujoco": 1e-13, "drake": 2e-13}
+    assert "to mujoco 1.0e-13, drake 2.0e-13 (relative Frobenius" in finding["evidence"]
+    assert "at least mujoco 25.0%, drake 30.0%." in finding["evidence"]
+    # point-mass bobs: the literal parallel-axis term repeats the bob's m |w x p|^2, so each
+    # pendulum's diagonal entry is the corrected one twice (up to the bob's own small inertia)
+    ratio = finding["figures"]["pendulum_diagonal_ratio"]
+    assert len(ratio) == 4 and all(abs(r - 2.0) < 1e-9 for r in ratio)
+    assert "each pendulum's diagonal entry of M is exactly 2.00 times the engines'" in (
+        finding["evidence"])
+
+
+def test_the_eq22_24_finding_is_not_shown_when_its_checks_fail():
+    from crossval.families.matrices.findings import eq22_24_double_counting
+
+    results = _matrices_results(_matrix_check("mass_matrix", "pybullet", 0.1, passed=False),
+                                _matrix_check("paper_literal_disagreement", "drake", 0.0,
+                                              passed=False),
+                                _matrix_check("mass_matrix", "pybullet", 0.2, passed=False))
+    assert eq22_24_double_counting(results)["verdict"] == (
+        "not shown: mass_matrix (pybullet), paper_literal_disagreement (drake) failed")
+
+
+def test_the_pendulum_ratio_text_tells_equal_from_unequal_ratios():
+    import numpy as np
+
+    from crossval.families.matrices.findings import _ratio_text
+
+    assert _ratio_text(np.array([2.0, 2.0, 2.0, 2.0])) == (
+        "At a typical pose each pendulum's diagonal entry of M is exactly 2.00 times the engines'.")
+    assert _ratio_text(np.array([1.5, 2.25, 1.75, 2.0])) == (
+        "At a typical pose the pendulum diagonal entries are 1.50x to 2.25x the engines'.")
+    assert _ratio_text(np.array([2.0, 2.0 + 1e-6])).startswith(
+        "At a typical pose the pendulum diagonal entries are 2.00x to 2.00x")
