@@ -313,3 +313,52 @@ def test_the_pendulum_ratio_text_tells_equal_from_unequal_ratios():
         "At a typical pose the pendulum diagonal entries are 1.50x to 2.25x the engines'.")
     assert _ratio_text(np.array([2.0, 2.0 + 1e-6])).startswith(
         "At a typical pose the pendulum diagonal entries are 2.00x to 2.00x")
+
+
+def test_the_models_job_turns_each_finding_of_the_model_checks_into_its_check(monkeypatch):
+    from types import SimpleNamespace
+
+    from crossval.families.models import run as models_run
+    from crossval.families.models.run import PART as models_part
+
+    calls = []
+
+    def parity_run(**kw):
+        calls.append(kw)
+        return SimpleNamespace(
+            n_samples=kw["n_samples"],
+            parity=[SimpleNamespace(engine="mujoco", preset="paper", max_error=1e-14, worst=[0.1]),
+                    SimpleNamespace(engine="drake", preset="paper", max_error=2e-3, worst=[0.2])],
+            lint={"a.urdf": ["no inertia"], "b.xml": ["x", "y"]},
+            stale=["models/urdf/old.urdf"],
+            rest_warnings={("paper", "pybullet"): {"contact": 2, "joint": 1},
+                           ("paper", "mujoco"): {}})
+
+    monkeypatch.setattr(models_run.model_parity, "run", parity_run)
+    checks = models_run.models_checks("the robot", ("mujoco", "drake"), False, 7)
+    assert calls == [{"presets": ["the robot"], "n_samples": 50, "seed": 7,
+                      "engines": ("mujoco", "drake")}]
+    got = [(c.quantity, c.engine, c.where, c.value, c.details) for c in checks]
+    assert got == [
+        ("model_parity", "mujoco", "paper, 50 angle sets", 1e-14, {"worst": [0.1]}),
+        ("model_parity", "drake", "paper, 50 angle sets", 2e-3, {"worst": [0.2]}),
+        ("lint_problems", "*", "all model files", 3.0,
+         {"problems": {"a.urdf": ["no inertia"], "b.xml": ["x", "y"]}}),
+        ("stale_model_files", "*", "models/", 1.0, {"stale": ["models/urdf/old.urdf"]}),
+        ("engine_warnings", "pybullet", "paper, 1 s at rest", 3.0,
+         {"warnings": {"contact": 2, "joint": 1}}),
+        ("engine_warnings", "mujoco", "paper, 1 s at rest", 0.0, {"warnings": {}})]
+    assert all(c.area == "models" for c in checks)
+    models_run.models_checks("the robot", ("mujoco",), True, 3)
+    assert calls[-1]["n_samples"] == 10 and calls[-1]["seed"] == 3
+
+    from crossval.engines import reference_engine
+    from crossval.families.base import RunContext
+
+    ctx = RunContext(options=SimpleNamespace(quick=True, seed=5), params="the robot",
+                     engines=("mujoco",), reference=reference_engine())
+    plan = models_part.plan(ctx)
+    (job,) = plan.jobs
+    assert (job.key, job.fn, job.args, job.in_parent) == (
+        ("models",), models_run.models_checks, ("the robot", ("mujoco",), True, 5), True)
+    assert models_part.collect(ctx, plan, {("models",): ("c1", "c2")}, []).checks == ["c1", "c2"]
