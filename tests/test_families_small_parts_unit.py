@@ -362,3 +362,71 @@ def test_the_models_job_turns_each_finding_of_the_model_checks_into_its_check(mo
     assert (job.key, job.fn, job.args, job.in_parent) == (
         ("models",), models_run.models_checks, ("the robot", ("mujoco",), True, 5), True)
     assert models_part.collect(ctx, plan, {("models",): ("c1", "c2")}, []).checks == ["c1", "c2"]
+
+
+def test_the_heat_map_draws_log10_of_each_engine_worst_entrywise_difference(monkeypatch):
+    import numpy as np
+
+    from crossval.families.matrices import figures as matrices_figures
+
+    drawn = {}
+
+    def keep(fig, alt, tight=True):
+        drawn["fig"], drawn["alt"] = fig, alt
+        return "<svg>heat</svg>"
+
+    monkeypatch.setattr(matrices_figures.draw, "to_svg", keep)
+    a = np.full((9, 9), 1e-15)
+    a[3, 4] = 0.0
+    b = np.arange(81, dtype=float).reshape(9, 9) * 1e-16
+    assert matrices_figures.heatmap_figure({"mujoco": a.tolist(), "drake": b.tolist()}) == (
+        "<svg>heat</svg>")
+    fig = drawn["fig"]
+    panels = [ax for ax in fig.axes if ax.images]
+    assert [ax.get_title() for ax in panels] == ["mujoco", "drake"]
+    want_a = np.full((9, 9), -15.0)
+    want_a[3, 4] = -18.0
+    np.testing.assert_allclose(np.asarray(panels[0].images[0].get_array()), want_a, atol=1e-12)
+    want_b = np.log10(np.maximum(b, 1e-18))
+    np.testing.assert_allclose(np.asarray(panels[1].images[0].get_array()), want_b, atol=1e-12)
+    assert panels[0].images[0].get_clim() == (-18, -12)
+    labels = ["phi", "theta", "psi", "x", "y", "a1", "a2", "a3", "a4"]
+    assert [t.get_text() for t in panels[1].get_xticklabels()] == labels
+    assert [t.get_text() for t in panels[1].get_yticklabels()] == labels
+    colourbar = [ax for ax in fig.axes if not ax.images and ax.get_ylabel()]
+    assert colourbar and colourbar[0].get_ylabel().startswith("log10 max |M_engine - M_Lagrangian|")
+    assert "one panel per engine" in drawn["alt"]
+    matrices_figures.draw.pyplot().close(fig)
+
+
+def test_the_matrices_section_summary_links_and_figures():
+    from crossval.families.matrices import report as mreport
+
+    results = {"matrices": {"n_configs": 12, "paper_literal_min_rel": {"mujoco": 0.2512},
+                            "entrywise_max_abs": {"mujoco": [[0.0]]}},
+               "checks": [{"area": "matrices", "engine": "mujoco", "quantity": "mass_matrix",
+                           "value": 2.5e-13, "bound": 1e-10, "severity": "pass", "where": "12 q"},
+                          {"area": "known", "engine": "mujoco", "quantity": "period",
+                           "value": 1.0, "bound": 2.0, "severity": "pass", "where": "x"}]}
+    section = mreport.PART.section(results, {mreport.HEATMAP_SVG: "<svg>h</svg>"})
+    assert [r["quantity"] for r in section["matrix_rows"]] == ["mass_matrix"]
+    row = section["matrix_rows"][0]
+    assert (row["engine"], row["severity"], row["where"]) == ("mujoco", "pass", "12 q")
+    assert row["value"] == mreport.fmt(2.5e-13) and row["bound"] == mreport.fmt(1e-10)
+    assert section["matrix_n"] == 12
+    assert str(section["heatmap_svg"]) == "<svg>h</svg>"
+    assert section["literal"] == {"mujoco": "25.1%"}
+    assert str(mreport.PART.section(results)["heatmap_svg"]) == ""
+    assert mreport.PART.section({"checks": []}) is None
+    assert mreport.PART.summary(results).quick == "12 configurations"
+    assert mreport.PART.summary({}).quick == ""
+    assert mreport.PART.links({"evidence": "the Mass Matrix of x"}, {}) == [
+        ("mass matrices", "#matrices")]
+    assert mreport.PART.links({"figures": {"paper_literal_min_rel": 1}}, {}) == [
+        ("mass matrices", "#matrices")]
+    assert mreport.PART.links({"evidence": "the period"}, {}) == []
+    assert mreport.PART.figures(results, {}) == {
+        mreport.HEATMAP_SVG: (mreport.figures.heatmap_figure, ({"mujoco": [[0.0]]},))}
+    assert mreport.PART.figures(results, {mreport.HEATMAP_SVG: "drawn"}) == {}
+    assert mreport.PART.figures({"matrices": {}}, {}) == {}
+    assert mreport.heatmap_svgs({}) == {}
