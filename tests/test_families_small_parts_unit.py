@@ -430,3 +430,107 @@ def test_the_matrices_section_summary_links_and_figures():
     assert mreport.PART.figures(results, {mreport.HEATMAP_SVG: "drawn"}) == {}
     assert mreport.PART.figures({"matrices": {}}, {}) == {}
     assert mreport.heatmap_svgs({}) == {}
+
+
+def _cell(design, cell, verdict, reason=""):
+    return {"design": design, "cell": cell, "paper": "p", "computed": "c", "verdict": verdict,
+            "reason": reason}
+
+
+def test_the_table1_finding_lists_each_cell_not_reproduced(monkeypatch):
+    from crossval.families.table1 import findings as t1_findings
+    from crossval.studies import table1 as t1_study
+
+    cells = [_cell("four pendulums", "torque arm", "reproduced"),
+             _cell("single pendulum", "eccentricity", "not reproduced", "too round"),
+             _cell("four sliders", "directionality", "not reproduced", "rank 2")]
+    monkeypatch.setattr(t1_study, "cells", lambda table: table["cells"])
+    (finding,) = t1_findings.PART.collect({"table1": {"cells": cells}})
+    assert finding["id"] == "table1" and finding["title"] == "Table 1 cells not reproduced"
+    assert finding["verdict"] == "2 of 3 cells not reproduced"
+    assert finding["evidence"] == (
+        "single pendulum / eccentricity: paper p, computed c: too round. "
+        "four sliders / directionality: paper p, computed c: rank 2.")
+    assert finding["figures"] == {"not_reproduced": cells[1:]}
+    (every,) = t1_findings.PART.collect({"table1": {"cells": cells[:1]}})
+    assert every["verdict"] == "0 of 1 cells not reproduced"
+    assert every["evidence"] == "Every cell reproduced."
+    assert t1_findings.PART.collect({"table1": None}) == []
+    assert t1_findings.PART.collect({}) == []
+
+
+def _ctx(quick, engines=("mujoco",), seed=4, draw=False, n_configs=30, mutations=True):
+    from types import SimpleNamespace
+
+    from crossval.engines import reference_engine
+    from crossval.families.base import RunContext
+
+    options = SimpleNamespace(quick=quick, seed=seed, n_configs=n_configs, mutations=mutations)
+    return RunContext(options=options, params="the robot", engines=engines,
+                      reference=reference_engine(), draw=draw)
+
+
+def test_the_table1_part_plans_one_pool_job_unless_quick(monkeypatch):
+    from crossval.families.table1 import run as t1_run
+
+    assert t1_run.PART.plan(_ctx(quick=True)).jobs == []
+    (job,) = t1_run.PART.plan(_ctx(quick=False, engines=("mujoco", "drake"), seed=9)).jobs
+    assert (job.key, job.fn, job.args, job.cost_s, job.in_parent, job.label) == (
+        ("table1",), t1_run.table1_job, ("the robot", 9, ("mujoco", "drake")), 25.0, False,
+        "table 1")
+    monkeypatch.setattr(t1_run, "table1_checks", lambda table: ["cross-check of", table])
+    got = t1_run.PART.collect(_ctx(quick=False), None, {("table1",): {"t": 1}}, [])
+    assert got.checks == ["cross-check of", {"t": 1}] and got.data == {"table1": {"t": 1}}
+    none = t1_run.PART.collect(_ctx(quick=True), None, {}, [])
+    assert none.checks == [] and none.data == {"table1": None}
+
+
+def test_the_planted_bugs_part_runs_in_the_parent_only_when_asked(monkeypatch):
+    from crossval.families.planted_bugs import run as p_run
+
+    assert p_run.PART.plan(_ctx(quick=False, mutations=False)).jobs == []
+    (job,) = p_run.PART.plan(_ctx(quick=True)).jobs
+    assert (job.key, job.fn, job.args, job.in_parent, job.label) == (
+        ("planted",), p_run.planted_bugs_job, ("the robot",), True, "mutations")
+    monkeypatch.setattr(p_run, "checking_code_mutation", lambda: {"score": 0.9})
+    got = p_run.PART.collect(_ctx(quick=True), None,
+                             {("planted",): {"checks": ["c"], "rows": [{"name": "a"}]}}, [])
+    assert got.checks == ["c"]
+    assert got.data == {"mutations": [{"name": "a"}], "checking_code_mutation": {"score": 0.9}}
+    empty = p_run.PART.collect(_ctx(quick=True), None, {}, [])
+    assert empty.checks == [] and empty.data["mutations"] == []
+
+
+def test_the_matrices_part_plans_one_parent_job_with_the_configurations():
+    from crossval.families.matrices import run as m_run
+
+    plan = m_run.PART.plan(_ctx(quick=False, engines=("mujoco", "drake"), seed=3, draw=True,
+                                n_configs=30))
+    (job,) = plan.jobs
+    assert (job.key, job.fn, job.args, job.in_parent, job.label) == (
+        ("matrices",), m_run.matrices_job, ("the robot", ("mujoco", "drake"), 30, 3, True), True,
+        "M, V, G against the reference")
+    assert plan.options == {"n_configs": 30}
+    assert m_run.PART.plan(_ctx(quick=True, n_configs=30)).options == {"n_configs": 20}
+    assert m_run.n_configs(_ctx(quick=True).options) == 20
+
+
+def test_the_matrices_job_on_a_real_engine():
+    import numpy as np
+
+    from crossval.families.matrices import report as mreport
+    from crossval.families.matrices import run as m_run
+    from crossval.foundations.params import PAPER
+
+    out = m_run.matrices_job(PAPER, ("mujoco",), 3, 11, True)
+    assert sorted(out) == ["checks", "heatmaps", "literal", "settings", "svgs", "versions"]
+    heat = np.asarray(out["heatmaps"]["mujoco"])
+    assert heat.shape == (9, 9) and heat.max() < 1e-8
+    # the literal Eq. 22-24 doubles each pendulum's diagonal entry: far from every engine
+    assert out["literal"]["mujoco"] > 0.1
+    quantities = [c.quantity for c in out["checks"]]
+    assert "mass_matrix" in quantities and "paper_literal_disagreement" in quantities
+    assert all(c.engine == "mujoco" and c.passed for c in out["checks"])
+    assert out["settings"]["mujoco"]["integrator"] == "RK4" and "mujoco" in out["versions"]
+    assert list(out["svgs"]) == [mreport.HEATMAP_SVG] and "<svg" in out["svgs"][mreport.HEATMAP_SVG]
+    assert "svgs" not in m_run.matrices_job(PAPER, ("mujoco",), 2, 11, False)
