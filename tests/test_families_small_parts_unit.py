@@ -359,8 +359,9 @@ def test_the_models_job_turns_each_finding_of_the_model_checks_into_its_check(mo
                      engines=("mujoco",), reference=reference_engine())
     plan = models_part.plan(ctx)
     (job,) = plan.jobs
-    assert (job.key, job.fn, job.args, job.in_parent) == (
-        ("models",), models_run.models_checks, ("the robot", ("mujoco",), True, 5), True)
+    assert (job.key, job.fn, job.args, job.in_parent, job.label) == (
+        ("models",), models_run.models_checks, ("the robot", ("mujoco",), True, 5), True,
+        "models check")
     assert models_part.collect(ctx, plan, {("models",): ("c1", "c2")}, []).checks == ["c1", "c2"]
 
 
@@ -396,6 +397,34 @@ def test_the_heat_map_draws_log10_of_each_engine_worst_entrywise_difference(monk
     colourbar = [ax for ax in fig.axes if not ax.images and ax.get_ylabel()]
     assert colourbar and colourbar[0].get_ylabel().startswith("log10 max |M_engine - M_Lagrangian|")
     assert "one panel per engine" in drawn["alt"]
+    matrices_figures.draw.pyplot().close(fig)
+
+
+def test_the_heat_map_layout_size_colours_and_labels(monkeypatch):
+    import numpy as np
+
+    from crossval.families.matrices import figures as matrices_figures
+
+    drawn = {}
+    monkeypatch.setattr(matrices_figures.draw, "to_svg",
+                        lambda fig, alt, tight=True: drawn.setdefault("fig", fig) and "")
+    # no entry below 1e-18 and none above 1e-12: the colour limits are the fixed ones, not the
+    # data's
+    E = np.full((9, 9), 1e-14)
+    E[0, 0], E[8, 8] = 1e-16, 1e-13
+    matrices_figures.heatmap_figure({"a": E.tolist(), "b": E.tolist(), "c": E.tolist()})
+    fig = drawn["fig"]
+    panels = [ax for ax in fig.axes if ax.images]
+    assert len(panels) == 3
+    for ax in panels:
+        image = ax.images[0]
+        assert image.get_clim() == (-18, -12) and image.get_cmap().name == "viridis"
+        assert all(t.get_rotation() == 90 for t in ax.get_xticklabels())
+        sizes = {t.get_fontsize() for t in ax.get_xticklabels() + ax.get_yticklabels()}
+        assert sizes == {matrices_figures.draw.FONT_PT}
+        assert not any(line.get_visible() for line in ax.get_xgridlines() + ax.get_ygridlines())
+    (colourbar,) = [ax for ax in fig.axes if not ax.images]
+    assert colourbar.get_position().y1 > 0 and len(fig.axes) == 4
     matrices_figures.draw.pyplot().close(fig)
 
 
