@@ -405,10 +405,14 @@ def _installed_version(dist: str) -> str | None:
                                          ("dart_", "dartpy"), ("idyntree_", "idyntree"),
                                          ("adam_", "adam-robotics")])
 def test_version_is_the_installed_distributions(module, dist):
+    """The adapter's version() is its distribution's, read from its METADATA file; where the
+    library is not installed, importlib's PackageNotFoundError naming the distribution."""
     expected = _installed_version(dist)
-    if expected is None:
-        pytest.skip(f"{dist} is not installed")
     mod = importlib.import_module(f"crossval.conformance.{module}")
+    if expected is None:
+        with pytest.raises(md.PackageNotFoundError, match=dist):
+            mod.version()
+        return
     assert mod.version() == expected
     assert md.version(dist) == expected  # the finder here is the one importlib uses
 
