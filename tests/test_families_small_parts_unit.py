@@ -396,7 +396,9 @@ def test_the_heat_map_draws_log10_of_each_engine_worst_entrywise_difference(monk
     assert [t.get_text() for t in panels[1].get_yticklabels()] == labels
     colourbar = [ax for ax in fig.axes if not ax.images and ax.get_ylabel()]
     assert colourbar and colourbar[0].get_ylabel().startswith("log10 max |M_engine - M_Lagrangian|")
-    assert "one panel per engine" in drawn["alt"]
+    assert drawn["alt"] == ("Heat maps of the largest entry-wise difference between each "
+                            "engine's mass matrix and the Lagrangian's, log10, one panel per "
+                            "engine.")
     matrices_figures.draw.pyplot().close(fig)
 
 
@@ -544,22 +546,28 @@ def test_the_matrices_part_plans_one_parent_job_with_the_configurations():
     assert m_run.n_configs(_ctx(quick=True).options) == 20
 
 
-def test_the_matrices_job_on_a_real_engine():
+def test_the_matrices_job_on_real_engines_for_another_robot():
+    """The prototype (SI units, not the paper robot) on MuJoCo and Pinocchio: every engine's
+    four checks at the asked configurations and seed, each passing (M, V + G and G of the
+    corrected Lagrangian; the literal Eq. 22-24 far enough from the engines)."""
     import numpy as np
 
     from crossval.families.matrices import report as mreport
     from crossval.families.matrices import run as m_run
-    from crossval.foundations.params import PAPER
+    from crossval.foundations.params import PROTOTYPE
 
-    out = m_run.matrices_job(PAPER, ("mujoco",), 3, 11, True)
+    out = m_run.matrices_job(PROTOTYPE, ("mujoco", "pinocchio"), 3, 11, True)
     assert sorted(out) == ["checks", "heatmaps", "literal", "settings", "svgs", "versions"]
-    heat = np.asarray(out["heatmaps"]["mujoco"])
-    assert heat.shape == (9, 9) and heat.max() < 1e-8
-    # the literal Eq. 22-24 doubles each pendulum's diagonal entry: far from every engine
-    assert out["literal"]["mujoco"] > 0.1
-    quantities = [c.quantity for c in out["checks"]]
-    assert "mass_matrix" in quantities and "paper_literal_disagreement" in quantities
-    assert all(c.engine == "mujoco" and c.passed for c in out["checks"])
+    for engine in ("mujoco", "pinocchio"):
+        heat = np.asarray(out["heatmaps"][engine])
+        assert heat.shape == (9, 9) and heat.max() < 1e-8
+        assert out["literal"][engine] > 1e-3
+    assert [(c.engine, c.quantity) for c in out["checks"]] == [
+        (e, q) for e in ("mujoco", "pinocchio")
+        for q in ("mass_matrix", "bias", "gravity", "paper_literal_disagreement")]
+    assert all(c.where.startswith("prototype, 3 configs, seed 11, ") for c in out["checks"])
+    assert all(c.passed for c in out["checks"])
     assert out["settings"]["mujoco"]["integrator"] == "RK4" and "mujoco" in out["versions"]
+    assert set(out["settings"]) == {"mujoco", "pinocchio"}
     assert list(out["svgs"]) == [mreport.HEATMAP_SVG] and "<svg" in out["svgs"][mreport.HEATMAP_SVG]
-    assert "svgs" not in m_run.matrices_job(PAPER, ("mujoco",), 2, 11, False)
+    assert "svgs" not in m_run.matrices_job(PROTOTYPE, ("mujoco",), 2, 11, False)
