@@ -281,14 +281,19 @@ def test_the_eq22_24_finding_says_paper_wrong_on_passing_checks_with_their_figur
     assert finding["verdict"] == "paper wrong"
     assert finding["figures"]["paper_literal_min_rel"] == {"mujoco": 0.25, "drake": 0.3}
     assert finding["figures"]["corrected_max_rel"] == {"mujoco": 1e-13, "drake": 2e-13}
-    assert "to mujoco 1.0e-13, drake 2.0e-13 (relative Frobenius" in finding["evidence"]
-    assert "at least mujoco 25.0%, drake 30.0%." in finding["evidence"]
+    assert finding["title"] == "Eq. 22-24 count the pendulum bobs' motion twice"
+    assert finding["evidence"] == (
+        "The corrected Lagrangian (point-mass bobs, K = 1/2 m |v|^2) agrees with every engine's "
+        "M(q) to mujoco 1.0e-13, drake 2.0e-13 (relative Frobenius, worst configuration). The "
+        "literal Eq. 22-24 (adding the parallel-axis rotational term) differs from every engine "
+        "by at least mujoco 25.0%, drake 30.0%. At a typical pose each pendulum's diagonal entry "
+        "of M is exactly 2.00 times the engines'. The parallel-axis term 1/2 w_i^T I_i w_i with "
+        "I_i = m (|p_i|^2 1 - p_i p_i^T) is exactly 1/2 m |w_i x p_i|^2, the bob's motion about "
+        "the centre, which the translational energy 1/2 m |v_i|^2 (Eq. 20) already contains.")
     # point-mass bobs: the literal parallel-axis term repeats the bob's m |w x p|^2, so each
     # pendulum's diagonal entry is the corrected one twice (up to the bob's own small inertia)
     ratio = finding["figures"]["pendulum_diagonal_ratio"]
     assert len(ratio) == 4 and all(abs(r - 2.0) < 1e-9 for r in ratio)
-    assert "each pendulum's diagonal entry of M is exactly 2.00 times the engines'" in (
-        finding["evidence"])
 
 
 def test_the_eq22_24_finding_is_not_shown_when_its_checks_fail():
