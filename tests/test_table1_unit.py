@@ -963,16 +963,24 @@ def test_generic_rest_with_the_com_at_the_centre():
     assert abs(r["generic_rest_min_sigma"] - math.sqrt(1 / 12) / 2.0) <= 1e-15
 
 
-def test_singular_rest_configuration_and_gimbal_note():
-    rng = np.random.default_rng(12)
-    s = table1.four_pendulum_singular_rest(PAPER, rng, n_starts=2)
+def _singular_rest_against_finite_differences(params, seed):
+    """four_pendulum_singular_rest on ``params``: its centre-of-mass offset recomputed from its
+    angles, its second singular value from a finite-difference Jacobian of the centre of mass
+    projected on the plane normal to it; (the result, the singular values per R)."""
+    s = table1.four_pendulum_singular_rest(params, np.random.default_rng(seed), n_starts=2)
     a = np.array(s["alpha"])
-    com = _moving_reference(PAPER, a)[0]
-    assert abs(s["com_offset"] - np.linalg.norm(com) / PAPER.R) <= 1e-15
+    com = _moving_reference(params, a)[0]
+    assert abs(s["com_offset"] - np.linalg.norm(com) / params.R) <= 1e-15
     v = com / np.linalg.norm(com)
     P = np.eye(3) - np.outer(v, v)
-    sv = np.linalg.svd(P @ _fd(lambda q: _moving_reference(PAPER, q)[0], a), compute_uv=False)
-    assert abs(sv[1] / PAPER.R - s["min_sigma2"]) <= 1e-8 and s["min_sigma2"] <= 1e-6
+    sv = np.linalg.svd(P @ _fd(lambda q: _moving_reference(params, q)[0], a), compute_uv=False)
+    assert abs(sv[1] / params.R - s["min_sigma2"]) <= 1e-8
+    return s, sv / params.R
+
+
+def test_singular_rest_configuration_and_gimbal_note():
+    s, _ = _singular_rest_against_finite_differences(PAPER, 12)
+    assert s["min_sigma2"] <= 1e-6
     note = directionality.gimbal_hanging_note(2.0)
     # hanging: J = L (-e_x, e_y) columns, both horizontal, unit per L = R: reach 1
     assert note["rank"] == 2 and abs(note["reach"] - 1.0) <= 1e-15
@@ -1584,16 +1592,8 @@ def test_reaches_against_a_dense_scan():
 
 
 def test_singular_rest_per_radius():
-    rng = np.random.default_rng(34)
-    s = table1.four_pendulum_singular_rest(PROTOTYPE, rng, n_starts=2)
-    a = np.array(s["alpha"])
-    com = _moving_reference(PROTOTYPE, a)[0]
-    assert abs(s["com_offset"] - np.linalg.norm(com) / PROTOTYPE.R) <= 1e-15
-    v = com / np.linalg.norm(com)
-    sv = np.linalg.svd((np.eye(3) - np.outer(v, v)) @ _fd(lambda q: _moving_reference(
-        PROTOTYPE, q)[0], a), compute_uv=False)
-    assert abs(sv[1] / PROTOTYPE.R - s["min_sigma2"]) <= 1e-8
-    assert s["min_sigma2"] <= 1e-6 * sv[0] / PROTOTYPE.R
+    s, sv = _singular_rest_against_finite_differences(PROTOTYPE, 34)
+    assert s["min_sigma2"] <= 1e-6 * sv[0]
 
 
 def test_gimbal_note_hangs_down():
