@@ -25,7 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from crossval.conformance import jaxsim_, mujoco_warp_
+from crossval.conformance import base, jaxsim_, mujoco_warp_
 from crossval.errors import ParameterError
 from crossval.foundations import conventions as cv
 from crossval.foundations.params import PAPER, PROTOTYPE
@@ -241,27 +241,27 @@ def test_urdf_to_sdf_reads_a_path_given_as_str():
     assert jaxsim_.urdf_to_sdf(str(URDF)) == jaxsim_.urdf_to_sdf(Path(URDF))
 
 
-# --- sample times as steps (jaxsim_._step_gaps) ------------------------------------------
+# --- sample times as steps (conformance.base.step_gaps, used by the JaxSim and Warp adapters) --
 
 
 def test_step_gaps_are_the_steps_between_consecutive_times_from_zero():
-    gaps = jaxsim_._step_gaps([0.0, 0.1, 0.3, 0.3, 0.7], 0.1, "simulate")
+    gaps = base.step_gaps([0.0, 0.1, 0.3, 0.3, 0.7], 0.1, "simulate")
     assert gaps.tolist() == [0, 1, 2, 0, 4]
     assert gaps.dtype.kind == "i"
-    assert jaxsim_._step_gaps([0.2, 0.5], 0.1, "x").tolist() == [2, 3]  # from t = 0, not t[0]
-    assert jaxsim_._step_gaps(np.array([3, 5]), 1.0, "x").tolist() == [3, 2]
+    assert base.step_gaps([0.2, 0.5], 0.1, "x").tolist() == [2, 3]  # from t = 0, not t[0]
+    assert base.step_gaps(np.array([3, 5]), 1.0, "x").tolist() == [3, 2]
     # a rounding error far below 1e-9 s is a whole step; one of 2e-9 s is not
-    assert jaxsim_._step_gaps([1e-4 + 3e-10], 1e-4, "x").tolist() == [1]
+    assert base.step_gaps([1e-4 + 3e-10], 1e-4, "x").tolist() == [1]
     # an error of exactly 1e-9 s is still within the tolerance
-    assert jaxsim_._step_gaps([1e-9], 1.0, "x").tolist() == [0]
+    assert base.step_gaps([1e-9], 1.0, "x").tolist() == [0]
     with pytest.raises(ParameterError):
-        jaxsim_._step_gaps([1e-4 + 2e-9], 1e-4, "x")
+        base.step_gaps([1e-4 + 2e-9], 1e-4, "x")
 
 
 @pytest.mark.parametrize("t", [[0.0, 0.15], [0.2, 0.1], [0.3, 0.3, 0.2], [-0.1, 0.0]])
 def test_step_gaps_refuse_times_not_increasing_multiples_of_dt(t):
     with pytest.raises(ParameterError) as err:
-        jaxsim_._step_gaps(t, 0.1, "simulate_locked")
+        base.step_gaps(t, 0.1, "simulate_locked")
     assert str(err.value) == \
         "simulate_locked's times must be increasing multiples of dt = 0.1 s"
 
@@ -557,7 +557,7 @@ def test_mujoco_warp_simulate_refuses_times_not_increasing_multiples_of_dt(t):
     impl = _warp()
     with pytest.raises(ParameterError) as err:
         impl.simulate("double_half", t)
-    assert str(err.value) == "simulate's times must be increasing multiples of 0.0001 s"
+    assert str(err.value) == "simulate's times must be increasing multiples of dt = 0.0001 s"
 
 
 @pytest.mark.conformance

@@ -15,7 +15,20 @@ from __future__ import annotations
 import numpy as np
 
 from crossval.conformance import maps
+from crossval.errors import ParameterError
 from crossval.foundations.params import PAPER, RobotParams
+
+
+def step_gaps(t, dt: float, what: str) -> np.ndarray:
+    """The number of steps dt between consecutive sample times ``t`` (from 0), for an adapter
+    that steps its library at a fixed dt and samples the state at ``t``; ParameterError naming
+    ``what`` unless the times are multiples of dt increasing from 0 (none negative)."""
+    t = np.asarray(t, dtype=float)
+    steps = np.rint(t / dt).astype(int)
+    gaps = np.diff(np.concatenate([[0], steps]))
+    if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(gaps < 0):
+        raise ParameterError(f"{what}'s times must be increasing multiples of dt = {dt} s")
+    return gaps
 
 
 class FloatingBaseAdapter:

@@ -65,7 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from crossval.conformance import maps
-from crossval.conformance.base import FloatingBaseAdapter
+from crossval.conformance.base import FloatingBaseAdapter, step_gaps
 from crossval.errors import ParameterError
 from crossval.foundations import conventions as cv
 from crossval.foundations.params import PAPER, RobotParams
@@ -178,16 +178,6 @@ def _model(path: str, g: float, sphere_points: int, dt: float | None):
     return model
 
 
-
-def _step_gaps(t, dt: float, what: str) -> np.ndarray:
-    """The number of steps dt between consecutive sample times ``t`` (from 0); ParameterError
-    unless the times are multiples of dt increasing from 0 (none negative)."""
-    t = np.asarray(t, dtype=float)
-    steps = np.rint(t / dt).astype(int)
-    gaps = np.diff(np.concatenate([[0], steps]))
-    if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(gaps < 0):
-        raise ParameterError(f"{what}'s times must be increasing multiples of dt = {dt} s")
-    return gaps
 
 class JaxsimImplementation(FloatingBaseAdapter):
     """The robot of the committed floating-base URDF as a jaxsim model."""
@@ -302,7 +292,7 @@ class JaxsimImplementation(FloatingBaseAdapter):
             joint_velocities=sd, velocity_representation=jaxsim.VelRepr.Mixed)
         tau = np.zeros(4)
         tau[self.joint_index] = sc.tau
-        gaps = _step_gaps(t, dt, "simulate")
+        gaps = step_gaps(t, dt, "simulate")
         stepper = {n: self._stepper(model, int(n)) for n in set(gaps.tolist()) if n > 0}
         out = []
         for n in gaps:
@@ -350,7 +340,7 @@ class JaxsimImplementation(FloatingBaseAdapter):
             base_linear_velocity=nu[:3], base_angular_velocity=nu[3:6],
             velocity_representation=jaxsim.VelRepr.Mixed)
         f = float(js.model.total_mass(model)) * np.array([gvec[0], gvec[1], 0.0])
-        gaps = _step_gaps(t, dt, "simulate_locked")
+        gaps = step_gaps(t, dt, "simulate_locked")
         stepper = {n: self._locked_stepper(model, int(n)) for n in set(gaps.tolist()) if n > 0}
         out = []
         for n in gaps:

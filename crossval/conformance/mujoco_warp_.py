@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from crossval.conformance import maps
-from crossval.conformance.base import FloatingBaseAdapter
+from crossval.conformance.base import FloatingBaseAdapter, step_gaps
 from crossval.errors import ParameterError
 from crossval.foundations import conventions as cv
 from crossval.foundations.params import PAPER, RobotParams
@@ -164,11 +164,7 @@ class MujocoWarpImplementation(FloatingBaseAdapter):
                        maps.velocity_map("free_joint", q0, R) @ qd0)
         for i, j in enumerate(JOINTS):
             self.mjd.ctrl[self.mjm.actuator(f"motor_{j[-1]}").id] = sc.tau[i]
-        dt = float(self.mjm.opt.timestep)
-        t = np.asarray(t, dtype=float)
-        steps = np.rint(t / dt).astype(int)
-        if np.any(np.abs(steps * dt - t) > 1e-9) or np.any(np.diff(steps, prepend=0) < 0):
-            raise ParameterError(f"simulate's times must be increasing multiples of {dt} s")
+        steps = np.cumsum(step_gaps(t, float(self.mjm.opt.timestep), "simulate"))
         out, done = [], 0
         with wp.ScopedDevice(DEVICE):
             d = mjw.put_data(self.mjm, self.mjd)
