@@ -175,7 +175,9 @@ def test_the_matrices_part_collects_the_reference_settings_beside_the_engines():
     assert got.provenance["versions"] == {"mujoco": "3.0"}
     settings = got.provenance["engine_settings"]
     assert list(settings) == [reference, "mujoco"] and settings["mujoco"] == {"timestep": 0.001}
-    assert settings[reference] == {"integrator": "DOP853", "rtol": 1e-12, "atol": 1e-14}
+    from crossval.engines import get_engine
+
+    assert settings[reference] == get_engine(reference, PAPER).settings()
     quick = RunContext(options=SimpleNamespace(quick=True, n_configs=7, seed=1), params=PAPER,
                        engines=("mujoco",), reference=reference)
     drawn = matrices_part.collect(quick, Plan(), {("matrices",): {**out, "svgs": {"k": ["<svg/>"]}}},
@@ -572,7 +574,15 @@ def test_the_matrices_job_on_real_engines_for_another_robot():
         for q in ("mass_matrix", "bias", "gravity", "paper_literal_disagreement")]
     assert all(c.where.startswith("prototype, 3 configs, seed 11, ") for c in out["checks"])
     assert all(c.passed for c in out["checks"])
-    assert out["settings"]["mujoco"]["integrator"] == "RK4" and "mujoco" in out["versions"]
+    from crossval.engines import get_engine
+
+    for engine in ("mujoco", "pinocchio"):
+        loaded = get_engine(engine, PROTOTYPE)
+        try:
+            assert out["settings"][engine] == loaded.settings()
+            assert set(loaded.versions()) <= set(out["versions"])
+        finally:
+            loaded.close()
     assert set(out["settings"]) == {"mujoco", "pinocchio"}
     assert list(out["svgs"]) == [mreport.HEATMAP_SVG] and "<svg" in out["svgs"][mreport.HEATMAP_SVG]
     assert "svgs" not in m_run.matrices_job(PROTOTYPE, ("mujoco",), 2, 11, False)
