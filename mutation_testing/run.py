@@ -371,6 +371,9 @@ def run_package(package: str, max_children: int, fresh: bool) -> dict:
     if proc.returncode not in (0, 1) or res.get("modules") != package_modules(package):
         sys.exit(f"mutation_testing/run.py: package {package}: the run made no record (exit "
                  f"{proc.returncode}); see {work / 'mutants-run.log'}")
+    spec = packages()[package].get("fresh_process")
+    if spec is not None:
+        res = _judge_package_in_fresh_processes(package, work, spec, max_children, res)
     res["package"] = package
     res["command"] = f"{COMMAND} --package {package}"
     (work / "mutation_testing" / "result.json").write_text(json.dumps(res, indent=1) + "\n")
@@ -378,6 +381,118 @@ def run_package(package: str, max_children: int, fresh: bool) -> dict:
     (PACKAGE_RESULTS / f"{_slug(package)}.json").write_text(json.dumps(res, indent=1) + "\n")
     print(f"{package}: exit {proc.returncode}")
     return res
+
+
+#: pytest's exit statuses that say the judging itself went wrong (interrupted, a usage error, no
+#: test collected): the fresh-process judge stops with the reason instead of recording them.
+JUDGE_ABORTS = {2: "interrupted", 4: "usage error", 5: "no test collected"}
+#: mutmut's code for a mutant whose tests ran out of time (counted as killed, as mutmut counts)
+TIMEOUT_EXIT = 36
+
+
+def _pytest_in(cwd: Path, args: list[str], env: dict, limit: float | None) -> tuple[int, float]:
+    """(exit status, wall seconds) of ``python -m pytest ARGS`` run in ``cwd``; the status is
+    TIMEOUT_EXIT when it ran past ``limit`` seconds (then it is killed)."""
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "pytest", *args], cwd=cwd, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              timeout=limit)
+        code = proc.returncode
+    except subprocess.TimeoutExpired:
+        code = TIMEOUT_EXIT
+    return code, time.perf_counter() - t0
+
+
+def judge_in_fresh_processes(work: Path, names: list[str], spec: dict,
+                             max_children: int) -> dict:
+    """Judge the mutants ``names`` of the module ``spec["module"]`` with the tests
+    ``spec["args"]`` (pytest arguments), each mutant in a new Python process, and write each
+    verdict into mutmut's record of the module (``mutants/<module>.meta``), as mutmut itself
+    would: the exit status of the mutant's tests (0 survived, 1 killed, TIMEOUT_EXIT past the
+    time limit). For code that only a library unsafe in a forked child reaches (JAX: a child
+    forked from mutmut's warm parent hangs), which mutmut's forked workers cannot judge.
+
+    The unmutated tests are run first and must pass; their per-test times order each mutant's
+    tests fastest first (stopping at the first failure, ``-x``) and set the time limit, pyproject's
+    ``timeout_multiplier`` x (their time + ``timeout_constant``) (or the spec's own two). ``spec["env"]`` is added to each
+    process's environment (e.g. a compilation cache shared by the processes). Returns the
+    summary kept in the package's record."""
+    import xml.etree.ElementTree as ET
+    from concurrent.futures import ThreadPoolExecutor
+
+    cfg = _config()
+    cwd = work / "mutants"
+    env = {**os.environ, **{k: str(v) for k, v in spec.get("env", {}).items()}}
+    env.pop("MUTANT_UNDER_TEST", None)
+    base = ["-n", "0", "-p", "no:cacheprovider", "-p", "no:randomly", "-q", *spec["args"]]
+    junit = cwd / "fresh-process-clean.xml"
+    code, clean_s = _pytest_in(cwd, [*base, f"--junitxml={junit}"], env, None)
+    if code != 0:
+        sys.exit(f"mutation_testing/run.py: {spec['module']}: the unmutated tests "
+                 f"{' '.join(spec['args'])} exit {code} in {cwd}; no mutant judged")
+    cases = []
+    for case in ET.parse(junit).getroot().iter("testcase"):
+        parts = case.get("classname", "").split(".")  # the module's dotted path, then classes
+        i = next(i for i in range(len(parts), 0, -1)
+                 if (cwd / Path(*parts[:i])).with_suffix(".py").is_file())
+        nodeid = "::".join([str(Path(*parts[:i]).with_suffix(".py")), *parts[i:], case.get("name")])
+        cases.append((float(case.get("time", 0.0)), nodeid))
+    tests = [nodeid for _, nodeid in sorted(cases)]
+    if not tests:
+        sys.exit(f"mutation_testing/run.py: {spec['module']}: {' '.join(spec['args'])} "
+                 "selects no test")
+    limit = spec.get("timeout_multiplier", cfg["timeout_multiplier"]) * (
+        clean_s + spec.get("timeout_constant", cfg["timeout_constant"]))
+    args = [a for a in base if not a.startswith("tests/")] + ["-x", *tests]
+
+    def one(name: str) -> tuple[str, int, float]:
+        return (name, *_pytest_in(cwd, args, {**env, "MUTANT_UNDER_TEST": name}, limit))
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=max(1, max_children)) as pool:
+        verdicts = list(pool.map(one, names))
+    wall = time.perf_counter() - t0
+    for name, code, _ in verdicts:
+        if code in JUDGE_ABORTS:
+            sys.exit(f"mutation_testing/run.py: {name}: its tests ended "
+                     f"{JUDGE_ABORTS[code]} (exit {code}); no verdict recorded")
+    meta_path = cwd / (spec["module"] + ".meta")
+    meta = json.loads(meta_path.read_text())
+    for name, code, seconds in verdicts:
+        if name not in meta["exit_code_by_key"]:
+            sys.exit(f"mutation_testing/run.py: {name}: not a mutant of {meta_path}")
+        meta["exit_code_by_key"][name] = code
+        meta.setdefault("durations_by_key", {})[name] = round(seconds, 3)
+    meta_path.write_text(json.dumps(meta, indent=4))
+    return {"module": spec["module"], "args": spec["args"], "tests": len(tests),
+            "clean_s": round(clean_s, 1), "limit_s": round(limit, 1),
+            "judged": len(verdicts),
+            "killed": sum(code in (1, 3, TIMEOUT_EXIT) for _, code, _ in verdicts),
+            "wall_s": round(wall, 1)}
+
+
+def _judge_package_in_fresh_processes(package: str, work: Path, spec: dict, max_children: int,
+                                      res: dict) -> dict:
+    """The package's ``fresh_process`` step after mutmut's run: the mutants of
+    ``spec["module"]`` that mutmut left not killed ("no tests", "survived") judged in new
+    processes (:func:`judge_in_fresh_processes`), then the package re-scored; the step's
+    summary is kept in the record as ``fresh_process``."""
+    dotted = spec["module"].removesuffix(".py").replace("/", ".") + "."
+    by_status = json.loads(subprocess.run(
+        [sys.executable, "-c", "import json, sys; sys.path.insert(0, 'mutation_testing'); "
+         "import run; print(json.dumps(run.statuses()))"],
+        cwd=work, check=True, capture_output=True, text=True).stdout)
+    names = sorted(n for n, st in by_status.items()
+                   if n.startswith(dotted) and st in ("no tests", "survived"))
+    summary = judge_in_fresh_processes(work, names, spec, max_children)
+    proc = subprocess.run([sys.executable, "mutation_testing/run.py", "--collect"], cwd=work)
+    rescored = json.loads((work / "mutation_testing" / "result.json").read_text())
+    if proc.returncode not in (0, 1) or rescored.get("modules") != package_modules(package):
+        sys.exit(f"mutation_testing/run.py: package {package}: re-scoring after the fresh-process "
+                 f"step failed (exit {proc.returncode})")
+    rescored["fresh_process"] = summary
+    return rescored
 
 
 def stale_record(res: dict) -> str:

@@ -246,3 +246,68 @@ def test_session_results_without_a_stats_run_are_recomputed_for_every_mutant(mon
     assert conftest._results_of_unmutated_code("k", compute) == {"values": [2]}
     assert conftest._results_of_unmutated_code("other key", compute) == {"values": [3]}
     assert len(calls) == 3
+
+
+def _fresh_process_copy(tmp_path, test_body: str):
+    """A package copy's minimal layout for run.judge_in_fresh_processes: a module whose three
+    'mutants' are chosen by MUTANT_UNDER_TEST, a test of it, and mutmut's record of the module
+    with no verdict yet."""
+    mutants = tmp_path / "mutants"
+    (mutants / "pkg").mkdir(parents=True)
+    (mutants / "tests").mkdir()
+    (mutants / "pkg" / "__init__.py").write_text("")
+    (mutants / "pkg" / "mod.py").write_text(
+        "import os, time\n"
+        "def f(x):\n"
+        "    m = os.environ.get('MUTANT_UNDER_TEST', '')\n"
+        "    if m.endswith('__mutmut_1'):\n"
+        "        return x + 1\n"
+        "    if m.endswith('__mutmut_3'):\n"
+        "        time.sleep(60)\n"
+        "    return 2 * x\n")
+    (mutants / "tests" / "test_mod.py").write_text(
+        "import sys, pathlib\n"
+        "sys.path.insert(0, str(pathlib.Path(__file__).parent.parent))\n"
+        "from pkg.mod import f\n" + test_body)
+    names = [f"pkg.mod.x_f__mutmut_{i}" for i in (1, 2, 3)]
+    (mutants / "pkg" / "mod.py.meta").write_text(json.dumps(
+        {"exit_code_by_key": dict.fromkeys(names), "durations_by_key": {}}))
+    spec = {"module": "pkg/mod.py", "args": ["tests/test_mod.py"], "timeout_multiplier": 1.0,
+            "timeout_constant": 30.0}
+    return names, spec
+
+
+def test_the_fresh_process_judge_records_killed_and_survived_as_mutmut_does(tmp_path):
+    """Mutant 1 changes f's value (its test fails: exit 1, killed), mutant 2 changes nothing
+    (exit 0, survived): each verdict lands in the module's meta file, each from its own process
+    (mutant 3 is not asked for and keeps no verdict)."""
+    run = _run_py()
+    names, spec = _fresh_process_copy(tmp_path, "def test_f():\n    assert f(3) == 6\n")
+    summary = run.judge_in_fresh_processes(tmp_path, names[:2], spec, max_children=2)
+    meta = json.loads((tmp_path / "mutants" / "pkg" / "mod.py.meta").read_text())
+    assert meta["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
+    assert summary["judged"] == 2 and summary["killed"] == 1 and summary["tests"] == 1
+    assert summary["limit_s"] == pytest.approx(summary["clean_s"] + 30.0, abs=0.11)
+    assert set(meta["durations_by_key"]) == set(names[:2])
+
+
+def test_a_mutants_tests_past_the_limit_are_stopped_and_recorded_as_mutmuts_timeout(tmp_path):
+    """Mutant 3 sleeps 60 s: its process is stopped at the 1 s limit and the status is 36,
+    mutmut's code for a timeout (counted as killed, as mutmut counts it)."""
+    run = _run_py()
+    names, _ = _fresh_process_copy(tmp_path, "def test_f():\n    assert f(3) == 6\n")
+    env = {**__import__("os").environ, "MUTANT_UNDER_TEST": names[2]}
+    code, seconds = run._pytest_in(tmp_path / "mutants", ["-p", "no:cacheprovider", "-q",
+                                                          "tests/test_mod.py"], env, 1.0)
+    assert code == run.TIMEOUT_EXIT == 36
+    assert 1.0 <= seconds < 30.0
+
+
+def test_the_fresh_process_judge_records_nothing_when_the_unmutated_tests_fail(tmp_path):
+    run = _run_py()
+    names, spec = _fresh_process_copy(tmp_path, "def test_f():\n    assert f(3) == 7\n")
+    with pytest.raises(SystemExit, match=r"pkg/mod.py: the unmutated tests tests/test_mod.py "
+                                         r"exit 1 in .*; no mutant judged"):
+        run.judge_in_fresh_processes(tmp_path, names, spec, max_children=1)
+    meta = json.loads((tmp_path / "mutants" / "pkg" / "mod.py.meta").read_text())
+    assert set(meta["exit_code_by_key"].values()) == {None}
