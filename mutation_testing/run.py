@@ -527,7 +527,7 @@ def package_table() -> tuple[list[dict], bool]:
         rows.append({"package": package, "total": res["total"], "killed": res["killed"],
                      "score": res["score"], "unexplained": res["unexplained"],
                      "date": res.get("full_run_date", res["date"]),
-                     "wall_s": res.get("wall_s"),
+                     "wall_s": res.get("wall_s"), "fresh_process": res.get("fresh_process"),
                      "state": f"stale ({stale}): re-run" if stale else
                      "met" if met else "NOT met"})
     return rows, ok
@@ -547,6 +547,15 @@ def package_markdown(rows: list[dict]) -> str:
                      f"{100 * r['score']:.1f} % | {r['unexplained']} | {r['date']} | "
                      + ("not measured" if r["wall_s"] is None else f"{r['wall_s']} s")
                      + f" | {r['state']} |")
+    notes = [r for r in rows if r.get("fresh_process")]
+    if notes:
+        lines.append("")
+    for r in notes:
+        f = r["fresh_process"]
+        lines.append(f"{r['package']}: {f['judged']} mutants of {f['module']} that mutmut left "
+                     f"not killed were judged each in a new process (`{' '.join(f['args'])}`, "
+                     f"{f['tests']} tests, limit {f['limit_s']} s): {f['killed']} killed, "
+                     f"wall {f['wall_s']} s, besides the run's.")
     return "\n".join(lines) + "\n"
 
 

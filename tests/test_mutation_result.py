@@ -311,3 +311,18 @@ def test_the_fresh_process_judge_records_nothing_when_the_unmutated_tests_fail(t
         run.judge_in_fresh_processes(tmp_path, names, spec, max_children=1)
     meta = json.loads((tmp_path / "mutants" / "pkg" / "mod.py.meta").read_text())
     assert set(meta["exit_code_by_key"].values()) == {None}
+
+
+def test_the_package_table_says_how_many_mutants_were_judged_in_fresh_processes():
+    run = _run_py()
+    rows = [{"package": "crossval/conformance", "total": 10, "killed": 9, "score": 0.9,
+             "unexplained": 0, "date": "d", "wall_s": 5.0, "state": "met",
+             "fresh_process": {"module": "crossval/conformance/jaxsim_.py", "args": ["t.py", "-k", "j"],
+                               "tests": 9, "limit_s": 280.0, "judged": 7, "killed": 6,
+                               "wall_s": 123.4}},
+            {"package": "crossval/known", "state": "not yet run"}]
+    text = run.package_markdown(rows)
+    assert ("crossval/conformance: 7 mutants of crossval/conformance/jaxsim_.py that mutmut left "
+            "not killed were judged each in a new process (`t.py -k j`, 9 tests, limit 280.0 s): "
+            "6 killed, wall 123.4 s, besides the run's.") in text.splitlines()
+    assert "crossval/known:" not in text
