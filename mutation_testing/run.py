@@ -526,7 +526,7 @@ def package_table() -> tuple[list[dict], bool]:
         ok = ok and met and not stale
         rows.append({"package": package, "total": res["total"], "killed": res["killed"],
                      "score": res["score"], "unexplained": res["unexplained"],
-                     "date": res.get("full_run_date", res["date"]),
+                     "date": res.get("full_run_date") or res["date"],
                      "wall_s": res.get("wall_s"), "fresh_process": res.get("fresh_process"),
                      "state": f"stale ({stale}): re-run" if stale else
                      "met" if met else "NOT met"})

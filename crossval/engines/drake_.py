@@ -618,7 +618,10 @@ class DrakeEngine(AdapterBase):
     def contact_force(self, rig: ContactRig) -> tuple[float, np.ndarray]:
         """(normal, (fx, fy)): the ground's force on the shell summed over its contacts."""
         p, c = rig.plant, rig.plant_context
-        results = p.get_contact_results_output_port().Eval(c)
+        try:  # the results are the step's solution from this state (unsampled output ports)
+            results = p.get_contact_results_output_port().Eval(c)
+        except RuntimeError as exc:
+            raise solver_failure(rig, exc) from None
         f = np.zeros(3)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
