@@ -408,68 +408,96 @@ def judge_in_fresh_processes(work: Path, names: list[str], spec: dict,
                              max_children: int) -> dict:
     """Judge the mutants ``names`` of the module ``spec["module"]`` with the tests
     ``spec["args"]`` (pytest arguments), each mutant in a new Python process, and write each
-    verdict into mutmut's record of the module (``mutants/<module>.meta``), as mutmut itself
-    would: the exit status of the mutant's tests (0 survived, 1 killed, TIMEOUT_EXIT past the
-    time limit). For code that only a library unsafe in a forked child reaches (JAX: a child
-    forked from mutmut's warm parent hangs), which mutmut's forked workers cannot judge.
+    verdict into mutmut's record of the module (``mutants/<module>.meta``) as it comes, as mutmut
+    itself would: the exit status of the mutant's tests (0 survived, 1 killed, TIMEOUT_EXIT past
+    the time limit, 33 no test reaches the mutated function). For code that only a library
+    unsafe in a forked child reaches (JAX: a child forked from mutmut's warm parent hangs),
+    which mutmut's forked workers cannot judge.
 
-    The unmutated tests are run first and must pass; their per-test times order each mutant's
-    tests fastest first (stopping at the first failure, ``-x``) and set the time limit, pyproject's
-    ``timeout_multiplier`` x (their time + ``timeout_constant``) (or the spec's own two). ``spec["env"]`` is added to each
-    process's environment (e.g. a compilation cache shared by the processes). Returns the
-    summary kept in the package's record."""
+    The unmutated tests are run first, traced as mutmut traces them (``MUTANT_UNDER_TEST=stats``,
+    mutation_testing/reach_plugin.py records which mutated functions each test calls), and
+    must pass. A mutant is run against the tests that reach its function, fastest first,
+    stopping at the first failure (``-x``), within pyproject's ``timeout_multiplier`` x (the
+    unmutated run's time + ``timeout_constant``) seconds (or the spec's own two).
+    ``spec["env"]`` is added to each process's environment (e.g. a compilation cache shared by
+    the processes). Each verdict is also a line of ``mutation_testing/fresh-process.log`` in the
+    copy, so that a stopped judge keeps what it judged. Returns the summary kept in the
+    package's record."""
+    import threading
     import xml.etree.ElementTree as ET
     from concurrent.futures import ThreadPoolExecutor
+
+    from mutmut.utils.format_utils import mangled_name_from_mutant_name
 
     cfg = _config()
     cwd = work / "mutants"
     env = {**os.environ, **{k: str(v) for k, v in spec.get("env", {}).items()}}
     env.pop("MUTANT_UNDER_TEST", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), *filter(None, [env.get("PYTHONPATH")])])
     base = ["-n", "0", "-p", "no:cacheprovider", "-p", "no:randomly", "-q", *spec["args"]]
-    junit = cwd / "fresh-process-clean.xml"
-    code, clean_s = _pytest_in(cwd, [*base, f"--junitxml={junit}"], env, None)
+    junit, reach_file = cwd / "fresh-process-clean.xml", cwd / "fresh-process-reach.json"
+    code, clean_s = _pytest_in(cwd, [*base, f"--junitxml={junit}", "-p", "reach_plugin"],
+                               {**env, "MUTANT_UNDER_TEST": "stats",
+                                "CROSSVAL_REACH_FILE": str(reach_file)}, None)
     if code != 0:
         sys.exit(f"mutation_testing/run.py: {spec['module']}: the unmutated tests "
                  f"{' '.join(spec['args'])} exit {code} in {cwd}; no mutant judged")
-    cases = []
+    seconds_of = {}
     for case in ET.parse(junit).getroot().iter("testcase"):
         parts = case.get("classname", "").split(".")  # the module's dotted path, then classes
         i = next(i for i in range(len(parts), 0, -1)
                  if (cwd / Path(*parts[:i])).with_suffix(".py").is_file())
         nodeid = "::".join([str(Path(*parts[:i]).with_suffix(".py")), *parts[i:], case.get("name")])
-        cases.append((float(case.get("time", 0.0)), nodeid))
-    tests = [nodeid for _, nodeid in sorted(cases)]
-    if not tests:
+        seconds_of[nodeid] = float(case.get("time", 0.0))
+    reach = json.loads(reach_file.read_text())
+    if not seconds_of or set(reach) != set(seconds_of):
         sys.exit(f"mutation_testing/run.py: {spec['module']}: {' '.join(spec['args'])} "
-                 "selects no test")
+                 f"selects no test, or the trace missed some ({len(reach)} traced of "
+                 f"{len(seconds_of)})")
     limit = spec.get("timeout_multiplier", cfg["timeout_multiplier"]) * (
         clean_s + spec.get("timeout_constant", cfg["timeout_constant"]))
-    args = [a for a in base if not a.startswith("tests/")] + ["-x", *tests]
+    options = [a for a in base if not a.startswith("tests/")] + ["-x"]
+    meta_path = cwd / (spec["module"] + ".meta")
+    meta = json.loads(meta_path.read_text())
+    unknown = [n for n in names if n not in meta["exit_code_by_key"]]
+    if unknown:
+        sys.exit(f"mutation_testing/run.py: {unknown[0]}: not a mutant of {meta_path}")
+    log, lock, verdicts = work / "mutation_testing" / "fresh-process.log", threading.Lock(), []
 
-    def one(name: str) -> tuple[str, int, float]:
-        return (name, *_pytest_in(cwd, args, {**env, "MUTANT_UNDER_TEST": name}, limit))
+    def one(name: str) -> None:
+        function = mangled_name_from_mutant_name(name)
+        tests = sorted((t for t, hit in reach.items() if function in hit), key=seconds_of.get)
+        if tests:
+            code, seconds = _pytest_in(cwd, [*options, *tests],
+                                       {**env, "MUTANT_UNDER_TEST": name}, limit)
+        else:
+            code, seconds = 33, 0.0  # mutmut's "no tests"
+        if code in JUDGE_ABORTS:
+            raise RuntimeError(f"mutation_testing/run.py: {name}: its tests ended "
+                               f"{JUDGE_ABORTS[code]} (exit {code}); no verdict recorded")
+        with lock:
+            meta["exit_code_by_key"][name] = code
+            meta.setdefault("durations_by_key", {})[name] = round(seconds, 3)
+            tmp = meta_path.with_suffix(".meta.tmp")
+            tmp.write_text(json.dumps(meta, indent=4))
+            tmp.replace(meta_path)
+            with open(log, "a") as f:
+                f.write(f"{name} exit {code} {seconds:.1f} s ({len(tests)} tests)\n")
+            verdicts.append(code)
 
     t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=max(1, max_children)) as pool:
-        verdicts = list(pool.map(one, names))
-    wall = time.perf_counter() - t0
-    for name, code, _ in verdicts:
-        if code in JUDGE_ABORTS:
-            sys.exit(f"mutation_testing/run.py: {name}: its tests ended "
-                     f"{JUDGE_ABORTS[code]} (exit {code}); no verdict recorded")
-    meta_path = cwd / (spec["module"] + ".meta")
-    meta = json.loads(meta_path.read_text())
-    for name, code, seconds in verdicts:
-        if name not in meta["exit_code_by_key"]:
-            sys.exit(f"mutation_testing/run.py: {name}: not a mutant of {meta_path}")
-        meta["exit_code_by_key"][name] = code
-        meta.setdefault("durations_by_key", {})[name] = round(seconds, 3)
-    meta_path.write_text(json.dumps(meta, indent=4))
-    return {"module": spec["module"], "args": spec["args"], "tests": len(tests),
+        for future in [pool.submit(one, n) for n in names]:
+            try:
+                future.result()
+            except RuntimeError as exc:
+                pool.shutdown(cancel_futures=True)
+                sys.exit(str(exc))
+    return {"module": spec["module"], "args": spec["args"], "tests": len(seconds_of),
             "clean_s": round(clean_s, 1), "limit_s": round(limit, 1),
-            "judged": len(verdicts),
-            "killed": sum(code in (1, 3, TIMEOUT_EXIT) for _, code, _ in verdicts),
-            "wall_s": round(wall, 1)}
+            "judged": len(verdicts), "no_tests": verdicts.count(33),
+            "killed": sum(code in (1, 3, TIMEOUT_EXIT) for code in verdicts),
+            "wall_s": round(time.perf_counter() - t0, 1)}
 
 
 def _judge_package_in_fresh_processes(package: str, work: Path, spec: dict, max_children: int,

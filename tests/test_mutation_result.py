@@ -255,21 +255,27 @@ def _fresh_process_copy(tmp_path, test_body: str):
     mutants = tmp_path / "mutants"
     (mutants / "pkg").mkdir(parents=True)
     (mutants / "tests").mkdir()
+    (tmp_path / "mutation_testing").mkdir()
     (mutants / "pkg" / "__init__.py").write_text("")
     (mutants / "pkg" / "mod.py").write_text(
         "import os, time\n"
+        "from mutmut.state import state\n"
         "def f(x):\n"
         "    m = os.environ.get('MUTANT_UNDER_TEST', '')\n"
+        "    if m == 'stats':\n"
+        "        state()._stats.add('pkg.mod.x_f')  # what f's trampoline records\n"
         "    if m.endswith('__mutmut_1'):\n"
         "        return x + 1\n"
         "    if m.endswith('__mutmut_3'):\n"
         "        time.sleep(60)\n"
-        "    return 2 * x\n")
+        "    return 2 * x\n"
+        "def g():\n"
+        "    return 0\n")
     (mutants / "tests" / "test_mod.py").write_text(
         "import sys, pathlib\n"
         "sys.path.insert(0, str(pathlib.Path(__file__).parent.parent))\n"
         "from pkg.mod import f\n" + test_body)
-    names = [f"pkg.mod.x_f__mutmut_{i}" for i in (1, 2, 3)]
+    names = [f"pkg.mod.x_f__mutmut_{i}" for i in (1, 2, 3)] + ["pkg.mod.x_g__mutmut_1"]
     (mutants / "pkg" / "mod.py.meta").write_text(json.dumps(
         {"exit_code_by_key": dict.fromkeys(names), "durations_by_key": {}}))
     spec = {"module": "pkg/mod.py", "args": ["tests/test_mod.py"], "timeout_multiplier": 1.0,
@@ -277,18 +283,27 @@ def _fresh_process_copy(tmp_path, test_body: str):
     return names, spec
 
 
-def test_the_fresh_process_judge_records_killed_and_survived_as_mutmut_does(tmp_path):
+def test_the_fresh_process_judge_records_killed_survived_and_no_tests_as_mutmut_does(tmp_path):
     """Mutant 1 changes f's value (its test fails: exit 1, killed), mutant 2 changes nothing
-    (exit 0, survived): each verdict lands in the module's meta file, each from its own process
-    (mutant 3 is not asked for and keeps no verdict)."""
+    (exit 0, survived), g's mutant is reached by no test (33, mutmut's "no tests"): each verdict
+    lands in the module's meta file and the log, each from its own process and with only the
+    tests the traced unmutated run saw reach the function (mutant 3 is not asked for)."""
     run = _run_py()
-    names, spec = _fresh_process_copy(tmp_path, "def test_f():\n    assert f(3) == 6\n")
-    summary = run.judge_in_fresh_processes(tmp_path, names[:2], spec, max_children=2)
+    names, spec = _fresh_process_copy(
+        tmp_path, "def test_f():\n    assert f(3) == 6\n\ndef test_other():\n    assert 1 + 1 == 2\n")
+    asked = [names[0], names[1], names[3]]
+    summary = run.judge_in_fresh_processes(tmp_path, asked, spec, max_children=2)
     meta = json.loads((tmp_path / "mutants" / "pkg" / "mod.py.meta").read_text())
-    assert meta["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None}
-    assert summary["judged"] == 2 and summary["killed"] == 1 and summary["tests"] == 1
+    assert meta["exit_code_by_key"] == {names[0]: 1, names[1]: 0, names[2]: None, names[3]: 33}
+    assert summary["judged"] == 3 and summary["killed"] == 1 and summary["no_tests"] == 1
+    assert summary["tests"] == 2
     assert summary["limit_s"] == pytest.approx(summary["clean_s"] + 30.0, abs=0.11)
-    assert set(meta["durations_by_key"]) == set(names[:2])
+    reach = json.loads((tmp_path / "mutants" / "fresh-process-reach.json").read_text())
+    assert reach == {"tests/test_mod.py::test_f": ["pkg.mod.x_f"], "tests/test_mod.py::test_other": []}
+    log = (tmp_path / "mutation_testing" / "fresh-process.log").read_text().splitlines()
+    assert sorted(line.split(" s ")[0].rsplit(" ", 1)[0] for line in log) == [
+        f"{names[0]} exit 1", f"{names[1]} exit 0", f"{names[3]} exit 33"]
+    assert sum(line.endswith("(1 tests)") for line in log) == 2
 
 
 def test_a_mutants_tests_past_the_limit_are_stopped_and_recorded_as_mutmuts_timeout(tmp_path):
