@@ -101,10 +101,28 @@ def _check_run(returncode: int, log_offset: int) -> None:
                  + (f" ({gave_up[0]})" if gave_up else "") + "; see mutants-run.log")
 
 
-def rerun_survivors(max_children: int) -> float:
+def tests_fingerprint() -> str:
+    """A hash of the tests a mutant can run (the run's test list) and of what they import from
+    tests/ (every file there that is not a test module: conftest.py, fakes, data), names and
+    contents: the survivors are re-run only when it differs from the last run's (a survivor's
+    verdict can change only with its tests, or with the code, whose changed functions mutmut
+    re-runs anyway)."""
+    import hashlib
+
+    listed = {ROOT / t for t in _config()["pytest_add_cli_args_test_selection"]}
+    h = hashlib.sha256()
+    for f in sorted((ROOT / "tests").rglob("*")):
+        if (f.is_file() and "__pycache__" not in f.parts
+                and (f in listed or not (f.name.startswith("test_") and f.suffix == ".py"))):
+            h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def rerun_survivors(max_children: int, previous_tests: str | None = None) -> float:
     """Two mutmut runs on mutants/: a plain one, which regenerates the mutants of every function
     whose source changed and runs those (and collects which new tests reach which function);
-    then ``mutmut run NAMES`` on every mutant still not killed. Wall seconds.
+    then ``mutmut run NAMES`` on every mutant still not killed, unless the tests are the ones
+    of the last run (``previous_tests``, its :func:`tests_fingerprint`). Wall seconds.
 
     mutmut regenerates only the mutated modules; every other file of the source folders
     (templates, data, modules not mutated) is copied into mutants/ first, so that the tests run
@@ -115,7 +133,12 @@ def rerun_survivors(max_children: int) -> float:
     # before keeps its old record, so a function it reaches only now would be run without it
     # (and its mutants "survive"). The record is dropped so that every test is traced again.
     (ROOT / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
+    same_tests = previous_tests is not None and previous_tests == tests_fingerprint()
     for names in ([], None):
+        if names is None and same_tests:
+            print("mutation_testing/run.py: the tests are those of the last run: survivors not "
+                  "re-run")
+            break
         if names is None:
             names = [n for n, st in statuses().items() if st not in KILLED]
             if not names:
@@ -622,7 +645,7 @@ def main(argv=None) -> int:
     previous = json.loads(old.read_text()) if old.exists() else {}
     rerun = None
     if args.rerun_survivors:
-        rerun = rerun_survivors(args.max_children)
+        rerun = rerun_survivors(args.max_children, previous.get("tests_fingerprint"))
     wall = None if (args.collect or args.rerun_survivors) else run_mutmut(args.max_children)
     res = collect(wall)
     if wall is None:  # keep the wall time of the full run that produced mutants/
@@ -632,6 +655,9 @@ def main(argv=None) -> int:
             "rerun_survivors_wall_s")
     else:
         res["full_run_date"] = res["date"]
+    # --collect runs no test: the fingerprint stays that of the tests the verdicts came from
+    res["tests_fingerprint"] = (previous.get("tests_fingerprint") if args.collect
+                                else tests_fingerprint())
     (HERE / "result.json").write_text(json.dumps(res, indent=1) + "\n")
     _write_result_md(res)
     print(f"mutation score {res['killed']}/{res['total']} = {100 * res['score']:.1f} % "

@@ -341,3 +341,27 @@ def test_the_package_table_says_how_many_mutants_were_judged_in_fresh_processes(
             "not killed were judged each in a new process (`t.py -k j`, 9 tests, limit 280.0 s): "
             "6 killed, wall 123.4 s, besides the run's.") in text.splitlines()
     assert "crossval/known:" not in text
+
+
+def test_the_tests_fingerprint_follows_the_listed_tests_and_their_helpers_only(tmp_path, monkeypatch):
+    """Survivors are re-run only when the fingerprint changed: a change in a listed test file or
+    in a helper of tests/ (conftest, fakes) must change it; a test module the run does not list
+    must not."""
+    run = _run_py()
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "pyproject.toml").write_text(
+        '[tool.mutmut]\npytest_add_cli_args_test_selection = ["tests/test_a.py"]\n')
+    for name in ("test_a.py", "test_b.py", "conftest.py", "fakes.py"):
+        (tmp_path / "tests" / name).write_text("x = 1\n")
+    monkeypatch.setattr(run, "ROOT", tmp_path)
+    before = run.tests_fingerprint()
+    assert run.tests_fingerprint() == before
+    (tmp_path / "tests" / "test_b.py").write_text("x = 2\n")
+    assert run.tests_fingerprint() == before
+    for name in ("test_a.py", "conftest.py", "fakes.py"):
+        (tmp_path / "tests" / name).write_text("x = 2\n")
+        assert run.tests_fingerprint() != before, name
+        (tmp_path / "tests" / name).write_text("x = 1\n")
+        assert run.tests_fingerprint() == before
+    (tmp_path / "tests" / "data.json").write_text("{}")
+    assert run.tests_fingerprint() != before
