@@ -384,8 +384,9 @@ def run_package(package: str, max_children: int, fresh: bool) -> dict:
     ``--rerun-survivors`` there: the changed functions and every mutant not yet killed); write
     and return its record."""
     work = _work_copy(package, fresh)
-    incremental = (work / "mutants").is_dir() and (work / "mutation_testing" / "result.json").exists() \
-        and json.loads((work / "mutation_testing" / "result.json").read_text()).get("package") == package
+    # the copy is the package's own (.mutation-work/<package>): any mutants/ in it is a run of
+    # this package, finished or stopped, whose verdicts a re-run keeps (only --fresh drops them)
+    incremental = (work / "mutants").is_dir()
     proc = subprocess.run([sys.executable, "mutation_testing/run.py", "--max-children",
                            str(max_children), *(["--rerun-survivors"] if incremental else [])],
                           cwd=work)
