@@ -384,9 +384,13 @@ def run_package(package: str, max_children: int, fresh: bool) -> dict:
     ``--rerun-survivors`` there: the changed functions and every mutant not yet killed); write
     and return its record."""
     work = _work_copy(package, fresh)
-    # the copy is the package's own (.mutation-work/<package>): any mutants/ in it is a run of
-    # this package, finished or stopped, whose verdicts a re-run keeps (only --fresh drops them)
-    incremental = (work / "mutants").is_dir()
+    # the copy is the package's own (.mutation-work/<package>): a mutants/ in it is a run of this
+    # package, finished or stopped, whose verdicts a re-run keeps (only --fresh drops them) --
+    # once mutmut had generated every mutant (its log goes on to the stats run): a generation
+    # stopped half-way leaves half-written modules that mutmut would not write again
+    log = work / "mutants-run.log"
+    incremental = (work / "mutants").is_dir() and log.exists() and "Running stats" in log.read_text(
+        errors="replace")
     proc = subprocess.run([sys.executable, "mutation_testing/run.py", "--max-children",
                            str(max_children), *(["--rerun-survivors"] if incremental else [])],
                           cwd=work)
