@@ -672,4 +672,10 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except SystemExit as exc:
+        if isinstance(exc.code, str):  # a message: the run failed and was not scored; 1 means
+            print(exc.code, file=sys.stderr)  # scored below the target, which a package's
+            sys.exit(2)  # run (run_package) must tell apart
+        raise

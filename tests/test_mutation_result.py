@@ -365,3 +365,17 @@ def test_the_tests_fingerprint_follows_the_listed_tests_and_their_helpers_only(t
         assert run.tests_fingerprint() == before
     (tmp_path / "tests" / "data.json").write_text("{}")
     assert run.tests_fingerprint() != before
+
+
+def test_a_run_that_fails_exits_2_with_one_line_not_1_which_means_below_target(tmp_path):
+    """run_package reads its inner run's status: 1 is a scored run below the target, anything
+    else a run that failed (then no record is written): a failure must not exit 1."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "mutation_testing" / "run.py"), "--package",
+                           "crossval/no_such_package"], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "mutation_testing/run.py: --package crossval/no_such_package: not in "
+        f"{ROOT / 'mutation_testing' / 'packages.toml'}"]
