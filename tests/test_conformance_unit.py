@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from crossval.conformance import findings, installs, maps
+from tests.rotations import rx, rz
 
 # --- the finding's sentences --------------------------------------------------------------
 
@@ -169,16 +170,6 @@ QD = np.array([0.3, -0.6, 0.9, 0.5, -0.2, 1.1, -0.7, 0.4, 0.8])
 RADIUS = 0.37
 
 
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
 def _hat(w):
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
@@ -186,7 +177,7 @@ def _hat(w):
 def _rotation_and_rate(q, qd):
     """W_R_B = Rz(phi) Rx(theta) Rz(psi) and its time derivative (d Rz(a)/da = Rz(a) [e_z]x)."""
     ez, ex = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
-    A, B, C = _rz(q[0]), _rx(q[1]), _rz(q[2])
+    A, B, C = rz(q[0]), rx(q[1]), rz(q[2])
     R = A @ B @ C
     R_dot = (A @ _hat(ez) @ B @ C * qd[0] + A @ B @ _hat(ex) @ C * qd[1]
              + A @ B @ C @ _hat(ez) * qd[2])
@@ -238,7 +229,7 @@ def test_an_unknown_representation_is_named_with_the_known_ones():
 def test_the_base_pose_is_the_rotation_and_the_centre_at_height_R():
     H = maps.base_pose([int(x) for x in (1, 2, 3, 4, 5, 0, 0, 0, 0)], 0.5)
     want = np.eye(4)
-    want[:3, :3] = _rz(1.0) @ _rx(2.0) @ _rz(3.0)
+    want[:3, :3] = rz(1.0) @ rx(2.0) @ rz(3.0)
     want[:3, 3] = [4.0, 5.0, 0.5]
     assert H.shape == (4, 4) and H.dtype == float
     np.testing.assert_allclose(H, want, atol=1e-15)
@@ -271,7 +262,7 @@ def test_to_paper_maps_m_bias_and_gravity(rep):
 
 def test_a_frame_twist_is_turned_into_world_velocities():
     H = np.eye(4)
-    H[:3, :3] = _rz(math.pi / 2)
+    H[:3, :3] = rz(math.pi / 2)
     H[:3, 3] = [1.0, 2.0, 3.0]
     J = np.array([[1.0, 0.0], [0.0, 2.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
     Jp, Jw = maps.frame_twist_to_world("mixed", H, J)

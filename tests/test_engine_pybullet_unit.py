@@ -34,6 +34,7 @@ from crossval.engines import pybullet_ as pb
 from crossval.errors import ModelError, ParameterError
 from crossval.foundations.params import PAPER, PROTOTYPE, bob_positions
 from crossval.foundations.trajectory import LIFT_OFF_HEIGHT
+from tests.rotations import rx, rz, zxz
 
 Q = np.array([0.3, 1.1, -0.4, 0.2, -0.1, 0.5, -0.2, 0.9, 0.1])
 QD = np.array([0.2, -0.1, 0.3, 0.15, -0.25, 0.4, -0.3, 0.1, 0.2])
@@ -66,31 +67,16 @@ def fresh(first_client):
 
 
 # -- independent geometry -------------------------------------------------------------------
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _orientation(q):
-    """z-x-z Euler angles (paper convention) to W_R_B."""
-    return _rz(q[0]) @ _rx(q[1]) @ _rz(q[2])
-
-
 def _world_omega(q, qd):
     """phi_d e_z + theta_d Rz(phi) e_x + psi_d Rz(phi) Rx(theta) e_z."""
-    return (qd[0] * np.array([0.0, 0.0, 1.0]) + qd[1] * _rz(q[0])[:, 0]
-            + qd[2] * (_rz(q[0]) @ _rx(q[1]))[:, 2])
+    return (qd[0] * np.array([0.0, 0.0, 1.0]) + qd[1] * rz(q[0])[:, 0]
+            + qd[2] * (rz(q[0]) @ rx(q[1]))[:, 2])
 
 
 def _mass_moment(p, q, height):
     """sum_b m_b W_p_b: the shell (mass M at the centre (x, y, height)) and the four bobs."""
     centre = np.array([q[3], q[4], height])
-    bobs = centre + (_orientation(q) @ bob_positions(p, q[5:]).T).T
+    bobs = centre + (zxz(q) @ bob_positions(p, q[5:]).T).T
     return p.M * centre + p.m * bobs.sum(axis=0)
 
 
@@ -377,7 +363,7 @@ def test_shell_pose_is_the_centre_at_height_r_and_the_euler_rotation(proto):
     for q in (Q + 0.7, Q):  # two poses in turn: each is computed anew
         W_p, W_R_B = proto.shell_pose(q)
         assert np.max(np.abs(W_p - [q[3], q[4], PROTOTYPE.R])) <= 1e-15
-        assert np.max(np.abs(W_R_B - _orientation(q))) <= 1e-14
+        assert np.max(np.abs(W_R_B - zxz(q))) <= 1e-14
     # the paper-coordinate copy is left at q, at rest
     js = pybullet.getJointStates(proto.paper_body, range(9), physicsClientId=proto.cid)
     assert sorted(j[0] for j in js) == sorted(Q.tolist()) and [j[1] for j in js] == [0.0] * 9
@@ -404,7 +390,7 @@ def test_facts_follow_from_the_parameters(proto, alpha):
     eps = math.acos(-1.0 / 3.0)
     ry = np.array([[math.cos(eps), 0.0, math.sin(eps)], [0.0, 1.0, 0.0],
                    [-math.sin(eps), 0.0, math.cos(eps)]])
-    axes = [np.eye(3), ry, _rz(2 * math.pi / 3) @ ry, _rz(-2 * math.pi / 3) @ ry]
+    axes = [np.eye(3), ry, rz(2 * math.pi / 3) @ ry, rz(-2 * math.pi / 3) @ ry]
     assert np.max(np.abs(f.joint_axes - np.array([a[:, 2] for a in axes]))) <= 1e-15
     # facts put the base at the origin, identity orientation
     pos, orn = pybullet.getBasePositionAndOrientation(proto.floating_body, physicsClientId=proto.cid)
@@ -487,13 +473,13 @@ def test_set_state_round_trip_and_the_librarys_own_state(proto):
     pos, orn = pybullet.getBasePositionAndOrientation(proto.floating_body, physicsClientId=proto.cid)
     lin, ang = pybullet.getBaseVelocity(proto.floating_body, physicsClientId=proto.cid)
     assert np.max(np.abs(np.array(pos) - [Q[3], Q[4], p.R])) <= 1e-15
-    assert np.max(np.abs(_hand_matrix(*orn) - _orientation(Q))) <= 1e-14
+    assert np.max(np.abs(_hand_matrix(*orn) - zxz(Q))) <= 1e-14
     assert np.max(np.abs(np.array(lin) - [QD[3], QD[4], 0.0])) <= 1e-15
     assert np.max(np.abs(np.array(ang) - _world_omega(Q, QD))) <= 1e-14
     js = pybullet.getJointStates(proto.floating_body, proto._pend, physicsClientId=proto.cid)
     assert [j[0] for j in js] == Q[5:].tolist() and [j[1] for j in js] == QD[5:].tolist()
     W_p, W_R_B, W_v, W_w, alpha, alpha_d = proto.floating_state()
-    assert np.max(np.abs(W_R_B - _orientation(Q))) <= 1e-14
+    assert np.max(np.abs(W_R_B - zxz(Q))) <= 1e-14
     assert np.max(np.abs(W_w - _world_omega(Q, QD))) <= 1e-14
     assert np.array_equal(W_p, pos) and np.array_equal(W_v, lin)
     assert np.array_equal(alpha, Q[5:]) and np.array_equal(alpha_d, QD[5:])

@@ -33,6 +33,7 @@ from crossval.checks.tolerances import tolerance
 from crossval.engines import get_engine
 from crossval.foundations.params import PAPER, PROTOTYPE, load_params
 from crossval.known import cases
+from tests.rotations import rx, ry, rz, zxz
 
 THIRD = load_params(Path(__file__).resolve().parent / "data" / "third_robot.toml")
 ROBOTS = {"paper": PAPER, "prototype": PROTOTYPE, "third_robot": THIRD}
@@ -43,25 +44,10 @@ EXACT_REL = 1e-12
 
 
 # -- independent geometry and mechanics (paper Eq. 3-5, textbook inertias) -------------------------
-def _rx(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _ry(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rz(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 _EPS = math.acos(-1.0 / 3.0)  # the tetrahedral angle between motor axes
 #: Motor frames B_R_1..4 (paper Eq. 4-5): I, Ry(eps), Rz(+120 deg) Ry(eps), Rz(-120 deg) Ry(eps).
-B_R = np.array([np.eye(3), _ry(_EPS), _rz(2 * math.pi / 3) @ _ry(_EPS),
-                _rz(-2 * math.pi / 3) @ _ry(_EPS)])
+B_R = np.array([np.eye(3), ry(_EPS), rz(2 * math.pi / 3) @ ry(_EPS),
+                rz(-2 * math.pi / 3) @ ry(_EPS)])
 AXES = B_R[:, :, 2]  # motor axes a_i = B_R_i e_z
 K_STATIC = {"solid_sphere": 2.0 / 5.0, "thin_shell": 2.0 / 3.0}
 
@@ -89,15 +75,11 @@ def _body(p, bob_positions):
     return Mt, c, I_C, I_G
 
 
-def _orientation(q) -> np.ndarray:
-    return _rz(q[0]) @ _rx(q[1]) @ _rz(q[2])
-
-
 def _world_omega(q, qd) -> np.ndarray:
     """z-x-z Euler rates to the world angular velocity: phi_d e_z + theta_d Rz(phi) e_x +
     psi_d Rz(phi) Rx(theta) e_z."""
-    return (qd[0] * np.array([0.0, 0.0, 1.0]) + qd[1] * _rz(q[0])[:, 0]
-            + qd[2] * (_rz(q[0]) @ _rx(q[1]))[:, 2])
+    return (qd[0] * np.array([0.0, 0.0, 1.0]) + qd[1] * rz(q[0])[:, 0]
+            + qd[2] * (rz(q[0]) @ rx(q[1]))[:, 2])
 
 
 def _energy(p, q, qd, gravity, height) -> np.ndarray:
@@ -107,7 +89,7 @@ def _energy(p, q, qd, gravity, height) -> np.ndarray:
     kI = K_STATIC[p.static_inertia] * p.M * p.R**2
     E = np.empty(len(q))
     for k in range(len(q)):
-        W_R_B, w = _orientation(q[k]), _world_omega(q[k], qd[k])
+        W_R_B, w = zxz(q[k]), _world_omega(q[k], qd[k])
         pc = np.array([q[k, 3], q[k, 4], height[k]])
         vc = np.array([qd[k, 3], qd[k, 4], 0.0])
         K = 0.5 * p.M * vc @ vc + 0.5 * kI * w @ w
@@ -405,7 +387,7 @@ def _routh_integrals(p, tr, I_G, c):
     I1 = (float(np.trace(I_G)) - I3) / 2
     out = np.zeros((3, len(tr.t)))
     for k in range(len(tr.t)):
-        W_R_B = _orientation(tr.q[k])
+        W_R_B = zxz(tr.q[k])
         wW = _world_omega(tr.q[k], tr.qd[k])
         w = W_R_B.T @ wW
         v_G = np.array([tr.qd[k, 3], tr.qd[k, 4], 0.0]) + np.cross(wW, W_R_B @ c)
@@ -440,7 +422,7 @@ def test_routh_on_any_radius(engine, robot, model):
     assert abs(f1 @ I_G @ f2) <= EXACT_REL * Mt * p.R**2
     q0, qd0 = s.runs[0]
     # the start as stated: e_3 tilted 0.5 rad from the downward vertical, rolling
-    assert math.acos(-(_orientation(q0) @ e3)[2]) == pytest.approx(0.5, rel=EXACT_REL)
+    assert math.acos(-(zxz(q0) @ e3)[2]) == pytest.approx(0.5, rel=EXACT_REL)
     if model == "lagrangian":
         tr = lagrangian.simulate(s.runs[0], s.t_end, params=p, n_samples=s.n_samples, locked=True)
     else:
@@ -449,7 +431,7 @@ def test_routh_on_any_radius(engine, robot, model):
     theirs = cases.routh_integrals(tr, s.body, p, p.g)
     for row, key in zip(mine, ("energy", "jellett", "routh"), strict=True):
         assert _rel(theirs[key], row) <= EXACT_REL, key
-    w0 = _orientation(q0).T @ _world_omega(q0, qd0)
+    w0 = zxz(q0).T @ _world_omega(q0, qd0)
     L0 = float(np.linalg.norm(I_G @ w0))
     assert abs(mine[1, 0]) > 1e-2 * L0 * p.R and abs(mine[2, 0]) > 1e-2 * L0  # not trivial
     # each drift relative to its initial size, the energy's to the initial kinetic energy

@@ -27,6 +27,7 @@ sp = pytest.importorskip("sympy")
 from crossval.foundations.params import motor_rotations  # noqa: E402
 from crossval.lagrangian.symbolic import __main__ as symbolic_main  # noqa: E402
 from crossval.lagrangian.symbolic import codegen, derivation, derivatives_codegen  # noqa: E402
+from tests.rotations import rx, rz  # noqa: E402
 
 #: Distinct parameter values, so that a swapped parameter shows.
 PV = {"R": 0.31, "M": 2.3, "I_s": 0.071, "m": 0.43, "I_b": 0.017, "r_m": 0.052, "r_p": 0.113,
@@ -37,19 +38,9 @@ _B_R = motor_rotations()
 
 
 # -- independent numpy model ----------------------------------------------------------------------
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _drz(a):
     c, s = math.cos(a), math.sin(a)
     return np.array([[-s, -c, 0.0], [c, -s, 0.0], [0.0, 0.0, 0.0]])
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _drx(a):
@@ -58,12 +49,12 @@ def _drx(a):
 
 
 def _rot(q):
-    return _rz(q[0]) @ _rx(q[1]) @ _rz(q[2])
+    return rz(q[0]) @ rx(q[1]) @ rz(q[2])
 
 
 def _rot_dot(q, qd):
-    return (qd[0] * _drz(q[0]) @ _rx(q[1]) @ _rz(q[2]) + qd[1] * _rz(q[0]) @ _drx(q[1]) @ _rz(q[2])
-            + qd[2] * _rz(q[0]) @ _rx(q[1]) @ _drz(q[2]))
+    return (qd[0] * _drz(q[0]) @ rx(q[1]) @ rz(q[2]) + qd[1] * rz(q[0]) @ _drx(q[1]) @ rz(q[2])
+            + qd[2] * rz(q[0]) @ rx(q[1]) @ _drz(q[2]))
 
 
 def _vee(S):
@@ -94,8 +85,8 @@ def _kin(q, qd):
              for i in range(4)]
     w_pend = []
     for i in range(4):
-        Rp = R @ _B_R[i] @ _rz(q[5 + i])
-        Rpd = Rd @ _B_R[i] @ _rz(q[5 + i]) + R @ _B_R[i] @ _drz(q[5 + i]) * qd[5 + i]
+        Rp = R @ _B_R[i] @ rz(q[5 + i])
+        Rpd = Rd @ _B_R[i] @ rz(q[5 + i]) + R @ _B_R[i] @ _drz(q[5 + i]) * qd[5 + i]
         w_pend.append(R.T @ _vee(Rpd @ Rp.T))
     return W_w, R.T @ W_w, v_bob, w_pend, B_p
 
@@ -211,8 +202,8 @@ def test_coordinates_are_the_paper_symbols_with_their_assumptions():
 @pytest.mark.parametrize("angle", [0.3, -2.2])
 def test_elementary_rotations_are_right_handed_and_orthogonal(angle):
     c, s = math.cos(angle), math.sin(angle)
-    for rot, axis, want in [(derivation._rot_x, 0, _rx(angle)),
-                            (derivation._rot_z, 2, _rz(angle)),
+    for rot, axis, want in [(derivation._rot_x, 0, rx(angle)),
+                            (derivation._rot_z, 2, rz(angle)),
                             (derivation._rot_y, 1, np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]))]:
         R = np.array(rot(c, s), dtype=float)
         assert np.allclose(R, want, rtol=0, atol=1e-15)

@@ -37,6 +37,7 @@ from scipy.optimize import fsolve, least_squares, minimize
 
 from crossval.foundations.params import PAPER, PROTOTYPE
 from tests.conftest import SEED
+from tests.rotations import rz
 
 #: One xdist worker runs the Table 1 tests (they share the session's computed table).
 pytestmark = pytest.mark.xdist_group("table1")
@@ -50,14 +51,9 @@ def _ry(a):
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 #: B_R_1 = I, B_R_2 = Ry(eps), B_R_3 = Rz(+120 deg) Ry(eps), B_R_4 = Rz(-120 deg) Ry(eps)
-BR = np.array([np.eye(3), _ry(EPS), _rz(2 * math.pi / 3) @ _ry(EPS),
-               _rz(-2 * math.pi / 3) @ _ry(EPS)])
+BR = np.array([np.eye(3), _ry(EPS), rz(2 * math.pi / 3) @ _ry(EPS),
+               rz(-2 * math.pi / 3) @ _ry(EPS)])
 U = BR[:, :, 2]  # the motor axes (the sliders' spokes, the cable mounts' directions)
 SUPPORT_TOL = 1e-9  # resolution of the brute-force extremes over directions (module docstring)
 
