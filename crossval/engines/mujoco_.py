@@ -426,7 +426,8 @@ class MujocoEngine(AdapterBase):
 class MujocoPlant(PlantBase):
     """The MJCF model stepped by ``mj_step`` with ``ctrl = tau`` (a closed loop's plant; see
     :class:`~crossval.engines.base.PlantBase`). Damping as in :meth:`MujocoEngine.simulate`
-    (dof damping, restored by :meth:`close`)."""
+    (dof damping, restored by :meth:`close`). Every argument is checked before the model is
+    changed: a refused plant leaves the engine as it was."""
 
     name = NAME
 
@@ -434,19 +435,21 @@ class MujocoPlant(PlantBase):
                  dt: float | None = None, integrator: str | None = None):
         from crossval.errors import ParameterError
 
+        if dt is not None and not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+            raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
+        kind = None if integrator is None else integrator_named(integrator)
+        q0, qd0 = base.as_vector(q0, 9, "q0"), base.as_vector(qd0, 9, "qd0")
         self.eng = eng
         m, d = eng.model, eng.data
         self._saved = (m.dof_damping.copy(), m.opt.timestep, m.opt.integrator)
         eng._set_damping(m)
         if dt is not None:
-            if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
-                raise ParameterError(f"dt: {dt!r} must be a finite number > 0")
             m.opt.timestep = dt
-        if integrator is not None:
-            m.opt.integrator = integrator_named(integrator)
+        if kind is not None:
+            m.opt.integrator = kind
         self.dt = float(m.opt.timestep)
         mujoco.mj_resetData(m, d)
-        eng.set_state(base.as_vector(q0, 9, "q0"), base.as_vector(qd0, 9, "qd0"))
+        eng.set_state(q0, qd0)
         mujoco.mj_forward(m, d)
         self._n = 0
 
