@@ -26,12 +26,14 @@ from crossval.foundations.scenarios import get_scenario
 MJCF = models.model_path("mjcf", PAPER)
 
 
-@pytest.fixture(scope="module")
+# Built anew for each test (a few ms): mutmut credits a module-scoped fixture's construction to
+# the first test that requests it only, so the constructor's mutants would meet one test.
+@pytest.fixture
 def eng() -> MujocoEngine:
     return MujocoEngine()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def proto() -> MujocoEngine:
     return MujocoEngine(PROTOTYPE)
 
