@@ -122,11 +122,14 @@ def _build_state(folder, cxx_on_path):
             native._STATE.update(saved)
 
 
-@pytest.fixture(scope="module")
-def lib(real_library, tmp_path_factory):
+@pytest.fixture
+def lib(real_library, tmp_path):
     """The library loaded afresh (its ctypes declarations made in this process), a copy of the
-    real one (``g++`` on PATH is a fake that copies it)."""
-    folder = tmp_path_factory.mktemp("native_lib")
+    real one (``g++`` on PATH is a fake that copies it). Loaded for each test (a copy and a
+    dlopen: milliseconds): mutmut credits a module-scoped fixture's work to the first test that
+    requests it only, so the declarations' mutants would meet that one test."""
+    folder = tmp_path / "native_lib"
+    folder.mkdir()
     with _build_state(folder, _copying_compiler(folder, real_library)):
         yield native.library()
 
