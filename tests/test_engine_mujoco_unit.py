@@ -296,9 +296,11 @@ def test_energy_is_the_lagrangians_plus_the_centres_height(eng, proto, rng):
             assert abs(got - want) <= 1e-12 * max(1.0, abs(want), K)
 
 
-def test_rest_warnings_step_the_model(eng):
+def test_rest_warnings_step_the_model(eng, tmp_path, monkeypatch):
     """A bad qpos0 (beyond MuJoCo's 1e10) makes the first step warn mjWARN_BADQPOS and reset
-    (MuJoCo clears the counters as it resets, so the count stays 1); a clean model warns nothing."""
+    (MuJoCo clears the counters as it resets, so the count stays 1); a clean model warns nothing.
+    (MuJoCo's warning handler appends to MUJOCO_LOG.TXT in the working directory: a temporary one.)"""
+    monkeypatch.chdir(tmp_path)
     assert eng.rest_warnings(0.01) == {}
     saved = eng.model.qpos0[7]
     try:
