@@ -33,7 +33,7 @@ from crossval import models
 from crossval.engines import base
 from crossval.engines.base import AdapterBase, Capabilities, ModelFacts, ModelFiles, PlantBase
 from crossval.engines.charts import CHART_MAX_ANGLE, CHART_MAX_SPAN  # one chart rule for both
-from crossval.errors import CrossvalError, EngineNotAvailable, ParameterError
+from crossval.errors import CrossvalError, EngineNotAvailable, ModelError, ParameterError
 from crossval.foundations import conventions
 from crossval.foundations.conventions import FloatingState
 from crossval.foundations.params import PAPER, RobotParams
@@ -133,6 +133,14 @@ def _load(path, root=None):
         raise base.engine_load_error(path, NAME, exc) from None
 
 
+def _require_joints(model, names, path) -> None:
+    """ModelError naming the file and the joints of ``names`` the loaded model lacks (Pinocchio's
+    getJointId returns an out-of-range id for an unknown name)."""
+    missing = [n for n in names if not model.existJointName(n)]
+    if missing:
+        raise ModelError(f"{path}: no joint {', '.join(missing)} (expected {', '.join(names)})")
+
+
 class PinocchioEngine(AdapterBase):
     """Pinocchio on the committed URDFs. Shapes: q, qd (9,) paper coordinates."""
 
@@ -158,11 +166,11 @@ class PinocchioEngine(AdapterBase):
             m.gravity.linear = np.array([0.0, 0.0, -params.g])
         _probe_crba(self.fmodel, self.fdata)
         names = list(models.PAPER_COORDINATE_JOINTS)
+        _require_joints(self.model, names, self.paper_path)
         self._paper_idx_v = [self.model.joints[self.model.getJointId(n)].idx_v for n in names]
         if self.model.nv != 9 or sorted(self._paper_idx_v) != list(range(9)):
-            from crossval.errors import ModelError
-
             raise ModelError(f"{self.paper_path}: expected the 9 joints {names}")
+        _require_joints(self.fmodel, models.PENDULUM_JOINTS, self.floating_path)
         self._pend_ids = [self.fmodel.getJointId(n) for n in models.PENDULUM_JOINTS]
         self._pend_idx_q = [self.fmodel.joints[j].idx_q for j in self._pend_ids]
         self._pend_idx_v = [self.fmodel.joints[j].idx_v for j in self._pend_ids]
@@ -182,8 +190,6 @@ class PinocchioEngine(AdapterBase):
         self._gamma = np.zeros(3)
         ff = self.fmodel.joints[1]
         if ff.idx_v != 0 or ff.nv != 6 or any(self.fmodel.joints[j].nv != 1 for j in self._pend_ids):
-            from crossval.errors import ModelError
-
             raise ModelError(f"{self.floating_path}: expected the free-flyer root then 1-dof "
                              "pendulum joints")
 
