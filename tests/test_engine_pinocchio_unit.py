@@ -595,3 +595,134 @@ def test_plant_follows_the_lagrangian_under_held_torques(monkeypatch, native):
         plant.advance(taus[0], 0.0)
     with pytest.raises(ParameterError, match="^tau: "):
         plant.advance(np.zeros(3), 0.05)
+
+
+# -- model checks and runs the committed files never exercise -------------------------------
+def test_crba_probe_runs_when_an_engine_is_built(monkeypatch):
+    """The probe's cache emptied, a new engine fills it from its own model: crba at dense
+    pendulum angles, its two triangles compared here."""
+    monkeypatch.setattr(pm, "_CRBA_FILLS_BOTH", None)
+    eng = pm.PinocchioEngine(PAPER)
+    q = pin.neutral(eng.fmodel)
+    q[-4:] = [0.5, -1.3, 0.8, 2.2]
+    M = pin.crba(eng.fmodel, eng.fmodel.createData(), q)
+    assert np.any(np.tril(M, -1)) and np.array_equal(np.tril(M, -1), np.triu(M, 1).T)
+    assert pm._CRBA_FILLS_BOTH is True
+
+
+def _with_extra_joint(tmp_path, coords, parent):
+    """The committed ``coords`` URDF with one more revolute joint 'zz_extra' (sorted after the
+    robot's joints) carrying a small link under ``parent``."""
+    text = models.urdf_text(PAPER, coords)
+    extra = (f'  <link name="extra_link">\n    <inertial>\n      <origin xyz="0 0 0" rpy="0 0 0" />\n'
+             f'      <mass value="0.1" />\n      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" '
+             f'iyz="0" izz="1e-3" />\n    </inertial>\n  </link>\n'
+             f'  <joint name="zz_extra" type="revolute">\n    <parent link="{parent}" />\n'
+             f'    <child link="extra_link" />\n    <origin xyz="0 0 0" rpy="0 0 0" />\n'
+             f'    <axis xyz="1 0 0" />\n    <limit lower="-1" upper="1" effort="1" velocity="1" />\n'
+             f'  </joint>\n</robot>')
+    path = tmp_path / f"{coords}_extra.urdf"
+    path.write_text(text.replace("</robot>", extra))
+    assert models.lint(path) == []
+    return path
+
+
+def test_paper_file_with_a_tenth_joint_is_a_model_error(tmp_path):
+    """All nine joints at dofs 0..8 and one more after them: nv = 10 is refused."""
+    files = base.ModelFiles.committed(PAPER)
+    path = _with_extra_joint(tmp_path, "paper_coords", "bob_4")
+    model = pin.buildModelFromUrdf(str(path))
+    assert model.nv == 10 and model.joints[model.getJointId("zz_extra")].idx_v == 9
+    bad = base.ModelFiles(floating_urdf=files.floating_urdf, paper_urdf=path, mjcf=files.mjcf)
+    with pytest.raises(ModelError, match=r"^.*: expected the 9 joints \['root_phi'"):
+        pm.PinocchioEngine(PAPER, bad)
+
+
+def test_floating_file_with_an_extra_joint_is_a_model_error(tmp_path):
+    """The free-flyer and four 1-dof pendulums present, plus an eleventh dof: refused (the
+    pendulum torques would otherwise be written as if nv were 10)."""
+    files = base.ModelFiles.committed(PAPER)
+    path = _with_extra_joint(tmp_path, "floating", "shell")
+    bad = base.ModelFiles(floating_urdf=path, paper_urdf=files.paper_urdf, mjcf=files.mjcf)
+    with pytest.raises(ModelError) as exc:
+        pm.PinocchioEngine(PAPER, bad)
+    assert str(exc.value) == (f"{path}: expected the free-flyer root then 1-dof pendulum joints "
+                              "(10 dofs; the file has 11)")
+
+
+def _pendulum_1_last(tmp_path, params):
+    """The committed floating URDF with pendulum_1 hung from a fixed mount link 'zz_mount_1' of
+    the shell: the same robot, but Pinocchio numbers pendulum_1's dof after the others."""
+    text = models.urdf_text(params, "floating")
+    old = '<joint name="pendulum_1" type="revolute">\n    <parent link="shell" />'
+    assert text.count(old) == 1
+    mount = ('<link name="mount_1">\n    <inertial>\n      <origin xyz="0 0 0" rpy="0 0 0" />\n'
+             '      <mass value="1e-12" />\n      <inertia ixx="1e-12" ixy="0" ixz="0" '
+             'iyy="1e-12" iyz="0" izz="1e-12" />\n    </inertial>\n  </link>\n'
+             '  <joint name="zz_mount_1" type="fixed">\n    <parent link="shell" />\n'
+             '    <child link="mount_1" />\n    <origin xyz="0 0 0" rpy="0 0 0" />\n  </joint>\n'
+             '  <joint name="pendulum_1" type="revolute">\n    <parent link="mount_1" />')
+    path = tmp_path / "floating_permuted.urdf"
+    path.write_text(text.replace(old, mount))
+    assert models.lint(path) == []
+    return path
+
+
+@pytest.mark.parametrize("native", ["0", "auto"])
+def test_pendulum_dofs_in_another_order_give_the_same_run(tmp_path, monkeypatch, native):
+    """pendulum_1 at dof 9 and the others at 6..8: a damped run with motor torques is the
+    committed file's run (the mount's 1e-12 kg moves nothing at this tolerance)."""
+    monkeypatch.setenv("CROSSVAL_NATIVE", native)
+    p = DAMPED
+    committed = base.ModelFiles.for_params(p)
+    path = _pendulum_1_last(tmp_path, p)
+    eng = pm.PinocchioEngine(p, base.ModelFiles(floating_urdf=path, paper_urdf=committed.paper_urdf,
+                                                mjcf=committed.mjcf))
+    assert eng._pend_idx_v == [9, 6, 7, 8]
+    ref = pm.PinocchioEngine(p, committed)
+    assert ref._pend_idx_v == [6, 7, 8, 9]
+    qd0 = _rolling(p, Q, QD_RAW)
+    tau = np.array([0.3, -0.2, 0.1, 0.05])
+    a = eng.simulate((Q, qd0), 0.05, n_samples=3, tau=tau)
+    b = ref.simulate((Q, qd0), 0.05, n_samples=3, tau=tau)
+    assert a.settings["backend"] == b.settings["backend"]
+    assert np.max(np.abs(a.q - b.q)) < 1e-10 and np.max(np.abs(a.qd - b.qd)) < 1e-9
+    assert np.max(np.abs(a.work - b.work)) < 1e-10
+    tg, tq = eng._generalized_torque(0.0, pin.neutral(eng.fmodel), np.zeros(10), None, tau)
+    assert np.array_equal(tq, tau)
+    assert np.array_equal(tg[[9, 6, 7, 8]], tau) and not np.any(tg[:6])
+
+
+def test_run_records_its_tolerances_and_scenario(python_only):
+    eng = pm.PinocchioEngine(PROTOTYPE)
+    a = eng.simulate("paper_free", 0.02, n_samples=2, rtol=1e-9, atol=1e-11)
+    assert (a.settings["rtol"], a.settings["atol"]) == (1e-9, 1e-11)
+    assert a.scenario == "paper_free"
+
+
+def test_named_scenario_starts_scaled_to_the_robots_radius():
+    """paper_free rolls at xd = 2 pi shell radii per second: 2 pi R m/s on the prototype."""
+    p = PROTOTYPE
+    a = pm.PinocchioEngine(p).simulate("paper_free", 0.02, n_samples=2)
+    assert abs(a.qd[0, 3] - 2.0 * math.pi * p.R) < 1e-12
+    assert a.q[0, 3] == 0.0 and a.q[0, 4] == 0.0
+
+
+def test_default_settings_name_the_backend_a_constant_torque_run_uses(monkeypatch):
+    monkeypatch.setenv("CROSSVAL_NATIVE", "auto")
+    eng = pm.PinocchioEngine(PAPER)
+    run = eng.simulate("paper_free", 0.01, n_samples=2)
+    assert eng.settings()["backend"] == run.settings["backend"]
+    assert "(None)" not in run.settings["backend"]
+
+
+def test_angles_follow_a_fast_spin_sample_by_sample(python_only):
+    """phi turns by 0.8 and then 2.7 rad between samples (3.5 rad over two): each sample is
+    unwrapped to the one before it, so the output is the Lagrangian's, not modulo 2 pi."""
+    p = PROTOTYPE
+    eng = pm.PinocchioEngine(p)
+    qd0 = _rolling(p, Q, np.array([0.0, 0.0, 40.0, 0, 0, 0, 0, 0, 0]))
+    a = eng.simulate((Q, qd0), 0.2, n_samples=5, tau=np.zeros(4))
+    b = lagrangian.simulate((Q, qd0), 0.2, params=p, n_samples=5)
+    assert np.max(np.abs(np.diff(b.q[:, 0]))) < math.pi < abs(b.q[3, 0] - b.q[1, 0])
+    assert np.max(np.abs(a.q - b.q)) < 1e-10

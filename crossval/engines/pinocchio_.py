@@ -189,9 +189,10 @@ class PinocchioEngine(AdapterBase):
         self._lock_gamma = np.zeros(7)
         self._gamma = np.zeros(3)
         ff = self.fmodel.joints[1]
-        if ff.idx_v != 0 or ff.nv != 6 or any(self.fmodel.joints[j].nv != 1 for j in self._pend_ids):
+        if (ff.idx_v != 0 or ff.nv != 6 or nv != 10
+                or any(self.fmodel.joints[j].nv != 1 for j in self._pend_ids)):
             raise ModelError(f"{self.floating_path}: expected the free-flyer root then 1-dof "
-                             "pendulum joints")
+                             f"pendulum joints (10 dofs; the file has {nv})")
 
     # -- coordinates --------------------------------------------------------------------------
     def _paper_q(self, q: np.ndarray) -> np.ndarray:
