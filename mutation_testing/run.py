@@ -8,6 +8,10 @@
                                       # survived (or had no tests) in mutants/ again, re-score
     python mutation_testing/run.py --package crossval/closedloop [--package ...]
                                       # one package of the whole package's run (below)
+    python mutation_testing/run.py --all      # every package whose record is missing, stale
+                                      # (its modules' source, module list or test list
+                                      # changed) or not met, each incrementally where its copy
+                                      # has a run; the packages up to date are skipped
     python mutation_testing/run.py --packages # the table of every package's last run, exit 1 when one
                                       # is below the target, has an unexplained survivor or
                                       # has not been run
@@ -225,6 +229,17 @@ def _explanations() -> dict[tuple[str, str], dict]:
     return {(r["module"], r["diff"].strip()): r for r in rows}
 
 
+def source_fingerprint(modules: list[str]) -> str:
+    """A hash of the mutated modules' names and contents (sha256 over each path, NUL, its bytes,
+    NUL, in the order given): a record whose modules changed since is of other code."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for rel in modules:
+        h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def collect(wall: float | None) -> dict:
     """Score per module and overall; every survivor with its diff and explanation."""
     explained = _explanations()
@@ -254,6 +269,7 @@ def collect(wall: float | None) -> dict:
         "machine": {"cpu": _cpu(), "cores": os.cpu_count(), "python": platform.python_version()},
         "wall_s": None if wall is None else round(wall, 1),
         "modules": sorted(cfg["only_mutate"]),
+        "source_fingerprint": source_fingerprint(sorted(cfg["only_mutate"])),
         "tests": cfg["pytest_add_cli_args_test_selection"],
         "total": total, "killed": killed, "score": killed / total if total else 0.0,
         "not_checked": sum(c["not checked"] for c in per_module.values()),
@@ -552,8 +568,13 @@ def _judge_package_in_fresh_processes(package: str, work: Path, spec: dict, max_
 
 
 def stale_record(res: dict) -> str:
-    """What changed since a package's record was made ("" when nothing): its modules (one
-    added, removed or renamed) or its test list. A stale record's score is of other code."""
+    """What changed since a record was made ("" when nothing): a mutated module's source (when
+    the record has its :func:`source_fingerprint`), a package's modules (one added, removed or
+    renamed) or its test list. A stale record's score is of other code."""
+    fingerprint = res.get("source_fingerprint")
+    if fingerprint is not None and all((ROOT / m).is_file() for m in res["modules"]) and (
+            source_fingerprint(res["modules"]) != fingerprint):
+        return "source changed"
     package = res.get("package")
     if package is None or package not in packages():
         return ""
@@ -587,6 +608,18 @@ def package_table() -> tuple[list[dict], bool]:
                      "state": f"stale ({stale}): re-run" if stale else
                      "met" if met else "NOT met"})
     return rows, ok
+
+
+def packages_to_run() -> list[str]:
+    """The packages of packages.toml whose record is missing, stale (:func:`stale_record`),
+    below the target or has an unexplained survivor, in the file's order (``--all``)."""
+    out = []
+    for package in packages():
+        f = PACKAGE_RESULTS / f"{_slug(package)}.json"
+        res = json.loads(f.read_text()) if f.exists() else None
+        if (res is None or stale_record(res) or res["score"] < TARGET or res["unexplained"]):
+            out.append(package)
+    return out
 
 
 def package_markdown(rows: list[dict]) -> str:
@@ -636,8 +669,15 @@ def main(argv=None) -> int:
                     help="with --package: start the package's run over (its copy made anew)")
     ap.add_argument("--packages", action="store_true",
                     help="print every package's last result; exit 1 unless all meet the target")
+    ap.add_argument("--all", action="store_true",
+                    help="run, in turn, every package of packages.toml whose record is missing, "
+                         "stale or not met (incrementally where its copy has a run); skip the rest")
     args = ap.parse_args(argv)
-    if args.package or args.packages:
+    if args.all:
+        args.package = packages_to_run()
+        print("mutation_testing/run.py --all: " + (", ".join(args.package) or "every package's "
+              "record is up to date and met: nothing to run"))
+    if args.package or args.packages or args.all:
         for package in args.package or []:
             if package not in packages():
                 sys.exit(f"mutation_testing/run.py: --package {package}: not in {PACKAGES}")

@@ -131,12 +131,62 @@ def test_package_records_add_up_and_explain_their_survivors():
         package = res["package"]
         assert f.name == package.replace("/", ".") + ".json"
         same = (res["modules"] == run.package_modules(package)
-                and res["tests"] == run.packages()[package]["tests"])
+                and res["tests"] == run.packages()[package]["tests"]
+                and res["source_fingerprint"] == _sha256_of_modules(res["modules"]))
         assert rows[package]["state"].startswith("stale") != same, (package, rows[package])
         assert sum(sum(c.values()) for c in res["per_module"].values()) == res["total"]
         assert len(res["survivors"]) == res["total"] - res["killed"]
         assert all(s["diff"].strip() for s in res["survivors"])
         assert res["unexplained"] == sum(s["kind"] == "UNEXPLAINED" for s in res["survivors"])
+
+
+def _sha256_of_modules(modules):
+    """The documented source fingerprint, computed here: sha256 over each module's path, NUL,
+    its bytes, NUL."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for rel in modules:
+        h.update(rel.encode() + b"\0" + (ROOT / rel).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def test_the_checking_cores_record_is_of_todays_source():
+    res = _result()
+    assert res["source_fingerprint"] == _sha256_of_modules(res["modules"])
+    assert _run_py().stale_record(res) == ""
+
+
+def _record(modules, score=0.95, unexplained=0, fingerprint=None):
+    return {"modules": modules, "tests": ["tests/test_x.py"], "score": score, "total": 20,
+            "killed": round(20 * score), "unexplained": unexplained,
+            "source_fingerprint": fingerprint or _sha256_of_modules(modules)}
+
+
+def test_a_record_of_changed_source_is_stale_and_all_runs_only_what_is_not_up_to_date(
+        tmp_path, monkeypatch):
+    """Four module entries: up to date and met (skipped), of other source (a changed module:
+    stale), below the target, and never run; --all runs the last three, in packages.toml's
+    order, and nothing once every record is up to date and met."""
+    run = _run_py()
+    mods = ["crossval/errors.py", "crossval/foundations/validation.py", "crossval/cli.py",
+            "crossval/foundations/interrupt.py"]
+    toml = tmp_path / "packages.toml"
+    toml.write_text("".join(f'[package."{m}"]\ntests = ["tests/test_x.py"]\n' for m in mods))
+    results = tmp_path / "packages"
+    results.mkdir()
+    monkeypatch.setattr(run, "PACKAGES", toml)
+    monkeypatch.setattr(run, "PACKAGE_RESULTS", results)
+    records = {mods[0]: _record([mods[0]]), mods[1]: _record([mods[1]], fingerprint="0" * 64),
+               mods[2]: _record([mods[2]], score=0.85)}
+    for m, res in records.items():
+        (results / f"{m.replace('/', '.')}.json").write_text(json.dumps({**res, "package": m}))
+    assert run.stale_record(records[mods[0]]) == ""
+    assert run.stale_record(records[mods[1]]) == "source changed"
+    assert run.packages_to_run() == mods[1:]
+    for m in mods[1:]:
+        (results / f"{m.replace('/', '.')}.json").write_text(json.dumps({**_record([m]), "package": m}))
+    assert run.packages_to_run() == []
 
 
 def test_a_mutant_is_filed_under_its_module_file():
