@@ -670,7 +670,9 @@ def test_run_cases_on_dask(fake_dask, engines_as_given, capsys):
 def _loop_errors_of_a_sync_interrupted_before_start(monkeypatch) -> list:
     """Run distributed's own ``sync`` on a real event loop with Ctrl-C landing in its first
     wait, before the awaited call has started; return the records tornado's callback logger
-    then passes to its handlers."""
+    then passes to its handlers. The loop is held busy until ``sync`` has raised, so that its
+    cancel callback is queued before the call starts whatever the machine's load (a free loop
+    thread can start the call first, and then there is no NameError to log)."""
     import asyncio
     import logging
     import threading
@@ -691,16 +693,26 @@ def _loop_errors_of_a_sync_interrupted_before_start(monkeypatch) -> list:
     log.addHandler(handler)
     runner = dutils.LoopRunner(asynchronous=False)
     runner.start()
+    held, release = threading.Event(), threading.Event()
+
+    def hold():
+        held.set()
+        release.wait(10)
+
     try:
+        runner.loop.add_callback(hold)
+        assert held.wait(10)
         with monkeypatch.context() as m:
             m.setattr(dutils, "threading", types.SimpleNamespace(
                 Event=InterruptedEvent, get_ident=threading.get_ident))
             with pytest.raises(KeyboardInterrupt):
                 dutils.sync(runner.loop, never)
+        release.set()
         drained = threading.Event()
         runner.loop.add_callback(drained.set)  # after the cancel callback: the loop ran it
         assert drained.wait(10)
     finally:
+        release.set()
         runner.stop()
         log.removeHandler(handler)
     return seen
