@@ -765,6 +765,22 @@ def test_git_commit_does_not_wait_for_a_git_that_hangs(tmp_path, monkeypatch):
     assert len(calls) == 1 and 0 < calls[0] < math.inf
 
 
+def _check_raises_nothing():
+    """interrupt.check() where no SIGINT is pending: a KeyboardInterrupt from it is this test's
+    failure (pytest would take it for the user's Ctrl-C and stop the whole session)."""
+    try:
+        interrupt.check()
+    except KeyboardInterrupt:
+        pytest.fail("interrupt.check() raised KeyboardInterrupt without a pending SIGINT")
+
+
+def test_check_in_a_block_without_a_sigint_raises_nothing(monkeypatch):
+    monkeypatch.setattr(interrupt, "_pending", False)
+    with interrupt.latched():
+        _check_raises_nothing()
+    _check_raises_nothing()
+
+
 def test_an_interrupt_latched_by_an_earlier_block_does_not_stop_later_work(monkeypatch):
     """check() raises only inside a latched() block: after a block that latched a SIGINT,
     pending() still says so (its caller reports it), but progress in later work of the same
@@ -776,7 +792,7 @@ def test_an_interrupt_latched_by_an_earlier_block_does_not_stop_later_work(monke
         with pytest.raises(KeyboardInterrupt):
             interrupt.check()  # inside the block: raised at the safe point
     assert interrupt.pending() is True
-    interrupt.check()  # outside any block: nothing raised
+    _check_raises_nothing()  # outside any block
     with interrupt.latched():  # a new block starts clean
         assert interrupt.pending() is False
-        interrupt.check()
+        _check_raises_nothing()
