@@ -46,8 +46,10 @@ import numpy as np
 
 from crossval.foundations.workers import terminate, worker_initializer
 
-#: Styles for a model whose declared colour is near a colour already taken (:func:`style`).
-SPARE_STYLES = (("#9467bd", "--"), ("#393b79", "-."), ("#e7ba52", ":"), ("#7b4173", "-"))
+#: Styles for a model whose declared colour is near a colour already taken (:func:`style`);
+#: each colour at least ``MIN_DISTANCE`` from the others and from the reserved ones (the marks',
+#: the pendulums'), so that each can be taken.
+SPARE_STYLES = (("#9467bd", "--"), ("#393b79", "-."), ("#e7ba52", ":"), ("#e7298a", "-"))
 #: Colour and line style of an engine the results do not describe.
 DEFAULT_STYLE = SPARE_STYLES[0]
 #: What is not a model: annotation lines and marks (zero, thresholds, the start), the motors'
