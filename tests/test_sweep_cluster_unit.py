@@ -761,3 +761,10 @@ def test_the_cancel_filter_passes_every_other_loop_error(monkeypatch):
     assert filt.filter(record_of("def cancel():\n    raise ValueError\n", "cancel", utils_path))
     assert filt.filter(logging.LogRecord("tornado.application", logging.ERROR, "x", 1,
                                          "no exception", None, None))
+    # a Windows path of the same file is the same file
+    assert not filt.filter(record_of(cancel_src, "cancel",
+                                     "C:\\Python\\Lib\\site-packages\\distributed\\utils.py"))
+    # a NameError that was never raised has no traceback to look into: it passes
+    never_raised = NameError("future")
+    assert filt.filter(logging.LogRecord("tornado.application", logging.ERROR, "x", 1, "m", None,
+                                         (NameError, never_raised, None)))
