@@ -965,3 +965,83 @@ def test_scenario_svgs_draw_from_the_jobs_own_output():
     assert len(svgs) == 5
     assert _figdata(svgs[0])["facts"]["time_axis"] == {"shown_to": pytest.approx(1.5, abs=1e-12),
                                                        "t_end": 2.0, "cut": True}  # 1.2 / 0.8
+
+
+def _unnamed(label) -> bool:
+    """A matplotlib label the legend leaves out."""
+    return label is None or label == "" or label.startswith("_")
+
+
+def _snapshots(monkeypatch) -> list:
+    """What each figure of this test holds when it is rendered (the figure is emptied for reuse
+    right after): per axes its horizontal lines (y, label), its texts (text, position, ha, va,
+    in axes coordinates?), its shaded spans' labels, its model lines' labels, its legend and its
+    y limits; and the figure's alt text."""
+    from crossval.families.common import figures as draw
+
+    shots = []
+    real = draw.time_figure_svg
+
+    def snapshot(fig, alt, *args, **kw):
+        axes = []
+        for ax in fig.axes:
+            flat = [ln for ln in ax.lines if list(ln.get_xdata()) == [0, 1]
+                    and len(set(np.asarray(ln.get_ydata(), float))) == 1]
+            axes.append({
+                "hlines": sorted((float(ln.get_ydata()[0]), ln.get_label()) for ln in flat),
+                "texts": [(t.get_text(), tuple(t.get_position()), t.get_ha(), t.get_va(),
+                           t.get_transform() is ax.transAxes) for t in ax.texts],
+                "spans": [p.get_label() for p in ax.patches],
+                "model_labels": [ln.get_label() for ln in ax.lines if ln not in flat],
+                "legend": ax.get_legend() is not None,
+                "ylim": tuple(ax.get_ylim())})
+        shots.append({"alt": alt, "axes": axes})
+        return real(fig, alt, *args, **kw)
+
+    monkeypatch.setattr(draw, "time_figure_svg", snapshot)
+    return shots
+
+
+def test_contact_figure_draws_zero_the_threshold_the_window_and_its_alt_text(monkeypatch):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    base = _series()
+    # first, a model the engine table does not list: looked past for the reference
+    series = {"other": {**base["pinocchio"], "lift_off_time": None}, **base}
+    sfig.contact_figure(series, ENGINES, WINDOW, weight=20.0)
+    force, slip = shots[-1]["axes"]
+    assert [y for y, _ in force["hlines"]] == [0.0, 2.0]  # 0 N and 10 % of the 20 N weight
+    assert _unnamed(force["hlines"][0][1]) and force["hlines"][1][1] == "10 % of the weight"
+    assert force["legend"] and not slip["legend"]
+    # the window after the earliest end (pinocchio's 1.2 s) is shaded in both panels, named once
+    assert force["spans"] == ["not compared"] and len(slip["spans"]) == 1
+    assert _unnamed(slip["spans"][0])
+    assert "lift-off (model's colour)" in force["model_labels"]
+    assert all(_unnamed(lab) for lab in slip["model_labels"])
+    assert shots[-1]["alt"] == (
+        "Ground normal force in newtons and, below, the contact engines' slip speed in metres "
+        "per second on a log scale, against time; a force beyond the axis is marked at its "
+        "edge with its value.")
+    assert slip["texts"] == []
+
+
+@pytest.mark.parametrize("normal, ylim", [
+    ([2.0, 8.0, 5.0, 4.0, 3.0], (-2.0, 10.0)),     # all above 0: the axis still holds 0
+    ([-8.0, -2.0, -5.0, -4.0, -3.0], (-10.0, 2.0)),  # all below 0: the axis still holds 0
+    ([0.0, 0.0, 0.0, 0.0, 0.0], (-2.5e-10, 2.5e-10)),  # a flat 0: padded by a quarter of 1e-9
+])
+def test_contact_figure_force_axis_is_the_references_range_with_zero(monkeypatch, normal, ylim):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    series = _series()
+    series[REF]["normal_force"] = normal
+    sfig.contact_figure(series, ENGINES, WINDOW)
+    assert shots[-1]["axes"][0]["ylim"] == pytest.approx(ylim, rel=1e-12, abs=1e-22)
+
+
+def test_contact_figure_without_a_contact_engine_says_so_in_the_middle_of_its_panel(monkeypatch):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    sfig.contact_figure({k: v for k, v in _series().items() if k != "mujoco"}, ENGINES, WINDOW)
+    assert shots[-1]["axes"][1]["texts"] == [
+        ("no contact engine ran", (0.5, 0.5), "center", "center", True)]
