@@ -994,8 +994,9 @@ def _snapshots(monkeypatch) -> list:
                 "spans": [p.get_label() for p in ax.patches],
                 "model_labels": [ln.get_label() for ln in ax.lines if ln not in flat],
                 "legend": ax.get_legend() is not None,
+                "data_lws": [ln.get_linewidth() for ln in ax.lines if len(ln.get_xdata()) > 2],
                 "ylim": tuple(ax.get_ylim())})
-        shots.append({"alt": alt, "axes": axes})
+        shots.append({"alt": alt, "axes": axes, "args": args})
         return real(fig, alt, *args, **kw)
 
     monkeypatch.setattr(draw, "time_figure_svg", snapshot)
@@ -1045,3 +1046,37 @@ def test_contact_figure_without_a_contact_engine_says_so_in_the_middle_of_its_pa
     sfig.contact_figure({k: v for k, v in _series().items() if k != "mujoco"}, ENGINES, WINDOW)
     assert shots[-1]["axes"][1]["texts"] == [
         ("no contact engine ran", (0.5, 0.5), "center", "center", True)]
+
+
+def test_states_figure_legend_line_widths_and_alt_text(monkeypatch):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    sfig.states_figure(_series(), ENGINES, WINDOW)
+    axes = shots[-1]["axes"]
+    assert [a["legend"] for a in axes] == [False, False, True] + [False] * 6  # top row, last
+    assert all(a["data_lws"] == [1.0, 1.0, 1.0] for a in axes)  # three models, 1 pt each
+    assert shots[-1]["alt"] == ("States against time, one panel per coordinate: Euler angles and "
+                                "pendulum angles in radians, position in metres; one line per "
+                                "model.")
+    assert shots[-1]["args"][1] == WINDOW["t_end"]
+
+
+def test_energy_figure_names_its_lines_in_the_top_panel_only(monkeypatch):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    sfig.energy_figure(_series(), ENGINES, WINDOW)
+    top, bottom = shots[-1]["axes"]
+    assert top["spans"] == ["not compared"] and [_unnamed(x) for x in bottom["spans"]] == [True]
+    assert all(_unnamed(lab) for lab in bottom["model_labels"])
+    assert shots[-1]["alt"] == ("Energy change and motor work against time in joules, and below "
+                                "the energy balance error |E - E0 - W| on a log scale, one line "
+                                "per model.")
+
+
+def test_a_figures_time_axis_ends_at_the_windows_end_not_the_last_sample(monkeypatch):
+    _fresh()
+    shots = _snapshots(monkeypatch)
+    sfig.contact_figure(_series(), ENGINES, {**WINDOW, "t_end": 2.5})
+    assert shots[-1]["args"][1] == 2.5
+    sfig.contact_figure(_series(), ENGINES)  # no window: the longest series' last time
+    assert shots[-1]["args"][1] == 2.0
