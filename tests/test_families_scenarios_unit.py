@@ -1059,6 +1059,8 @@ def test_states_figure_legend_line_widths_and_alt_text(monkeypatch):
                                 "pendulum angles in radians, position in metres; one line per "
                                 "model.")
     assert shots[-1]["args"][1] == WINDOW["t_end"]
+    sfig.states_figure(_series(), ENGINES, {**WINDOW, "t_end": 2.5})
+    assert shots[-1]["args"][1] == 2.5  # the window's end, not the last sample's 2.0
 
 
 def test_energy_figure_names_its_lines_in_the_top_panel_only(monkeypatch):
