@@ -29,6 +29,7 @@ from crossval.families.derivatives import findings, measure, oracle, parts, repo
 from crossval.foundations.conventions import euler_rates_to_world_omega_matrix
 from crossval.foundations.params import PAPER
 from crossval.grading import reference as oracle_reference
+from tests.lqr_studies import fake_lqr_study
 
 #: A damped robot: the damping terms of the generalized force enter every qdd block.
 DAMPED = dataclasses.replace(PAPER, b_roll=0.3, b_motor=0.2)
@@ -399,7 +400,7 @@ def test_collect_files_every_part():
     pin_out = {"model": "pinocchio", "against": "the exact model", "row": "derivatives",
                "errors": _errors({"dqdd_dq": 1.0}), "n_states": 10, "wall_time_s": 0.2,
                "rocking": _rock_out(1.0)}
-    study = _record_study()
+    study = fake_lqr_study()
     outputs = {("lqr",): study, ("derivatives", "lagrangian"): ref_out,
                ("engine", "pinocchio"): {"derivatives": pin_out, "transition": None},
                ("engine", "mujoco"): {"derivatives": None, "transition": {
@@ -1060,27 +1061,8 @@ def test_a_derivatives_file_is_read_checked_or_refused(tmp_path):
         oracle.read_derivatives_json(path)
 
 
-def _record_study() -> dict:
-    """An LQR study as crossval.closedloop.lqr.lqr_study returns it: two designs, one plant."""
-    K = np.arange(72, dtype=float).reshape(4, 18) / 72 + 0.5
-    designs = {"lagrangian/exact": {"model": "lagrangian", "how": "exact", "K_x": K.tolist(),
-                                    "spectral_radius": 0.97, "slowest_rate": -1.3,
-                                    "exact_radius": 0.97, "gain_difference": None},
-               "pinocchio/derivatives": {"model": "pinocchio", "how": "derivatives",
-                                         "K_x": (K * (1 + 1e-13)).tolist(),
-                                         "spectral_radius": 0.97, "slowest_rate": -1.3,
-                                         "exact_radius": 0.97,
-                                         "gain_difference": {"total": 1e-13}}}
-    entry = {"time_to_stop": 1.9, "peak_torque": 0.75, "final_speed": 2e-3,
-             "final_position": [0.0, 0.0], "decay_error": 5e-3, "linear_deviation": 0.04}
-    return {"period": 0.02, "horizon": 2.5, "push": 0.2, "states": 12, "pbh_margin": 0.01,
-            "reference": "lagrangian/exact", "designs": designs,
-            "matrix": {d: {"pinocchio": dict(entry)} for d in designs},
-            "not_designed": {}, "not_run": {}}
-
-
 def test_the_recorded_section_grades_the_record_by_the_lqr_rows(tmp_path):
-    study = _record_study()
+    study = fake_lqr_study()
     path = tmp_path / "lqr.json"
     record = {"date": "D", "command": "C", "machine": "M", "commit": "abc", "robot": "paper",
               "study": study}

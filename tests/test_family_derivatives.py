@@ -31,6 +31,7 @@ from crossval.foundations.params import PAPER
 from crossval.grading import reference as oracle_reference
 from crossval.report import builder
 from crossval.studies import findings as all_findings
+from tests.lqr_studies import fake_lqr_study
 from tests.test_run import _Tables
 
 #: One xdist worker runs this module's tests with test_run.py's (they share the quick run).
@@ -301,26 +302,6 @@ def test_lqr_section_shows_the_studys_gains_and_matrix():
     assert data["not_run"] == [{"what": "pybullet", "why": "planted"}]
 
 
-def _fake_study(ref: str) -> dict:
-    """An LQR study as :func:`crossval.closedloop.lqr.lqr_study` returns it, two designs and one
-    plant, the second design's gains 1e-13 off the reference's."""
-    K = np.arange(72, dtype=float).reshape(4, 18) / 72 + 0.5
-    designs = {f"{ref}/exact": {"model": ref, "how": "exact", "K_x": K.tolist(),
-                                "spectral_radius": 0.97, "slowest_rate": -1.3,
-                                "exact_radius": 0.97, "gain_difference": None},
-               "pinocchio/derivatives": {"model": "pinocchio", "how": "derivatives",
-                                         "K_x": (K * (1 + 1e-13)).tolist(),
-                                         "spectral_radius": 0.97, "slowest_rate": -1.3,
-                                         "exact_radius": 0.97,
-                                         "gain_difference": {"total": 1e-13}}}
-    entry = {"time_to_stop": 1.9, "peak_torque": 0.75, "final_speed": 2e-3,
-             "final_position": [0.0, 0.0], "decay_error": 5e-3, "linear_deviation": 0.04}
-    return {"period": 0.02, "horizon": 2.5, "push": 0.2, "states": 12, "pbh_margin": 0.01,
-            "reference": f"{ref}/exact", "designs": designs,
-            "matrix": {d: {"pinocchio": dict(entry)} for d in designs},
-            "not_designed": {}, "not_run": {}}
-
-
 def test_collect_files_every_part_and_the_report_shows_them(quick_report):
     """A full run's plan (an engine's parts in one job, the LQR study) and collect with every
     part's output: the transition rows become checks against the rows they name, the locked
@@ -354,7 +335,7 @@ def test_collect_files_every_part_and_the_report_shows_them(quick_report):
                                       "transition": {"rows": [row, rock], "wall_time_s": 0.1}},
                ("engine", "pybullet"): {"derivatives": None,
                                         "transition": {"not_run": "planted: no transitions"}},
-               ("lqr",): _fake_study(ref)}
+               ("lqr",): fake_lqr_study(ref)}
     got = run.PART.collect(ctx, plan, outputs, [])
     der = got.data["derivatives"]
     by = {(c.engine, c.quantity): c for c in got.checks}
@@ -515,7 +496,7 @@ def test_the_recorded_full_matrix_is_graded_by_the_runs_checks(tmp_path):
     from crossval.families.derivatives import parts
 
     ref = "lagrangian"
-    study = _fake_study(ref)
+    study = fake_lqr_study(ref)
     path = tmp_path / "lqr_matrix.json"
     record = {"date": "D", "command": "C", "machine": "M", "commit": "abc", "robot": "paper",
               "study": study}
