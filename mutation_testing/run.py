@@ -111,15 +111,11 @@ def tests_fingerprint() -> str:
     contents: the survivors are re-run only when it differs from the last run's (a survivor's
     verdict can change only with its tests, or with the code, whose changed functions mutmut
     re-runs anyway)."""
-    import hashlib
-
     listed = {ROOT / t for t in _config()["pytest_add_cli_args_test_selection"]}
-    h = hashlib.sha256()
-    for f in sorted((ROOT / "tests").rglob("*")):
+    return source_fingerprint([
+        str(f.relative_to(ROOT)) for f in sorted((ROOT / "tests").rglob("*"))
         if (f.is_file() and "__pycache__" not in f.parts
-                and (f in listed or not (f.name.startswith("test_") and f.suffix == ".py"))):
-            h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
+            and (f in listed or not (f.name.startswith("test_") and f.suffix == ".py")))])
 
 
 def rerun_survivors(max_children: int, previous_tests: str | None = None) -> float:
@@ -230,8 +226,9 @@ def _explanations() -> dict[tuple[str, str], dict]:
 
 
 def source_fingerprint(modules: list[str]) -> str:
-    """A hash of the mutated modules' names and contents (sha256 over each path, NUL, its bytes,
-    NUL, in the order given): a record whose modules changed since is of other code."""
+    """A hash of files' names and contents (sha256 over each path relative to the root, NUL, its
+    bytes, NUL, in the order given): of a record's mutated modules, a record whose modules
+    changed since is of other code; of the tests (:func:`tests_fingerprint`)."""
     import hashlib
 
     h = hashlib.sha256()
